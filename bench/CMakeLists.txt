@@ -1,0 +1,5 @@
+file(GLOB BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cc)
+if(BENCH_SOURCES)
+  add_executable(foraging_bench ${BENCH_SOURCES})
+  target_link_libraries(foraging_bench PRIVATE dolsim_engine benchmark::benchmark dolsim_warnings)
+endif()

@@ -1,0 +1,155 @@
+// Configuration of one prey-retrieval run (thesis Ch. 4-5). Plain structs with the thesis's values
+// as defaults and units in every field's name or comment. Validated once, at the edge (the spec
+// adapter); the engine asserts invariants only.
+#pragma once
+
+#include <cstdint>
+#include <string_view>
+#include <vector>
+
+namespace dolsim::foraging {
+
+enum class RobotKind : uint8_t { kSBot, kMindSBot };
+enum class Fidelity : uint8_t {
+  kPlanar,   // bodies held in the plane by dJointPlane2D; wheel speeds become body velocity motors.
+  kWheeled,  // differential drive through wheels on a ground plane with friction (MindS-miss).
+};
+enum class PolicyKind : uint8_t { kVariableDelta, kFixedDelta, kAlliance, kLi, kAlwaysOut };
+
+std::string_view ToString(RobotKind kind);
+std::string_view ToString(Fidelity fidelity);
+std::string_view ToString(PolicyKind kind);
+
+// A robot model with its sensors (Tables 4.1, 4.2; Sec. 3.2.1). Obtain one from DefaultRobotModel()
+// and override fields; the sensing ranges are calibrated (see docs/calibration.md) so that a lone
+// robot's median time to find one prey equals the thesis's search timeout.
+struct RobotModel {
+  RobotKind kind = RobotKind::kSBot;
+  double body_radius_m = 0.058;      // footprint radius (s-bot: 11.6 cm diameter)
+  double body_height_m = 0.10;
+  double body_mass_kg = 0.66;
+  double max_speed_mps = 0.15;       // forward speed at speed factor 1
+  double wheel_base_m = 0.09;        // distance between left and right wheels/tracks
+  double wheel_radius_m = 0.022;     // WHEELED only
+  double motor_force_n = 5.0;        // max force of the planar velocity motors / wheel torque scale
+  // Prey perception. s-bot: omnidirectional camera (half angle pi); MindS-bot: front light sensor.
+  double prey_sense_range_m = 0.25;  // from the body edge to the prey edge
+  double prey_sense_half_angle_rad = 3.14159265358979;
+  // Obstacle perception. s-bot: IR ring, range from the body edge; MindS-bot: bumpers (contacts).
+  bool obstacles_by_contact = false;
+  double proximity_range_m = 0.04;
+  double proximity_front_half_angle_rad = 1.5708;  // obstacles within +-this of heading are "front"
+  // Gripper (G_T: maximum gripping distance between body edge and prey edge).
+  double grip_distance_m = 0.015;
+  double grip_half_angle_rad = 0.6;
+  double gripper_delay_s = 0.5;      // close command -> joint (MindS-miss: arms take time to move)
+  // T_L, the search timeout (Sec. 4.7.1): 71.2 s s-bot, 228 s MindS-bot.
+  double search_timeout_s = 71.2;
+  // MindS-bot Explore: random stop-and-turn scans (rate per second while exploring; 0 = none).
+  double scan_rate_per_s = 0.0;
+  double turn_speed_fraction = 0.5;  // wheel speed fraction used when turning on the spot
+  // AvoidObstacle manoeuvre: back off for this long, then turn a random angle in [min, max].
+  double avoid_backoff_s = 0.5;
+  double avoid_turn_min_rad = 0.8;
+  double avoid_turn_max_rad = 2.4;
+  // Noise (Sec. 3.2.1): relative sd on each wheel-speed command, sd on sensed distances (m) and
+  // on sensed bearings (rad), probability of a missed prey detection per control cycle.
+  double wheel_noise_rel_sd = 0.05;
+  double range_noise_sd_m = 0.01;
+  double bearing_noise_sd_rad = 0.05;
+  double light_noise_rel_sd = 0.05;
+};
+RobotModel DefaultRobotModel(RobotKind kind);
+
+// The arena (Sec. 4.7.1): circular, 2.40 m diameter, nest light at the centre.
+struct ArenaParams {
+  double radius_m = 1.20;
+  double nest_radius_m = 0.30;       // N_T: in_nest when the lamp is closer than this
+  double prey_min_r_m = 0.5;         // prey appear uniformly (by area) in this annulus
+  double prey_max_r_m = 1.1;
+  double prey_radius_m = 0.03;
+  double prey_height_m = 0.05;
+  double prey_mass_kg = 0.15;
+  double prey_friction_mu = 0.4;     // Coulomb friction against the floor
+  double wall_friction_mu = 0.3;
+  double robot_friction_mu = 0.5;    // robot-robot and robot-prey contacts
+};
+
+// Alg. 2 (Variable Delta).
+struct VariableDeltaParams {
+  double delta = 0.005;
+  double p_min = 0.0015;
+  double p_max = 0.05;
+  double p_init = 0.033;
+};
+// Alg. 1 (Deneubourg et al. 1987): fixed increments. P_l starts at P_min as in the algorithm.
+struct FixedDeltaParams {
+  double delta_plus = 0.005;
+  double delta_minus = 0.005;
+  double p_min = 0.0015;
+  double p_max = 1.0;
+  double p_init = 0.0015;
+};
+// Alg. 3 (ALLIANCE ported to prey retrieval, Sec. 5.4.1).
+struct AllianceParams {
+  double theta = 1.0;
+  double m0_fraction = 0.87;    // m(0) = 0.87 theta
+  double t_max_s = 667.0;       // = 1 / P_min
+  double min_delay_s = 12.0;    // measured per robot model by `dolsim calibrate --min-delay`
+  double max_delay_s = 0.0;     // 0 = the search timeout T_L
+  double low_s = -1.0;          // < 0: low = min_delay (Sec. 5.4.1)
+  double high_s = -1.0;         // < 0: high = max_delay
+};
+// Alg. 4 (Li et al. ported, Tables 5.2-5.4).
+struct LiParams {
+  double t_init_s = 30.0;
+  double t_min_s = 1.0;
+  double t_max_s = 667.0;
+  double e = 1.9;   // offset enlarge factor
+  double f = 0.3;   // factor enlarge ratio
+  double u = 2.0;   // offset shrink divider
+  double v = 0.5;   // factor shrink ratio
+  double offset_plus_init = 5.0, offset_plus_min = 2.0, offset_plus_max = 30.0;        // Delta_+
+  double offset_minus_init = -5.0, offset_minus_min = -30.0, offset_minus_max = -2.0;  // Delta_-
+  double factor_plus_init = 2.4, factor_plus_min = 1.1, factor_plus_max = 5.0;         // delta_+
+  double factor_minus_init = 0.5, factor_minus_min = 0.2, factor_minus_max = 0.9;      // delta_-
+};
+
+struct PolicyParams {
+  PolicyKind kind = PolicyKind::kVariableDelta;
+  VariableDeltaParams variable_delta;
+  FixedDeltaParams fixed_delta;
+  AllianceParams alliance;
+  LiParams li;
+};
+
+// Forager / undecided / loafer by final P_l (Sec. 4.9.2).
+struct ClassThresholds {
+  double forager_pl = 0.042;  // P_l > this: forager
+  double loafer_pl = 0.007;   // P_l < this: loafer
+};
+
+struct DensityChange {
+  double at_s = 0;
+  double density = 0;  // prey per second, in [0, 1]
+};
+
+struct ForagingRunConfig {
+  RobotModel robot;
+  Fidelity fidelity = Fidelity::kPlanar;
+  ArenaParams arena;
+  PolicyParams policy;
+  ClassThresholds thresholds;
+  int group_size = 4;
+  std::vector<double> speed_factors;  // one per robot (empty = all 1.0), Sec. 4.10
+  double density = 0.01;              // initial prey density D (prey per second)
+  std::vector<DensityChange> density_changes;  // sorted by at_s
+  double duration_s = 2400.0;
+  double control_step_s = 0.1;        // control cycle (10 Hz)
+  double physics_step_s = 0.02;       // physics sub-step; control_step_s must be a multiple
+  int solver_iterations = 10;         // dWorldQuickStep iterations
+  uint64_t instance_seed = 1;         // the prey schedule (paired across policies and group sizes)
+  uint64_t run_seed = 1;              // robots' decisions and noise
+};
+
+}  // namespace dolsim::foraging

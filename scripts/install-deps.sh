@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Installs the Debian packages dolsim builds and tests with, skipping those already present.
+set -euo pipefail
+pkgs=(build-essential cmake pkg-config
+      libode-dev libeigen3-dev libsqlite3-dev sqlite3
+      libprotobuf-dev protobuf-compiler libgrpc++-dev protobuf-compiler-grpc
+      libgtest-dev libgmock-dev libbenchmark-dev
+      libcli11-dev libspdlog-dev libfmt-dev libcpp-httplib-dev libboost-dev)
+missing=()
+for p in "${pkgs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  echo "installing: ${missing[*]}" >&2
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi

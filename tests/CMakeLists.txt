@@ -1,0 +1,41 @@
+include(GoogleTest)
+
+# dolsim_add_gtest(NAME SOURCES... LIBS libs... [LABELS labels...])
+function(dolsim_add_gtest name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest_main GTest::gmock dolsim_warnings)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+                       PROPERTIES LABELS "${ARG_LABELS}"
+                                  ENVIRONMENT "DOLSIM_BIN_DIR=${PROJECT_BINARY_DIR}/clients;DOLSIM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endfunction()
+
+file(GLOB ENGINE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/engine/*/*_test.cc)
+if(ENGINE_TEST_SOURCES)
+  dolsim_add_gtest(engine_tests SOURCES ${ENGINE_TEST_SOURCES} LIBS dolsim_engine PkgConfig::ODE
+                   LABELS unit)
+endif()
+
+file(GLOB STORAGE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/storage/*_test.cc)
+if(STORAGE_TEST_SOURCES)
+  dolsim_add_gtest(storage_tests SOURCES ${STORAGE_TEST_SOURCES} LIBS dolsim_storage LABELS unit)
+endif()
+
+file(GLOB SERVER_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/*_test.cc)
+if(SERVER_TEST_SOURCES)
+  dolsim_add_gtest(spec_tests SOURCES ${SERVER_TEST_SOURCES} LIBS dolsim_spec LABELS unit)
+endif()
+
+file(GLOB CLIENT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/clients/*_test.cc)
+if(CLIENT_TEST_SOURCES)
+  dolsim_add_gtest(cli_tests SOURCES ${CLIENT_TEST_SOURCES} LIBS SQLite::SQLite3 LABELS cli)
+  add_dependencies(cli_tests dolsim)
+endif()
+
+# Statistical validation against the thesis: long, labelled, still run by CI.
+file(GLOB VALIDATION_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/validation/*_test.cc)
+if(VALIDATION_TEST_SOURCES)
+  dolsim_add_gtest(validation_tests SOURCES ${VALIDATION_TEST_SOURCES}
+                   LIBS dolsim_engine Boost::headers LABELS validation)
+endif()
