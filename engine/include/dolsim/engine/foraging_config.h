@@ -43,6 +43,9 @@ struct RobotModel {
   double grip_distance_m = 0.015;
   double grip_half_angle_rad = 0.6;
   double gripper_delay_s = 0.5;      // close command -> joint (MindS-miss: arms take time to move)
+  // LeavePrey in the nest: the s-bot opens the gripper; the MindS-bot turns 90 deg, opens and
+  // realigns (Table 4.3). Modelled as a stop of this duration before the prey is released.
+  double deposit_time_s = 0.5;
   // T_L, the search timeout (Sec. 4.7.1): 71.2 s s-bot, 228 s MindS-bot.
   double search_timeout_s = 71.2;
   // MindS-bot Explore: random stop-and-turn scans (rate per second while exploring; 0 = none).
@@ -146,7 +149,8 @@ struct ForagingRunConfig {
   std::vector<DensityChange> density_changes;  // sorted by at_s
   double duration_s = 2400.0;
   double control_step_s = 0.1;        // control cycle (10 Hz)
-  double physics_step_s = 0.02;       // physics sub-step; control_step_s must be a multiple
+  double physics_step_s = 0.0;        // physics sub-step; 0 = fidelity default (PLANAR 0.02 s,
+                                      // WHEELED 0.01 s); control_step_s must be a multiple
   int solver_iterations = 10;         // dWorldQuickStep iterations
   uint64_t instance_seed = 1;         // the prey schedule (paired across policies and group sizes)
   uint64_t run_seed = 1;              // robots' decisions and noise

@@ -1,0 +1,108 @@
+// A prey-retrieval simulation: the ODE world, one controller per robot (the state machine of
+// Fig. 4.2 with the subsumption behaviours of Table 4.3), its rest policy, and the prey schedule.
+// One Step() is one control cycle: sense + control for every robot, then the physics sub-steps
+// (ARGoS's fixed sequence). RunForaging drives it to the end of a run; the calibration commands
+// drive it with hand-placed prey.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "dolsim/engine/foraging_run.h"
+#include "dolsim/engine/prey_schedule.h"
+#include "dolsim/engine/random.h"
+#include "dolsim/engine/rest_policy.h"
+#include "foraging/world.h"
+
+namespace dolsim::foraging {
+
+// What a robot's sensors report in one control cycle (Tables 4.1, 4.2), noise included.
+struct Percept {
+  bool in_nest = false;
+  double nest_bearing = 0;      // direction of the light, relative to the heading (rad)
+  int prey_seen = -1;           // nearest prey perceived (camera / front light sensor)
+  double prey_bearing = 0;
+  int prey_in_gripper = -1;     // prey within G_T in front of the gripper
+  bool object_front = false;    // IR ring (s-bot) or bumper (MindS-bot), excluding the gripped prey
+  bool object_back = false;
+};
+
+// The configuration with fidelity defaults resolved (physics step).
+ForagingRunConfig ResolveDefaults(const ForagingRunConfig& config);
+
+class ForagingSimulation {
+ public:
+  // schedule: prey appearances to play (may be empty). config must be resolved (ResolveDefaults).
+  ForagingSimulation(const ForagingRunConfig& config, std::vector<PreyAppearance> schedule);
+
+  // One control cycle.
+  void Step();
+  double time_s() const { return static_cast<double>(tick_) * cfg_.control_step_s; }
+  int64_t tick() const { return tick_; }
+
+  // Hooks for calibration and tests.
+  ForagingWorld& world() { return world_; }
+  int AddPrey(double x, double y);
+  void StartSearch(int robot);  // Rest -> Search now, regardless of the policy
+  RobotState state(int robot) const { return agents_[robot].state; }
+  double last_found_s(int robot) const { return agents_[robot].last_found_s; }
+  double last_success_s(int robot) const { return agents_[robot].last_success_s; }
+  const RestPolicy& policy(int robot) const { return *agents_[robot].policy; }
+  Percept Sense(int robot);
+
+  // Results so far. Traces accumulate until TakeTraces().
+  RunResult Result() const;
+  std::vector<PlChange>& pl_changes() { return pl_changes_; }
+  std::vector<StateTransition>& transitions() { return transitions_; }
+
+ private:
+  enum class Manoeuvre : uint8_t { kNone, kBackoff, kTurn, kForward, kScan };
+  struct Agent {
+    RobotState state = RobotState::kRest;
+    std::unique_ptr<RestPolicy> policy;
+    Rng rng{0};
+    double speed_factor = 1.0;
+    int64_t rest_ticks = 0;
+    int64_t search_start_tick = 0;
+    double last_found_s = -1;     // search time of the last found prey (for ALLIANCE)
+    double last_success_s = -1;   // simulated time of the last deposit
+    bool gripper_closed = false;
+    int grip_target = -1;
+    int64_t grip_timer = 0;
+    int64_t deposit_timer = 0;
+    Manoeuvre man = Manoeuvre::kNone;
+    int64_t man_ticks = 0;
+    double man_turn_rate = 0;     // rad/s while turning
+    double explore_heading = 0;
+    int64_t duty_ticks = 0;
+    int retrieved = 0;
+    int failures = 0;
+    double last_pl = -1, last_tl = -1;
+  };
+
+  void Control(int i);
+  void Transition(int i, RobotState to);
+  void RecordPl(int i);
+  void Drive(int i, double v, double w);  // forward speed (m/s), turn rate (rad/s), noisy
+  void TurnTowards(int i, double bearing_error, double forward);
+  void StartAvoid(int i, const Percept& p);
+  bool RunManoeuvre(int i, const Percept& p);
+  void SearchNest(int i, const Percept& p);
+  double MaxSpeed(int i) const { return cfg_.robot.max_speed_mps * agents_[i].speed_factor; }
+  int64_t Ticks(double seconds) const;
+
+  ForagingRunConfig cfg_;
+  ForagingWorld world_;
+  std::vector<Agent> agents_;
+  std::vector<PreyAppearance> schedule_;
+  size_t next_prey_ = 0;
+  int64_t tick_ = 0;
+  int64_t ticks_per_second_;
+  int substeps_;
+  int prey_appeared_ = 0;
+  int prey_retrieved_ = 0;
+  std::vector<PlChange> pl_changes_;
+  std::vector<StateTransition> transitions_;
+};
+
+}  // namespace dolsim::foraging
