@@ -96,8 +96,9 @@ void ForagingSimulation::Transition(int i, RobotState to) {
   }
 }
 
-void ForagingSimulation::StartSearch(int robot) {
+void ForagingSimulation::StartSearch(int robot, std::optional<double> explore_heading) {
   if (agents_[robot].state == RobotState::kRest) Transition(robot, RobotState::kSearch);
+  if (explore_heading) agents_[robot].explore_heading = *explore_heading;
 }
 
 Percept ForagingSimulation::Sense(int i) {

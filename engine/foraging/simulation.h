@@ -6,6 +6,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "dolsim/engine/foraging_run.h"
@@ -43,7 +44,9 @@ class ForagingSimulation {
   // Hooks for calibration and tests.
   ForagingWorld& world() { return world_; }
   int AddPrey(double x, double y);
-  void StartSearch(int robot);  // Rest -> Search now, regardless of the policy
+  // Rest -> Search now, regardless of the policy; explore_heading replaces the random initial
+  // direction of Explore when given.
+  void StartSearch(int robot, std::optional<double> explore_heading = std::nullopt);
   RobotState state(int robot) const { return agents_[robot].state; }
   double last_found_s(int robot) const { return agents_[robot].last_found_s; }
   double last_success_s(int robot) const { return agents_[robot].last_success_s; }

@@ -39,7 +39,15 @@ double Yaw(dBodyID body) {
 
 ForagingWorld::ForagingWorld(const ForagingRunConfig& config)
     : cfg_(config), planar_(config.fidelity == Fidelity::kPlanar) {
+  // dWorldQuickStep reorders constraints with ODE's dRand; ode_random.cc makes that stream
+  // thread-local, and each world starts it from its run seed.
+  dRandSetSeed(static_cast<unsigned long>(config.run_seed & 0xFFFFFFFFu));
   world_ = dWorldCreate();
+  // Worlds without their own threading implementation share ODE's global one, whose job list is
+  // not thread-safe: give each world a private self-threaded implementation.
+  threading_ = dThreadingAllocateSelfThreadedImplementation();
+  dWorldSetStepThreadingImplementation(world_, dThreadingImplementationGetFunctions(threading_),
+                                       threading_);
   dWorldSetGravity(world_, 0, 0, planar_ ? 0 : -kGravity);
   dWorldSetERP(world_, 0.2);
   dWorldSetCFM(world_, 1e-5);
@@ -77,6 +85,7 @@ ForagingWorld::~ForagingWorld() {
   dSpaceDestroy(robot_space_);  // destroys the geoms it holds (cleanup mode is on by default)
   dSpaceDestroy(prey_space_);
   dWorldDestroy(world_);        // destroys bodies and joints
+  dThreadingFreeImplementation(threading_);
 }
 
 void ForagingWorld::BuildPlanarRobot(Robot& r, double x, double y) {

@@ -101,6 +101,7 @@ class ForagingWorld {
   const ForagingRunConfig& cfg_;
   bool planar_;
   dWorldID world_ = nullptr;
+  dThreadingImplementationID threading_ = nullptr;
   dSpaceID robot_space_ = nullptr;
   dSpaceID prey_space_ = nullptr;
   dGeomID ground_ = nullptr;  // WHEELED only
