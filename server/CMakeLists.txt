@@ -1,4 +1,8 @@
-# Spec loading, validation, expansion into runs, and the adapter to engine config structs.
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/spec/CMakeLists.txt)
-  add_subdirectory(spec)
-endif()
+# spec/     spec loading, validation, expansion into runs, adapter to engine config structs
+# summary/  per-cell experiment summaries computed from storage (shared by CLI and service)
+# runner/   runs an experiment's runs on worker threads into storage
+foreach(dir spec summary runner)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()

@@ -15,6 +15,7 @@ file(GLOB ENGINE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/engi
 if(ENGINE_TEST_SOURCES)
   dolsim_add_gtest(engine_tests SOURCES ${ENGINE_TEST_SOURCES} LIBS dolsim_engine PkgConfig::ODE
                    LABELS unit)
+  target_include_directories(engine_tests PRIVATE ${PROJECT_SOURCE_DIR}/engine)
 endif()
 
 file(GLOB STORAGE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/storage/*_test.cc)

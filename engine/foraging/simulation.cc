@@ -268,7 +268,6 @@ void ForagingSimulation::Control(int i) {
       return;
     }
   }
-  ++a.duty_ticks;
   const Percept p = Sense(i);
   switch (a.state) {
     case RobotState::kRest:
@@ -365,13 +364,19 @@ void ForagingSimulation::Control(int i) {
   }
 }
 
+void ForagingSimulation::ControlAndCount(int i) {
+  Control(i);
+  // Duty time: every control cycle that ends out of Rest (Sec. 4.8's "on duty").
+  if (agents_[i].state != RobotState::kRest) ++agents_[i].duty_ticks;
+}
+
 void ForagingSimulation::Step() {
   const double now = time_s();
   while (next_prey_ < schedule_.size() && schedule_[next_prey_].t_s <= now + 1e-9) {
     AddPrey(schedule_[next_prey_].x_m, schedule_[next_prey_].y_m);
     ++next_prey_;
   }
-  for (int i = 0; i < cfg_.group_size; ++i) Control(i);
+  for (int i = 0; i < cfg_.group_size; ++i) ControlAndCount(i);
   world_.ClearContactFlags();
   for (int s = 0; s < substeps_; ++s) world_.Step();
   ++tick_;

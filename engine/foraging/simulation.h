@@ -84,6 +84,7 @@ class ForagingSimulation {
   };
 
   void Control(int i);
+  void ControlAndCount(int i);
   void Transition(int i, RobotState to);
   void RecordPl(int i);
   void Drive(int i, double v, double w);  // forward speed (m/s), turn rate (rad/s), noisy

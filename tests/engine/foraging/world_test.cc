@@ -104,9 +104,9 @@ INSTANTIATE_TEST_SUITE_P(
     RobotsAndFidelities, WorldTest,
     ::testing::Combine(::testing::Values(RobotKind::kSBot, RobotKind::kMindSBot),
                        ::testing::Values(Fidelity::kPlanar, Fidelity::kWheeled)),
-    [](const auto& info) {
-      return std::string(ToString(std::get<0>(info.param))) + "_" +
-             std::string(ToString(std::get<1>(info.param)));
+    [](const ::testing::TestParamInfo<std::tuple<RobotKind, Fidelity>>& param_info) {
+      return std::string(ToString(std::get<0>(param_info.param))) + "_" +
+             std::string(ToString(std::get<1>(param_info.param)));
     });
 
 }  // namespace

@@ -1,0 +1,81 @@
+// dolsim calibrate --robot SBOT|MINDSBOT [--physics PLANAR|WHEELED] [--trials N] [--fit]
+// Measures a lone robot's median time to find one prey (Sec. 4.7.1: the search timeouts are these
+// medians) and ALLIANCE's min_delay (Sec. 5.4.1). --fit bisects the prey sensing range until the
+// median equals the robot's search timeout.
+#include <cstdio>
+#include <map>
+#include <string>
+
+#include "commands.h"
+#include "dolsim/engine/calibration.h"
+#include "dolsim/engine/foraging_run.h"
+
+namespace dolsim::cli {
+namespace {
+
+struct CalibrateOptions {
+  std::string robot = "SBOT";
+  std::string physics = "PLANAR";
+  int trials = 400;
+  uint64_t seed = 1;
+  bool fit = false;
+  bool json = false;
+  double range = -1;  // < 0: the model's default
+};
+
+int RunCalibrate(const CalibrateOptions& o) {
+  using namespace dolsim::foraging;
+  EngineGlobalInit();
+  EngineThreadInit();
+  ForagingRunConfig c;
+  c.robot = DefaultRobotModel(o.robot == "MINDSBOT" ? RobotKind::kMindSBot : RobotKind::kSBot);
+  c.fidelity = o.physics == "WHEELED" ? Fidelity::kWheeled : Fidelity::kPlanar;
+  if (o.range >= 0) c.robot.prey_sense_range_m = o.range;
+  const double target = c.robot.search_timeout_s;
+  if (o.fit) {
+    c.robot.prey_sense_range_m = CalibrateSenseRange(c, target, o.trials, o.seed, 0.5, 14);
+  }
+  const FindTimeStats stats = MeasureLoneFindTime(c, o.trials, o.seed + 1);
+  const double min_delay = MeasureMinDelay(c, 50, o.seed + 2);
+  if (o.json) {
+    std::printf(
+        "{\"robot\":\"%s\",\"physics\":\"%s\",\"prey_sense_range_m\":%.4f,\"trials\":%d,"
+        "\"found\":%d,\"median_find_s\":%.2f,\"target_s\":%.1f,\"min_delay_s\":%.2f}\n",
+        o.robot.c_str(), o.physics.c_str(), c.robot.prey_sense_range_m, stats.trials, stats.found,
+        stats.median_s, target, min_delay);
+  } else {
+    std::printf("robot %s, physics %s, prey sensing range %.4f m\n", o.robot.c_str(),
+                o.physics.c_str(), c.robot.prey_sense_range_m);
+    std::printf("lone robot, one prey: median find time %.1f s over %d trials (%d found), "
+                "target T_L = %.1f s\n",
+                stats.median_s, stats.trials, stats.found, target);
+    std::printf("ALLIANCE min_delay (prey just outside the nest): %.2f s\n", min_delay);
+  }
+  EngineThreadCleanup();
+  return kExitOk;
+}
+
+}  // namespace
+
+Command AddCalibrateCommand(CLI::App& app) {
+  auto o = std::make_shared<CalibrateOptions>();
+  CLI::App* sub = app.add_subcommand(
+      "calibrate", "Measure a lone robot's median time to find one prey (Sec. 4.7.1)");
+  sub->add_option("--robot", o->robot, "robot model")
+      ->check(CLI::IsMember({"SBOT", "MINDSBOT"}))
+      ->capture_default_str();
+  sub->add_option("--physics", o->physics, "fidelity level")
+      ->check(CLI::IsMember({"PLANAR", "WHEELED"}))
+      ->capture_default_str();
+  sub->add_option("--trials", o->trials, "trials per measurement")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  sub->add_option("--seed", o->seed, "seed")->capture_default_str();
+  sub->add_option("--range", o->range, "prey sensing range to test (m)")
+      ->check(CLI::Range(0.0, 2.0));
+  sub->add_flag("--fit", o->fit, "bisect the prey sensing range to match the search timeout");
+  sub->add_flag("--json", o->json, "print one JSON object");
+  return {sub, [o] { return RunCalibrate(*o); }};
+}
+
+}  // namespace dolsim::cli

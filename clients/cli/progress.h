@@ -1,0 +1,22 @@
+// A progress line on stderr: a bar with ETA on a terminal, plain lines otherwise.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+
+namespace dolsim::cli {
+
+class ProgressReporter {
+ public:
+  ProgressReporter();
+  // fraction in [0, 1]; label like "512/2000 runs".
+  void Update(double fraction, double elapsed_s, const char* label);
+  void Finish();
+
+ private:
+  bool tty_;
+  double last_plain_s_ = -1e9;
+  bool drawn_ = false;
+};
+
+}  // namespace dolsim::cli

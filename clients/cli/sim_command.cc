@@ -1,0 +1,133 @@
+// dolsim sim SPEC.json --db FILE [--threads N] [--instances K] [--json]
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include "commands.h"
+#include "dolsim/runner/local_runner.h"
+#include "dolsim/spec/spec_json.h"
+#include "dolsim/spec/validate.h"
+#include "dolsim/storage/database.h"
+#include "dolsim/summary/experiment_summary.h"
+#include "progress.h"
+
+namespace dolsim::cli {
+namespace {
+
+struct SimOptions {
+  std::string spec_path;
+  std::string db_path = "dolsim.db";
+  int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  int instances = 0;  // 0: the spec's
+  bool json = false;
+};
+
+bool ReadFile(const std::string& path, std::string* out) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return false;
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  *out = ss.str();
+  return !in.bad();
+}
+
+void PrintTable(const dolsim::v1::ExperimentSummary& s) {
+  std::printf("%-15s %-9s %5s %8s %5s %12s %10s %9s %8s %9s %7s\n", "policy", "robot", "G", "D",
+              "runs", "median_nu", "median_ret", "rel_perf", "forager", "undecided", "loafer");
+  for (const auto& g : s.groups()) {
+    std::printf("%-15s %-9s %5d %8.4f %5d %12.6f %10.1f %9.3f %8.3f %9.3f %7.3f\n",
+                g.policy().c_str(), g.robot().c_str(), g.group_size(), g.density(), g.runs(),
+                g.median_efficiency(), g.median_performance(), g.median_relative_performance(),
+                g.forager_fraction(), g.undecided_fraction(), g.loafer_fraction());
+    for (const auto& b : g.by_speed_factor()) {
+      std::printf("    speed factor %.2f: forager fraction %.3f (%d robots)\n", b.speed_factor(),
+                  b.forager_fraction(), b.robots());
+    }
+  }
+}
+
+int RunSim(const SimOptions& o) {
+  std::string text;
+  if (!ReadFile(o.spec_path, &text)) {
+    std::fprintf(stderr, "dolsim sim: cannot read spec file '%s'\n", o.spec_path.c_str());
+    return kExitBadInput;
+  }
+  absl::StatusOr<dolsim::v1::ExperimentSpec> spec = spec::ParseSpecJson(text);
+  absl::Status valid = spec.ok() ? spec::ValidateSpec(*spec) : spec.status();
+  if (!valid.ok()) {
+    std::fprintf(stderr, "dolsim sim: invalid spec '%s': %s\n", o.spec_path.c_str(),
+                 std::string(valid.message()).c_str());
+    return kExitBadInput;
+  }
+  if (!spec->has_foraging()) {
+    std::fprintf(stderr, "dolsim sim: spec '%s': only foraging experiments run locally yet\n",
+                 o.spec_path.c_str());
+    return kExitBadInput;
+  }
+  // Only now touch the database: a bad spec leaves it as it was.
+  absl::StatusOr<std::unique_ptr<storage::Database>> db = storage::Database::Open(o.db_path);
+  absl::Status migrated = db.ok() ? (*db)->Migrate() : db.status();
+  if (!migrated.ok()) {
+    std::fprintf(stderr, "dolsim sim: database '%s': %s\n", o.db_path.c_str(),
+                 migrated.ToString().c_str());
+    return kExitFailure;
+  }
+  ProgressReporter progress;
+  runner::LocalRunOptions options;
+  options.threads = o.threads;
+  if (o.instances > 0) options.instances = o.instances;
+  options.on_progress = [&](const runner::Progress& p) {
+    char label[64];
+    std::snprintf(label, sizeof label, "%lld/%lld runs", static_cast<long long>(p.runs_done),
+                  static_cast<long long>(p.runs_total));
+    progress.Update(p.simulated_total_s > 0 ? p.simulated_s / p.simulated_total_s : 1.0, p.wall_s,
+                    label);
+  };
+  absl::StatusOr<runner::LocalRunReport> report =
+      runner::RunExperimentLocally(*spec, **db, options);
+  progress.Finish();
+  if (!report.ok()) {
+    std::fprintf(stderr, "dolsim sim: %s\n", report.status().ToString().c_str());
+    return kExitFailure;
+  }
+  absl::StatusOr<dolsim::v1::ExperimentSummary> summary =
+      summary::SummarizeExperiment(**db, report->experiment_id);
+  if (!summary.ok()) {
+    std::fprintf(stderr, "dolsim sim: %s\n", summary.status().ToString().c_str());
+    return kExitFailure;
+  }
+  summary->set_wall_seconds(report->wall_seconds);
+  if (o.json) {
+    std::printf("%s\n", summary::SummaryToJson(*summary).c_str());
+  } else {
+    std::printf("experiment %lld: %lld runs, %.0f simulated s in %.1f wall s (%.0fx real time)\n",
+                static_cast<long long>(report->experiment_id),
+                static_cast<long long>(report->runs), report->simulated_seconds,
+                report->wall_seconds, report->simulated_seconds / std::max(1e-9, report->wall_seconds));
+    PrintTable(*summary);
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+Command AddSimCommand(CLI::App& app) {
+  auto o = std::make_shared<SimOptions>();
+  CLI::App* sub = app.add_subcommand("sim", "Run an experiment spec locally into a SQLite file");
+  sub->add_option("spec", o->spec_path, "experiment spec (JSON, protobuf JSON mapping)")
+      ->required();
+  sub->add_option("--db", o->db_path, "SQLite database file (created if missing)")
+      ->capture_default_str();
+  sub->add_option("--threads", o->threads, "worker threads (one ODE world per run)")
+      ->check(CLI::Range(1, 1024))
+      ->capture_default_str();
+  sub->add_option("--instances", o->instances,
+                  "override the spec's instance count (quick looks)")
+      ->check(CLI::Range(1, spec::kMaxInstances));
+  sub->add_flag("--json", o->json, "print the summary as one JSON object on stdout");
+  return {sub, [o] { return RunSim(*o); }};
+}
+
+}  // namespace dolsim::cli

@@ -1,0 +1,197 @@
+#include "dolsim/runner/local_runner.h"
+
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "dolsim/engine/foraging_run.h"
+#include "dolsim/spec/foraging_adapter.h"
+#include "dolsim/spec/run_plan.h"
+#include "dolsim/spec/spec_json.h"
+
+namespace dolsim::runner {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Collects one run's traces as storage rows.
+class CollectingSink : public foraging::RunSink {
+ public:
+  explicit CollectingSink(storage::RunOutput& out) : out_(out) {}
+  void OnPlChanges(std::span<const foraging::PlChange> changes) override {
+    for (const foraging::PlChange& c : changes) {
+      out_.pl_changes.push_back(storage::PlChangeRow{c.robot, c.t_s, 0, c.pl, c.tl_s});
+    }
+  }
+  void OnStateTransitions(std::span<const foraging::StateTransition> transitions) override {
+    for (const foraging::StateTransition& t : transitions) {
+      out_.transitions.push_back(storage::TransitionRow{t.robot, 0, t.t_s,
+                                                        static_cast<int32_t>(t.from),
+                                                        static_cast<int32_t>(t.to)});
+    }
+  }
+
+ private:
+  storage::RunOutput& out_;
+};
+
+storage::RobotClass ToStorage(foraging::RobotClass c) {
+  switch (c) {
+    case foraging::RobotClass::kForager: return storage::RobotClass::kForager;
+    case foraging::RobotClass::kUndecided: return storage::RobotClass::kUndecided;
+    case foraging::RobotClass::kLoafer: return storage::RobotClass::kLoafer;
+  }
+  return storage::RobotClass::kUndecided;
+}
+
+struct Finished {
+  size_t plan = 0;
+  storage::RunOutput output;
+  bool cancelled = false;
+};
+
+}  // namespace
+
+absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::ExperimentSpec& input,
+                                                    storage::Database& db,
+                                                    const LocalRunOptions& options) {
+  dolsim::v1::ExperimentSpec spec = input;
+  if (options.instances) spec.set_instances(*options.instances);
+  const std::vector<spec::RunPlan> plans = spec::ExpandRuns(spec);
+
+  storage::NewExperiment experiment;
+  experiment.name = spec.name();
+  experiment.kind = "foraging";
+  experiment.spec_json = spec::CanonicalSpecJson(spec);
+  experiment.seed = spec.seed();
+  std::vector<storage::RunRow> rows;
+  rows.reserve(plans.size());
+  for (const spec::RunPlan& p : plans) {
+    storage::RunRow r;
+    r.run_index = p.run_index;
+    r.policy = p.policy_name;
+    r.robot_kind = p.robot_name;
+    r.fidelity = p.fidelity_name;
+    r.group_size = p.group_size;
+    r.density = p.density;
+    r.instance = p.instance;
+    r.speed_factors = p.speed_factors;
+    r.run_seed = p.run_seed;
+    r.instance_seed = p.instance_seed;
+    rows.push_back(std::move(r));
+  }
+  absl::StatusOr<int64_t> experiment_id = db.CreateExperiment(experiment, rows);
+  if (!experiment_id.ok()) return experiment_id.status();
+  if (absl::Status s = db.SetExperimentState(*experiment_id, storage::RunState::kRunning); !s.ok()) {
+    return s;
+  }
+
+  const auto start = Clock::now();
+  const int threads = std::max(1, options.threads);
+  std::atomic<size_t> next{0};
+  std::mutex mu;
+  std::condition_variable ready;
+  std::deque<Finished> done;  // guarded by mu
+  std::vector<std::atomic<double>> in_flight(static_cast<size_t>(threads));
+  for (auto& f : in_flight) f.store(0);
+
+  foraging::EngineGlobalInit();
+  std::vector<std::thread> workers;
+  for (int w = 0; w < threads; ++w) {
+    workers.emplace_back([&, w] {
+      foraging::EngineThreadInit();
+      for (size_t i = next.fetch_add(1); i < plans.size(); i = next.fetch_add(1)) {
+        Finished f;
+        f.plan = i;
+        const foraging::ForagingRunConfig config = spec::ToForagingRunConfig(spec, plans[i]);
+        CollectingSink sink(f.output);
+        foraging::RunControl control{options.cancel, &in_flight[static_cast<size_t>(w)]};
+        const auto t0 = Clock::now();
+        const foraging::RunResult r = foraging::RunForaging(config, &sink, control);
+        f.output.wall_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+        in_flight[static_cast<size_t>(w)].store(0);
+        f.cancelled = r.cancelled;
+        storage::RunResultRow& out = f.output.result;
+        out.prey_appeared = r.prey_appeared;
+        out.prey_retrieved = r.prey_retrieved;
+        out.group_duty_time_s = r.group_duty_time_s;
+        out.efficiency = r.efficiency;
+        out.simulated_s = r.simulated_s;
+        for (const foraging::RobotResult& rr : r.robots) {
+          out.robots.push_back(storage::RobotResultRow{rr.robot, rr.speed_factor, rr.retrieved,
+                                                       rr.failures, rr.duty_time_s, rr.final_pl,
+                                                       rr.final_mean_rest_s,
+                                                       ToStorage(rr.final_class)});
+        }
+        {
+          std::lock_guard<std::mutex> lock(mu);
+          done.push_back(std::move(f));
+        }
+        ready.notify_one();
+      }
+      foraging::EngineThreadCleanup();
+    });
+  }
+
+  // The writer: this thread stores finished runs and reports progress.
+  LocalRunReport report;
+  report.experiment_id = *experiment_id;
+  const double total_sim = spec.foraging().duration_s() * static_cast<double>(plans.size());
+  double finished_sim = 0;
+  absl::Status status;
+  size_t stored = 0;
+  auto last_progress = Clock::now() - std::chrono::hours(1);
+  while (stored < plans.size()) {
+    std::deque<Finished> batch;
+    {
+      std::unique_lock<std::mutex> lock(mu);
+      ready.wait_for(lock, std::chrono::duration<double>(options.progress_interval_s),
+                     [&] { return !done.empty(); });
+      batch.swap(done);
+    }
+    for (Finished& f : batch) {
+      ++stored;
+      const int64_t run_id = rows[f.plan].id;
+      if (f.cancelled) {
+        report.cancelled = true;
+        if (status.ok()) status = db.SetRunState(run_id, storage::RunState::kCancelled);
+        continue;
+      }
+      finished_sim += f.output.result.simulated_s;
+      if (status.ok()) status = db.StoreRunOutput(run_id, f.output);
+    }
+    if (options.on_progress) {
+      const auto now = Clock::now();
+      if (stored == plans.size() ||
+          std::chrono::duration<double>(now - last_progress).count() >= options.progress_interval_s) {
+        last_progress = now;
+        Progress p;
+        p.runs_done = static_cast<int64_t>(stored);
+        p.runs_total = static_cast<int64_t>(plans.size());
+        p.simulated_s = finished_sim;
+        for (auto& f : in_flight) p.simulated_s += f.load(std::memory_order_relaxed);
+        p.simulated_total_s = total_sim;
+        p.wall_s = std::chrono::duration<double>(now - start).count();
+        options.on_progress(p);
+      }
+    }
+  }
+  for (std::thread& t : workers) t.join();
+  if (!status.ok()) return status;
+  report.runs = static_cast<int64_t>(plans.size());
+  report.wall_seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  report.simulated_seconds = finished_sim;
+  if (absl::Status s = db.SetExperimentState(
+          *experiment_id, report.cancelled ? storage::RunState::kCancelled
+                                           : storage::RunState::kSucceeded);
+      !s.ok()) {
+    return s;
+  }
+  return report;
+}
+
+}  // namespace dolsim::runner

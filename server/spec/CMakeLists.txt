@@ -1,0 +1,12 @@
+# dolsim_spec: the experiment spec's JSON loading, validation, expansion into runs, and the one
+# adapter from protobuf to engine config structs. No gRPC, no SQLite.
+add_library(dolsim_spec STATIC
+  foraging_adapter.cc
+  run_plan.cc
+  spec_json.cc
+  validate.cc)
+target_include_directories(dolsim_spec PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
+                                       PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(dolsim_spec
+  PUBLIC dolsim_proto dolsim_engine absl::status absl::statusor
+  PRIVATE absl::strings dolsim_warnings)

@@ -1,0 +1,174 @@
+#include "dolsim/spec/foraging_adapter.h"
+
+#include <cassert>
+
+namespace dolsim::spec {
+
+using dolsim::foraging::Fidelity;
+using dolsim::foraging::PolicyKind;
+using dolsim::foraging::RobotKind;
+
+// Copies optional field `field` of the overrides message `from` into the same-named member of the
+// engine struct `to` when the spec sets it. spec.proto names override fields after the engine's.
+#define DOLSIM_APPLY(from, to, field) \
+  if ((from).has_##field()) (to).field = (from).field()
+
+RobotKind ToRobotKind(dolsim::v1::RobotModel robot) {
+  switch (robot) {
+    case dolsim::v1::SBOT: return RobotKind::kSBot;
+    case dolsim::v1::MINDSBOT: return RobotKind::kMindSBot;
+    default: break;
+  }
+  assert(false && "robot model not validated");
+  return RobotKind::kSBot;
+}
+
+Fidelity ToFidelity(dolsim::v1::Physics physics) {
+  switch (physics) {
+    case dolsim::v1::PHYSICS_UNSPECIFIED:
+    case dolsim::v1::PLANAR: return Fidelity::kPlanar;
+    case dolsim::v1::WHEELED: return Fidelity::kWheeled;
+    default: break;
+  }
+  assert(false && "physics not validated");
+  return Fidelity::kPlanar;
+}
+
+PolicyKind ToPolicyKind(dolsim::v1::RestPolicy policy) {
+  switch (policy) {
+    case dolsim::v1::VARIABLE_DELTA: return PolicyKind::kVariableDelta;
+    case dolsim::v1::FIXED_DELTA: return PolicyKind::kFixedDelta;
+    case dolsim::v1::ALLIANCE: return PolicyKind::kAlliance;
+    case dolsim::v1::LI: return PolicyKind::kLi;
+    case dolsim::v1::ALWAYS_OUT: return PolicyKind::kAlwaysOut;
+    default: break;
+  }
+  assert(false && "policy not validated");
+  return PolicyKind::kVariableDelta;
+}
+
+namespace {
+
+void ApplyRobot(const dolsim::v1::RobotOverrides& o, dolsim::foraging::RobotModel& r) {
+  DOLSIM_APPLY(o, r, body_radius_m);
+  DOLSIM_APPLY(o, r, body_height_m);
+  DOLSIM_APPLY(o, r, body_mass_kg);
+  DOLSIM_APPLY(o, r, max_speed_mps);
+  DOLSIM_APPLY(o, r, wheel_base_m);
+  DOLSIM_APPLY(o, r, wheel_radius_m);
+  DOLSIM_APPLY(o, r, motor_force_n);
+  DOLSIM_APPLY(o, r, prey_sense_range_m);
+  DOLSIM_APPLY(o, r, prey_sense_half_angle_rad);
+  DOLSIM_APPLY(o, r, obstacles_by_contact);
+  DOLSIM_APPLY(o, r, proximity_range_m);
+  DOLSIM_APPLY(o, r, proximity_front_half_angle_rad);
+  DOLSIM_APPLY(o, r, grip_distance_m);
+  DOLSIM_APPLY(o, r, grip_half_angle_rad);
+  DOLSIM_APPLY(o, r, gripper_delay_s);
+  DOLSIM_APPLY(o, r, deposit_time_s);
+  DOLSIM_APPLY(o, r, search_timeout_s);
+  DOLSIM_APPLY(o, r, scan_rate_per_s);
+  DOLSIM_APPLY(o, r, turn_speed_fraction);
+  DOLSIM_APPLY(o, r, avoid_backoff_s);
+  DOLSIM_APPLY(o, r, avoid_turn_min_rad);
+  DOLSIM_APPLY(o, r, avoid_turn_max_rad);
+  DOLSIM_APPLY(o, r, wheel_noise_rel_sd);
+  DOLSIM_APPLY(o, r, range_noise_sd_m);
+  DOLSIM_APPLY(o, r, bearing_noise_sd_rad);
+  DOLSIM_APPLY(o, r, light_noise_rel_sd);
+}
+
+void ApplyArena(const dolsim::v1::ArenaOverrides& o, dolsim::foraging::ArenaParams& a) {
+  DOLSIM_APPLY(o, a, radius_m);
+  DOLSIM_APPLY(o, a, nest_radius_m);
+  DOLSIM_APPLY(o, a, prey_min_r_m);
+  DOLSIM_APPLY(o, a, prey_max_r_m);
+  DOLSIM_APPLY(o, a, prey_radius_m);
+  DOLSIM_APPLY(o, a, prey_height_m);
+  DOLSIM_APPLY(o, a, prey_mass_kg);
+  DOLSIM_APPLY(o, a, prey_friction_mu);
+  DOLSIM_APPLY(o, a, wall_friction_mu);
+  DOLSIM_APPLY(o, a, robot_friction_mu);
+}
+
+void ApplyPolicies(const dolsim::v1::PolicyOverrides& o, dolsim::foraging::PolicyParams& p) {
+  const auto& vd = o.variable_delta();
+  DOLSIM_APPLY(vd, p.variable_delta, delta);
+  DOLSIM_APPLY(vd, p.variable_delta, p_min);
+  DOLSIM_APPLY(vd, p.variable_delta, p_max);
+  DOLSIM_APPLY(vd, p.variable_delta, p_init);
+
+  const auto& fd = o.fixed_delta();
+  DOLSIM_APPLY(fd, p.fixed_delta, delta_plus);
+  DOLSIM_APPLY(fd, p.fixed_delta, delta_minus);
+  DOLSIM_APPLY(fd, p.fixed_delta, p_min);
+  DOLSIM_APPLY(fd, p.fixed_delta, p_max);
+  DOLSIM_APPLY(fd, p.fixed_delta, p_init);
+
+  const auto& al = o.alliance();
+  DOLSIM_APPLY(al, p.alliance, theta);
+  DOLSIM_APPLY(al, p.alliance, m0_fraction);
+  DOLSIM_APPLY(al, p.alliance, t_max_s);
+  DOLSIM_APPLY(al, p.alliance, min_delay_s);
+  DOLSIM_APPLY(al, p.alliance, max_delay_s);
+  DOLSIM_APPLY(al, p.alliance, low_s);
+  DOLSIM_APPLY(al, p.alliance, high_s);
+
+  const auto& li = o.li();
+  DOLSIM_APPLY(li, p.li, t_init_s);
+  DOLSIM_APPLY(li, p.li, t_min_s);
+  DOLSIM_APPLY(li, p.li, t_max_s);
+  DOLSIM_APPLY(li, p.li, e);
+  DOLSIM_APPLY(li, p.li, f);
+  DOLSIM_APPLY(li, p.li, u);
+  DOLSIM_APPLY(li, p.li, v);
+  DOLSIM_APPLY(li, p.li, offset_plus_init);
+  DOLSIM_APPLY(li, p.li, offset_plus_min);
+  DOLSIM_APPLY(li, p.li, offset_plus_max);
+  DOLSIM_APPLY(li, p.li, offset_minus_init);
+  DOLSIM_APPLY(li, p.li, offset_minus_min);
+  DOLSIM_APPLY(li, p.li, offset_minus_max);
+  DOLSIM_APPLY(li, p.li, factor_plus_init);
+  DOLSIM_APPLY(li, p.li, factor_plus_min);
+  DOLSIM_APPLY(li, p.li, factor_plus_max);
+  DOLSIM_APPLY(li, p.li, factor_minus_init);
+  DOLSIM_APPLY(li, p.li, factor_minus_min);
+  DOLSIM_APPLY(li, p.li, factor_minus_max);
+}
+
+}  // namespace
+
+dolsim::foraging::ForagingRunConfig ToForagingRunConfig(const dolsim::v1::ExperimentSpec& spec,
+                                                        const RunPlan& plan) {
+  assert(spec.has_foraging());
+  const dolsim::v1::ForagingSpec& f = spec.foraging();
+  dolsim::foraging::ForagingRunConfig config;
+
+  config.robot = dolsim::foraging::DefaultRobotModel(ToRobotKind(plan.robot));
+  ApplyRobot(f.robot_overrides(), config.robot);
+  config.fidelity = ToFidelity(plan.physics);
+  ApplyArena(f.arena_overrides(), config.arena);
+  config.policy.kind = ToPolicyKind(plan.policy);
+  ApplyPolicies(f.policy_overrides(), config.policy);
+  DOLSIM_APPLY(f.class_thresholds(), config.thresholds, forager_pl);
+  DOLSIM_APPLY(f.class_thresholds(), config.thresholds, loafer_pl);
+
+  config.group_size = plan.group_size;
+  config.speed_factors = plan.speed_factors;
+  config.density = plan.density;
+  config.density_changes.clear();
+  for (const dolsim::v1::DensityChange& c : f.density_changes()) {
+    config.density_changes.push_back({.at_s = c.at_s(), .density = c.density()});
+  }
+  config.duration_s = f.duration_s();
+  DOLSIM_APPLY(f.timing(), config, control_step_s);
+  DOLSIM_APPLY(f.timing(), config, physics_step_s);
+  DOLSIM_APPLY(f.timing(), config, solver_iterations);
+  config.instance_seed = plan.instance_seed;
+  config.run_seed = plan.run_seed;
+  return config;
+}
+
+#undef DOLSIM_APPLY
+
+}  // namespace dolsim::spec

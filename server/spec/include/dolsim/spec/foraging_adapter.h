@@ -1,0 +1,22 @@
+// The one adapter from the protobuf spec to the engine's config structs: the engine never sees
+// protobuf.
+#pragma once
+
+#include "dolsim/engine/foraging_config.h"
+#include "dolsim/spec/run_plan.h"
+#include "dolsim/v1/spec.pb.h"
+
+namespace dolsim::spec {
+
+// The engine config of one run: DefaultRobotModel(spec robot) and the struct defaults, with every
+// override the spec sets applied, then the run's factor values and seeds from `plan`.
+// REQUIRES: ValidateSpec(spec).ok(); plan comes from ExpandRuns(spec, ...).
+dolsim::foraging::ForagingRunConfig ToForagingRunConfig(const dolsim::v1::ExperimentSpec& spec,
+                                                        const RunPlan& plan);
+
+// Enum mappings (REQUIRES: a valid, specified value; PHYSICS_UNSPECIFIED maps to kPlanar).
+dolsim::foraging::RobotKind ToRobotKind(dolsim::v1::RobotModel robot);
+dolsim::foraging::Fidelity ToFidelity(dolsim::v1::Physics physics);
+dolsim::foraging::PolicyKind ToPolicyKind(dolsim::v1::RestPolicy policy);
+
+}  // namespace dolsim::spec

@@ -1,0 +1,28 @@
+// Validation of an experiment spec, once, at the edge: everything the engine asserts is checked
+// here first, so a bad spec is refused before anything runs or is written.
+#pragma once
+
+#include <cstdint>
+
+#include "absl/status/status.h"
+#include "dolsim/v1/spec.pb.h"
+
+namespace dolsim::spec {
+
+// Limits that are not physics: they keep an experiment to a size one machine can store.
+inline constexpr int kMaxInstances = 100000;
+inline constexpr int kMaxGroupSize = 20;          // robots that fit in the nest (N_T = 0.30 m)
+inline constexpr double kMaxDurationS = 1e6;
+inline constexpr int kMaxSpeedFactorPool = 20;
+inline constexpr int64_t kMaxRuns = 1000000;      // runs one spec may expand into
+inline constexpr int kMaxNameBytes = 256;
+
+// OK, or InvalidArgument listing every problem found, joined by "; ". Each names the field path in
+// JSON spelling, the value and what is allowed, e.g.
+//   foraging.densities[1]: -0.01 is out of range; allowed [0, 1]
+// Cross-field checks (P_min <= P_init <= P_max, ...) use the engine default for a field that is
+// not set and mark it "(default)". Overrides are range-checked whatever policies are listed; the
+// cross-field checks of a policy's constants run only when the policy is listed.
+absl::Status ValidateSpec(const dolsim::v1::ExperimentSpec& spec);
+
+}  // namespace dolsim::spec

@@ -1,0 +1,107 @@
+#include "dolsim/spec/run_plan.h"
+
+#include <bit>
+#include <cassert>
+#include <cstdint>
+
+#include "dolsim/engine/random.h"
+
+namespace dolsim::spec {
+namespace {
+
+// Every k-subset of {0, ..., n-1} as sorted positions, in lexicographic order.
+std::vector<std::vector<int>> Combinations(int n, int k) {
+  std::vector<std::vector<int>> out;
+  std::vector<int> c(k);
+  for (int i = 0; i < k; ++i) c[i] = i;
+  while (true) {
+    out.push_back(c);
+    int i = k - 1;
+    while (i >= 0 && c[i] == n - k + i) --i;
+    if (i < 0) break;
+    ++c[i];
+    for (int j = i + 1; j < k; ++j) c[j] = c[j - 1] + 1;
+  }
+  return out;
+}
+
+// Identifies a speed group by its robots' pool positions, not by its index among the groups.
+uint64_t SpeedGroupKey(const std::vector<int>& pool_indices) {
+  uint64_t key = 0x73706565642D6770ull;  // "speed-gp"
+  for (int i : pool_indices) key = MixSeed({key, static_cast<uint64_t>(i)});
+  return key;
+}
+
+uint64_t DensityBits(double density) {
+  return std::bit_cast<uint64_t>(density + 0.0);  // + 0.0 folds -0.0 into +0.0
+}
+
+}  // namespace
+
+std::vector<RunPlan> ExpandRuns(const dolsim::v1::ExperimentSpec& spec,
+                                std::optional<int> instances_override) {
+  assert(spec.has_foraging());
+  const dolsim::v1::ForagingSpec& f = spec.foraging();
+  const int instances = instances_override.value_or(spec.instances());
+  assert(instances >= 1);
+
+  const dolsim::v1::Physics physics =
+      f.physics() == dolsim::v1::PHYSICS_UNSPECIFIED ? dolsim::v1::PLANAR : f.physics();
+  const std::string robot_name = dolsim::v1::RobotModel_Name(f.robot());
+  const std::string fidelity_name = dolsim::v1::Physics_Name(physics);
+
+  // One "speed group" without a pool: all robots at factor 1, key 0.
+  struct SpeedGroup {
+    int index;
+    std::vector<int> pool_indices;
+    std::vector<double> factors;
+    uint64_t key;
+  };
+
+  std::vector<RunPlan> runs;
+  for (const int group_size : f.group_sizes()) {
+    std::vector<SpeedGroup> groups;
+    if (f.speed_factor_pool().empty()) {
+      groups.push_back({-1, {}, {}, 0});
+    } else {
+      const std::vector<std::vector<int>> combinations =
+          Combinations(f.speed_factor_pool_size(), group_size);
+      for (size_t g = 0; g < combinations.size(); ++g) {
+        SpeedGroup group{static_cast<int>(g), combinations[g], {}, SpeedGroupKey(combinations[g])};
+        for (int i : group.pool_indices) group.factors.push_back(f.speed_factor_pool(i));
+        groups.push_back(std::move(group));
+      }
+    }
+    for (const SpeedGroup& group : groups) {
+      for (const double density : f.densities()) {
+        for (const int policy : f.policies()) {
+          for (int k = 0; k < instances; ++k) {
+            RunPlan run;
+            run.run_index = static_cast<int>(runs.size());
+            run.robot = f.robot();
+            run.physics = physics;
+            run.policy = static_cast<dolsim::v1::RestPolicy>(policy);
+            run.robot_name = robot_name;
+            run.fidelity_name = fidelity_name;
+            run.policy_name = dolsim::v1::RestPolicy_Name(run.policy);
+            run.group_size = group_size;
+            run.density = density;
+            run.instance = k;
+            run.speed_group = group.index;
+            run.speed_pool_indices = group.pool_indices;
+            run.speed_factors = group.factors;
+            const uint64_t uk = static_cast<uint64_t>(k);
+            run.instance_seed = MixSeed({spec.seed(), uk, kInstanceSeedTag});
+            run.run_seed = MixSeed({spec.seed(), uk, static_cast<uint64_t>(policy),
+                                    static_cast<uint64_t>(group_size), DensityBits(density),
+                                    group.key, kRunSeedTag});
+            runs.push_back(std::move(run));
+          }
+        }
+      }
+    }
+  }
+  return runs;
+}
+
+}  // namespace dolsim::spec

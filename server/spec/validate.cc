@@ -1,0 +1,603 @@
+#include "dolsim/spec/validate.h"
+
+#include <cassert>
+#include <charconv>
+#include <cmath>
+#include <initializer_list>
+#include <limits>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "dolsim/engine/foraging_config.h"
+#include "dolsim/spec/foraging_adapter.h"
+#include "google/protobuf/descriptor.h"
+#include "google/protobuf/message.h"
+#include "google/protobuf/repeated_field.h"
+
+namespace dolsim::spec {
+namespace {
+
+using dolsim::v1::ForagingSpec;
+using google::protobuf::FieldDescriptor;
+using google::protobuf::Message;
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// A closed, open or half-open interval of allowed values.
+struct Range {
+  double lo, hi;
+  bool lo_open, hi_open;
+  static constexpr Range Closed(double lo, double hi) { return {lo, hi, false, false}; }
+  static constexpr Range Open(double lo, double hi) { return {lo, hi, true, true}; }
+  static constexpr Range OpenClosed(double lo, double hi) { return {lo, hi, true, false}; }
+  static constexpr Range ClosedOpen(double lo, double hi) { return {lo, hi, false, true}; }
+  bool Contains(double v) const {  // false for NaN
+    return (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
+  }
+  std::string ToString() const;
+};
+
+// Whole numbers without exponent or decimals, others in their shortest round-trip form.
+std::string FormatNumber(double v) {
+  if (std::isnan(v)) return "NaN";
+  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+  if (v == std::trunc(v) && std::abs(v) < 1e15) return absl::StrCat(static_cast<int64_t>(v));
+  char buf[32];
+  const auto result = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, result.ptr);
+}
+
+std::string Range::ToString() const {
+  return absl::StrCat(lo_open ? "(" : "[", FormatNumber(lo), ", ", FormatNumber(hi),
+                      hi_open ? ")" : "]");
+}
+
+// At most this many problems are listed; the rest are counted.
+constexpr size_t kMaxListedErrors = 20;
+
+class Errors {
+ public:
+  void Add(std::string error) { errors_.push_back(std::move(error)); }
+  size_t size() const { return errors_.size(); }
+  absl::Status ToStatus() const {
+    if (errors_.empty()) return absl::OkStatus();
+    std::string message;
+    if (errors_.size() <= kMaxListedErrors) {
+      message = absl::StrJoin(errors_, "; ");
+    } else {
+      message = absl::StrCat(
+          absl::StrJoin(std::span(errors_).first(kMaxListedErrors), "; "), "; and ",
+          errors_.size() - kMaxListedErrors, " more");
+    }
+    return absl::InvalidArgumentError(message);
+  }
+
+ private:
+  std::vector<std::string> errors_;
+};
+
+std::string Index(const std::string& path, int i) { return absl::StrCat(path, "[", i, "]"); }
+
+// "allowed" for an enum: its names without the *_UNSPECIFIED zero value.
+std::string AllowedNames(const google::protobuf::EnumDescriptor& type) {
+  std::vector<std::string> names;
+  for (int i = 0; i < type.value_count(); ++i) {
+    if (type.value(i)->number() != 0) names.push_back(type.value(i)->name());
+  }
+  return absl::StrJoin(names, ", ");
+}
+
+// What a zero (*_UNSPECIFIED) enum value means where it is found.
+enum class ZeroValue { kAllowed, kMissing, kRefused };
+
+// An enum field holds a known value (JSON may give any number), and zero only if allowed.
+void CheckEnum(Errors& errors, const std::string& path, int value,
+               const google::protobuf::EnumDescriptor& type, ZeroValue zero) {
+  const google::protobuf::EnumValueDescriptor* v = type.FindValueByNumber(value);
+  if (v == nullptr) {
+    errors.Add(absl::StrCat(path, ": ", value, " is not a ", type.name(), "; allowed ",
+                            AllowedNames(type)));
+  } else if (value == 0 && zero == ZeroValue::kMissing) {
+    errors.Add(absl::StrCat(path, ": missing; allowed ", AllowedNames(type)));
+  } else if (value == 0 && zero == ZeroValue::kRefused) {
+    errors.Add(absl::StrCat(path, ": ", v->name(), " is not allowed; allowed ",
+                            AllowedNames(type)));
+  }
+}
+
+void CheckRange(Errors& errors, const std::string& path, double value, const Range& range) {
+  if (!range.Contains(value)) {
+    errors.Add(absl::StrCat(path, ": ", FormatNumber(value), " is out of range; allowed ",
+                            range.ToString()));
+  }
+}
+
+// Duplicates in a factor list: each later copy is named with its first occurrence.
+template <typename T>
+void CheckNoDuplicates(Errors& errors, const std::string& path,
+                       const google::protobuf::RepeatedField<T>& values) {
+  for (int i = 1; i < values.size(); ++i) {
+    for (int j = 0; j < i; ++j) {
+      if (values[i] == values[j]) {
+        errors.Add(absl::StrCat(Index(path, i), ": ", FormatNumber(static_cast<double>(values[i])),
+                                " duplicates ", Index(path, j)));
+        break;
+      }
+    }
+  }
+}
+
+// ---- Override messages: a range per field, by proto field name, checked by reflection. ----
+
+struct FieldRange {
+  std::string_view field;  // proto field name
+  Range range;
+};
+
+// Every set scalar field of `message` against its range. Bool fields have none. A numeric field
+// missing from `ranges` is reported, so a field added to spec.proto without a range fails the
+// tests (every field is exercised there) instead of passing unchecked.
+void CheckOverrideRanges(Errors& errors, const Message& message,
+                         std::span<const FieldRange> ranges, const std::string& path) {
+  const google::protobuf::Descriptor& type = *message.GetDescriptor();
+  const google::protobuf::Reflection& reflection = *message.GetReflection();
+  for (int i = 0; i < type.field_count(); ++i) {
+    const FieldDescriptor& field = *type.field(i);
+    if (field.cpp_type() == FieldDescriptor::CPPTYPE_BOOL) continue;  // any value is allowed
+    if (!reflection.HasField(message, &field)) continue;
+    const std::string field_path = absl::StrCat(path, ".", field.json_name());
+    double value = 0;
+    switch (field.cpp_type()) {
+      case FieldDescriptor::CPPTYPE_DOUBLE:
+        value = reflection.GetDouble(message, &field);
+        break;
+      case FieldDescriptor::CPPTYPE_INT32:
+        value = reflection.GetInt32(message, &field);
+        break;
+      default:
+        errors.Add(absl::StrCat(field_path, ": internal error: unsupported field type"));
+        continue;
+    }
+    const FieldRange* range = nullptr;
+    for (const FieldRange& r : ranges) {
+      if (r.field == field.name()) range = &r;
+    }
+    if (range == nullptr) {
+      errors.Add(absl::StrCat(field_path, ": internal error: no allowed range defined"));
+      continue;
+    }
+    CheckRange(errors, field_path, value, range->range);
+  }
+}
+
+constexpr Range kProbability = Range::Closed(0, 1);
+constexpr Range kPositiveTime = Range::OpenClosed(0, 1e6);
+
+constexpr FieldRange kVariableDeltaRanges[] = {
+    {"delta", kProbability}, {"p_min", kProbability}, {"p_max", kProbability},
+    {"p_init", kProbability}};
+constexpr FieldRange kFixedDeltaRanges[] = {
+    {"delta_plus", kProbability}, {"delta_minus", kProbability}, {"p_min", kProbability},
+    {"p_max", kProbability},      {"p_init", kProbability}};
+constexpr FieldRange kAllianceRanges[] = {
+    {"theta", Range::OpenClosed(0, 1e6)},   {"m0_fraction", kProbability},
+    {"t_max_s", kPositiveTime},             {"min_delay_s", kPositiveTime},
+    {"max_delay_s", Range::Closed(0, 1e6)}, {"low_s", Range::OpenClosed(-kInf, 1e6)},
+    {"high_s", Range::OpenClosed(-kInf, 1e6)}};
+constexpr Range kLiOffsetPlus = Range::OpenClosed(0, 1e6);
+constexpr Range kLiOffsetMinus = Range::ClosedOpen(-1e6, 0);
+constexpr Range kLiFactorPlus = Range::Closed(1, 100);
+constexpr Range kLiFactorMinus = Range::OpenClosed(0, 1);
+constexpr FieldRange kLiRanges[] = {
+    {"t_init_s", kPositiveTime},
+    {"t_min_s", kPositiveTime},
+    {"t_max_s", kPositiveTime},
+    {"e", Range::Closed(1, 100)},
+    {"f", Range::Closed(0, 100)},
+    {"u", Range::Closed(1, 100)},
+    {"v", Range::Closed(0, 1)},
+    {"offset_plus_init", kLiOffsetPlus},
+    {"offset_plus_min", kLiOffsetPlus},
+    {"offset_plus_max", kLiOffsetPlus},
+    {"offset_minus_init", kLiOffsetMinus},
+    {"offset_minus_min", kLiOffsetMinus},
+    {"offset_minus_max", kLiOffsetMinus},
+    {"factor_plus_init", kLiFactorPlus},
+    {"factor_plus_min", kLiFactorPlus},
+    {"factor_plus_max", kLiFactorPlus},
+    {"factor_minus_init", kLiFactorMinus},
+    {"factor_minus_min", kLiFactorMinus},
+    {"factor_minus_max", kLiFactorMinus}};
+constexpr double kPi = 3.14159265358979323846;
+constexpr Range kHalfAngle = Range::Closed(0, kPi);
+constexpr Range kRelativeSd = Range::Closed(0, 1);
+constexpr FieldRange kRobotRanges[] = {
+    {"body_radius_m", Range::OpenClosed(0, 0.25)},
+    {"body_height_m", Range::OpenClosed(0, 1)},
+    {"body_mass_kg", Range::OpenClosed(0, 100)},
+    {"max_speed_mps", Range::OpenClosed(0, 2)},
+    {"wheel_base_m", Range::OpenClosed(0, 0.5)},
+    {"wheel_radius_m", Range::OpenClosed(0, 0.25)},
+    {"motor_force_n", Range::OpenClosed(0, 1000)},
+    {"prey_sense_range_m", Range::Closed(0, 3)},
+    {"prey_sense_half_angle_rad", kHalfAngle},
+    {"proximity_range_m", Range::Closed(0, 1)},
+    {"proximity_front_half_angle_rad", kHalfAngle},
+    {"grip_distance_m", Range::Closed(0, 0.5)},
+    {"grip_half_angle_rad", kHalfAngle},
+    {"gripper_delay_s", Range::Closed(0, 60)},
+    {"deposit_time_s", Range::Closed(0, 60)},
+    {"search_timeout_s", Range::OpenClosed(0, 1e5)},
+    {"scan_rate_per_s", Range::Closed(0, 10)},
+    {"turn_speed_fraction", Range::OpenClosed(0, 1)},
+    {"avoid_backoff_s", Range::Closed(0, 60)},
+    {"avoid_turn_min_rad", Range::Closed(0, 2 * kPi)},
+    {"avoid_turn_max_rad", Range::Closed(0, 2 * kPi)},
+    {"wheel_noise_rel_sd", kRelativeSd},
+    {"range_noise_sd_m", Range::Closed(0, 1)},
+    {"bearing_noise_sd_rad", Range::Closed(0, kPi)},
+    {"light_noise_rel_sd", kRelativeSd}};
+constexpr Range kFriction = Range::Closed(0, 10);
+constexpr FieldRange kArenaRanges[] = {
+    {"radius_m", Range::OpenClosed(0, 50)},      {"nest_radius_m", Range::OpenClosed(0, 50)},
+    {"prey_min_r_m", Range::Closed(0, 50)},      {"prey_max_r_m", Range::Closed(0, 50)},
+    {"prey_radius_m", Range::OpenClosed(0, 1)},  {"prey_height_m", Range::OpenClosed(0, 1)},
+    {"prey_mass_kg", Range::OpenClosed(0, 100)}, {"prey_friction_mu", kFriction},
+    {"wall_friction_mu", kFriction},             {"robot_friction_mu", kFriction}};
+constexpr FieldRange kClassThresholdRanges[] = {{"forager_pl", kProbability},
+                                                {"loafer_pl", kProbability}};
+constexpr FieldRange kTimingRanges[] = {{"control_step_s", Range::OpenClosed(0, 10)},
+                                        {"physics_step_s", Range::OpenClosed(0, 1)},
+                                        {"solver_iterations", Range::Closed(1, 1000)}};
+
+// One step of a cross-field check: a field's effective value (override, or engine default).
+struct Effective {
+  std::string name;  // JSON name
+  double value;
+  bool is_default;
+  std::string ToString() const {
+    return absl::StrCat(name, " ", FormatNumber(value), is_default ? " (default)" : "");
+  }
+};
+
+// The effective value of optional scalar `field` of `overrides`, the default from `defaults`.
+#define DOLSIM_EFFECTIVE(overrides, defaults, field)                                     \
+  (Effective{(overrides).GetDescriptor()->FindFieldByName(#field)->json_name(),          \
+             (overrides).has_##field() ? static_cast<double>((overrides).field())        \
+                                       : static_cast<double>((defaults).field),          \
+             !(overrides).has_##field()})
+
+// Requires chain[0] <= chain[1] <= ... (or < when `strict`).
+void CheckOrdered(Errors& errors, const std::string& path, std::initializer_list<Effective> chain,
+                  bool strict = false) {
+  const Effective* prev = nullptr;
+  bool ok = true;
+  for (const Effective& e : chain) {
+    if (prev != nullptr && (strict ? !(prev->value < e.value) : !(prev->value <= e.value))) {
+      ok = false;
+    }
+    prev = &e;
+  }
+  if (ok) return;
+  std::vector<std::string> names, values;
+  for (const Effective& e : chain) {
+    names.push_back(e.name);
+    values.push_back(e.ToString());
+  }
+  errors.Add(absl::StrCat(path, ": requires ", absl::StrJoin(names, strict ? " < " : " <= "),
+                          "; got ", absl::StrJoin(values, ", ")));
+}
+
+// ---- The foraging task. ----
+
+// The engine's physics step when the spec sets none (ForagingRunConfig::physics_step_s == 0).
+double DefaultPhysicsStepS(dolsim::foraging::Fidelity fidelity) {
+  return fidelity == dolsim::foraging::Fidelity::kWheeled ? 0.01 : 0.02;
+}
+
+// C(n, k) as a double (exact for the sizes allowed here).
+double Binomial(int n, int k) {
+  double c = 1;
+  for (int i = 1; i <= k; ++i) c = c * (n - k + i) / i;
+  return std::round(c);
+}
+
+void ValidatePolicyOverrides(Errors& errors, const ForagingSpec& f,
+                             const dolsim::foraging::RobotModel* robot) {
+  const std::string base = "foraging.policyOverrides";
+  const dolsim::v1::PolicyOverrides& o = f.policy_overrides();
+  const auto listed = [&f](dolsim::v1::RestPolicy p) {
+    for (int v : f.policies()) {
+      if (v == p) return true;
+    }
+    return false;
+  };
+  const dolsim::foraging::PolicyParams defaults;
+
+  const std::string vd_path = base + ".variableDelta";
+  size_t before = errors.size();
+  CheckOverrideRanges(errors, o.variable_delta(), kVariableDeltaRanges, vd_path);
+  if (errors.size() == before && listed(dolsim::v1::VARIABLE_DELTA)) {
+    const auto& v = o.variable_delta();
+    const auto& d = defaults.variable_delta;
+    CheckOrdered(errors, vd_path,
+                 {DOLSIM_EFFECTIVE(v, d, p_min), DOLSIM_EFFECTIVE(v, d, p_init),
+                  DOLSIM_EFFECTIVE(v, d, p_max)});
+  }
+
+  const std::string fd_path = base + ".fixedDelta";
+  before = errors.size();
+  CheckOverrideRanges(errors, o.fixed_delta(), kFixedDeltaRanges, fd_path);
+  if (errors.size() == before && listed(dolsim::v1::FIXED_DELTA)) {
+    const auto& v = o.fixed_delta();
+    const auto& d = defaults.fixed_delta;
+    CheckOrdered(errors, fd_path,
+                 {DOLSIM_EFFECTIVE(v, d, p_min), DOLSIM_EFFECTIVE(v, d, p_init),
+                  DOLSIM_EFFECTIVE(v, d, p_max)});
+  }
+
+  const std::string al_path = base + ".alliance";
+  before = errors.size();
+  CheckOverrideRanges(errors, o.alliance(), kAllianceRanges, al_path);
+  if (errors.size() == before && listed(dolsim::v1::ALLIANCE) && robot != nullptr) {
+    // Eq. 5.4-5.5: scale_factor = (max_delay - min_delay) / (high - low); max_delay 0 = T_L,
+    // low < 0 = min_delay, high < 0 = max_delay.
+    const auto& v = o.alliance();
+    const auto& d = defaults.alliance;
+    const Effective min_delay = DOLSIM_EFFECTIVE(v, d, min_delay_s);
+    Effective max_delay = DOLSIM_EFFECTIVE(v, d, max_delay_s);
+    if (max_delay.value <= 0) {
+      max_delay.value = robot->search_timeout_s;
+      max_delay.name += " (= searchTimeoutS)";
+    }
+    Effective low = DOLSIM_EFFECTIVE(v, d, low_s);
+    if (low.value < 0) {
+      low.value = min_delay.value;
+      low.name += " (= minDelayS)";
+    }
+    Effective high = DOLSIM_EFFECTIVE(v, d, high_s);
+    if (high.value < 0) {
+      high.value = max_delay.value;
+      high.name += " (= maxDelayS)";
+    }
+    CheckOrdered(errors, al_path, {min_delay, max_delay});
+    CheckOrdered(errors, al_path, {low, high}, /*strict=*/true);
+  }
+
+  const std::string li_path = base + ".li";
+  before = errors.size();
+  CheckOverrideRanges(errors, o.li(), kLiRanges, li_path);
+  if (errors.size() == before && listed(dolsim::v1::LI)) {
+    const auto& v = o.li();
+    const auto& d = defaults.li;
+    CheckOrdered(errors, li_path,
+                 {DOLSIM_EFFECTIVE(v, d, t_min_s), DOLSIM_EFFECTIVE(v, d, t_init_s),
+                  DOLSIM_EFFECTIVE(v, d, t_max_s)});
+    CheckOrdered(errors, li_path,
+                 {DOLSIM_EFFECTIVE(v, d, offset_plus_min), DOLSIM_EFFECTIVE(v, d, offset_plus_init),
+                  DOLSIM_EFFECTIVE(v, d, offset_plus_max)});
+    CheckOrdered(errors, li_path,
+                 {DOLSIM_EFFECTIVE(v, d, offset_minus_min),
+                  DOLSIM_EFFECTIVE(v, d, offset_minus_init),
+                  DOLSIM_EFFECTIVE(v, d, offset_minus_max)});
+    CheckOrdered(errors, li_path,
+                 {DOLSIM_EFFECTIVE(v, d, factor_plus_min), DOLSIM_EFFECTIVE(v, d, factor_plus_init),
+                  DOLSIM_EFFECTIVE(v, d, factor_plus_max)});
+    CheckOrdered(errors, li_path,
+                 {DOLSIM_EFFECTIVE(v, d, factor_minus_min),
+                  DOLSIM_EFFECTIVE(v, d, factor_minus_init),
+                  DOLSIM_EFFECTIVE(v, d, factor_minus_max)});
+  }
+}
+
+void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
+  const google::protobuf::EnumDescriptor& policy_type = *dolsim::v1::RestPolicy_descriptor();
+
+  // Robot and physics.
+  const size_t robot_errors = errors.size();
+  CheckEnum(errors, "foraging.robot", f.robot(), *dolsim::v1::RobotModel_descriptor(),
+            ZeroValue::kMissing);
+  const bool robot_ok = errors.size() == robot_errors;
+  const size_t physics_errors = errors.size();
+  CheckEnum(errors, "foraging.physics", f.physics(), *dolsim::v1::Physics_descriptor(),
+            ZeroValue::kAllowed);  // PHYSICS_UNSPECIFIED means PLANAR
+  const bool physics_ok = errors.size() == physics_errors;
+
+  // Factor lists.
+  const std::string kGroupSizes = "foraging.groupSizes";
+  const Range group_range = Range::Closed(1, kMaxGroupSize);
+  if (f.group_sizes().empty()) {
+    errors.Add(absl::StrCat(kGroupSizes, ": empty; give at least one group size in ",
+                            group_range.ToString()));
+  }
+  for (int i = 0; i < f.group_sizes_size(); ++i) {
+    CheckRange(errors, Index(kGroupSizes, i), f.group_sizes(i), group_range);
+  }
+  CheckNoDuplicates(errors, kGroupSizes, f.group_sizes());
+
+  const std::string kDensities = "foraging.densities";
+  const Range density_range = Range::Closed(0, 1);
+  if (f.densities().empty()) {
+    errors.Add(absl::StrCat(kDensities, ": empty; give at least one prey density (1/s) in ",
+                            density_range.ToString()));
+  }
+  for (int i = 0; i < f.densities_size(); ++i) {
+    CheckRange(errors, Index(kDensities, i), f.densities(i), density_range);
+  }
+  CheckNoDuplicates(errors, kDensities, f.densities());
+
+  const std::string kPolicies = "foraging.policies";
+  if (f.policies().empty()) {
+    errors.Add(absl::StrCat(kPolicies, ": empty; give at least one of ",
+                            AllowedNames(policy_type)));
+  }
+  for (int i = 0; i < f.policies_size(); ++i) {
+    CheckEnum(errors, Index(kPolicies, i), f.policies(i), policy_type, ZeroValue::kRefused);
+  }
+  for (int i = 1; i < f.policies_size(); ++i) {
+    for (int j = 0; j < i; ++j) {
+      if (f.policies(i) == f.policies(j)) {
+        const auto* v = policy_type.FindValueByNumber(f.policies(i));
+        errors.Add(absl::StrCat(Index(kPolicies, i), ": ",
+                                v != nullptr ? v->name() : absl::StrCat(f.policies(i)),
+                                " duplicates ", Index(kPolicies, j)));
+        break;
+      }
+    }
+  }
+
+  // Duration and density changes.
+  const Range duration_range = Range::OpenClosed(0, kMaxDurationS);
+  CheckRange(errors, "foraging.durationS", f.duration_s(), duration_range);
+  const double duration =
+      duration_range.Contains(f.duration_s()) ? f.duration_s() : kMaxDurationS;
+  for (int i = 0; i < f.density_changes_size(); ++i) {
+    const std::string path = Index("foraging.densityChanges", i);
+    const dolsim::v1::DensityChange& c = f.density_changes(i);
+    CheckRange(errors, path + ".atS", c.at_s(), Range::Open(0, duration));
+    CheckRange(errors, path + ".density", c.density(), density_range);
+    if (i > 0 && !(c.at_s() > f.density_changes(i - 1).at_s())) {
+      errors.Add(absl::StrCat(path, ".atS: ", FormatNumber(c.at_s()), " is not after ",
+                              Index("densityChanges", i - 1), ".atS ",
+                              FormatNumber(f.density_changes(i - 1).at_s()),
+                              "; changes must be in strictly increasing time"));
+    }
+  }
+
+  // Heterogeneous groups (Sec. 4.10).
+  double speed_groups = 1;
+  if (!f.speed_factor_pool().empty()) {
+    const std::string kPool = "foraging.speedFactorPool";
+    const int pool = f.speed_factor_pool_size();
+    if (pool > kMaxSpeedFactorPool) {
+      errors.Add(absl::StrCat(kPool, ": ", pool, " robots is too many; allowed at most ",
+                              kMaxSpeedFactorPool));
+    }
+    for (int i = 0; i < pool; ++i) {
+      CheckRange(errors, Index(kPool, i), f.speed_factor_pool(i), Range::OpenClosed(0, 10));
+    }
+    if (f.group_sizes_size() > 1) {
+      errors.Add(absl::StrCat(kGroupSizes, ": ", f.group_sizes_size(),
+                              " sizes given; with speedFactorPool give exactly one"));
+    } else if (f.group_sizes_size() == 1) {
+      const int k = f.group_sizes(0);
+      if (k > pool) {
+        errors.Add(absl::StrCat(Index(kGroupSizes, 0), ": ", k, " is larger than speedFactorPool (",
+                                pool, " robots); allowed [1, ", pool, "]"));
+      } else if (k >= 1 && pool <= kMaxSpeedFactorPool) {
+        speed_groups = Binomial(pool, k);
+      }
+    }
+  }
+
+  // Size of the expansion.
+  const double runs = static_cast<double>(f.group_sizes_size()) * speed_groups *
+                      f.densities_size() * f.policies_size() * instances;
+  if (runs > static_cast<double>(kMaxRuns)) {
+    errors.Add(absl::StrCat(
+        "instances: the spec expands into ", FormatNumber(runs), " runs (", f.group_sizes_size(),
+        " group sizes", speed_groups > 1 ? absl::StrCat(" x ", speed_groups, " speed groups") : "",
+        " x ", f.densities_size(), " densities x ", f.policies_size(), " policies x ", instances,
+        " instances); allowed at most ", kMaxRuns));
+  }
+
+  // Overrides. Cross-field checks that need the robot's defaults run only with a valid robot.
+  dolsim::foraging::RobotModel robot;
+  if (robot_ok) {
+    robot = dolsim::foraging::DefaultRobotModel(ToRobotKind(f.robot()));
+    const dolsim::v1::RobotOverrides& ro = f.robot_overrides();
+    const std::string path = "foraging.robotOverrides";
+    const size_t before = errors.size();
+    CheckOverrideRanges(errors, ro, kRobotRanges, path);
+    if (errors.size() == before) {
+      CheckOrdered(errors, path,
+                   {DOLSIM_EFFECTIVE(ro, robot, avoid_turn_min_rad),
+                    DOLSIM_EFFECTIVE(ro, robot, avoid_turn_max_rad)});
+      if (ro.has_search_timeout_s()) robot.search_timeout_s = ro.search_timeout_s();
+    }
+  } else {
+    CheckOverrideRanges(errors, f.robot_overrides(), kRobotRanges, "foraging.robotOverrides");
+  }
+  ValidatePolicyOverrides(errors, f, robot_ok ? &robot : nullptr);
+
+  {
+    const dolsim::v1::ArenaOverrides& a = f.arena_overrides();
+    const dolsim::foraging::ArenaParams d;
+    const std::string path = "foraging.arenaOverrides";
+    const size_t before = errors.size();
+    CheckOverrideRanges(errors, a, kArenaRanges, path);
+    if (errors.size() == before) {
+      const Effective radius = DOLSIM_EFFECTIVE(a, d, radius_m);
+      CheckOrdered(errors, path, {DOLSIM_EFFECTIVE(a, d, nest_radius_m), radius}, true);
+      CheckOrdered(errors, path,
+                   {DOLSIM_EFFECTIVE(a, d, prey_min_r_m), DOLSIM_EFFECTIVE(a, d, prey_max_r_m)},
+                   true);
+      const Effective prey_radius = DOLSIM_EFFECTIVE(a, d, prey_radius_m);
+      const Effective prey_max = DOLSIM_EFFECTIVE(a, d, prey_max_r_m);
+      if (!(prey_max.value + prey_radius.value <= radius.value)) {
+        errors.Add(absl::StrCat(path, ": requires preyMaxRM + preyRadiusM <= radiusM (prey inside "
+                                      "the wall); got ",
+                                prey_max.ToString(), ", ", prey_radius.ToString(), ", ",
+                                radius.ToString()));
+      }
+    }
+  }
+  {
+    const dolsim::v1::ClassThresholds& t = f.class_thresholds();
+    const dolsim::foraging::ClassThresholds d;
+    const std::string path = "foraging.classThresholds";
+    const size_t before = errors.size();
+    CheckOverrideRanges(errors, t, kClassThresholdRanges, path);
+    if (errors.size() == before) {
+      CheckOrdered(errors, path,
+                   {DOLSIM_EFFECTIVE(t, d, loafer_pl), DOLSIM_EFFECTIVE(t, d, forager_pl)});
+    }
+  }
+  {
+    const dolsim::v1::SimulationTiming& t = f.timing();
+    const dolsim::foraging::ForagingRunConfig d;
+    const std::string path = "foraging.timing";
+    const size_t before = errors.size();
+    CheckOverrideRanges(errors, t, kTimingRanges, path);
+    if (errors.size() == before && physics_ok) {
+      const Effective control = DOLSIM_EFFECTIVE(t, d, control_step_s);
+      Effective physics = DOLSIM_EFFECTIVE(t, d, physics_step_s);
+      if (!t.has_physics_step_s() && !(physics.value > 0)) {
+        physics.value = DefaultPhysicsStepS(ToFidelity(f.physics()));
+      }
+      const double ratio = control.value / physics.value;
+      const double n = std::round(ratio);
+      if (n < 1 || std::abs(ratio - n) > 1e-9 * n) {
+        errors.Add(absl::StrCat(path, ": requires controlStepS to be a whole multiple (>= 1) of "
+                                      "physicsStepS; got ",
+                                control.ToString(), ", ", physics.ToString()));
+      }
+    }
+  }
+}
+
+}  // namespace
+
+absl::Status ValidateSpec(const dolsim::v1::ExperimentSpec& spec) {
+  Errors errors;
+  if (spec.name().size() > static_cast<size_t>(kMaxNameBytes)) {
+    errors.Add(absl::StrCat("name: ", spec.name().size(), " bytes is too long; allowed at most ",
+                            kMaxNameBytes));
+  }
+  CheckRange(errors, "instances", spec.instances(), Range::Closed(1, kMaxInstances));
+  switch (spec.kind_case()) {
+    case dolsim::v1::ExperimentSpec::kForaging:
+      ValidateForaging(errors, spec.foraging(), spec.instances());
+      break;
+    case dolsim::v1::ExperimentSpec::KIND_NOT_SET:
+      errors.Add("foraging: missing; a spec needs its task (allowed: foraging)");
+      break;
+  }
+  return errors.ToStatus();
+}
+
+}  // namespace dolsim::spec

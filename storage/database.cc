@@ -1,0 +1,895 @@
+#include "dolsim/storage/database.h"
+
+#include <sqlite3.h>
+
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <system_error>
+#include <utility>
+
+#include "storage/database_test_peer.h"
+#include "storage/migrations.h"
+#include "storage/sqlite_statement.h"
+#include "storage/status_util.h"
+
+namespace dolsim::storage {
+namespace {
+
+constexpr int64_t kMaxGridPoints = 10'000'000;
+
+int64_t NowMs() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+int64_t SqlLimit(int limit) { return limit < 0 ? -1 : limit; }  // LIMIT -1: no limit
+
+std::string_view Trim(std::string_view s) {
+  const auto space = [](char c) { return c == ' ' || c == '\t' || c == '\n' || c == '\r'; };
+  while (!s.empty() && space(s.front())) s.remove_prefix(1);
+  while (!s.empty() && space(s.back())) s.remove_suffix(1);
+  return s;
+}
+
+// Speed factors as a JSON array of shortest round-trip numbers: "[1,0.5,1.25]".
+absl::StatusOr<std::string> FormatSpeedFactors(const std::vector<double>& factors) {
+  std::string out = "[";
+  char buf[32];
+  for (size_t i = 0; i < factors.size(); ++i) {
+    if (!std::isfinite(factors[i])) {
+      return absl::InvalidArgumentError(Cat("speed factor ", i, " is not finite"));
+    }
+    const auto [end, ec] = std::to_chars(buf, buf + sizeof(buf), factors[i]);
+    if (ec != std::errc()) return absl::InternalError("to_chars failed");
+    if (i > 0) out += ',';
+    out.append(buf, end);
+  }
+  out += ']';
+  return out;
+}
+
+absl::StatusOr<std::vector<double>> ParseSpeedFactors(std::string_view json) {
+  std::vector<double> out;
+  std::string_view s = Trim(json);
+  if (s.size() < 2 || s.front() != '[' || s.back() != ']') {
+    return absl::DataLossError(Cat("speed_factors is not a JSON array: ", json));
+  }
+  s = Trim(s.substr(1, s.size() - 2));
+  while (!s.empty()) {
+    const size_t comma = s.find(',');
+    const std::string_view item = Trim(s.substr(0, comma));
+    double v = 0;
+    const auto [end, ec] = std::from_chars(item.data(), item.data() + item.size(), v);
+    if (ec != std::errc() || end != item.data() + item.size()) {
+      return absl::DataLossError(Cat("speed_factors has a bad number: ", json));
+    }
+    out.push_back(v);
+    if (comma == std::string_view::npos) break;
+    s = s.substr(comma + 1);
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// SQL. Column lists of the row readers below must match the SELECTs that use them.
+// ---------------------------------------------------------------------------------------------
+
+#define DOLSIM_EXPERIMENT_COLUMNS \
+  "id, name, kind, spec_json, seed, request_id, state, created_at_ms, finished_at_ms"
+#define DOLSIM_RUN_COLUMNS                                                                  \
+  "id, experiment_id, run_index, state, policy, robot_kind, fidelity, group_size, density, " \
+  "instance, speed_factors, run_seed, instance_seed, started_at_ms, finished_at_ms, "       \
+  "wall_seconds, error"
+
+constexpr char kInsertExperimentSql[] =
+    "INSERT INTO experiments (name, kind, spec_json, seed, request_id, state, created_at_ms) "
+    "VALUES (?1, ?2, ?3, ?4, ?5, 'QUEUED', ?6)";
+constexpr char kInsertRunSql[] =
+    "INSERT INTO runs (experiment_id, run_index, state, policy, robot_kind, fidelity, group_size, "
+    "density, instance, speed_factors, run_seed, instance_seed) "
+    "VALUES (?1, ?2, 'QUEUED', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)";
+constexpr char kRunExistsSql[] = "SELECT 1 FROM runs WHERE id = ?1";
+constexpr char kExperimentExistsSql[] = "SELECT 1 FROM experiments WHERE id = ?1";
+constexpr char kDeletePlSql[] = "DELETE FROM pl_changes WHERE run_id = ?1";
+constexpr char kDeleteTransitionsSql[] = "DELETE FROM state_transitions WHERE run_id = ?1";
+constexpr char kDeleteRobotResultsSql[] = "DELETE FROM robot_results WHERE run_id = ?1";
+constexpr char kDeleteRunResultSql[] = "DELETE FROM run_results WHERE run_id = ?1";
+constexpr char kInsertRunResultSql[] =
+    "INSERT INTO run_results (run_id, prey_appeared, prey_retrieved, group_duty_time_s, "
+    "efficiency, simulated_s) VALUES (?1, ?2, ?3, ?4, ?5, ?6)";
+constexpr char kInsertRobotResultSql[] =
+    "INSERT INTO robot_results (run_id, robot, speed_factor, retrieved, failures, duty_time_s, "
+    "final_pl, final_mean_rest_s, final_class) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)";
+constexpr char kInsertPlSql[] =
+    "INSERT INTO pl_changes (run_id, robot, t_s, seq, pl, tl_s) VALUES (?1, ?2, ?3, ?4, ?5, ?6)";
+constexpr char kInsertTransitionSql[] =
+    "INSERT INTO state_transitions (run_id, robot, seq, t_s, from_state, to_state) "
+    "VALUES (?1, ?2, ?3, ?4, ?5, ?6)";
+constexpr char kMarkSucceededSql[] =
+    "UPDATE runs SET state = 'SUCCEEDED', wall_seconds = ?2, finished_at_ms = ?3, error = NULL "
+    "WHERE id = ?1";
+constexpr char kSetRunStateSql[] =
+    "UPDATE runs SET state = ?2, "
+    "started_at_ms = CASE WHEN ?2 = 'RUNNING' THEN ?3 ELSE started_at_ms END, "
+    "finished_at_ms = CASE WHEN ?4 THEN ?3 ELSE NULL END, "
+    "error = ?5 WHERE id = ?1";
+constexpr char kSetExperimentStateSql[] =
+    "UPDATE experiments SET state = ?2, finished_at_ms = CASE WHEN ?4 THEN ?3 ELSE NULL END "
+    "WHERE id = ?1";
+constexpr char kGetExperimentSql[] =
+    "SELECT " DOLSIM_EXPERIMENT_COLUMNS " FROM experiments WHERE id = ?1";
+constexpr char kFindByRequestIdSql[] =
+    "SELECT " DOLSIM_EXPERIMENT_COLUMNS " FROM experiments WHERE request_id = ?1";
+constexpr char kListExperimentsSql[] =
+    "SELECT " DOLSIM_EXPERIMENT_COLUMNS " FROM experiments WHERE id > ?1 ORDER BY id LIMIT ?2";
+constexpr char kListRunsSql[] =
+    "SELECT " DOLSIM_RUN_COLUMNS " FROM runs WHERE experiment_id = ?1 AND run_index > ?2 "
+    "ORDER BY run_index LIMIT ?3";
+constexpr char kGetRunSql[] = "SELECT " DOLSIM_RUN_COLUMNS " FROM runs WHERE id = ?1";
+constexpr char kCountRunsSql[] =
+    "SELECT state, count(*) FROM runs WHERE experiment_id = ?1 GROUP BY state";
+constexpr char kGetRunResultSql[] =
+    "SELECT prey_appeared, prey_retrieved, group_duty_time_s, efficiency, simulated_s "
+    "FROM run_results WHERE run_id = ?1";
+constexpr char kGetRobotResultsSql[] =
+    "SELECT robot, speed_factor, retrieved, failures, duty_time_s, final_pl, final_mean_rest_s, "
+    "final_class FROM robot_results WHERE run_id = ?1 ORDER BY robot";
+// The smallest robot index above ?2 with change points: one seek (loose index scan).
+constexpr char kPlNextRobotSql[] =
+    "SELECT min(robot) FROM pl_changes WHERE run_id = ?1 AND robot > ?2";
+// One robot's change points after the key (?3, ?4) and up to ?5: one range scan in key order.
+// The window's lower bound is folded into the row-value bound, so the scan starts at the cursor.
+constexpr char kPlRangeSql[] =
+    "SELECT t_s, seq, pl, tl_s FROM pl_changes "
+    "WHERE run_id = ?1 AND robot = ?2 AND (t_s, seq) > (?3, ?4) AND t_s <= ?5 "
+    "ORDER BY t_s, seq LIMIT ?6";
+// One robot's value on the grid t_i = ?2 + i * ?3, i < ?4: for each t_i, one seek for the last
+// change point at or before it, then a lookup of that row by its full key. The rows come out in
+// grid order (CROSS JOIN fixes the loop order); ResamplePl checks that and sorts if not.
+constexpr char kResampleSql[] =
+    "WITH RECURSIVE grid(i, t) AS ("
+    "  SELECT 0, ?2 UNION ALL SELECT i + 1, ?2 + (i + 1) * ?3 FROM grid WHERE i + 1 < ?4) "
+    "SELECT g.t, c.t_s, c.pl, c.tl_s FROM grid AS g CROSS JOIN pl_changes AS c "
+    "WHERE c.run_id = ?1 AND c.robot = ?5 AND (c.t_s, c.seq) = ("
+    "  SELECT p.t_s, p.seq FROM pl_changes AS p "
+    "  WHERE p.run_id = ?1 AND p.robot = ?5 AND p.t_s <= g.t "
+    "  ORDER BY p.t_s DESC, p.seq DESC LIMIT 1)";
+// A cell's runs (index runs_by_cell), the robots of each run (loose index scan of pl_changes),
+// and for each robot the last change point at or before ?8 (one seek).
+constexpr char kPlAtTimeSql[] =
+    "WITH RECURSIVE "
+    "cell(run_id, run_index, instance) AS ("
+    "  SELECT id, run_index, instance FROM runs "
+    "  WHERE experiment_id = ?1 AND policy = ?2 AND robot_kind = ?3 AND group_size = ?4 "
+    "    AND density = ?5 AND (?6 IS NULL OR fidelity = ?6) "
+    "    AND (?7 IS NULL OR speed_factors = ?7)), "
+    "rr(run_id, run_index, instance, robot) AS ("
+    "  SELECT run_id, run_index, instance, "
+    "    (SELECT min(p.robot) FROM pl_changes AS p WHERE p.run_id = cell.run_id) FROM cell "
+    "  UNION ALL "
+    "  SELECT run_id, run_index, instance, "
+    "    (SELECT min(p.robot) FROM pl_changes AS p "
+    "     WHERE p.run_id = rr.run_id AND p.robot > rr.robot) "
+    "  FROM rr WHERE rr.robot IS NOT NULL) "
+    "SELECT rr.run_id, rr.run_index, rr.instance, rr.robot, c.t_s, c.pl, c.tl_s "
+    "FROM rr CROSS JOIN pl_changes AS c "
+    "WHERE rr.robot IS NOT NULL AND c.run_id = rr.run_id AND c.robot = rr.robot "
+    "  AND (c.t_s, c.seq) = ("
+    "    SELECT p.t_s, p.seq FROM pl_changes AS p "
+    "    WHERE p.run_id = rr.run_id AND p.robot = rr.robot AND p.t_s <= ?8 "
+    "    ORDER BY p.t_s DESC, p.seq DESC LIMIT 1) "
+    "ORDER BY rr.run_index, rr.robot";
+constexpr char kTransitionsAllSql[] =
+    "SELECT robot, seq, t_s, from_state, to_state FROM state_transitions WHERE run_id = ?1 "
+    "ORDER BY robot, seq";
+constexpr char kTransitionsOneSql[] =
+    "SELECT robot, seq, t_s, from_state, to_state FROM state_transitions "
+    "WHERE run_id = ?1 AND robot = ?2 ORDER BY seq";
+
+#undef DOLSIM_EXPERIMENT_COLUMNS
+#undef DOLSIM_RUN_COLUMNS
+
+absl::StatusOr<ExperimentRow> ReadExperiment(const Statement& s) {
+  ExperimentRow e;
+  e.id = s.ColumnInt64(0);
+  e.name = s.ColumnText(1);
+  e.kind = s.ColumnText(2);
+  e.spec_json = s.ColumnText(3);
+  e.seed = s.ColumnUint64(4);
+  e.request_id = s.ColumnOptionalText(5);
+  ASSIGN_OR_RETURN(e.state, ParseRunState(s.ColumnTextView(6)));
+  e.created_at_ms = s.ColumnInt64(7);
+  e.finished_at_ms = s.ColumnOptionalInt64(8);
+  return e;
+}
+
+absl::StatusOr<RunRow> ReadRun(const Statement& s) {
+  RunRow r;
+  r.id = s.ColumnInt64(0);
+  r.experiment_id = s.ColumnInt64(1);
+  r.run_index = s.ColumnInt32(2);
+  ASSIGN_OR_RETURN(r.state, ParseRunState(s.ColumnTextView(3)));
+  r.policy = s.ColumnText(4);
+  r.robot_kind = s.ColumnText(5);
+  r.fidelity = s.ColumnText(6);
+  r.group_size = s.ColumnInt32(7);
+  r.density = s.ColumnDouble(8);
+  r.instance = s.ColumnInt32(9);
+  ASSIGN_OR_RETURN(r.speed_factors, ParseSpeedFactors(s.ColumnTextView(10)));
+  r.run_seed = s.ColumnUint64(11);
+  r.instance_seed = s.ColumnUint64(12);
+  r.started_at_ms = s.ColumnOptionalInt64(13);
+  r.finished_at_ms = s.ColumnOptionalInt64(14);
+  r.wall_seconds = s.ColumnOptionalDouble(15);
+  r.error = s.ColumnText(16);  // NULL reads as ""
+  return r;
+}
+
+}  // namespace
+
+// A statement prepared on first use and kept for the connection's life.
+struct CachedStatement {
+  const char* sql;
+  Statement stmt;
+};
+
+struct Database::Impl {
+  sqlite3* db = nullptr;
+  bool read_only = false;
+
+  CachedStatement insert_experiment{kInsertExperimentSql, {}};
+  CachedStatement insert_run{kInsertRunSql, {}};
+  CachedStatement run_exists{kRunExistsSql, {}};
+  CachedStatement experiment_exists{kExperimentExistsSql, {}};
+  CachedStatement delete_pl{kDeletePlSql, {}};
+  CachedStatement delete_transitions{kDeleteTransitionsSql, {}};
+  CachedStatement delete_robot_results{kDeleteRobotResultsSql, {}};
+  CachedStatement delete_run_result{kDeleteRunResultSql, {}};
+  CachedStatement insert_run_result{kInsertRunResultSql, {}};
+  CachedStatement insert_robot_result{kInsertRobotResultSql, {}};
+  CachedStatement insert_pl{kInsertPlSql, {}};
+  CachedStatement insert_transition{kInsertTransitionSql, {}};
+  CachedStatement mark_succeeded{kMarkSucceededSql, {}};
+  CachedStatement set_run_state{kSetRunStateSql, {}};
+  CachedStatement set_experiment_state{kSetExperimentStateSql, {}};
+  CachedStatement get_experiment{kGetExperimentSql, {}};
+  CachedStatement find_by_request_id{kFindByRequestIdSql, {}};
+  CachedStatement list_experiments{kListExperimentsSql, {}};
+  CachedStatement list_runs{kListRunsSql, {}};
+  CachedStatement get_run{kGetRunSql, {}};
+  CachedStatement count_runs{kCountRunsSql, {}};
+  CachedStatement get_run_result{kGetRunResultSql, {}};
+  CachedStatement get_robot_results{kGetRobotResultsSql, {}};
+  CachedStatement pl_next_robot{kPlNextRobotSql, {}};
+  CachedStatement pl_range{kPlRangeSql, {}};
+  CachedStatement resample{kResampleSql, {}};
+  CachedStatement pl_at_time{kPlAtTimeSql, {}};
+  CachedStatement transitions_all{kTransitionsAllSql, {}};
+  CachedStatement transitions_one{kTransitionsOneSql, {}};
+
+  // close_v2: the connection closes once the member statements, destroyed after this body,
+  // are finalized.
+  ~Impl() { sqlite3_close_v2(db); }
+
+  absl::StatusOr<Statement*> Prepared(CachedStatement& c) {
+    if (!c.stmt.prepared()) {
+      ASSIGN_OR_RETURN(c.stmt, Statement::Prepare(db, c.sql));
+    }
+    return &c.stmt;
+  }
+
+  absl::Status RequireWritable(std::string_view what) const {
+    if (read_only) {
+      return absl::FailedPreconditionError(Cat(what, ": connection is read-only"));
+    }
+    return absl::OkStatus();
+  }
+
+  // NotFound unless the row exists. exists_stmt is one of the *_exists statements.
+  absl::Status RequireRow(CachedStatement& exists_stmt, int64_t id, std::string_view what) {
+    ASSIGN_OR_RETURN(Statement * s, Prepared(exists_stmt));
+    ScopedReset reset(*s);
+    s->BindInt64(1, id);
+    ASSIGN_OR_RETURN(bool found, s->Step(what));
+    if (!found) return absl::NotFoundError(Cat(what, " ", id, " not found"));
+    return absl::OkStatus();
+  }
+
+  // Statements that change one row by id: NotFound when none changed.
+  absl::Status RunUpdate(Statement& s, int64_t id, std::string_view what) {
+    RETURN_IF_ERROR(s.Run(what));
+    if (sqlite3_changes(db) == 0) return absl::NotFoundError(Cat(what, ": id ", id, " not found"));
+    return absl::OkStatus();
+  }
+};
+
+int LatestSchemaVersion() { return static_cast<int>(SchemaMigrations().size()); }
+
+Database::Database(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Database::~Database() = default;
+
+absl::StatusOr<std::unique_ptr<Database>> Database::Open(const std::string& path,
+                                                         const OpenOptions& options) {
+  auto impl = std::make_unique<Impl>();
+  impl->read_only = options.read_only;
+  // NOMUTEX: a connection is used by one thread at a time (see the class comment).
+  const int flags = (options.read_only ? SQLITE_OPEN_READONLY
+                                       : SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE) |
+                    SQLITE_OPEN_NOMUTEX;
+  const int rc = sqlite3_open_v2(path.c_str(), &impl->db, flags, nullptr);
+  if (rc != SQLITE_OK) {
+    // impl's destructor closes the handle, which SQLite allocates even on failure.
+    return SqliteStatus(rc, impl->db, Cat("open ", path));
+  }
+  sqlite3_extended_result_codes(impl->db, 1);
+  sqlite3_busy_timeout(impl->db, std::max(0, options.busy_timeout_ms));
+  RETURN_IF_ERROR(Exec(impl->db, "PRAGMA foreign_keys = ON"));
+  if (!options.read_only) RETURN_IF_ERROR(Exec(impl->db, "PRAGMA synchronous = NORMAL"));
+  return std::unique_ptr<Database>(new Database(std::move(impl)));
+}
+
+absl::Status Database::Migrate() {
+  RETURN_IF_ERROR(impl_->RequireWritable("Migrate"));
+  {
+    // journal_mode is persistent in the file; it cannot change inside a transaction.
+    ASSIGN_OR_RETURN(Statement s, Statement::Prepare(impl_->db, "PRAGMA journal_mode = WAL"));
+    ASSIGN_OR_RETURN(bool row, s.Step("Migrate: set WAL"));
+    std::string mode = row ? s.ColumnText(0) : "";
+    for (char& c : mode) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    if (mode != "wal" && mode != "memory") {  // in-memory databases cannot use WAL
+      return absl::FailedPreconditionError(
+          Cat("Migrate: journal_mode is '", mode, "', WAL refused"));
+    }
+  }
+  return Annotate(ApplyMigrations(impl_->db, SchemaMigrations()), "Migrate");
+}
+
+absl::StatusOr<int> Database::SchemaVersion() {
+  ASSIGN_OR_RETURN(Statement s, Statement::Prepare(impl_->db, "PRAGMA user_version"));
+  ASSIGN_OR_RETURN(bool row, s.Step("SchemaVersion"));
+  if (!row) return absl::InternalError("SchemaVersion: no row");
+  return static_cast<int>(s.ColumnInt64(0));
+}
+
+absl::StatusOr<int64_t> Database::CreateExperiment(const NewExperiment& experiment,
+                                                   std::vector<RunRow>& runs) {
+  RETURN_IF_ERROR(impl_->RequireWritable("CreateExperiment"));
+  std::vector<std::string> speed_factors(runs.size());
+  for (size_t i = 0; i < runs.size(); ++i) {
+    absl::StatusOr<std::string> json = FormatSpeedFactors(runs[i].speed_factors);
+    if (!json.ok()) return Annotate(json.status(), Cat("CreateExperiment: run ", i));
+    speed_factors[i] = *std::move(json);
+  }
+  ASSIGN_OR_RETURN(Statement * insert_experiment, impl_->Prepared(impl_->insert_experiment));
+  ASSIGN_OR_RETURN(Statement * insert_run, impl_->Prepared(impl_->insert_run));
+
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(impl_->db, Transaction::Mode::kWrite));
+  {
+    ScopedReset reset(*insert_experiment);
+    insert_experiment->BindText(1, experiment.name);
+    insert_experiment->BindText(2, experiment.kind);
+    insert_experiment->BindText(3, experiment.spec_json);
+    insert_experiment->BindUint64(4, experiment.seed);
+    insert_experiment->BindOptionalText(5, experiment.request_id);
+    insert_experiment->BindInt64(6, NowMs());
+    RETURN_IF_ERROR(insert_experiment->Run("CreateExperiment: insert experiment"));
+  }
+  const int64_t experiment_id = sqlite3_last_insert_rowid(impl_->db);
+  std::vector<int64_t> run_ids(runs.size());
+  for (size_t i = 0; i < runs.size(); ++i) {
+    const RunRow& r = runs[i];
+    ScopedReset reset(*insert_run);
+    insert_run->BindInt64(1, experiment_id);
+    insert_run->BindInt64(2, r.run_index);
+    insert_run->BindText(3, r.policy);
+    insert_run->BindText(4, r.robot_kind);
+    insert_run->BindText(5, r.fidelity);
+    insert_run->BindInt64(6, r.group_size);
+    insert_run->BindDouble(7, r.density);
+    insert_run->BindInt64(8, r.instance);
+    insert_run->BindText(9, speed_factors[i]);
+    insert_run->BindUint64(10, r.run_seed);
+    insert_run->BindUint64(11, r.instance_seed);
+    absl::Status st = insert_run->Run("insert run");
+    if (!st.ok()) {
+      return Annotate(st, Cat("CreateExperiment: run ", i, " (run_index ", r.run_index, ")"));
+    }
+    run_ids[i] = sqlite3_last_insert_rowid(impl_->db);
+  }
+  RETURN_IF_ERROR(Annotate(txn.Commit(), "CreateExperiment"));
+
+  for (size_t i = 0; i < runs.size(); ++i) {
+    RunRow& r = runs[i];
+    r.id = run_ids[i];
+    r.experiment_id = experiment_id;
+    r.state = RunState::kQueued;
+    r.started_at_ms.reset();
+    r.finished_at_ms.reset();
+    r.wall_seconds.reset();
+    r.error.clear();
+  }
+  return experiment_id;
+}
+
+absl::Status Database::StoreRunOutput(int64_t run_id, const RunOutput& out) {
+  RETURN_IF_ERROR(impl_->RequireWritable("StoreRunOutput"));
+  Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * delete_pl, m.Prepared(m.delete_pl));
+  ASSIGN_OR_RETURN(Statement * delete_transitions, m.Prepared(m.delete_transitions));
+  ASSIGN_OR_RETURN(Statement * delete_robot_results, m.Prepared(m.delete_robot_results));
+  ASSIGN_OR_RETURN(Statement * delete_run_result, m.Prepared(m.delete_run_result));
+  ASSIGN_OR_RETURN(Statement * insert_run_result, m.Prepared(m.insert_run_result));
+  ASSIGN_OR_RETURN(Statement * insert_robot, m.Prepared(m.insert_robot_result));
+  ASSIGN_OR_RETURN(Statement * insert_pl, m.Prepared(m.insert_pl));
+  ASSIGN_OR_RETURN(Statement * insert_transition, m.Prepared(m.insert_transition));
+  ASSIGN_OR_RETURN(Statement * mark_succeeded, m.Prepared(m.mark_succeeded));
+
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kWrite));
+  RETURN_IF_ERROR(m.RequireRow(m.run_exists, run_id, "StoreRunOutput: run"));
+
+  // Replace: whatever this run stored before goes, children first.
+  for (Statement* del : {delete_pl, delete_transitions, delete_robot_results, delete_run_result}) {
+    ScopedReset reset(*del);
+    del->BindInt64(1, run_id);
+    RETURN_IF_ERROR(del->Run("StoreRunOutput: delete previous output"));
+  }
+  {
+    const RunResultRow& r = out.result;
+    ScopedReset reset(*insert_run_result);
+    insert_run_result->BindInt64(1, run_id);
+    insert_run_result->BindInt64(2, r.prey_appeared);
+    insert_run_result->BindInt64(3, r.prey_retrieved);
+    insert_run_result->BindDouble(4, r.group_duty_time_s);
+    insert_run_result->BindDouble(5, r.efficiency);
+    insert_run_result->BindDouble(6, r.simulated_s);
+    RETURN_IF_ERROR(insert_run_result->Run("StoreRunOutput: insert run result"));
+  }
+  for (const RobotResultRow& r : out.result.robots) {
+    ScopedReset reset(*insert_robot);
+    insert_robot->BindInt64(1, run_id);
+    insert_robot->BindInt64(2, r.robot);
+    insert_robot->BindDouble(3, r.speed_factor);
+    insert_robot->BindInt64(4, r.retrieved);
+    insert_robot->BindInt64(5, r.failures);
+    insert_robot->BindDouble(6, r.duty_time_s);
+    insert_robot->BindDouble(7, r.final_pl);
+    insert_robot->BindDouble(8, r.final_mean_rest_s);
+    insert_robot->BindText(9, ToString(r.final_class));
+    absl::Status st = insert_robot->Run("insert robot result");
+    if (!st.ok()) return Annotate(st, Cat("StoreRunOutput: robot ", r.robot));
+  }
+  // The hot loops: one prepared statement each, rebound per row, all in the one transaction.
+  // (Measured: 64-row VALUES lists were twice as slow, and inserting in key order no faster.)
+  // seq is the position in the output's vector.
+  for (size_t i = 0; i < out.pl_changes.size(); ++i) {
+    const PlChangeRow& c = out.pl_changes[i];
+    insert_pl->BindInt64(1, run_id);
+    insert_pl->BindInt64(2, c.robot);
+    insert_pl->BindDouble(3, c.t_s);
+    insert_pl->BindInt64(4, static_cast<int64_t>(i));
+    insert_pl->BindDouble(5, c.pl);
+    insert_pl->BindDouble(6, c.tl_s);  // NaN -> NULL
+    absl::Status st = insert_pl->Run("insert P_l change");
+    insert_pl->Reset();
+    if (!st.ok()) return Annotate(st, Cat("StoreRunOutput: P_l change ", i));
+  }
+  for (size_t i = 0; i < out.transitions.size(); ++i) {
+    const TransitionRow& t = out.transitions[i];
+    insert_transition->BindInt64(1, run_id);
+    insert_transition->BindInt64(2, t.robot);
+    insert_transition->BindInt64(3, static_cast<int64_t>(i));
+    insert_transition->BindDouble(4, t.t_s);
+    insert_transition->BindInt64(5, t.from_state);
+    insert_transition->BindInt64(6, t.to_state);
+    absl::Status st = insert_transition->Run("insert state transition");
+    insert_transition->Reset();
+    if (!st.ok()) return Annotate(st, Cat("StoreRunOutput: transition ", i));
+  }
+  {
+    ScopedReset reset(*mark_succeeded);
+    mark_succeeded->BindInt64(1, run_id);
+    mark_succeeded->BindDouble(2, out.wall_seconds);
+    mark_succeeded->BindInt64(3, NowMs());
+    RETURN_IF_ERROR(mark_succeeded->Run("StoreRunOutput: mark SUCCEEDED"));
+  }
+  return Annotate(txn.Commit(), "StoreRunOutput");
+}
+
+absl::Status Database::SetRunState(int64_t run_id, RunState state, std::string_view error) {
+  RETURN_IF_ERROR(impl_->RequireWritable("SetRunState"));
+  ASSIGN_OR_RETURN(Statement * s, impl_->Prepared(impl_->set_run_state));
+  ScopedReset reset(*s);
+  s->BindInt64(1, run_id);
+  s->BindText(2, ToString(state));
+  s->BindInt64(3, NowMs());
+  s->BindInt64(4, IsTerminal(state) ? 1 : 0);
+  if (error.empty()) {
+    s->BindNull(5);
+  } else {
+    s->BindText(5, error);
+  }
+  return impl_->RunUpdate(*s, run_id, "SetRunState: run");
+}
+
+absl::Status Database::SetExperimentState(int64_t experiment_id, RunState state) {
+  RETURN_IF_ERROR(impl_->RequireWritable("SetExperimentState"));
+  ASSIGN_OR_RETURN(Statement * s, impl_->Prepared(impl_->set_experiment_state));
+  ScopedReset reset(*s);
+  s->BindInt64(1, experiment_id);
+  s->BindText(2, ToString(state));
+  s->BindInt64(3, NowMs());
+  s->BindInt64(4, IsTerminal(state) ? 1 : 0);
+  return impl_->RunUpdate(*s, experiment_id, "SetExperimentState: experiment");
+}
+
+absl::StatusOr<ExperimentRow> Database::GetExperiment(int64_t id) {
+  ASSIGN_OR_RETURN(Statement * s, impl_->Prepared(impl_->get_experiment));
+  ScopedReset reset(*s);
+  s->BindInt64(1, id);
+  ASSIGN_OR_RETURN(bool row, s->Step("GetExperiment"));
+  if (!row) return absl::NotFoundError(Cat("experiment ", id, " not found"));
+  return ReadExperiment(*s);
+}
+
+absl::StatusOr<ExperimentRow> Database::FindExperimentByRequestId(std::string_view request_id) {
+  ASSIGN_OR_RETURN(Statement * s, impl_->Prepared(impl_->find_by_request_id));
+  ScopedReset reset(*s);
+  s->BindText(1, request_id);
+  ASSIGN_OR_RETURN(bool row, s->Step("FindExperimentByRequestId"));
+  if (!row) {
+    return absl::NotFoundError(Cat("no experiment with request_id '", request_id, "'"));
+  }
+  return ReadExperiment(*s);
+}
+
+absl::StatusOr<std::vector<ExperimentRow>> Database::ListExperiments(int64_t after_id, int limit) {
+  ASSIGN_OR_RETURN(Statement * s, impl_->Prepared(impl_->list_experiments));
+  ScopedReset reset(*s);
+  s->BindInt64(1, after_id);
+  s->BindInt64(2, SqlLimit(limit));
+  std::vector<ExperimentRow> out;
+  for (;;) {
+    ASSIGN_OR_RETURN(bool row, s->Step("ListExperiments"));
+    if (!row) break;
+    ASSIGN_OR_RETURN(ExperimentRow e, ReadExperiment(*s));
+    out.push_back(std::move(e));
+  }
+  return out;
+}
+
+absl::StatusOr<std::vector<RunRow>> Database::ListRuns(int64_t experiment_id,
+                                                       int64_t after_run_index, int limit) {
+  Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * s, m.Prepared(m.list_runs));
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kRead));
+  RETURN_IF_ERROR(m.RequireRow(m.experiment_exists, experiment_id, "ListRuns: experiment"));
+  std::vector<RunRow> out;
+  {
+    ScopedReset reset(*s);
+    s->BindInt64(1, experiment_id);
+    s->BindInt64(2, after_run_index);
+    s->BindInt64(3, SqlLimit(limit));
+    for (;;) {
+      ASSIGN_OR_RETURN(bool row, s->Step("ListRuns"));
+      if (!row) break;
+      ASSIGN_OR_RETURN(RunRow r, ReadRun(*s));
+      out.push_back(std::move(r));
+    }
+  }
+  RETURN_IF_ERROR(txn.Commit());
+  return out;
+}
+
+absl::StatusOr<RunRow> Database::GetRun(int64_t run_id) {
+  ASSIGN_OR_RETURN(Statement * s, impl_->Prepared(impl_->get_run));
+  ScopedReset reset(*s);
+  s->BindInt64(1, run_id);
+  ASSIGN_OR_RETURN(bool row, s->Step("GetRun"));
+  if (!row) return absl::NotFoundError(Cat("run ", run_id, " not found"));
+  return ReadRun(*s);
+}
+
+absl::StatusOr<RunCounts> Database::CountRuns(int64_t experiment_id) {
+  Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * s, m.Prepared(m.count_runs));
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kRead));
+  RETURN_IF_ERROR(m.RequireRow(m.experiment_exists, experiment_id, "CountRuns: experiment"));
+  RunCounts counts;
+  {
+    ScopedReset reset(*s);
+    s->BindInt64(1, experiment_id);
+    for (;;) {
+      ASSIGN_OR_RETURN(bool row, s->Step("CountRuns"));
+      if (!row) break;
+      ASSIGN_OR_RETURN(RunState state, ParseRunState(s->ColumnTextView(0)));
+      const int64_t n = s->ColumnInt64(1);
+      switch (state) {
+        case RunState::kQueued: counts.queued = n; break;
+        case RunState::kRunning: counts.running = n; break;
+        case RunState::kSucceeded: counts.succeeded = n; break;
+        case RunState::kFailed: counts.failed = n; break;
+        case RunState::kCancelled: counts.cancelled = n; break;
+      }
+    }
+  }
+  RETURN_IF_ERROR(txn.Commit());
+  return counts;
+}
+
+absl::StatusOr<RunResultRow> Database::GetRunResult(int64_t run_id) {
+  Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * result, m.Prepared(m.get_run_result));
+  ASSIGN_OR_RETURN(Statement * robots, m.Prepared(m.get_robot_results));
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kRead));
+  RETURN_IF_ERROR(m.RequireRow(m.run_exists, run_id, "GetRunResult: run"));
+  RunResultRow out;
+  out.run_id = run_id;
+  {
+    ScopedReset reset(*result);
+    result->BindInt64(1, run_id);
+    ASSIGN_OR_RETURN(bool row, result->Step("GetRunResult"));
+    if (!row) return absl::NotFoundError(Cat("run ", run_id, " has no stored result"));
+    out.prey_appeared = result->ColumnInt32(0);
+    out.prey_retrieved = result->ColumnInt32(1);
+    out.group_duty_time_s = result->ColumnDouble(2);
+    out.efficiency = result->ColumnDouble(3);
+    out.simulated_s = result->ColumnDouble(4);
+  }
+  {
+    ScopedReset reset(*robots);
+    robots->BindInt64(1, run_id);
+    for (;;) {
+      ASSIGN_OR_RETURN(bool row, robots->Step("GetRunResult: robots"));
+      if (!row) break;
+      RobotResultRow r;
+      r.robot = robots->ColumnInt32(0);
+      r.speed_factor = robots->ColumnDouble(1);
+      r.retrieved = robots->ColumnInt32(2);
+      r.failures = robots->ColumnInt32(3);
+      r.duty_time_s = robots->ColumnDouble(4);
+      r.final_pl = robots->ColumnDouble(5);
+      r.final_mean_rest_s = robots->ColumnDouble(6);
+      ASSIGN_OR_RETURN(r.final_class, ParseRobotClass(robots->ColumnTextView(7)));
+      out.robots.push_back(r);
+    }
+  }
+  RETURN_IF_ERROR(txn.Commit());
+  return out;
+}
+
+absl::StatusOr<std::vector<PlChangeRow>> Database::GetPlChanges(const PlQuery& q) {
+  if (std::isnan(q.from_s) || std::isnan(q.to_s)) {
+    return absl::InvalidArgumentError("GetPlChanges: NaN window bound");
+  }
+  Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * next_robot, m.Prepared(m.pl_next_robot));
+  ASSIGN_OR_RETURN(Statement * range, m.Prepared(m.pl_range));
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kRead));
+  RETURN_IF_ERROR(m.RequireRow(m.run_exists, q.run_id, "GetPlChanges: run"));
+
+  std::vector<PlChangeRow> out;
+  const int64_t limit = q.limit < 0 ? std::numeric_limits<int64_t>::max() : q.limit;
+  // The robot after `after` with change points (one seek), or none.
+  const auto next = [&](int64_t after) -> absl::StatusOr<std::optional<int32_t>> {
+    ScopedReset reset(*next_robot);
+    next_robot->BindInt64(1, q.run_id);
+    next_robot->BindInt64(2, after);
+    ASSIGN_OR_RETURN(bool row, next_robot->Step("GetPlChanges: next robot"));
+    if (!row || next_robot->IsNull(0)) return std::optional<int32_t>();
+    return std::optional<int32_t>(next_robot->ColumnInt32(0));
+  };
+  // Robots in key order from the cursor's robot on; with q.robot, only that one.
+  std::optional<int32_t> robot;
+  if (q.robot.has_value()) {
+    if (!q.after.has_value() || q.after->robot <= *q.robot) robot = q.robot;
+  } else if (q.after.has_value()) {
+    robot = q.after->robot;  // may have no rows left: the range read is then empty
+  } else {
+    ASSIGN_OR_RETURN(robot, next(static_cast<int64_t>(std::numeric_limits<int32_t>::min()) - 1));
+  }
+  while (robot.has_value() && static_cast<int64_t>(out.size()) < limit) {
+    {
+      // Lower bound: the later of the window start and the cursor (same robot only).
+      double lo_t = q.from_s;
+      int64_t lo_seq = std::numeric_limits<int64_t>::min();  // seq >= 0: (t, seq) > (from, min)
+      if (q.after.has_value() && q.after->robot == *robot &&
+          (q.after->t_s > lo_t || (q.after->t_s == lo_t && q.after->seq > lo_seq))) {
+        lo_t = q.after->t_s;
+        lo_seq = q.after->seq;
+      }
+      ScopedReset reset(*range);
+      range->BindInt64(1, q.run_id);
+      range->BindInt64(2, *robot);
+      range->BindDouble(3, lo_t);
+      range->BindInt64(4, lo_seq);
+      range->BindDouble(5, q.to_s);
+      range->BindInt64(6, limit - static_cast<int64_t>(out.size()));
+      for (;;) {
+        ASSIGN_OR_RETURN(bool row, range->Step("GetPlChanges"));
+        if (!row) break;
+        PlChangeRow c;
+        c.robot = *robot;
+        c.t_s = range->ColumnDouble(0);
+        c.seq = range->ColumnInt64(1);
+        c.pl = range->ColumnDouble(2);
+        c.tl_s = range->ColumnDouble(3);  // NULL -> NaN
+        out.push_back(c);
+      }
+    }
+    if (q.robot.has_value()) break;
+    ASSIGN_OR_RETURN(robot, next(*robot));
+  }
+  RETURN_IF_ERROR(txn.Commit());
+  return out;
+}
+
+absl::StatusOr<std::vector<PlSample>> Database::ResamplePl(int64_t run_id,
+                                                          std::optional<int32_t> robot,
+                                                          double from_s, double to_s,
+                                                          double step_s) {
+  if (!std::isfinite(from_s) || !std::isfinite(to_s) || !std::isfinite(step_s) || step_s <= 0 ||
+      from_s > to_s) {
+    return absl::InvalidArgumentError(Cat("ResamplePl: bad grid from ", from_s, " to ",
+                                                   to_s, " step ", step_s));
+  }
+  // Grid points t_i = from + i * step with t_i <= to + 1e-9 step, so that a `to` meant to be on
+  // the grid (to = from + k step up to rounding) is included. Same arithmetic as the SQL.
+  const double span = (to_s - from_s) / step_s;
+  if (span >= static_cast<double>(kMaxGridPoints)) {
+    return absl::InvalidArgumentError(
+        Cat("ResamplePl: more than ", kMaxGridPoints, " grid points"));
+  }
+  const double limit_t = to_s + 1e-9 * step_s;
+  int64_t points = static_cast<int64_t>(std::floor(span)) + 1;
+  while (from_s + static_cast<double>(points) * step_s <= limit_t) ++points;
+  while (points > 1 && from_s + static_cast<double>(points - 1) * step_s > limit_t) --points;
+
+  Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * next_robot, m.Prepared(m.pl_next_robot));
+  ASSIGN_OR_RETURN(Statement * resample, m.Prepared(m.resample));
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kRead));
+  RETURN_IF_ERROR(m.RequireRow(m.run_exists, run_id, "ResamplePl: run"));
+
+  std::vector<PlSample> out;
+  std::optional<int32_t> r = robot;
+  int64_t after = static_cast<int64_t>(std::numeric_limits<int32_t>::min()) - 1;
+  for (;;) {
+    if (!robot.has_value()) {
+      ScopedReset reset(*next_robot);
+      next_robot->BindInt64(1, run_id);
+      next_robot->BindInt64(2, after);
+      ASSIGN_OR_RETURN(bool row, next_robot->Step("ResamplePl: next robot"));
+      if (!row || next_robot->IsNull(0)) break;
+      r = next_robot->ColumnInt32(0);
+      after = *r;
+    }
+    const size_t first = out.size();
+    {
+      ScopedReset reset(*resample);
+      resample->BindInt64(1, run_id);
+      resample->BindDouble(2, from_s);
+      resample->BindDouble(3, step_s);
+      resample->BindInt64(4, points);
+      resample->BindInt64(5, *r);
+      for (;;) {
+        ASSIGN_OR_RETURN(bool row, resample->Step("ResamplePl"));
+        if (!row) break;
+        PlSample p;
+        p.robot = *r;
+        p.t_s = resample->ColumnDouble(0);
+        p.changed_s = resample->ColumnDouble(1);
+        p.pl = resample->ColumnDouble(2);
+        p.tl_s = resample->ColumnDouble(3);
+        out.push_back(p);
+      }
+    }
+    // The join yields grid order in SQLite's nested loop; SQL does not promise it, so check.
+    const auto by_t = [](const PlSample& a, const PlSample& b) { return a.t_s < b.t_s; };
+    if (!std::is_sorted(out.begin() + static_cast<ptrdiff_t>(first), out.end(), by_t)) {
+      std::stable_sort(out.begin() + static_cast<ptrdiff_t>(first), out.end(), by_t);
+    }
+    if (robot.has_value()) break;
+  }
+  RETURN_IF_ERROR(txn.Commit());
+  return out;
+}
+
+absl::StatusOr<std::vector<CellSample>> Database::PlAtTime(int64_t experiment_id,
+                                                           const CellKey& cell, double t_s) {
+  if (std::isnan(t_s)) return absl::InvalidArgumentError("PlAtTime: t_s is NaN");
+  std::optional<std::string> speed_factors;
+  if (cell.speed_factors.has_value()) {
+    ASSIGN_OR_RETURN(speed_factors, FormatSpeedFactors(*cell.speed_factors));
+  }
+  Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * s, m.Prepared(m.pl_at_time));
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kRead));
+  RETURN_IF_ERROR(m.RequireRow(m.experiment_exists, experiment_id, "PlAtTime: experiment"));
+  std::vector<CellSample> out;
+  {
+    ScopedReset reset(*s);
+    s->BindInt64(1, experiment_id);
+    s->BindText(2, cell.policy);
+    s->BindText(3, cell.robot_kind);
+    s->BindInt64(4, cell.group_size);
+    s->BindDouble(5, cell.density);
+    s->BindOptionalText(6, cell.fidelity);
+    s->BindOptionalText(7, speed_factors);
+    s->BindDouble(8, t_s);
+    for (;;) {
+      ASSIGN_OR_RETURN(bool row, s->Step("PlAtTime"));
+      if (!row) break;
+      CellSample c;
+      c.run_id = s->ColumnInt64(0);
+      c.run_index = s->ColumnInt32(1);
+      c.instance = s->ColumnInt32(2);
+      c.robot = s->ColumnInt32(3);
+      c.changed_s = s->ColumnDouble(4);
+      c.pl = s->ColumnDouble(5);
+      c.tl_s = s->ColumnDouble(6);
+      out.push_back(c);
+    }
+  }
+  RETURN_IF_ERROR(txn.Commit());
+  return out;
+}
+
+absl::StatusOr<std::vector<TransitionRow>> Database::GetTransitions(int64_t run_id,
+                                                                   std::optional<int32_t> robot) {
+  Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * s,
+                   m.Prepared(robot.has_value() ? m.transitions_one : m.transitions_all));
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kRead));
+  RETURN_IF_ERROR(m.RequireRow(m.run_exists, run_id, "GetTransitions: run"));
+  std::vector<TransitionRow> out;
+  {
+    ScopedReset reset(*s);
+    s->BindInt64(1, run_id);
+    if (robot.has_value()) s->BindInt64(2, *robot);
+    for (;;) {
+      ASSIGN_OR_RETURN(bool row, s->Step("GetTransitions"));
+      if (!row) break;
+      TransitionRow t;
+      t.robot = s->ColumnInt32(0);
+      t.seq = s->ColumnInt64(1);
+      t.t_s = s->ColumnDouble(2);
+      t.from_state = s->ColumnInt32(3);
+      t.to_state = s->ColumnInt32(4);
+      out.push_back(t);
+    }
+  }
+  RETURN_IF_ERROR(txn.Commit());
+  return out;
+}
+
+// --- Test peer ---
+
+absl::Status DatabaseTestPeer::ApplyMigrations(Database& db,
+                                               std::span<const Migration> migrations) {
+  return storage::ApplyMigrations(db.impl_->db, migrations);
+}
+
+absl::StatusOr<std::vector<std::vector<std::string>>> DatabaseTestPeer::Query(
+    Database& db, std::string_view sql) {
+  ASSIGN_OR_RETURN(Statement s, Statement::Prepare(db.impl_->db, sql));
+  std::vector<std::vector<std::string>> rows;
+  for (;;) {
+    ASSIGN_OR_RETURN(bool row, s.Step("Query"));
+    if (!row) break;
+    std::vector<std::string>& out = rows.emplace_back();
+    const int n = sqlite3_column_count(s.get());
+    for (int i = 0; i < n; ++i) out.push_back(s.IsNull(i) ? "NULL" : s.ColumnText(i));
+  }
+  return rows;
+}
+
+absl::Status DatabaseTestPeer::Exec(Database& db, std::string_view sql) {
+  return storage::Exec(db.impl_->db, sql);
+}
+
+}  // namespace dolsim::storage

@@ -1,0 +1,132 @@
+// The experiment store: one SQLite connection with its prepared statements.
+//
+// Intended use: one writer thread owns one read-write Database (it calls Migrate() once, then
+// receives finished runs from the worker threads and stores them); every reader thread opens its
+// own Database, usually read-only. The database runs in WAL mode, so readers see the last
+// committed state and never wait for the writer, and the writer never waits for readers.
+//
+// Every call returns absl::Status; nothing throws. Error codes: NotFound for unknown ids,
+// InvalidArgument for rows the schema refuses (CHECK / NOT NULL) or bad query arguments,
+// AlreadyExists for a UNIQUE key already taken (request_id, run_index), Unavailable when the
+// database stayed locked past busy_timeout_ms, FailedPrecondition for a schema version this
+// binary does not know or a write on a read-only connection, Internal / DataLoss for the rest.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "dolsim/storage/rows.h"
+
+namespace dolsim::storage {
+
+struct OpenOptions {
+  // Open with SQLITE_OPEN_READONLY: every write fails. Default: read-write, creating the file.
+  bool read_only = false;
+  // How long a statement waits for a lock held by another connection before Unavailable.
+  // Default: 5000 ms.
+  int busy_timeout_ms = 5000;
+};
+
+// The schema version this binary writes (PRAGMA user_version after Migrate()).
+int LatestSchemaVersion();
+
+// One connection. Not thread-safe: use one Database per thread. Statements are prepared on first
+// use and reused (bind, step, reset) until the Database is destroyed.
+class Database {
+ public:
+  // Opens (read-write: creates) the database at path. Sets busy timeout, foreign keys on and
+  // synchronous=NORMAL for this connection. Does not migrate.
+  static absl::StatusOr<std::unique_ptr<Database>> Open(const std::string& path,
+                                                        const OpenOptions& options = {});
+  ~Database();
+  Database(const Database&) = delete;
+  Database& operator=(const Database&) = delete;
+
+  // Switches the file to WAL and applies the pending numbered migrations, each in its own
+  // transaction together with its PRAGMA user_version. Idempotent. FailedPrecondition if the file
+  // is newer than LatestSchemaVersion(). REQUIRES: read-write connection.
+  absl::Status Migrate();
+  // PRAGMA user_version: 0 for a fresh file.
+  absl::StatusOr<int> SchemaVersion();
+
+  // --- Writes (each one transaction) ---
+
+  // Stores the experiment (state QUEUED, created_at_ms now) and its whole run expansion, all or
+  // nothing. Reads the factors and run_index of each run; on success fills id, experiment_id and
+  // state (QUEUED) of every element of runs and returns the experiment id. On error runs is
+  // unchanged and nothing is stored.
+  absl::StatusOr<int64_t> CreateExperiment(const NewExperiment& experiment,
+                                           std::vector<RunRow>& runs);
+
+  // Stores everything one finished run produced: result, robot results, P_l change points and
+  // state transitions (seq = position in out's vectors), replacing whatever that run had stored
+  // before; marks the run SUCCEEDED with wall_seconds and finished_at_ms, and clears its error.
+  // NotFound if there is no such run.
+  absl::Status StoreRunOutput(int64_t run_id, const RunOutput& out);
+
+  // Sets a run's state. RUNNING stamps started_at_ms; a terminal state stamps finished_at_ms, any
+  // other state clears it. error is stored for any state (empty: NULL). NotFound for unknown ids.
+  absl::Status SetRunState(int64_t run_id, RunState state, std::string_view error = {});
+  // Sets an experiment's state; a terminal state stamps finished_at_ms. NotFound for unknown ids.
+  absl::Status SetExperimentState(int64_t experiment_id, RunState state);
+
+  // --- Reads (each sees one committed snapshot) ---
+
+  absl::StatusOr<ExperimentRow> GetExperiment(int64_t id);
+  // NotFound if no experiment has this request_id.
+  absl::StatusOr<ExperimentRow> FindExperimentByRequestId(std::string_view request_id);
+  // Experiments with id > after_id in id order, at most limit (< 0: all). Start with after_id = 0;
+  // continue with the last id read.
+  absl::StatusOr<std::vector<ExperimentRow>> ListExperiments(int64_t after_id, int limit);
+  // Runs of an experiment with run_index > after_run_index in run_index order, at most limit
+  // (< 0: all). NotFound for an unknown experiment.
+  absl::StatusOr<std::vector<RunRow>> ListRuns(int64_t experiment_id, int64_t after_run_index = -1,
+                                               int limit = -1);
+  absl::StatusOr<RunRow> GetRun(int64_t run_id);
+  absl::StatusOr<RunCounts> CountRuns(int64_t experiment_id);
+
+  // The result of a finished run with its robot rows. NotFound for an unknown run or one without
+  // a stored result.
+  absl::StatusOr<RunResultRow> GetRunResult(int64_t run_id);
+
+  // Change points of one run (one robot or all) with from_s <= t_s <= to_s and key > q.after, in
+  // (robot, t_s, seq) order, at most q.limit rows. A page shorter than the limit is the last one;
+  // otherwise continue with after = KeyOf(last row). NotFound for an unknown run.
+  absl::StatusOr<std::vector<PlChangeRow>> GetPlChanges(const PlQuery& q);
+
+  // P_l of each robot with change points (or of one robot) on the grid t = from_s + i * step_s
+  // <= to_s (to_s included up to a rounding of 1e-9 step), computed in SQL: for each t, one seek
+  // for the last change at or before it. Ordered by (robot, t). Grid points before a robot's
+  // first change are omitted (the engine reports the initial value at t = 0). InvalidArgument
+  // unless step_s > 0, from_s <= to_s, all finite and at most 10^7 grid points. NotFound for an
+  // unknown run.
+  absl::StatusOr<std::vector<PlSample>> ResamplePl(int64_t run_id, std::optional<int32_t> robot,
+                                                   double from_s, double to_s, double step_s);
+
+  // For every run of a factor cell and each of its robots, the P_l (and T_l) holding at t_s (last
+  // change at or before t_s), ordered by (run_index, robot). One SQL statement: a range scan of
+  // the cell's runs, then one seek per robot. Runs without change points at or before t_s
+  // contribute nothing. NotFound for an unknown experiment.
+  absl::StatusOr<std::vector<CellSample>> PlAtTime(int64_t experiment_id, const CellKey& cell,
+                                                   double t_s);
+
+  // State transitions of one run (one robot or all), ordered by (robot, seq). NotFound for an
+  // unknown run.
+  absl::StatusOr<std::vector<TransitionRow>> GetTransitions(int64_t run_id,
+                                                            std::optional<int32_t> robot);
+
+ private:
+  struct Impl;
+  friend class DatabaseTestPeer;  // storage/database_test_peer.h
+  explicit Database(std::unique_ptr<Impl> impl);
+
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace dolsim::storage

@@ -1,0 +1,185 @@
+// Plain rows of the dolsim experiment store (schema: storage/migrations.cc, storage/README.md).
+// Storage knows nothing of the engine, protobuf or gRPC: the server's adapter copies engine and
+// spec values into these structs. Times named *_s are simulated seconds, *_at_ms wall-clock Unix
+// milliseconds (UTC). 64-bit seeds are stored as INTEGER by a two's-complement int64 cast and read
+// back bit-identical. Doubles read back bit-identical, except that -0.0 reads back as +0.0 (SQLite
+// stores integral REALs as integers) and NaN, allowed only where a comment says so, is NULL.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "absl/status/statusor.h"
+
+namespace dolsim::storage {
+
+// Lifecycle of an experiment and of each of its runs. Stored as the upper-case name.
+enum class RunState : uint8_t { kQueued, kRunning, kSucceeded, kFailed, kCancelled };
+std::string_view ToString(RunState state);  // "QUEUED", "RUNNING", ...
+absl::StatusOr<RunState> ParseRunState(std::string_view text);
+// SUCCEEDED, FAILED and CANCELLED: setting one stamps finished_at_ms.
+bool IsTerminal(RunState state);
+
+// Forager / undecided / loafer by final P_l (Sec. 4.9.2). Stored as "FORAGER", ...
+enum class RobotClass : uint8_t { kForager, kUndecided, kLoafer };
+std::string_view ToString(RobotClass c);
+absl::StatusOr<RobotClass> ParseRobotClass(std::string_view text);
+
+// An experiment to create. The caller owns the expansion into runs (see CreateExperiment).
+struct NewExperiment {
+  std::string name{};                       // free text, may be empty
+  std::string kind = "foraging";            // the task; "sanet" will follow (Ch. 6)
+  std::string spec_json{};                  // canonical JSON of the spec; must be valid JSON
+  uint64_t seed = 0;                        // master seed
+  std::optional<std::string> request_id{};  // client idempotency key, unique when set
+};
+
+struct ExperimentRow {
+  int64_t id = 0;
+  std::string name{};
+  std::string kind{};
+  std::string spec_json{};
+  uint64_t seed = 0;
+  std::optional<std::string> request_id{};
+  RunState state = RunState::kQueued;
+  int64_t created_at_ms = 0;
+  std::optional<int64_t> finished_at_ms{};  // set when state became terminal
+};
+
+// One run of an experiment: one point of the factorial design times one instance.
+// CreateExperiment reads the factor fields and run_index and fills id, experiment_id and state.
+struct RunRow {
+  int64_t id = 0;
+  int64_t experiment_id = 0;
+  int32_t run_index = 0;                    // 0..n-1 within the experiment, unique
+  RunState state = RunState::kQueued;
+  // Factors.
+  std::string policy{};                     // rest policy, e.g. "VARIABLE_DELTA"
+  std::string robot_kind{};                 // robot model, e.g. "SBOT" (`robot` is an index)
+  std::string fidelity{};                   // physics, e.g. "PLANAR"
+  int32_t group_size = 0;                   // robots in the group, >= 1
+  double density = 0;                       // initial prey density D (1/s), >= 0
+  int32_t instance = 0;                     // prey-schedule instance k, >= 0
+  std::vector<double> speed_factors{};      // one per robot, empty = all 1; stored as a JSON array
+  uint64_t run_seed = 0;                    // robots' decisions and noise
+  uint64_t instance_seed = 0;               // the prey schedule
+  // Execution.
+  std::optional<int64_t> started_at_ms{};   // last time the run became RUNNING
+  std::optional<int64_t> finished_at_ms{};  // set when state became terminal
+  std::optional<double> wall_seconds{};     // wall-clock time of the simulation (StoreRunOutput)
+  std::string error{};                      // why the run FAILED; empty = none
+};
+
+// Per-robot outcome of a finished run.
+struct RobotResultRow {
+  int32_t robot = 0;             // robot index in the group, 0..group_size-1
+  double speed_factor = 1.0;     // multiplier of the maximum speed (Sec. 4.10)
+  int32_t retrieved = 0;         // successes (Deposit -> Rest)
+  int32_t failures = 0;          // Search -> GiveUp
+  double duty_time_s = 0;        // time not resting
+  double final_pl = 0;           // P_l at the end (1/s)
+  double final_mean_rest_s = 0;  // 1 / P_l, or T_l for time-based rules (Sec. 5.7)
+  RobotClass final_class = RobotClass::kUndecided;
+};
+
+// Group outcome of a finished run, with its robots ordered by robot.
+struct RunResultRow {
+  int64_t run_id = 0;            // filled on read; ignored by StoreRunOutput
+  int32_t prey_appeared = 0;
+  int32_t prey_retrieved = 0;
+  double group_duty_time_s = 0;  // sum over robots of time not resting (Sec. 4.8)
+  double efficiency = 0;         // nu = retrieved / group duty time (Eq. 4.4)
+  double simulated_s = 0;        // simulated time reached
+  std::vector<RobotResultRow> robots{};
+};
+
+// A change point of one robot's P_l: the value holds from t_s until the robot's next change.
+struct PlChangeRow {
+  int32_t robot = 0;
+  double t_s = 0;
+  int64_t seq = 0;  // position in RunOutput::pl_changes, set by StoreRunOutput; orders equal t_s
+  double pl = 0;    // probability to leave the nest per second (1/s)
+  double tl_s = 0;  // rest time T_l of time-based rules; NaN when not applicable (stored as NULL)
+};
+
+// A change of a robot's controller state. States are the engine's RobotState values:
+// 0 REST, 1 SEARCH, 2 RETRIEVE, 3 DEPOSIT, 4 GIVE_UP.
+struct TransitionRow {
+  int32_t robot = 0;
+  int64_t seq = 0;  // position in RunOutput::transitions, set by StoreRunOutput
+  double t_s = 0;
+  int32_t from_state = 0;
+  int32_t to_state = 0;
+};
+
+// Everything one finished run produced.
+struct RunOutput {
+  RunResultRow result{};                     // with result.robots
+  std::vector<PlChangeRow> pl_changes{};     // in emission order (that order becomes seq)
+  std::vector<TransitionRow> transitions{};  // in emission order
+  double wall_seconds = 0;                   // wall-clock duration of the simulation
+};
+
+// Key of a change point, for keyset pagination of GetPlChanges.
+struct PlKey {
+  int32_t robot = 0;
+  double t_s = 0;
+  int64_t seq = 0;
+};
+inline PlKey KeyOf(const PlChangeRow& row) { return {row.robot, row.t_s, row.seq}; }
+
+// A read of one run's change points, ordered by (robot, t_s, seq).
+struct PlQuery {
+  int64_t run_id = 0;
+  std::optional<int32_t> robot{};           // unset: every robot
+  double from_s = -std::numeric_limits<double>::infinity();  // window [from_s, to_s] on t_s
+  double to_s = std::numeric_limits<double>::infinity();
+  int limit = -1;                           // at most this many rows; < 0: no limit
+  std::optional<PlKey> after{};             // only rows after this key (KeyOf the last row read)
+};
+
+// P_l of one robot at a grid time t_s: the last change at or before t_s.
+struct PlSample {
+  int32_t robot = 0;
+  double t_s = 0;        // grid time, from_s + i * step_s
+  double changed_s = 0;  // time of the change point that holds at t_s
+  double pl = 0;
+  double tl_s = 0;       // NaN when not applicable
+};
+
+// A factor cell of one experiment (the runs that differ only by instance).
+struct CellKey {
+  std::string policy{};
+  std::string robot_kind{};
+  int32_t group_size = 0;
+  double density = 0;                                  // compared exactly: the stored value
+  std::optional<std::string> fidelity{};               // unset: any
+  std::optional<std::vector<double>> speed_factors{};  // unset: any (Sec. 4.10)
+};
+
+// P_l of one robot of one run of a cell at a time t.
+struct CellSample {
+  int64_t run_id = 0;
+  int32_t run_index = 0;
+  int32_t instance = 0;
+  int32_t robot = 0;
+  double changed_s = 0;  // time of the change point that holds at t
+  double pl = 0;
+  double tl_s = 0;       // NaN when not applicable
+};
+
+// Runs of an experiment by state.
+struct RunCounts {
+  int64_t queued = 0;
+  int64_t running = 0;
+  int64_t succeeded = 0;
+  int64_t failed = 0;
+  int64_t cancelled = 0;
+  int64_t total() const { return queued + running + succeeded + failed + cancelled; }
+};
+
+}  // namespace dolsim::storage

@@ -1,0 +1,181 @@
+#include "storage/migrations.h"
+
+#include <sqlite3.h>
+
+#include <string>
+
+#include "storage/sqlite_statement.h"
+#include "storage/status_util.h"
+
+namespace dolsim::storage {
+namespace {
+
+// ---------------------------------------------------------------------------------------------
+// Version 1: prey-retrieval experiments (Ch. 4-5).
+// ---------------------------------------------------------------------------------------------
+constexpr std::string_view kMigration1 = R"sql(
+-- dolsim experiment store, schema version 1.
+--
+-- Conventions
+--   * Tables are STRICT (SQLite >= 3.37): a value of the wrong type is refused, never coerced.
+--   * Times named *_s are simulated seconds (REAL); *_at_ms are wall-clock Unix milliseconds UTC
+--     (INTEGER). Seeds are uint64 stored as INTEGER through a two's-complement int64 cast.
+--   * States are stored by name: QUEUED, RUNNING, SUCCEEDED, FAILED, CANCELLED.
+--   * Child rows reference their parent with ON DELETE CASCADE: deleting an experiment deletes
+--     everything it produced.
+--   * Tables are keyed the way they are read. Big per-run tables (pl_changes, state_transitions)
+--     are WITHOUT ROWID, clustered on (run_id, robot, ...): one run's trace and one robot's trace
+--     in a time window are each one range scan of the primary key.
+--   * `kind` says which task an experiment is. A new kind (SANET, Ch. 6) adds its own tables in
+--     a new numbered migration, keyed by runs.id, and reuses experiments and runs.
+
+-- One submitted experiment: a spec and its expansion into runs.
+CREATE TABLE experiments (
+  id             INTEGER PRIMARY KEY,  -- rowid alias, assigned on insert
+  name           TEXT    NOT NULL,     -- free text from the spec (may be empty)
+  kind           TEXT    NOT NULL      -- the task: 'foraging' (later also 'sanet')
+                 CHECK (kind <> ''),
+  spec_json      TEXT    NOT NULL      -- canonical JSON of the spec: enough to re-expand the runs
+                 CHECK (json_valid(spec_json)),
+  seed           INTEGER NOT NULL,     -- master seed of the experiment (uint64 as int64)
+  request_id     TEXT    UNIQUE,       -- client idempotency key; NULL = none (NULLs never clash)
+  state          TEXT    NOT NULL DEFAULT 'QUEUED'
+                 CHECK (state IN ('QUEUED', 'RUNNING', 'SUCCEEDED', 'FAILED', 'CANCELLED')),
+  created_at_ms  INTEGER NOT NULL,     -- when it was stored
+  finished_at_ms INTEGER               -- when it reached a terminal state; NULL before
+) STRICT;
+
+-- One simulation of an experiment: one factor cell times one instance. The factor columns are
+-- those of the foraging task; they are NOT NULL so that a cell is an equality on an index prefix.
+CREATE TABLE runs (
+  id             INTEGER PRIMARY KEY,  -- rowid alias, assigned on insert
+  experiment_id  INTEGER NOT NULL REFERENCES experiments (id) ON DELETE CASCADE,
+  run_index      INTEGER NOT NULL      -- position in the experiment's expansion, 0..n-1
+                 CHECK (run_index >= 0),
+  state          TEXT    NOT NULL DEFAULT 'QUEUED'
+                 CHECK (state IN ('QUEUED', 'RUNNING', 'SUCCEEDED', 'FAILED', 'CANCELLED')),
+  policy         TEXT    NOT NULL,     -- factor: rest policy, e.g. 'VARIABLE_DELTA'
+  robot_kind     TEXT    NOT NULL,     -- factor: robot model, e.g. 'SBOT', 'MINDSBOT'
+  fidelity       TEXT    NOT NULL,     -- factor: physics, e.g. 'PLANAR', 'WHEELED'
+  group_size     INTEGER NOT NULL      -- factor: robots in the group
+                 CHECK (group_size >= 1),
+  density        REAL    NOT NULL      -- factor: initial prey density D (prey per second)
+                 CHECK (density >= 0),
+  instance       INTEGER NOT NULL      -- prey-schedule instance k (paired across cells, Sec. 4.8)
+                 CHECK (instance >= 0),
+  speed_factors  TEXT    NOT NULL DEFAULT '[]'  -- factor: JSON array, one speed factor per robot;
+                 CHECK (CASE WHEN json_valid(speed_factors)  -- [] = all 1 (Sec. 4.10)
+                             THEN json_type(speed_factors) = 'array' ELSE 0 END),
+  run_seed       INTEGER NOT NULL,     -- robots' decisions and noise (uint64 as int64)
+  instance_seed  INTEGER NOT NULL,     -- the prey schedule (uint64 as int64)
+  started_at_ms  INTEGER,              -- last time it became RUNNING; NULL before
+  finished_at_ms INTEGER,              -- when it reached a terminal state; NULL otherwise
+  wall_seconds   REAL,                 -- wall-clock duration of the simulation; NULL until stored
+  error          TEXT,                 -- why it FAILED; NULL otherwise
+  UNIQUE (experiment_id, run_index)    -- also the index for listing an experiment's runs
+) STRICT;
+
+-- "All runs of a factor cell" is a range scan: equality on the first five columns. fidelity and
+-- instance follow so that narrower cells and instance order come from the same index.
+CREATE INDEX runs_by_cell
+  ON runs (experiment_id, policy, robot_kind, group_size, density, fidelity, instance);
+
+-- The group outcome of a finished run (one row per SUCCEEDED run).
+CREATE TABLE run_results (
+  run_id            INTEGER PRIMARY KEY REFERENCES runs (id) ON DELETE CASCADE,
+  prey_appeared     INTEGER NOT NULL CHECK (prey_appeared >= 0),   -- prey that appeared
+  prey_retrieved    INTEGER NOT NULL CHECK (prey_retrieved >= 0),  -- prey brought to the nest
+  group_duty_time_s REAL    NOT NULL,  -- sum over robots of time not resting (Sec. 4.8)
+  efficiency        REAL    NOT NULL,  -- nu = retrieved / group duty time (Eq. 4.4); 0 if no duty
+  simulated_s       REAL    NOT NULL   -- simulated time reached
+) STRICT;
+
+-- The outcome of each robot of a finished run.
+CREATE TABLE robot_results (
+  run_id            INTEGER NOT NULL REFERENCES runs (id) ON DELETE CASCADE,
+  robot             INTEGER NOT NULL CHECK (robot >= 0),  -- robot index, 0..group_size-1
+  speed_factor      REAL    NOT NULL,  -- multiplier of the maximum speed (Sec. 4.10)
+  retrieved         INTEGER NOT NULL,  -- successes (Deposit -> Rest)
+  failures          INTEGER NOT NULL,  -- failures (Search -> GiveUp)
+  duty_time_s       REAL    NOT NULL,  -- time not resting
+  final_pl          REAL    NOT NULL,  -- P_l at the end (probability to leave per second)
+  final_mean_rest_s REAL    NOT NULL,  -- 1 / P_l, or T_l for time-based rules (Sec. 5.7)
+  final_class       TEXT    NOT NULL   -- by final P_l (Sec. 4.9.2)
+                    CHECK (final_class IN ('FORAGER', 'UNDECIDED', 'LOAFER')),
+  PRIMARY KEY (run_id, robot)
+) STRICT, WITHOUT ROWID;
+
+-- Every change of a robot's P_l, as change points (not resampled): the value holds from t_s until
+-- the robot's next change; the initial value is reported at t_s = 0. Read as
+--   one run's trace:               run_id = ?                         (range scan)
+--   one robot's trace in a window: run_id = ? AND robot = ? AND t_s BETWEEN ? AND ?  (range scan)
+--   value at time t:               run_id = ? AND robot = ? AND t_s <= ?
+--                                  ORDER BY t_s DESC, seq DESC LIMIT 1  (one seek)
+CREATE TABLE pl_changes (
+  run_id INTEGER NOT NULL REFERENCES runs (id) ON DELETE CASCADE,
+  robot  INTEGER NOT NULL,  -- robot index
+  t_s    REAL    NOT NULL,  -- simulated time of the change
+  seq    INTEGER NOT NULL,  -- emission order within the run: the last of equal t_s is the latest
+  pl     REAL    NOT NULL,  -- P_l after the change (1/s)
+  tl_s   REAL,              -- T_l after the change for time-based rules (ALLIANCE, Li); NULL else
+  PRIMARY KEY (run_id, robot, t_s, seq)
+) STRICT, WITHOUT ROWID;
+
+-- Every change of a robot's controller state, in emission order.
+CREATE TABLE state_transitions (
+  run_id     INTEGER NOT NULL REFERENCES runs (id) ON DELETE CASCADE,
+  robot      INTEGER NOT NULL,  -- robot index
+  seq        INTEGER NOT NULL,  -- emission order within the run
+  t_s        REAL    NOT NULL,  -- simulated time of the transition
+  from_state INTEGER NOT NULL   -- 0 REST, 1 SEARCH, 2 RETRIEVE, 3 DEPOSIT, 4 GIVE_UP
+             CHECK (from_state BETWEEN 0 AND 4),
+  to_state   INTEGER NOT NULL   -- same codes
+             CHECK (to_state BETWEEN 0 AND 4),
+  PRIMARY KEY (run_id, robot, seq)
+) STRICT, WITHOUT ROWID;
+)sql";
+
+constexpr Migration kMigrations[] = {
+    {1, kMigration1},
+};
+
+absl::StatusOr<int> UserVersion(sqlite3* db) {
+  ASSIGN_OR_RETURN(Statement s, Statement::Prepare(db, "PRAGMA user_version"));
+  ASSIGN_OR_RETURN(bool row, s.Step("read user_version"));
+  if (!row) return absl::InternalError("PRAGMA user_version returned no row");
+  return static_cast<int>(s.ColumnInt64(0));
+}
+
+}  // namespace
+
+std::span<const Migration> SchemaMigrations() { return kMigrations; }
+
+absl::Status ApplyMigrations(sqlite3* db, std::span<const Migration> migrations) {
+  for (size_t i = 0; i < migrations.size(); ++i) {
+    if (migrations[i].version != static_cast<int>(i) + 1) {
+      return absl::InvalidArgumentError(
+          Cat("migration at position ", i, " has version ", migrations[i].version));
+    }
+  }
+  const int latest = static_cast<int>(migrations.size());
+  for (;;) {
+    // Read the version inside the write transaction: two processes migrating at once serialize
+    // here and the second one sees the first one's work.
+    ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(db, Transaction::Mode::kWrite));
+    ASSIGN_OR_RETURN(const int current, UserVersion(db));
+    if (current > latest) {
+      return absl::FailedPreconditionError(
+          Cat("database schema version ", current, " is newer than this binary's ", latest));
+    }
+    if (current == latest) return txn.Commit();
+    const Migration& m = migrations[static_cast<size_t>(current)];
+    absl::Status st = Exec(db, m.sql);
+    if (!st.ok()) {
+      return absl::Status(st.code(), Cat("migration ", m.version, ": ", st.message()));
+    }
+    RETURN_IF_ERROR(Exec(db, Cat("PRAGMA user_version = ", m.version)));
+    RETURN_IF_ERROR(txn.Commit());
+  }
+}
+
+}  // namespace dolsim::storage

@@ -1,0 +1,135 @@
+// Controller: the transitions of Fig. 4.2 only, successes and failures where the thesis puts them,
+// duty time, and the outputs' bookkeeping.
+#include "foraging/simulation.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+#include <set>
+
+#include "dolsim/engine/foraging_run.h"
+
+namespace dolsim::foraging {
+namespace {
+
+class CollectSink : public RunSink {
+ public:
+  void OnPlChanges(std::span<const PlChange> c) override { pl.insert(pl.end(), c.begin(), c.end()); }
+  void OnStateTransitions(std::span<const StateTransition> t) override {
+    transitions.insert(transitions.end(), t.begin(), t.end());
+  }
+  std::vector<PlChange> pl;
+  std::vector<StateTransition> transitions;
+};
+
+ForagingRunConfig Config(PolicyKind policy, RobotKind robot = RobotKind::kSBot) {
+  ForagingRunConfig c;
+  c.robot = DefaultRobotModel(robot);
+  c.policy.kind = policy;
+  c.group_size = 4;
+  c.density = 0.02;
+  c.duration_s = 1200;
+  c.instance_seed = 3;
+  c.run_seed = 4;
+  return c;
+}
+
+class ControllerTest : public ::testing::TestWithParam<PolicyKind> {
+ protected:
+  void SetUp() override {
+    EngineGlobalInit();
+    EngineThreadInit();
+  }
+};
+
+TEST_P(ControllerTest, OnlyTheTransitionsOfFigure4_2) {
+  const std::set<std::pair<RobotState, RobotState>> allowed = {
+      {RobotState::kRest, RobotState::kSearch},     {RobotState::kSearch, RobotState::kRetrieve},
+      {RobotState::kRetrieve, RobotState::kDeposit}, {RobotState::kDeposit, RobotState::kRest},
+      {RobotState::kSearch, RobotState::kGiveUp},    {RobotState::kGiveUp, RobotState::kRest}};
+  CollectSink sink;
+  const RunResult r = RunForaging(Config(GetParam()), &sink);
+  std::map<int, RobotState> state;
+  std::map<int, int> successes, failures;
+  std::map<int, double> duty, since;
+  ASSERT_FALSE(sink.transitions.empty());
+  for (const StateTransition& t : sink.transitions) {
+    EXPECT_TRUE(allowed.count({t.from, t.to})) << ToString(t.from) << " -> " << ToString(t.to);
+    const RobotState before = state.count(t.robot) ? state[t.robot] : RobotState::kRest;
+    EXPECT_EQ(before, t.from) << "transitions of a robot must chain";
+    if (t.from == RobotState::kRest) since[t.robot] = t.t_s;
+    if (t.to == RobotState::kRest) duty[t.robot] += t.t_s - since[t.robot];
+    successes[t.robot] += t.from == RobotState::kDeposit;
+    failures[t.robot] += t.to == RobotState::kGiveUp;
+    state[t.robot] = t.to;
+  }
+  int retrieved = 0;
+  for (const RobotResult& rr : r.robots) {
+    EXPECT_EQ(rr.retrieved, successes[rr.robot]);  // a success is Deposit -> Rest
+    EXPECT_EQ(rr.failures, failures[rr.robot]);    // a failure is Search -> GiveUp
+    double expected_duty = duty[rr.robot];
+    if (state[rr.robot] != RobotState::kRest) expected_duty += r.simulated_s - since[rr.robot];
+    EXPECT_NEAR(rr.duty_time_s, expected_duty, 1e-6);  // duty time = time not resting
+    retrieved += rr.retrieved;
+  }
+  EXPECT_EQ(retrieved, r.prey_retrieved);
+  EXPECT_LE(r.prey_retrieved, r.prey_appeared);
+  EXPECT_GT(r.prey_retrieved, 0);
+  EXPECT_NEAR(r.efficiency, r.prey_retrieved / r.group_duty_time_s, 1e-12);
+}
+
+TEST_P(ControllerTest, PlTraceStartsAtZeroAndChangesOnlyAtSuccessesAndFailures) {
+  CollectSink sink;
+  const RunResult r = RunForaging(Config(GetParam()), &sink);
+  std::set<std::pair<int, double>> update_times;  // Deposit->Rest and Search->GiveUp
+  for (const StateTransition& t : sink.transitions) {
+    if (t.from == RobotState::kDeposit || t.to == RobotState::kGiveUp) {
+      update_times.insert({t.robot, t.t_s});
+    }
+  }
+  std::map<int, double> last;
+  for (const PlChange& c : sink.pl) {
+    if (!last.count(c.robot)) {
+      EXPECT_EQ(c.t_s, 0.0) << "the initial value is reported at t = 0";
+    } else {
+      EXPECT_TRUE(update_times.count({c.robot, c.t_s})) << "P_l changed at " << c.t_s;
+      EXPECT_NE(c.pl, last[c.robot]) << "only changes are reported";
+    }
+    last[c.robot] = c.pl;
+  }
+  for (const RobotResult& rr : r.robots) EXPECT_EQ(rr.final_pl, last[rr.robot]);
+}
+
+INSTANTIATE_TEST_SUITE_P(Policies, ControllerTest,
+                         ::testing::Values(PolicyKind::kVariableDelta, PolicyKind::kFixedDelta,
+                                           PolicyKind::kAlliance, PolicyKind::kLi,
+                                           PolicyKind::kAlwaysOut),
+                         [](const ::testing::TestParamInfo<PolicyKind>& param_info) {
+                           return std::string(ToString(param_info.param));
+                         });
+
+TEST(Controller, TimeoutMakesAFailureAfterTheSearchTimeout) {
+  EngineGlobalInit();
+  EngineThreadInit();
+  ForagingRunConfig c = ResolveDefaults(Config(PolicyKind::kVariableDelta));
+  c.group_size = 1;
+  ForagingSimulation sim(c, {});  // no prey at all
+  sim.StartSearch(0);
+  while (sim.state(0) == RobotState::kSearch) sim.Step();
+  EXPECT_EQ(sim.state(0), RobotState::kGiveUp);
+  EXPECT_NEAR(sim.time_s(), c.robot.search_timeout_s, 2.5 * c.control_step_s);
+  EXPECT_DOUBLE_EQ(sim.policy(0).Pl(), 0.033 - 0.005);  // Alg. 2: first failure, fail = 1
+}
+
+TEST(Controller, AlwaysOutRobotsLeaveAfterOneSecondOfRest) {
+  EngineGlobalInit();
+  EngineThreadInit();
+  ForagingRunConfig c = ResolveDefaults(Config(PolicyKind::kAlwaysOut));
+  ForagingSimulation sim(c, {});
+  for (int i = 0; i < 10; ++i) sim.Step();
+  for (int i = 0; i < c.group_size; ++i) EXPECT_EQ(sim.state(i), RobotState::kSearch);
+}
+
+}  // namespace
+}  // namespace dolsim::foraging
