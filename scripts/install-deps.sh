@@ -5,7 +5,8 @@ pkgs=(build-essential cmake pkg-config
       libode-dev libeigen3-dev libsqlite3-dev sqlite3
       libprotobuf-dev protobuf-compiler libgrpc++-dev protobuf-compiler-grpc
       libgtest-dev libgmock-dev libbenchmark-dev
-      libcli11-dev libspdlog-dev libfmt-dev libcpp-httplib-dev libboost-dev)
+      libcli11-dev libspdlog-dev libfmt-dev libcpp-httplib-dev libboost-dev libabsl-dev
+      git time)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -45,6 +45,12 @@ std::vector<RunResult> RunAll(const std::vector<ForagingRunConfig>& configs) {
   return results;
 }
 
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
 // Average ranks (ties share their mean rank), 1-based.
 std::vector<double> Ranks(const std::vector<double>& v) {
   std::vector<size_t> idx(v.size());
@@ -157,7 +163,7 @@ TEST_P(ThesisFindings, VariableDeltaIsMoreEfficientThanAlwaysOutAtLowDensity) {
   }
   const double p = WilcoxonSignedRankGreater(vd, ao);
   std::printf("VD vs always-out, 4 s-bots, D=0.005, %d instances: median nu %.5f vs %.5f, p=%.2g\n",
-              n, vd[vd.size() / 2], ao[ao.size() / 2], p);
+              n, Median(vd), Median(ao), p);
   EXPECT_LT(p, kAlpha);
 }
 
@@ -243,14 +249,10 @@ TEST_P(ThesisFindings, AllianceIsTheMostEfficientAndTheLeastPerforming) {
       perf[p].push_back(r[3 * k + p].prey_retrieved);
     }
   }
-  auto median = [](std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    return v[v.size() / 2];
-  };
   std::printf("MindS-bots D=0.01 G=4: median nu VD %.5f ALLIANCE %.5f Li %.5f; "
               "median retrieved VD %.1f ALLIANCE %.1f Li %.1f\n",
-              median(eff[0]), median(eff[1]), median(eff[2]), median(perf[0]), median(perf[1]),
-              median(perf[2]));
+              Median(eff[0]), Median(eff[1]), Median(eff[2]), Median(perf[0]), Median(perf[1]),
+              Median(perf[2]));
   const double p_eff_vd = WilcoxonSignedRankGreater(eff[1], eff[0]);
   const double p_eff_li = WilcoxonSignedRankGreater(eff[1], eff[2]);
   const double p_perf_vd = WilcoxonSignedRankGreater(perf[0], perf[1]);
