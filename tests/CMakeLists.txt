@@ -8,7 +8,7 @@ function(dolsim_add_gtest name)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
                        PROPERTIES LABELS "${ARG_LABELS}"
-                                  ENVIRONMENT "DOLSIM_BIN_DIR=${PROJECT_BINARY_DIR}/clients;DOLSIM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+                                  ENVIRONMENT "DOLSIM_CLI=${PROJECT_BINARY_DIR}/clients/cli/dolsim;DOLSIM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endfunction()
 
 file(GLOB ENGINE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/engine/*/*_test.cc)

@@ -44,8 +44,11 @@ RobotClass Classify(double pl, const ClassThresholds& t) {
   return RobotClass::kUndecided;
 }
 
+void CheckOdeRandomInterposed();  // ode_random.cc
+
 void EngineGlobalInit() {
   static const bool initialised = [] {
+    CheckOdeRandomInterposed();
     dInitODE2(0);
     return true;
   }();

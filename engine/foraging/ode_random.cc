@@ -9,9 +9,12 @@
 // The generator is ODE's own (the same LCG and the same dRandInt mapping), so the solver behaves
 // as it would with the library's version. tests/engine/foraging/determinism_test.cc checks that
 // results are identical whatever ran before and whatever the number of threads.
+#include <dlfcn.h>
 #include <ode/ode.h>
 
 #include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 
 namespace {
 thread_local unsigned long g_ode_seed = 0;
@@ -36,3 +39,19 @@ int dRandInt(int n) {
 dReal dRandReal() { return static_cast<dReal>(dRand()) / static_cast<dReal>(0xffffffffUL); }
 
 }  // extern "C"
+
+namespace dolsim::foraging {
+
+// Aborts unless libode resolves dRand to the definition above (it would not if the engine were
+// linked into a shared object with -Bsymbolic, or ODE linked statically with local symbols).
+void CheckOdeRandomInterposed() {
+  void* resolved = dlsym(RTLD_DEFAULT, "dRandInt");
+  if (resolved != reinterpret_cast<void*>(&dRandInt)) {
+    std::fprintf(stderr,
+                 "dolsim: ODE's dRandInt is not interposed; parallel runs would not be "
+                 "deterministic (see engine/foraging/ode_random.cc)\n");
+    std::abort();
+  }
+}
+
+}  // namespace dolsim::foraging
