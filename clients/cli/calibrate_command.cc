@@ -16,7 +16,7 @@ namespace {
 struct CalibrateOptions {
   std::string robot = "SBOT";
   std::string physics = "PLANAR";
-  int trials = 400;
+  int trials = 1000;
   uint64_t seed = 1;
   bool fit = false;
   bool json = false;
@@ -40,15 +40,17 @@ int RunCalibrate(const CalibrateOptions& o) {
   if (o.json) {
     std::printf(
         "{\"robot\":\"%s\",\"physics\":\"%s\",\"prey_sense_range_m\":%.4f,\"trials\":%d,"
-        "\"found\":%d,\"median_find_s\":%.2f,\"target_s\":%.1f,\"min_delay_s\":%.2f}\n",
+        "\"found\":%d,\"median_find_s\":%.2f,\"median_ci95_s\":[%.2f,%.2f],\"target_s\":%.1f,"
+        "\"min_delay_s\":%.2f}\n",
         o.robot.c_str(), o.physics.c_str(), c.robot.prey_sense_range_m, stats.trials, stats.found,
-        stats.median_s, target, min_delay);
+        stats.median_s, stats.median_ci_low_s, stats.median_ci_high_s, target, min_delay);
   } else {
     std::printf("robot %s, physics %s, prey sensing range %.4f m\n", o.robot.c_str(),
                 o.physics.c_str(), c.robot.prey_sense_range_m);
-    std::printf("lone robot, one prey: median find time %.1f s over %d trials (%d found), "
-                "target T_L = %.1f s\n",
-                stats.median_s, stats.trials, stats.found, target);
+    std::printf("lone robot, one prey: median find time %.1f s (95%% CI %.1f-%.1f) over %d trials "
+                "(%d found), target T_L = %.1f s\n",
+                stats.median_s, stats.median_ci_low_s, stats.median_ci_high_s, stats.trials,
+                stats.found, target);
     std::printf("ALLIANCE min_delay (prey just outside the nest): %.2f s\n", min_delay);
   }
   EngineThreadCleanup();

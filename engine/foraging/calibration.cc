@@ -70,6 +70,17 @@ FindTimeStats MeasureLoneFindTime(const ForagingRunConfig& base, int trials, uin
     }
   }
   stats.median_s = Median(stats.times_s);
+  // Ranks n/2 -+ 1.96 sqrt(n)/2 of the sorted sample bracket the median with ~95 % confidence.
+  std::vector<double> sorted = stats.times_s;
+  std::sort(sorted.begin(), sorted.end());
+  const double n = static_cast<double>(sorted.size());
+  const double half = 0.98 * std::sqrt(n);
+  const auto at = [&](double rank) {
+    const long i = std::clamp(std::lround(rank) - 1, 0L, static_cast<long>(sorted.size()) - 1);
+    return sorted.empty() ? 0.0 : sorted[static_cast<size_t>(i)];
+  };
+  stats.median_ci_low_s = at(n / 2 - half);
+  stats.median_ci_high_s = at(n / 2 + 1 + half);
   stats.mean_found_s = stats.found ? sum / stats.found : 0;
   return stats;
 }
@@ -98,7 +109,7 @@ double MeasureMinDelay(const ForagingRunConfig& base, int trials, uint64_t seed)
 double CalibrateSenseRange(const ForagingRunConfig& base, double target_s, int trials,
                            uint64_t seed, double tolerance_s, int max_iterations) {
   // The median find time decreases with the range; bisect on [lo, hi].
-  double lo = 0.0, hi = 1.0;
+  double lo = 0.3 * base.robot.prey_sense_range_m, hi = 3.0 * base.robot.prey_sense_range_m;
   ForagingRunConfig c = base;
   double mid = base.robot.prey_sense_range_m;
   for (int it = 0; it < max_iterations; ++it) {

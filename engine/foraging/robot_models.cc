@@ -46,4 +46,9 @@ RobotModel DefaultRobotModel(RobotKind kind) {
   return m;
 }
 
+double DefaultAllianceMinDelayS(RobotKind kind) {
+  // Medians of 50 trials of `dolsim calibrate` (PLANAR); docs/calibration.md.
+  return kind == RobotKind::kSBot ? 1.9 : 6.3;
+}
+
 }  // namespace dolsim::foraging

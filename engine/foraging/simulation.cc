@@ -25,6 +25,9 @@ double Wrap(double a) {
 ForagingRunConfig ResolveDefaults(const ForagingRunConfig& config) {
   ForagingRunConfig c = config;
   if (c.physics_step_s <= 0) c.physics_step_s = c.fidelity == Fidelity::kPlanar ? 0.02 : 0.01;
+  if (c.policy.alliance.min_delay_s <= 0) {
+    c.policy.alliance.min_delay_s = DefaultAllianceMinDelayS(c.robot.kind);
+  }
   if (static_cast<int>(c.speed_factors.size()) != c.group_size) {
     c.speed_factors.assign(static_cast<size_t>(c.group_size), 1.0);
   }

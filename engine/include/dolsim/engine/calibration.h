@@ -12,6 +12,8 @@ struct FindTimeStats {
   int trials = 0;
   int found = 0;               // trials that found the prey within max_s
   double median_s = 0;         // median over all trials (unfound ones count as +infinity)
+  double median_ci_low_s = 0;  // distribution-free 95 % interval of the median (order statistics)
+  double median_ci_high_s = 0;
   double mean_found_s = 0;     // mean over found trials
   std::vector<double> times_s; // per trial, +infinity when not found
 };
@@ -27,8 +29,9 @@ FindTimeStats MeasureLoneFindTime(const ForagingRunConfig& base, int trials, uin
 // outside the nest and in front of the robot" - median time from leaving the nest to the deposit.
 double MeasureMinDelay(const ForagingRunConfig& base, int trials, uint64_t seed);
 
-// Bisection on robot.prey_sense_range_m until the median lone find time equals target_s
-// (within tolerance_s, or after max_iterations). Returns the range.
+// Bisection on robot.prey_sense_range_m in [0.3, 3] x its current value until the median lone find
+// time equals target_s (within tolerance_s, or after max_iterations), on one common sample of
+// prey positions and noise. Returns the range.
 double CalibrateSenseRange(const ForagingRunConfig& base, double target_s, int trials,
                            uint64_t seed, double tolerance_s = 1.0, int max_iterations = 12);
 

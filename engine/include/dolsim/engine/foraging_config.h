@@ -64,6 +64,10 @@ struct RobotModel {
 };
 RobotModel DefaultRobotModel(RobotKind kind);
 
+// ALLIANCE's min_delay measured as Sec. 5.4.1 says (a prey just outside the nest, in front of the
+// robot; `dolsim calibrate` prints it): the default when AllianceParams::min_delay_s is 0.
+double DefaultAllianceMinDelayS(RobotKind kind);
+
 // The arena (Sec. 4.7.1): circular, 2.40 m diameter, nest light at the centre.
 struct ArenaParams {
   double radius_m = 1.20;
@@ -98,7 +102,8 @@ struct AllianceParams {
   double theta = 1.0;
   double m0_fraction = 0.87;    // m(0) = 0.87 theta
   double t_max_s = 667.0;       // = 1 / P_min
-  double min_delay_s = 12.0;    // measured per robot model by `dolsim calibrate --min-delay`
+  double min_delay_s = 0.0;     // 0 = the value measured for the robot model
+                                // (DefaultAllianceMinDelayS, `dolsim calibrate`)
   double max_delay_s = 0.0;     // 0 = the search timeout T_L
   double low_s = -1.0;          // < 0: low = min_delay (Sec. 5.4.1)
   double high_s = -1.0;         // < 0: high = max_delay
