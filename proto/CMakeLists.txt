@@ -3,10 +3,12 @@
 # Includes read "dolsim/v1/spec.pb.h".
 #
 # dolsim_proto       every file that declares no service: messages only, protobuf only (what
-#                    dolsim_spec and storage link; no gRPC).
+#                    dolsim_spec and dolsim_summary link; no gRPC).
 # dolsim_grpc_proto  every file that declares a `service` (created only when there is one): its
 #                    messages plus the gRPC stubs (.grpc.pb.h), linking dolsim_proto and gRPC++.
-file(GLOB DOLSIM_PROTO_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/dolsim/v1/*.proto)
+# google/api/*.proto: the HTTP annotations (googleapis subset; Debian ships none).
+file(GLOB DOLSIM_PROTO_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/dolsim/v1/*.proto
+     ${CMAKE_CURRENT_SOURCE_DIR}/google/api/*.proto)
 set(DOLSIM_MESSAGE_PROTOS)
 set(DOLSIM_SERVICE_PROTOS)
 foreach(proto IN LISTS DOLSIM_PROTO_FILES)
