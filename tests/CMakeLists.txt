@@ -40,3 +40,15 @@ if(VALIDATION_TEST_SOURCES)
   dolsim_add_gtest(validation_tests SOURCES ${VALIDATION_TEST_SOURCES}
                    LIBS dolsim_engine Boost::headers LABELS validation)
 endif()
+
+# The service (issue 3): job manager and gRPC services; the REST gateway.
+file(GLOB SERVICE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/service/*_test.cc)
+if(SERVICE_TEST_SOURCES AND TARGET dolsim_service)
+  dolsim_add_gtest(service_tests SOURCES ${SERVICE_TEST_SOURCES}
+                   LIBS dolsim_service dolsim_runner dolsim_summary dolsim_storage LABELS service)
+endif()
+file(GLOB REST_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/rest/*_test.cc)
+if(REST_TEST_SOURCES AND TARGET dolsim_rest)
+  dolsim_add_gtest(rest_tests SOURCES ${REST_TEST_SOURCES} LIBS dolsim_rest dolsim_grpc_proto
+                   LABELS service)
+endif()

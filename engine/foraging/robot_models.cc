@@ -16,7 +16,7 @@ RobotModel DefaultRobotModel(RobotKind kind) {
     m.max_speed_mps = 0.15;
     m.wheel_base_m = 0.09;
     m.wheel_radius_m = 0.022;
-    m.prey_sense_range_m = 0.095;             // omnidirectional camera (calibrated)
+    m.prey_sense_range_m = 0.0974;            // omnidirectional camera (calibrated)
     m.prey_sense_half_angle_rad = 3.14159265358979;
     m.obstacles_by_contact = false;           // IR proximity ring
     m.proximity_range_m = 0.04;

@@ -83,7 +83,7 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeExperiment(storage::Datab
     row.set_runs(static_cast<int32_t>(cell->efficiency.size()));
     row.set_median_efficiency(Median(cell->efficiency));
     row.set_median_performance(Median(cell->performance));
-    row.set_median_relative_performance(Median(cell->relative));
+    if (!cell->relative.empty()) row.set_median_relative_performance(Median(cell->relative));
     const double n = static_cast<double>(std::max<int64_t>(1, cell->robots));
     row.set_forager_fraction(cell->foragers / n);
     row.set_undecided_fraction(cell->undecided / n);

@@ -1230,9 +1230,10 @@ TEST(CliStorageTest, InstancesOverrideAlsoShrinksTheSummary) {
 TEST(CliCalibrateTest, PrintsTheMedianFindTime) {
   const ProcessResult r = RunCli({"calibrate", "--robot", "SBOT", "--trials", "20"});
   ASSERT_EQ(r.exit_code, 0) << r.Describe();
-  static const std::regex kMedian(R"(median find time ([0-9]+(\.[0-9]+)?) s over 20 trials)");
+  static const std::regex kMedian(R"(median find time ([0-9]+(\.[0-9]+)?) s\b)");
   std::smatch m;
   ASSERT_TRUE(std::regex_search(r.out, m, kMedian)) << r.Describe();
+  EXPECT_NE(r.out.find("20 trials"), std::string::npos) << r.Describe();
   const double median = std::stod(m[1].str());
   EXPECT_GT(median, 0);
   EXPECT_LT(median, 3600);  // a lone s-bot finds a prey in about a minute, not an hour
