@@ -32,7 +32,7 @@ RobotModel DefaultRobotModel(RobotKind kind) {
     m.max_speed_mps = 0.12;                   // "about 12 cm/sec" (Sec. 3.1)
     m.wheel_base_m = 0.14;
     m.wheel_radius_m = 0.025;
-    m.prey_sense_range_m = 0.10;              // front light sensor (calibrated)
+    m.prey_sense_range_m = 0.0845;            // front light sensor (calibrated)
     m.prey_sense_half_angle_rad = 0.35;
     m.obstacles_by_contact = true;            // front and back bumpers
     m.proximity_range_m = 0.0;
@@ -46,9 +46,11 @@ RobotModel DefaultRobotModel(RobotKind kind) {
   return m;
 }
 
+double DefaultPhysicsStepS(Fidelity /*fidelity*/) { return 0.02; }
+
 double DefaultAllianceMinDelayS(RobotKind kind) {
   // Medians of 50 trials of `dolsim calibrate` (PLANAR); docs/calibration.md.
-  return kind == RobotKind::kSBot ? 1.9 : 6.3;
+  return kind == RobotKind::kSBot ? 1.9 : 6.3;  // s-bot 1.90 s, MindS-bot 6.3 s
 }
 
 }  // namespace dolsim::foraging

@@ -24,7 +24,7 @@ double Wrap(double a) {
 
 ForagingRunConfig ResolveDefaults(const ForagingRunConfig& config) {
   ForagingRunConfig c = config;
-  if (c.physics_step_s <= 0) c.physics_step_s = c.fidelity == Fidelity::kPlanar ? 0.02 : 0.01;
+  if (c.physics_step_s <= 0) c.physics_step_s = DefaultPhysicsStepS(c.fidelity);
   if (c.policy.alliance.min_delay_s <= 0) {
     c.policy.alliance.min_delay_s = DefaultAllianceMinDelayS(c.robot.kind);
   }

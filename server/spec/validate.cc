@@ -294,10 +294,6 @@ void CheckOrdered(Errors& errors, const std::string& path, std::initializer_list
 
 // ---- The foraging task. ----
 
-// The engine's physics step when the spec sets none (ForagingRunConfig::physics_step_s == 0).
-double DefaultPhysicsStepS(dolsim::foraging::Fidelity fidelity) {
-  return fidelity == dolsim::foraging::Fidelity::kWheeled ? 0.01 : 0.02;
-}
 
 // C(n, k) as a double (exact for the sizes allowed here).
 double Binomial(int n, int k) {
@@ -567,7 +563,7 @@ void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
       const Effective control = DOLSIM_EFFECTIVE(t, d, control_step_s);
       Effective physics = DOLSIM_EFFECTIVE(t, d, physics_step_s);
       if (!t.has_physics_step_s() && !(physics.value > 0)) {
-        physics.value = DefaultPhysicsStepS(ToFidelity(f.physics()));
+        physics.value = dolsim::foraging::DefaultPhysicsStepS(ToFidelity(f.physics()));
       }
       const double ratio = control.value / physics.value;
       const double n = std::round(ratio);

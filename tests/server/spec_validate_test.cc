@@ -363,10 +363,10 @@ TEST(ValidateSpecTest, RobotArenaThresholdAndTimingCrossChecks) {
   EXPECT_EQ(Refusal(SpecJson(R"("timing": {"controlStepS": 0.01})")),
             "foraging.timing: requires controlStepS to be a whole multiple (>= 1) of "
             "physicsStepS; got controlStepS 0.01, physicsStepS 0.02 (default)");
-  // WHEELED's default physics step is 0.01 s.
-  EXPECT_TRUE(
-      ValidateSpec(Parse(SpecJson(R"("physics": "WHEELED", "timing": {"controlStepS": 0.01})")))
-          .ok());
+  // WHEELED's default physics step is also 0.02 s.
+  EXPECT_EQ(Refusal(SpecJson(R"("physics": "WHEELED", "timing": {"controlStepS": 0.01})")),
+            "foraging.timing: requires controlStepS to be a whole multiple (>= 1) of "
+            "physicsStepS; got controlStepS 0.01, physicsStepS 0.02 (default)");
   EXPECT_TRUE(ValidateSpec(Parse(SpecJson(R"("timing": {"controlStepS": 0.3, "physicsStepS": 0.01,
                                                         "solverIterations": 5})")))
                   .ok());

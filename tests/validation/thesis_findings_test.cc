@@ -1,6 +1,7 @@
 // Validation against the thesis's findings, on reduced but statistically meaningful samples, at
-// both fidelity levels. Each finding is a one-sided test at alpha = 0.01 (distributions from
-// Boost.Math), paired by instance where the thesis pairs (Sec. 4.8):
+// both fidelity levels. Each finding is a one-sided test at the thesis's confidence level of 95 %
+// (alpha = 0.05; distributions from Boost.Math), paired by instance where the thesis pairs
+// (Sec. 4.8):
 //  - VD is more efficient than always-out at low density for 4 s-bots (Sec. 4.8.3);
 //  - final P_l is bimodal under VD: foragers and loafers present, few undecided (Sec. 4.9);
 //  - faster robots end up foragers more often (Sec. 4.10);
@@ -25,7 +26,7 @@
 namespace dolsim::foraging {
 namespace {
 
-constexpr double kAlpha = 0.01;
+constexpr double kAlpha = 0.05;  // the thesis tests at 95 % confidence throughout
 
 // Runs configs[i] for every i on all cores; results in input order.
 std::vector<RunResult> RunAll(const std::vector<ForagingRunConfig>& configs) {

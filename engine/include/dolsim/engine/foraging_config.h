@@ -64,6 +64,10 @@ struct RobotModel {
 };
 RobotModel DefaultRobotModel(RobotKind kind);
 
+// The physics sub-step used when ForagingRunConfig::physics_step_s is 0: 20 ms for both levels
+// (the wheeled model gives the same retrieval counts at 10 ms and 20 ms, at half the cost).
+double DefaultPhysicsStepS(Fidelity fidelity);
+
 // ALLIANCE's min_delay measured as Sec. 5.4.1 says (a prey just outside the nest, in front of the
 // robot; `dolsim calibrate` prints it): the default when AllianceParams::min_delay_s is 0.
 double DefaultAllianceMinDelayS(RobotKind kind);
@@ -154,8 +158,8 @@ struct ForagingRunConfig {
   std::vector<DensityChange> density_changes;  // sorted by at_s
   double duration_s = 2400.0;
   double control_step_s = 0.1;        // control cycle (10 Hz)
-  double physics_step_s = 0.0;        // physics sub-step; 0 = fidelity default (PLANAR 0.02 s,
-                                      // WHEELED 0.01 s); control_step_s must be a multiple
+  double physics_step_s = 0.0;        // physics sub-step; 0 = DefaultPhysicsStepS(fidelity);
+                                      // control_step_s must be a multiple
   int solver_iterations = 10;         // dWorldQuickStep iterations
   uint64_t instance_seed = 1;         // the prey schedule (paired across policies and group sizes)
   uint64_t run_seed = 1;              // robots' decisions and noise
