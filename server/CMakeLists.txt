@@ -1,7 +1,16 @@
 # spec/     spec loading, validation, expansion into runs, adapter to engine config structs
 # summary/  per-cell experiment summaries computed from storage (shared by CLI and service)
-# runner/   runs an experiment's runs on worker threads into storage
-foreach(dir spec summary runner)
+# runner/   executes runs (execute_run.h, shared by `dolsim sim` and dolsimd); the local runner
+# service/  dolsimd's job manager (durable queue, writer, workers) and gRPC services
+# rest/     the REST/JSON gateway in front of the gRPC services (dolsimd)
+# dolsimd/  the server binary (after rest/: it links dolsim_rest when that target exists)
+# spdlog (dolsim_service, dolsimd): GLOBAL so that targets linking dolsim_service elsewhere (tests)
+# resolve it too.
+if(NOT TARGET spdlog::spdlog)
+  find_package(spdlog CONFIG REQUIRED GLOBAL)
+endif()
+
+foreach(dir spec summary runner service rest dolsimd)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -27,8 +27,14 @@ void FormatDuration(double s, char* buf, size_t n) {
 ProgressReporter::ProgressReporter() : tty_(isatty(STDERR_FILENO) != 0) {}
 
 void ProgressReporter::Update(double fraction, double elapsed_s, const char* label) {
+  Update(fraction, elapsed_s, -1, label);
+}
+
+void ProgressReporter::Update(double fraction, double elapsed_s, double eta_s, const char* label) {
   fraction = std::clamp(fraction, 0.0, 1.0);
-  const double eta = fraction > 0 ? elapsed_s * (1 - fraction) / fraction : NAN;
+  const double eta = eta_s >= 0      ? eta_s
+                     : fraction > 0 ? elapsed_s * (1 - fraction) / fraction
+                                    : NAN;
   char elapsed[32], remaining[32];
   FormatDuration(elapsed_s, elapsed, sizeof elapsed);
   FormatDuration(eta, remaining, sizeof remaining);

@@ -9,8 +9,10 @@ namespace dolsim::cli {
 class ProgressReporter {
  public:
   ProgressReporter();
-  // fraction in [0, 1]; label like "512/2000 runs".
+  // fraction in [0, 1]; label like "512/2000 runs". The ETA is extrapolated from elapsed_s.
   void Update(double fraction, double elapsed_s, const char* label);
+  // The same with a known ETA (e.g. the server's); eta_s < 0: extrapolate.
+  void Update(double fraction, double elapsed_s, double eta_s, const char* label);
   void Finish();
 
  private:

@@ -1,7 +1,5 @@
 // dolsim sim SPEC.json --db FILE [--threads N] [--instances K] [--json]
 #include <cstdio>
-#include <fstream>
-#include <sstream>
 #include <string>
 #include <thread>
 
@@ -12,6 +10,8 @@
 #include "dolsim/storage/database.h"
 #include "dolsim/summary/experiment_summary.h"
 #include "progress.h"
+#include "read_file.h"
+#include "summary_table.h"
 
 namespace dolsim::cli {
 namespace {
@@ -23,30 +23,6 @@ struct SimOptions {
   int instances = 0;  // 0: the spec's
   bool json = false;
 };
-
-bool ReadFile(const std::string& path, std::string* out) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return false;
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  *out = ss.str();
-  return !in.bad();
-}
-
-void PrintTable(const dolsim::v1::ExperimentSummary& s) {
-  std::printf("%-15s %-9s %5s %8s %5s %12s %10s %9s %8s %9s %7s\n", "policy", "robot", "G", "D",
-              "runs", "median_nu", "median_ret", "rel_perf", "forager", "undecided", "loafer");
-  for (const auto& g : s.groups()) {
-    std::printf("%-15s %-9s %5d %8.4f %5d %12.6f %10.1f %9.3f %8.3f %9.3f %7.3f\n",
-                g.policy().c_str(), g.robot().c_str(), g.group_size(), g.density(), g.runs(),
-                g.median_efficiency(), g.median_performance(), g.median_relative_performance(),
-                g.forager_fraction(), g.undecided_fraction(), g.loafer_fraction());
-    for (const auto& b : g.by_speed_factor()) {
-      std::printf("    speed factor %.2f: forager fraction %.3f (%d robots)\n", b.speed_factor(),
-                  b.forager_fraction(), b.robots());
-    }
-  }
-}
 
 int RunSim(const SimOptions& o) {
   std::string text;
@@ -106,7 +82,7 @@ int RunSim(const SimOptions& o) {
                 static_cast<long long>(report->experiment_id),
                 static_cast<long long>(report->runs), report->simulated_seconds,
                 report->wall_seconds, report->simulated_seconds / std::max(1e-9, report->wall_seconds));
-    PrintTable(*summary);
+    PrintSummaryTable(*summary);
   }
   return kExitOk;
 }

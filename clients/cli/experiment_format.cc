@@ -1,0 +1,50 @@
+#include "experiment_format.h"
+
+#include <cstdio>
+#include <ctime>
+
+#include "absl/strings/str_format.h"
+
+namespace dolsim::cli {
+
+bool IsTerminal(dolsim::v1::JobState state) {
+  return state == dolsim::v1::SUCCEEDED || state == dolsim::v1::FAILED ||
+         state == dolsim::v1::CANCELLED;
+}
+
+int RunsDone(const dolsim::v1::Experiment& e) {
+  return e.runs_succeeded() + e.runs_failed() + e.runs_cancelled();
+}
+
+std::string FormatTimestamp(int64_t unix_ms) {
+  if (unix_ms == 0) return "-";
+  const std::time_t t = static_cast<std::time_t>(unix_ms / 1000);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%d %H:%M:%SZ", &tm);
+  return buf;
+}
+
+void PrintExperimentStatus(const dolsim::v1::Experiment& e) {
+  const int queued = e.runs_total() - RunsDone(e) - e.runs_running();
+  std::printf("experiment %lld \"%s\"\n", static_cast<long long>(e.id()), e.name().c_str());
+  std::printf("  state      %s\n", dolsim::v1::JobState_Name(e.state()).c_str());
+  std::printf("  progress   %.1f%%\n", 100 * e.progress());
+  std::printf("  runs       %d total: %d succeeded, %d failed, %d cancelled, %d running, "
+              "%d queued\n",
+              e.runs_total(), e.runs_succeeded(), e.runs_failed(), e.runs_cancelled(),
+              e.runs_running(), queued);
+  if (!e.request_id().empty()) std::printf("  request_id %s\n", e.request_id().c_str());
+  std::printf("  created    %s\n", FormatTimestamp(e.created_at_ms()).c_str());
+  std::printf("  finished   %s\n", FormatTimestamp(e.finished_at_ms()).c_str());
+}
+
+std::string ExperimentLine(const dolsim::v1::Experiment& e) {
+  return absl::StrFormat(
+      "experiment %d \"%s\": %s, %d/%d runs (%d succeeded, %d failed, %d cancelled)", e.id(),
+      e.name(), dolsim::v1::JobState_Name(e.state()), RunsDone(e), e.runs_total(),
+      e.runs_succeeded(), e.runs_failed(), e.runs_cancelled());
+}
+
+}  // namespace dolsim::cli

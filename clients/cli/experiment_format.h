@@ -1,0 +1,26 @@
+// Human-readable experiments for the server commands (status, list, cancel, watch).
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "dolsim/v1/service.pb.h"
+
+namespace dolsim::cli {
+
+// SUCCEEDED, FAILED or CANCELLED: the experiment will not change any more.
+bool IsTerminal(dolsim::v1::JobState state);
+
+// Runs that finished, whatever the outcome.
+int RunsDone(const dolsim::v1::Experiment& e);
+
+// "2024-05-01 12:00:03Z" (UTC) for Unix milliseconds; "-" for 0.
+std::string FormatTimestamp(int64_t unix_ms);
+
+// The multi-line block `dolsim status` prints.
+void PrintExperimentStatus(const dolsim::v1::Experiment& e);
+
+// One line: `experiment 42 "name": SUCCEEDED, 120/120 runs (120 succeeded, 0 failed, 0 cancelled)`.
+std::string ExperimentLine(const dolsim::v1::Experiment& e);
+
+}  // namespace dolsim::cli

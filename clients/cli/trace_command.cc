@@ -1,0 +1,146 @@
+// dolsim trace RUN [--robot R] [--from S] [--to S] [--step S] [--format csv|json] [--server ADDR]
+//                  [--page-size N]
+// A run's P_l trace (change points, or resampled every --step seconds), every page of it.
+#include <charconv>
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "commands.h"
+#include "dolsim/v1/service.grpc.pb.h"
+#include "google/protobuf/util/json_util.h"
+#include "rpc.h"
+
+namespace dolsim::cli {
+namespace {
+
+// One page (at most 100000 points) streams in well under this.
+constexpr std::chrono::seconds kPageTimeout{120};
+
+struct TraceOptions {
+  int64_t run_id = 0;
+  std::string server;
+  std::optional<int> robot;
+  std::optional<double> from_s;
+  std::optional<double> to_s;
+  double step_s = 0;
+  int page_size = 0;  // 0: the server's default
+  std::string format = "csv";
+};
+
+// Shortest text that reads back as the same double.
+void AppendDouble(double v, std::string* out) {
+  char buf[32];
+  const auto [end, ec] = std::to_chars(buf, buf + sizeof buf, v);
+  out->append(buf, ec == std::errc() ? end : buf);
+}
+
+// Writes points as they arrive: CSV rows, or the elements of one JSON object's "points".
+class TracePrinter {
+ public:
+  TracePrinter(bool json, int64_t run_id) : json_(json), run_id_(run_id) {}
+
+  void Add(const dolsim::v1::PlPoint& p) {
+    Begin();
+    std::string line;
+    if (json_) {
+      google::protobuf::util::JsonPrintOptions options;
+      options.preserve_proto_field_names = true;  // as `dolsim sim --json`
+      options.always_print_primitive_fields = true;
+      line = first_ ? "\n" : ",\n";
+      std::string point;
+      (void)google::protobuf::util::MessageToJsonString(p, &point, options);
+      line += point;
+    } else {
+      line = std::to_string(p.robot()) + ",";
+      AppendDouble(p.t_s(), &line);
+      line += ',';
+      AppendDouble(p.pl(), &line);
+      line += ',';
+      if (p.has_tl_s()) AppendDouble(p.tl_s(), &line);
+      line += '\n';
+    }
+    first_ = false;
+    std::fwrite(line.data(), 1, line.size(), stdout);
+  }
+
+  void End() {
+    Begin();
+    if (json_) std::printf("%s]}\n", first_ ? "" : "\n");
+  }
+
+ private:
+  void Begin() {
+    if (begun_) return;
+    begun_ = true;
+    if (json_) {
+      std::printf("{\"run_id\":%lld,\"points\":[", static_cast<long long>(run_id_));
+    } else {
+      std::printf("robot,t_s,pl,tl_s\n");
+    }
+  }
+
+  const bool json_;
+  const int64_t run_id_;
+  bool begun_ = false;
+  bool first_ = true;
+};
+
+int RunTrace(const TraceOptions& o) {
+  const std::shared_ptr<grpc::Channel> channel = Connect(o.server);
+  auto stub = dolsim::v1::TraceService::NewStub(channel);
+  dolsim::v1::GetPlTraceRequest request;
+  request.set_run_id(o.run_id);
+  if (o.robot) request.set_robot(*o.robot);
+  if (o.from_s) request.set_from_s(*o.from_s);
+  if (o.to_s) request.set_to_s(*o.to_s);
+  request.set_step_s(o.step_s);
+  request.set_page_size(o.page_size);
+  TracePrinter printer(o.format == "json", o.run_id);
+  // Each page is one stream of chunks; the last chunk of a capped page names the next page.
+  do {
+    const std::unique_ptr<grpc::ClientContext> ctx = NewContext(kPageTimeout);
+    auto reader = stub->GetPlTrace(ctx.get(), request);
+    dolsim::v1::PlTraceChunk chunk;
+    std::string next;
+    while (reader->Read(&chunk)) {
+      for (const dolsim::v1::PlPoint& p : chunk.points()) printer.Add(p);
+      if (!chunk.next_page_token().empty()) next = chunk.next_page_token();
+    }
+    const grpc::Status status = reader->Finish();
+    if (!status.ok()) {
+      std::fflush(stdout);
+      return ReportRpcError("trace", o.server, status, *channel);
+    }
+    request.set_page_token(next);
+  } while (!request.page_token().empty());
+  printer.End();
+  return kExitOk;
+}
+
+}  // namespace
+
+Command AddTraceCommand(CLI::App& app) {
+  auto o = std::make_shared<TraceOptions>();
+  CLI::App* sub = app.add_subcommand("trace", "Print a run's P_l trace (every page)");
+  AddIdArgument(sub, "run", "run id", &o->run_id);
+  AddServerOption(sub, &o->server);
+  sub->add_option("--robot", o->robot, "one robot (default: every robot)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--from", o->from_s, "window start, simulated s (default: the start)");
+  sub->add_option("--to", o->to_s, "window end, simulated s (default: the end)");
+  sub->add_option("--step", o->step_s,
+                  "resample every S simulated s from --from (default 0: the change points)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--page-size", o->page_size,
+                  "points per request; every page is read (default: the server's, 100000)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--format", o->format, "csv (robot,t_s,pl,tl_s) or json")
+      ->check(CLI::IsMember({"csv", "json"}))
+      ->capture_default_str();
+  return {sub, [o] { return RunTrace(*o); }};
+}
+
+}  // namespace dolsim::cli

@@ -1,0 +1,556 @@
+// The gateway: cpp-httplib accepts HTTP/1.1, the route table (from google.api.http) picks the
+// gRPC method, the binder builds its request message, and one generic gRPC call answers it.
+// cpp-httplib's <httplib.h> pulls in <resolv.h>, whose `_res` macro breaks Eigen: no Eigen here.
+#include "dolsim/rest/rest_gateway.h"
+
+#include <httplib.h>
+#include <sys/socket.h>
+
+#include <atomic>
+#include <chrono>
+#include <mutex>
+#include <optional>
+#include <set>
+#include <string>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include <grpcpp/client_context.h>
+#include <grpcpp/generic/generic_stub.h>
+
+#include "absl/status/status.h"
+#include "absl/strings/str_cat.h"
+#include "dolsim/v1/service.pb.h"
+#include "generic_call.h"
+#include "google/protobuf/descriptor.h"
+#include "google/protobuf/dynamic_message.h"
+#include "google/protobuf/unknown_field_set.h"
+#include "google/protobuf/util/json_util.h"
+#include "http_status.h"
+#include "request_binder.h"
+#include "route_table.h"
+
+namespace dolsim::rest {
+namespace {
+
+using google::protobuf::FieldDescriptor;
+using google::protobuf::Message;
+using google::protobuf::MethodDescriptor;
+
+constexpr auto kUnaryDeadline = std::chrono::seconds(60);
+// Watching a long experiment is one long call; trace streams are long answers.
+constexpr auto kStreamDeadline = std::chrono::hours(6);
+constexpr auto kHealthDeadline = std::chrono::seconds(5);
+constexpr int kHttpThreads = 32;           // each open stream (watch) holds one
+constexpr size_t kMaxBodyBytes = 16 << 20;  // specs are a few kB
+constexpr char kJsonType[] = "application/json";
+constexpr char kNdjsonType[] = "application/x-ndjson";
+
+const char* const kServices[] = {"ExperimentService", "TraceService"};
+
+std::string GrpcMethodPath(const MethodDescriptor& m) {
+  return absl::StrCat("/", m.service()->full_name(), "/", m.name());
+}
+
+void SetError(httplib::Response& res, grpc::StatusCode code, std::string_view message) {
+  res.status = HttpStatusFor(code);
+  res.set_content(ErrorJson(code, message), kJsonType);
+}
+
+// Responses print every field, zeros included, so REST clients need not know proto3 defaults.
+bool ToJson(const Message& m, std::string* out) {
+  google::protobuf::util::JsonPrintOptions options;
+  options.always_print_primitive_fields = true;
+  out->clear();
+  return google::protobuf::util::MessageToJsonString(m, out, options).ok();
+}
+
+// "host:port", "[v6]:port".
+bool ParseListenAddr(const std::string& addr, std::string* host, int* port) {
+  const size_t colon = addr.rfind(':');
+  if (colon == std::string::npos || colon == 0) return false;
+  *host = addr.substr(0, colon);
+  if (host->size() >= 2 && host->front() == '[' && host->back() == ']') {
+    *host = host->substr(1, host->size() - 2);
+  }
+  const std::string p = addr.substr(colon + 1);
+  if (p.empty() || p.size() > 5 || p.find_first_not_of("0123456789") != std::string::npos) {
+    return false;
+  }
+  *port = std::stoi(p);
+  return *port <= 65535;
+}
+
+// The single bytes field of a streamed message type that is a file in chunks (ExportTraceChunk's
+// `csv`), or null.
+const FieldDescriptor* RawBytesField(const google::protobuf::Descriptor& type) {
+  if (type.field_count() != 1) return nullptr;
+  const FieldDescriptor* f = type.field(0);
+  return f->type() == FieldDescriptor::TYPE_BYTES && !f->is_repeated() ? f : nullptr;
+}
+
+enum class StreamFormat { kNdjson, kJson, kRaw };
+
+}  // namespace
+
+class RestGateway::Impl {
+ public:
+  Impl(std::shared_ptr<grpc::Channel> channel, RouteTable routes)
+      : stub_(std::move(channel)), routes_(std::move(routes)) {}
+
+  absl::Status Listen(const std::string& listen_addr);
+  void Shutdown();
+  int port() const { return port_; }
+
+ private:
+  // A client context registered for cancellation at shutdown; null once shutting down.
+  class TrackedContext {
+   public:
+    TrackedContext(Impl* impl, std::unique_ptr<grpc::ClientContext> ctx)
+        : impl_(impl), ctx_(std::move(ctx)) {}
+    ~TrackedContext() {
+      std::lock_guard<std::mutex> lock(impl_->mu_);
+      impl_->in_flight_.erase(ctx_.get());
+    }
+    grpc::ClientContext* get() { return ctx_.get(); }
+
+   private:
+    Impl* impl_;
+    std::unique_ptr<grpc::ClientContext> ctx_;
+  };
+
+  // A server-streaming call that outlives the handler: the response body streams from it.
+  struct Stream {
+    std::unique_ptr<TrackedContext> context;
+    std::optional<ServerStreamCall> call;
+  };
+
+  std::unique_ptr<TrackedContext> NewContext(std::chrono::seconds deadline,
+                                             const httplib::Request& req);
+  void Handle(const httplib::Request& req, httplib::Response& res);
+  void HandleHealth(const httplib::Request& req, httplib::Response& res);
+  void HandleUnary(const Route& route, const std::string& request, const httplib::Request& req,
+                   httplib::Response& res);
+  void HandleStream(const Route& route, StreamFormat format, const std::string& request,
+                    const httplib::Request& req, httplib::Response& res);
+
+  // Constant after construction (port_ and listener_: after Listen()).
+  grpc::GenericStub stub_;  // thread-safe
+  const RouteTable routes_;
+  httplib::Server http_;
+  int port_ = 0;
+  std::thread listener_;
+  std::atomic<bool> listen_returned_{false};
+
+  std::mutex mu_;
+  std::set<grpc::ClientContext*> in_flight_;  // GUARDED_BY(mu_)
+  bool shutting_down_ = false;                // GUARDED_BY(mu_)
+};
+
+std::unique_ptr<RestGateway::Impl::TrackedContext> RestGateway::Impl::NewContext(
+    std::chrono::seconds deadline, const httplib::Request& req) {
+  auto ctx = std::make_unique<grpc::ClientContext>();
+  ctx->set_deadline(std::chrono::system_clock::now() + deadline);
+  ctx->AddMetadata("x-forwarded-for", req.remote_addr);
+  std::lock_guard<std::mutex> lock(mu_);
+  if (shutting_down_) return nullptr;
+  in_flight_.insert(ctx.get());
+  return std::make_unique<TrackedContext>(this, std::move(ctx));
+}
+
+absl::Status RestGateway::Impl::Listen(const std::string& listen_addr) {
+  std::string host;
+  int port = 0;
+  if (!ParseListenAddr(listen_addr, &host, &port)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("http listen address \"", listen_addr, "\" is not host:port"));
+  }
+  http_.new_task_queue = [] { return new httplib::ThreadPool(kHttpThreads); };
+  http_.set_payload_max_length(kMaxBodyBytes);
+  http_.set_tcp_nodelay(true);
+  // cpp-httplib's default is SO_REUSEPORT, with which a second server binds the same port and
+  // takes part of the connections. SO_REUSEADDR only: a taken port is an error.
+  http_.set_socket_options([](socket_t sock) {
+    int yes = 1;
+    setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+  });
+  const httplib::Server::Handler handler = [this](const httplib::Request& req,
+                                                  httplib::Response& res) { Handle(req, res); };
+  const std::string any = ".*";
+  http_.Get(any, handler).Post(any, handler).Put(any, handler).Patch(any, handler);
+  http_.Delete(any, handler);
+  // cpp-httplib answers 400 to a POST without Content-Length (`curl -X POST URL`); a request
+  // that announces no body is complete already, so it is served before routing.
+  http_.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+    const bool may_have_body = req.method == "POST" || req.method == "PUT" ||
+                               req.method == "PATCH" || req.method == "DELETE";
+    if (!may_have_body || req.has_header("Content-Length") ||
+        req.has_header("Transfer-Encoding")) {
+      return httplib::Server::HandlerResponse::Unhandled;
+    }
+    Handle(req, res);
+    return httplib::Server::HandlerResponse::Handled;
+  });
+  // Errors cpp-httplib answers itself (413, 400 for a malformed request, ...) get a JSON body too.
+  const httplib::Server::HandlerWithResponse on_error = [](const httplib::Request& req,
+                                                          httplib::Response& res) {
+    if (!res.body.empty()) return httplib::Server::HandlerResponse::Unhandled;
+    if (res.status == 404) {  // a method no route uses (OPTIONS, ...)
+      res.set_content(ErrorJson(grpc::StatusCode::NOT_FOUND,
+                                absl::StrCat("no route for ", req.method, " ", req.path)),
+                      kJsonType);
+    } else {
+      const grpc::StatusCode code = res.status < 500 ? grpc::StatusCode::INVALID_ARGUMENT
+                                                     : grpc::StatusCode::INTERNAL;
+      const std::string message =
+          res.status == 413 ? absl::StrCat("request body over ", kMaxBodyBytes >> 20, " MiB")
+                            : absl::StrCat("HTTP ", res.status);
+      res.set_content(ErrorJson(code, message), kJsonType);
+    }
+    return httplib::Server::HandlerResponse::Handled;
+  };
+  http_.set_error_handler(on_error);
+  http_.set_exception_handler(
+      [](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
+        std::string what = "unknown exception";
+        try {
+          std::rethrow_exception(ep);
+        } catch (const std::exception& e) {
+          what = e.what();
+        } catch (...) {
+        }
+        SetError(res, grpc::StatusCode::INTERNAL, what);
+      });
+
+  if (port == 0) {
+    port_ = http_.bind_to_any_port(host);
+    if (port_ < 0) port_ = 0;
+  } else if (http_.bind_to_port(host, port)) {
+    port_ = port;
+  }
+  if (port_ == 0) {
+    return absl::UnavailableError(absl::StrCat("cannot listen on ", listen_addr,
+                                               " (address in use, or not an address here)"));
+  }
+  listener_ = std::thread([this] {
+    http_.listen_after_bind();
+    listen_returned_ = true;
+  });
+  // stop() is a no-op before the loop runs, so Shutdown() could not end it: wait for it.
+  while (!http_.is_running() && !listen_returned_) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  if (listen_returned_) {
+    listener_.join();
+    return absl::InternalError(absl::StrCat("http server on ", listen_addr, " failed to start"));
+  }
+  return absl::OkStatus();
+}
+
+void RestGateway::Impl::Shutdown() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (shutting_down_) return;
+    shutting_down_ = true;
+    for (grpc::ClientContext* ctx : in_flight_) ctx->TryCancel();
+  }
+  http_.stop();
+  if (listener_.joinable()) listener_.join();  // joins the HTTP threads too
+}
+
+void RestGateway::Impl::Handle(const httplib::Request& req, httplib::Response& res) {
+  const size_t question = req.target.find('?');
+  const std::string path = req.target.substr(0, question);
+  if (path == "/healthz") {
+    if (req.method == "GET" || req.method == "HEAD") {
+      HandleHealth(req, res);
+    } else {
+      res.set_header("Allow", "GET");
+      res.status = 405;
+      res.set_content(ErrorJson(grpc::StatusCode::UNIMPLEMENTED,
+                                absl::StrCat(req.method, " is not allowed on /healthz")),
+                      kJsonType);
+    }
+    return;
+  }
+  RouteMatch match;
+  std::string allowed;
+  switch (routes_.Match(req.method, path, &match, &allowed)) {
+    case RouteTable::Outcome::kNotFound:
+      SetError(res, grpc::StatusCode::NOT_FOUND,
+               absl::StrCat("no route for ", req.method, " ", path));
+      return;
+    case RouteTable::Outcome::kMethodNotAllowed:
+      res.set_header("Allow", allowed);
+      res.status = 405;
+      res.set_content(ErrorJson(grpc::StatusCode::UNIMPLEMENTED,
+                                absl::StrCat(req.method, " is not allowed on ", path,
+                                             "; allowed: ", allowed)),
+                      kJsonType);
+      return;
+    case RouteTable::Outcome::kMatched:
+      break;
+  }
+  const Route& route = *match.route;
+  const MethodDescriptor& method = *route.method;
+  if (method.client_streaming()) {
+    SetError(res, grpc::StatusCode::UNIMPLEMENTED,
+             absl::StrCat(method.full_name(), " streams requests; not available over REST"));
+    return;
+  }
+
+  // From the URL only: cpp-httplib also puts a form-encoded body into req.params, and `curl -d`
+  // labels a JSON body that way.
+  QueryParams query = question == std::string::npos
+                          ? QueryParams()
+                          : ParseQueryString(std::string_view(req.target).substr(question + 1));
+  StreamFormat format = StreamFormat::kNdjson;
+  if (method.server_streaming()) {
+    const bool raw = RawBytesField(*method.output_type()) != nullptr;
+    if (raw) format = StreamFormat::kRaw;
+    // `format` is the gateway's own parameter unless the request has a field of that name.
+    auto it = query.find("format");
+    if (it != query.end() && method.input_type()->FindFieldByName("format") == nullptr) {
+      const std::string value = it->second;
+      query.erase(it);
+      if (value == "json") {
+        format = StreamFormat::kJson;
+      } else if (value == "ndjson") {
+        format = StreamFormat::kNdjson;
+      } else if (raw && (value == "csv" || value == "raw")) {
+        format = StreamFormat::kRaw;
+      } else {
+        SetError(res, grpc::StatusCode::INVALID_ARGUMENT,
+                 absl::StrCat("query parameter \"format\": \"", value,
+                              "\" is not one of json, ndjson", raw ? ", csv" : ""));
+        return;
+      }
+    }
+  }
+
+  std::unique_ptr<Message> request(google::protobuf::MessageFactory::generated_factory()
+                                       ->GetPrototype(method.input_type())
+                                       ->New());
+  if (absl::Status s = BindRequest(route.body, req.body, query, match.bindings, request.get());
+      !s.ok()) {
+    SetError(res, grpc::StatusCode::INVALID_ARGUMENT, std::string(s.message()));
+    return;
+  }
+  std::string bytes;
+  request->SerializeToString(&bytes);
+  if (method.server_streaming()) {
+    HandleStream(route, format, bytes, req, res);
+  } else {
+    HandleUnary(route, bytes, req, res);
+  }
+}
+
+void RestGateway::Impl::HandleUnary(const Route& route, const std::string& request,
+                                    const httplib::Request& req, httplib::Response& res) {
+  std::unique_ptr<TrackedContext> ctx = NewContext(kUnaryDeadline, req);
+  if (ctx == nullptr) {
+    SetError(res, grpc::StatusCode::UNAVAILABLE, "the server is shutting down");
+    return;
+  }
+  std::string reply;
+  const grpc::Status status =
+      UnaryCall(stub_, ctx->get(), GrpcMethodPath(*route.method), request, &reply);
+  if (!status.ok()) {
+    SetError(res, status.error_code(), status.error_message());
+    return;
+  }
+  const MethodDescriptor& method = *route.method;
+  std::unique_ptr<Message> response(google::protobuf::MessageFactory::generated_factory()
+                                        ->GetPrototype(method.output_type())
+                                        ->New());
+  std::string json;
+  bool printed = response->ParseFromString(reply);
+  if (printed) {
+    const Message* shown = response.get();
+    if (!route.response_body.empty()) {
+      shown = &response->GetReflection()->GetMessage(
+          *response, method.output_type()->FindFieldByName(route.response_body));
+    }
+    printed = ToJson(*shown, &json);
+  }
+  if (!printed) {
+    SetError(res, grpc::StatusCode::INTERNAL,
+             absl::StrCat("cannot convert the ", method.output_type()->full_name(), " response"));
+    return;
+  }
+  res.status = 200;
+  res.set_content(json, kJsonType);
+}
+
+void RestGateway::Impl::HandleStream(const Route& route, StreamFormat format,
+                                     const std::string& request, const httplib::Request& req,
+                                     httplib::Response& res) {
+  auto stream = std::make_shared<Stream>();
+  stream->context = NewContext(kStreamDeadline, req);
+  if (stream->context == nullptr) {
+    SetError(res, grpc::StatusCode::UNAVAILABLE, "the server is shutting down");
+    return;
+  }
+  const MethodDescriptor& method = *route.method;
+  stream->call.emplace(stub_, stream->context->get(), GrpcMethodPath(method), request);
+  const Message* prototype =
+      google::protobuf::MessageFactory::generated_factory()->GetPrototype(method.output_type());
+
+  if (format == StreamFormat::kJson) {
+    // The chunks merged into one message: repeated fields concatenate, the last set scalar wins
+    // (PlTraceChunk's points and next_page_token).
+    std::unique_ptr<Message> merged(prototype->New());
+    std::unique_ptr<Message> chunk(prototype->New());
+    std::string bytes;
+    bool parsed = true;
+    while (stream->call->Read(&bytes)) {
+      if (!chunk->ParseFromString(bytes)) parsed = false;
+      merged->MergeFrom(*chunk);
+    }
+    const grpc::Status status = stream->call->Finish();
+    std::string json;
+    if (!status.ok()) {
+      SetError(res, status.error_code(), status.error_message());
+    } else if (!parsed || !ToJson(*merged, &json)) {
+      SetError(res, grpc::StatusCode::INTERNAL, "cannot convert the streamed response");
+    } else {
+      res.status = 200;
+      res.set_content(json, kJsonType);
+    }
+    return;
+  }
+
+  // The HTTP status goes out before the body: wait for the first message, so that a call that
+  // fails at once (unknown id) still answers with its own code.
+  std::string first;
+  if (!stream->call->Read(&first)) {
+    const grpc::Status status = stream->call->Finish();
+    if (!status.ok()) {
+      SetError(res, status.error_code(), status.error_message());
+    } else {
+      res.status = 200;
+      res.set_content("", format == StreamFormat::kRaw ? "text/csv" : kNdjsonType);
+    }
+    return;
+  }
+  const FieldDescriptor* raw_field = RawBytesField(*method.output_type());
+  // One message as what goes on the wire: a JSON line, or the chunk's raw bytes.
+  auto render = [format, prototype, raw_field](const std::string& bytes, std::string* out) {
+    std::unique_ptr<Message> m(prototype->New());
+    if (!m->ParseFromString(bytes)) return false;
+    if (format == StreamFormat::kRaw) {
+      *out = m->GetReflection()->GetString(*m, raw_field);
+      return true;
+    }
+    if (!ToJson(*m, out)) return false;
+    *out += '\n';
+    return true;
+  };
+  const std::string content_type =
+      format != StreamFormat::kRaw      ? kNdjsonType
+      : raw_field->name() == "csv"      ? "text/csv"
+                                        : "application/octet-stream";
+  res.status = 200;
+  res.set_chunked_content_provider(
+      content_type,
+      [stream, format, render, pending = std::move(first)](size_t,
+                                                           httplib::DataSink& sink) mutable {
+        std::string bytes = std::move(pending);
+        std::string out;
+        bool rendered = true;
+        do {
+          if (!(rendered = render(bytes, &out))) {
+            stream->call->Cancel();
+            break;
+          }
+          if (!out.empty() && !sink.write(out.data(), out.size())) {
+            stream->call->Cancel();  // the HTTP client went away
+            return false;
+          }
+        } while (stream->call->Read(&bytes));
+        grpc::Status status = stream->call->Finish();
+        if (!rendered) {
+          status = grpc::Status(grpc::StatusCode::INTERNAL, "cannot convert a streamed message");
+        }
+        if (!status.ok()) {
+          // Too late for an HTTP status. NDJSON ends with an error line; a raw file is cut off
+          // (the connection closes without the last chunk) so it cannot pass as complete.
+          if (format == StreamFormat::kRaw) return false;
+          const std::string line = absl::StrCat(
+              "{\"error\":", ErrorJson(status.error_code(), status.error_message()), "}\n");
+          sink.write(line.data(), line.size());
+        }
+        sink.done();
+        return true;
+      });
+}
+
+void RestGateway::Impl::HandleHealth(const httplib::Request& req, httplib::Response& res) {
+  std::unique_ptr<TrackedContext> ctx = NewContext(kHealthDeadline, req);
+  if (ctx == nullptr) {
+    res.status = 503;
+    res.set_content("{\"status\":\"NOT_SERVING\",\"message\":\"shutting down\"}", kJsonType);
+    return;
+  }
+  // grpc.health.v1.HealthCheckRequest{service: ""} is the empty message; the response's field 1
+  // is the ServingStatus enum (SERVING = 1). Hand-decoded: Debian ships no health.proto.
+  std::string reply;
+  const grpc::Status status =
+      UnaryCall(stub_, ctx->get(), "/grpc.health.v1.Health/Check", "", &reply);
+  if (!status.ok()) {
+    res.status = 503;
+    res.set_content(
+        absl::StrCat("{\"status\":\"NOT_SERVING\",\"message\":",
+                     JsonQuote(absl::StrCat("health check failed: ",
+                                            StatusCodeName(status.error_code()), ": ",
+                                            status.error_message())),
+                     "}"),
+        kJsonType);
+    return;
+  }
+  int64_t serving = 0;
+  google::protobuf::UnknownFieldSet fields;
+  if (fields.ParseFromString(reply)) {
+    for (int i = 0; i < fields.field_count(); ++i) {
+      const google::protobuf::UnknownField& f = fields.field(i);
+      if (f.number() == 1 && f.type() == google::protobuf::UnknownField::TYPE_VARINT) {
+        serving = static_cast<int64_t>(f.varint());
+      }
+    }
+  }
+  static const char* const kNames[] = {"UNKNOWN", "SERVING", "NOT_SERVING", "SERVICE_UNKNOWN"};
+  const char* name = serving >= 0 && serving < 4 ? kNames[serving] : "UNKNOWN";
+  res.status = serving == 1 ? 200 : 503;
+  res.set_content(absl::StrCat("{\"status\":", JsonQuote(name), "}"), kJsonType);
+}
+
+absl::StatusOr<std::unique_ptr<RestGateway>> RestGateway::Start(
+    std::shared_ptr<grpc::Channel> channel, const std::string& listen_addr) {
+  if (channel == nullptr) return absl::InvalidArgumentError("RestGateway needs a channel");
+  // The descriptors of the generated code; naming a message links service.pb.cc in.
+  const google::protobuf::FileDescriptor* file = dolsim::v1::Experiment::descriptor()->file();
+  std::vector<const google::protobuf::ServiceDescriptor*> services;
+  for (const char* name : kServices) {
+    const google::protobuf::ServiceDescriptor* s = file->FindServiceByName(name);
+    if (s == nullptr) {
+      return absl::InternalError(absl::StrCat("service ", name, " not in ", file->name()));
+    }
+    services.push_back(s);
+  }
+  absl::StatusOr<RouteTable> routes = RouteTable::FromServices(services);
+  if (!routes.ok()) return routes.status();
+  auto impl = std::make_unique<Impl>(std::move(channel), *std::move(routes));
+  if (absl::Status s = impl->Listen(listen_addr); !s.ok()) return s;
+  return std::unique_ptr<RestGateway>(new RestGateway(std::move(impl)));
+}
+
+RestGateway::RestGateway(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+
+RestGateway::~RestGateway() { Shutdown(); }
+
+int RestGateway::port() const { return impl_->port(); }
+
+void RestGateway::Shutdown() { impl_->Shutdown(); }
+
+}  // namespace dolsim::rest
