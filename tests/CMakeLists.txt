@@ -8,7 +8,7 @@ function(dolsim_add_gtest name)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
                        PROPERTIES LABELS "${ARG_LABELS}"
-                                  ENVIRONMENT "DOLSIM_CLI=${PROJECT_BINARY_DIR}/clients/cli/dolsim;DOLSIM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+                                  ENVIRONMENT "DOLSIM_CLI=${PROJECT_BINARY_DIR}/clients/cli/dolsim;DOLSIM_DOLSIMD=${PROJECT_BINARY_DIR}/server/dolsimd/dolsimd;DOLSIM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endfunction()
 
 file(GLOB ENGINE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/engine/*/*_test.cc)
@@ -51,4 +51,13 @@ file(GLOB REST_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/rest/*
 if(REST_TEST_SOURCES AND TARGET dolsim_rest)
   dolsim_add_gtest(rest_tests SOURCES ${REST_TEST_SOURCES} LIBS dolsim_rest dolsim_grpc_proto
                    LABELS service)
+endif()
+
+# Service-level tests: start the real dolsimd on loopback ports with a temporary database.
+file(GLOB E2E_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/e2e/*_test.cc)
+if(E2E_TEST_SOURCES AND TARGET dolsimd)
+  dolsim_add_gtest(e2e_tests SOURCES ${E2E_TEST_SOURCES}
+                   LIBS dolsim_grpc_proto gRPC::grpc++ gRPC::grpc++_reflection SQLite::SQLite3
+                   LABELS e2e)
+  add_dependencies(e2e_tests dolsimd dolsim)
 endif()

@@ -19,6 +19,7 @@ struct CalibrateOptions {
   int trials = 1000;
   uint64_t seed = 1;
   bool fit = false;
+  int iterations = 14;
   bool json = false;
   double range = -1;  // < 0: the model's default
 };
@@ -33,7 +34,7 @@ int RunCalibrate(const CalibrateOptions& o) {
   if (o.range >= 0) c.robot.prey_sense_range_m = o.range;
   const double target = c.robot.search_timeout_s;
   if (o.fit) {
-    c.robot.prey_sense_range_m = CalibrateSenseRange(c, target, o.trials, o.seed, 0.5, 14);
+    c.robot.prey_sense_range_m = CalibrateSenseRange(c, target, o.trials, o.seed, 0.5, o.iterations);
   }
   const FindTimeStats stats = MeasureLoneFindTime(c, o.trials, o.seed + 1);
   const double min_delay = MeasureMinDelay(c, 50, o.seed + 2);
@@ -76,6 +77,9 @@ Command AddCalibrateCommand(CLI::App& app) {
   sub->add_option("--range", o->range, "prey sensing range to test (m)")
       ->check(CLI::Range(0.0, 2.0));
   sub->add_flag("--fit", o->fit, "bisect the prey sensing range to match the search timeout");
+  sub->add_option("--iterations", o->iterations, "bisection steps of --fit")
+      ->check(CLI::Range(1, 60))
+      ->capture_default_str();
   sub->add_flag("--json", o->json, "print one JSON object");
   return {sub, [o] { return RunCalibrate(*o); }};
 }

@@ -27,7 +27,8 @@ int GeomIndexOf(dGeomID g) {
 constexpr double kGravity = 9.81;
 constexpr double kWheelMassKg = 0.02;
 constexpr double kDrivenWheelMu = 1.0;
-constexpr double kWheelLateralMu = 0.2;  // tracks/wheels slip sideways when skid-steering
+constexpr double kWheelLateralMu = 0.05;  // tracks/wheels slip sideways when skid-steering
+// (at 0.2 the six-wheeled MindS-bot turned on the spot at 59 % of the commanded rate, at 0.05 87 %)
 constexpr int kMaxContacts = 4;
 
 double Yaw(dBodyID body) {
