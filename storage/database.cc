@@ -154,7 +154,7 @@ constexpr char kPlRangeSql[] =
 constexpr char kResampleSql[] =
     "WITH RECURSIVE grid(i, t) AS ("
     "  SELECT 0, ?2 UNION ALL SELECT i + 1, ?2 + (i + 1) * ?3 FROM grid WHERE i + 1 < ?4) "
-    "SELECT g.t, c.t_s, c.pl, c.tl_s FROM grid AS g CROSS JOIN pl_changes AS c "
+    "SELECT g.t, c.t_s, c.pl, c.tl_s, g.i FROM grid AS g CROSS JOIN pl_changes AS c "
     "WHERE c.run_id = ?1 AND c.robot = ?5 AND (c.t_s, c.seq) = ("
     "  SELECT p.t_s, p.seq FROM pl_changes AS p "
     "  WHERE p.run_id = ?1 AND p.robot = ?5 AND p.t_s <= g.t "
@@ -190,6 +190,44 @@ constexpr char kTransitionsAllSql[] =
 constexpr char kTransitionsOneSql[] =
     "SELECT robot, seq, t_s, from_state, to_state FROM state_transitions "
     "WHERE run_id = ?1 AND robot = ?2 ORDER BY seq";
+
+// ResampleSql from grid index ?6 on, at most ?7 rows. Grid times are computed by the same
+// expressions (?2 + i * ?3), so they are bit-identical to ResamplePl's.
+constexpr char kResamplePageSql[] =
+    "WITH RECURSIVE grid(i, t) AS ("
+    "  SELECT ?6, ?2 + ?6 * ?3 WHERE ?6 < ?4 "
+    "  UNION ALL SELECT i + 1, ?2 + (i + 1) * ?3 FROM grid WHERE i + 1 < ?4) "
+    "SELECT g.i, g.t, c.t_s, c.pl, c.tl_s FROM grid AS g CROSS JOIN pl_changes AS c "
+    "WHERE c.run_id = ?1 AND c.robot = ?5 AND (c.t_s, c.seq) = ("
+    "  SELECT p.t_s, p.seq FROM pl_changes AS p "
+    "  WHERE p.run_id = ?1 AND p.robot = ?5 AND p.t_s <= g.t "
+    "  ORDER BY p.t_s DESC, p.seq DESC LIMIT 1) "
+    "LIMIT ?7";
+// The job queue. The head of the queue: a scan of the partial index runs_queued.
+constexpr char kQueueHeadSql[] =
+    "SELECT " DOLSIM_RUN_COLUMNS " FROM runs WHERE state = 'QUEUED' "
+    "ORDER BY experiment_id, run_index LIMIT ?1";
+constexpr char kClaimRunSql[] =
+    "UPDATE runs SET state = 'RUNNING', started_at_ms = ?2, finished_at_ms = NULL, error = NULL "
+    "WHERE id = ?1 AND state = 'QUEUED'";
+constexpr char kStartExperimentSql[] =
+    "UPDATE experiments SET state = 'RUNNING' WHERE id = ?1 AND state = 'QUEUED'";
+constexpr char kRunningRunsSql[] =
+    "SELECT " DOLSIM_RUN_COLUMNS " FROM runs WHERE state = 'RUNNING' ORDER BY id";
+constexpr char kRequeueRunSql[] =
+    "UPDATE runs SET state = 'QUEUED', finished_at_ms = NULL WHERE id = ?1";
+constexpr char kCancelRunsSql[] =
+    "UPDATE runs SET state = 'CANCELLED', finished_at_ms = ?2 "
+    "WHERE experiment_id = ?1 AND state IN ('QUEUED', 'RUNNING')";
+constexpr char kCancelExperimentSql[] =
+    "UPDATE experiments SET state = 'CANCELLED', finished_at_ms = ?2 "
+    "WHERE id = ?1 AND state IN ('QUEUED', 'RUNNING')";
+// INDEXED BY: without statistics the planner would scan runs_by_state (every run) instead.
+constexpr char kCountQueuedSql[] =
+    "SELECT count(*) FROM runs INDEXED BY runs_queued WHERE state = 'QUEUED'";
+constexpr char kUnfinishedExperimentsSql[] =
+    "SELECT " DOLSIM_EXPERIMENT_COLUMNS " FROM experiments "
+    "WHERE state IN ('QUEUED', 'RUNNING') ORDER BY id";
 
 #undef DOLSIM_EXPERIMENT_COLUMNS
 #undef DOLSIM_RUN_COLUMNS
@@ -271,6 +309,16 @@ struct Database::Impl {
   CachedStatement pl_at_time{kPlAtTimeSql, {}};
   CachedStatement transitions_all{kTransitionsAllSql, {}};
   CachedStatement transitions_one{kTransitionsOneSql, {}};
+  CachedStatement resample_page{kResamplePageSql, {}};
+  CachedStatement queue_head{kQueueHeadSql, {}};
+  CachedStatement claim_run{kClaimRunSql, {}};
+  CachedStatement start_experiment{kStartExperimentSql, {}};
+  CachedStatement running_runs{kRunningRunsSql, {}};
+  CachedStatement requeue_run{kRequeueRunSql, {}};
+  CachedStatement cancel_runs{kCancelRunsSql, {}};
+  CachedStatement cancel_experiment{kCancelExperimentSql, {}};
+  CachedStatement count_queued{kCountQueuedSql, {}};
+  CachedStatement unfinished_experiments{kUnfinishedExperimentsSql, {}};
 
   // close_v2: the connection closes once the member statements, destroyed after this body,
   // are finalized.
@@ -297,6 +345,40 @@ struct Database::Impl {
     s->BindInt64(1, id);
     ASSIGN_OR_RETURN(bool found, s->Step(what));
     if (!found) return absl::NotFoundError(Cat(what, " ", id, " not found"));
+    return absl::OkStatus();
+  }
+
+  // The runs of an experiment by state (index runs_by_state), in the caller's transaction.
+  absl::StatusOr<RunCounts> CountRunsOf(int64_t experiment_id) {
+    ASSIGN_OR_RETURN(Statement * s, Prepared(count_runs));
+    ScopedReset reset(*s);
+    s->BindInt64(1, experiment_id);
+    RunCounts counts;
+    for (;;) {
+      ASSIGN_OR_RETURN(bool row, s->Step("CountRuns"));
+      if (!row) break;
+      ASSIGN_OR_RETURN(RunState state, ParseRunState(s->ColumnTextView(0)));
+      const int64_t n = s->ColumnInt64(1);
+      switch (state) {
+        case RunState::kQueued: counts.queued = n; break;
+        case RunState::kRunning: counts.running = n; break;
+        case RunState::kSucceeded: counts.succeeded = n; break;
+        case RunState::kFailed: counts.failed = n; break;
+        case RunState::kCancelled: counts.cancelled = n; break;
+      }
+    }
+    return counts;
+  }
+
+  // Deletes every output row of a run (children first), in the caller's transaction.
+  absl::Status DeleteRunOutput(int64_t run_id, std::string_view what) {
+    for (CachedStatement* c : {&delete_pl, &delete_transitions, &delete_robot_results,
+                               &delete_run_result}) {
+      ASSIGN_OR_RETURN(Statement * del, Prepared(*c));
+      ScopedReset reset(*del);
+      del->BindInt64(1, run_id);
+      RETURN_IF_ERROR(del->Run(what));
+    }
     return absl::OkStatus();
   }
 
@@ -596,27 +678,9 @@ absl::StatusOr<RunRow> Database::GetRun(int64_t run_id) {
 
 absl::StatusOr<RunCounts> Database::CountRuns(int64_t experiment_id) {
   Impl& m = *impl_;
-  ASSIGN_OR_RETURN(Statement * s, m.Prepared(m.count_runs));
   ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kRead));
   RETURN_IF_ERROR(m.RequireRow(m.experiment_exists, experiment_id, "CountRuns: experiment"));
-  RunCounts counts;
-  {
-    ScopedReset reset(*s);
-    s->BindInt64(1, experiment_id);
-    for (;;) {
-      ASSIGN_OR_RETURN(bool row, s->Step("CountRuns"));
-      if (!row) break;
-      ASSIGN_OR_RETURN(RunState state, ParseRunState(s->ColumnTextView(0)));
-      const int64_t n = s->ColumnInt64(1);
-      switch (state) {
-        case RunState::kQueued: counts.queued = n; break;
-        case RunState::kRunning: counts.running = n; break;
-        case RunState::kSucceeded: counts.succeeded = n; break;
-        case RunState::kFailed: counts.failed = n; break;
-        case RunState::kCancelled: counts.cancelled = n; break;
-      }
-    }
-  }
+  ASSIGN_OR_RETURN(RunCounts counts, m.CountRunsOf(experiment_id));
   RETURN_IF_ERROR(txn.Commit());
   return counts;
 }
@@ -785,6 +849,7 @@ absl::StatusOr<std::vector<PlSample>> Database::ResamplePl(int64_t run_id,
         p.changed_s = resample->ColumnDouble(1);
         p.pl = resample->ColumnDouble(2);
         p.tl_s = resample->ColumnDouble(3);
+        p.index = resample->ColumnInt64(4);
         out.push_back(p);
       }
     }
@@ -864,6 +929,205 @@ absl::StatusOr<std::vector<TransitionRow>> Database::GetTransitions(int64_t run_
     }
   }
   RETURN_IF_ERROR(txn.Commit());
+  return out;
+}
+
+absl::StatusOr<std::vector<PlSample>> Database::ResamplePlPage(const ResampleQuery& q) {
+  const double from_s = q.from_s, to_s = q.to_s, step_s = q.step_s;
+  if (!std::isfinite(from_s) || !std::isfinite(to_s) || !std::isfinite(step_s) || step_s <= 0 ||
+      from_s > to_s) {
+    return absl::InvalidArgumentError(Cat("ResamplePlPage: bad grid from ", from_s, " to ",
+                                          to_s, " step ", step_s));
+  }
+  // The grid of ResamplePl, by the same arithmetic.
+  const double span = (to_s - from_s) / step_s;
+  if (span >= static_cast<double>(kMaxGridPoints)) {
+    return absl::InvalidArgumentError(
+        Cat("ResamplePlPage: more than ", kMaxGridPoints, " grid points"));
+  }
+  const double limit_t = to_s + 1e-9 * step_s;
+  int64_t points = static_cast<int64_t>(std::floor(span)) + 1;
+  while (from_s + static_cast<double>(points) * step_s <= limit_t) ++points;
+  while (points > 1 && from_s + static_cast<double>(points - 1) * step_s > limit_t) --points;
+  const int64_t limit = q.limit < 0 ? std::numeric_limits<int64_t>::max() : q.limit;
+
+  Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * next_robot, m.Prepared(m.pl_next_robot));
+  ASSIGN_OR_RETURN(Statement * page, m.Prepared(m.resample_page));
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kRead));
+  RETURN_IF_ERROR(m.RequireRow(m.run_exists, q.run_id, "ResamplePlPage: run"));
+
+  // The robot after `after` with change points (one seek), or none.
+  const auto next = [&](int64_t after) -> absl::StatusOr<std::optional<int32_t>> {
+    ScopedReset reset(*next_robot);
+    next_robot->BindInt64(1, q.run_id);
+    next_robot->BindInt64(2, after);
+    ASSIGN_OR_RETURN(bool row, next_robot->Step("ResamplePlPage: next robot"));
+    if (!row || next_robot->IsNull(0)) return std::optional<int32_t>();
+    return std::optional<int32_t>(next_robot->ColumnInt32(0));
+  };
+  std::optional<int32_t> robot;
+  if (q.robot.has_value()) {
+    if (!q.after.has_value() || q.after->robot <= *q.robot) robot = q.robot;
+  } else if (q.after.has_value()) {
+    robot = q.after->robot;
+  } else {
+    ASSIGN_OR_RETURN(robot, next(static_cast<int64_t>(std::numeric_limits<int32_t>::min()) - 1));
+  }
+  std::vector<PlSample> out;
+  while (robot.has_value() && static_cast<int64_t>(out.size()) < limit) {
+    int64_t first = 0;
+    if (q.after.has_value() && q.after->robot == *robot) first = std::max<int64_t>(0, q.after->index + 1);
+    if (first < points) {
+      ScopedReset reset(*page);
+      page->BindInt64(1, q.run_id);
+      page->BindDouble(2, from_s);
+      page->BindDouble(3, step_s);
+      page->BindInt64(4, points);
+      page->BindInt64(5, *robot);
+      page->BindInt64(6, first);
+      page->BindInt64(7, limit - static_cast<int64_t>(out.size()));
+      int64_t last_index = first - 1;
+      for (;;) {
+        ASSIGN_OR_RETURN(bool row, page->Step("ResamplePlPage"));
+        if (!row) break;
+        PlSample p;
+        p.robot = *robot;
+        p.index = page->ColumnInt64(0);
+        p.t_s = page->ColumnDouble(1);
+        p.changed_s = page->ColumnDouble(2);
+        p.pl = page->ColumnDouble(3);
+        p.tl_s = page->ColumnDouble(4);
+        // LIMIT relies on grid order (the CROSS JOIN's loop order in SQLite): check it.
+        if (p.index <= last_index) {
+          return absl::InternalError("ResamplePlPage: grid points out of order");
+        }
+        last_index = p.index;
+        out.push_back(p);
+      }
+    }
+    if (q.robot.has_value()) break;
+    ASSIGN_OR_RETURN(robot, next(*robot));
+  }
+  RETURN_IF_ERROR(txn.Commit());
+  return out;
+}
+
+absl::StatusOr<ClaimedRuns> Database::ClaimQueuedRuns(int limit) {
+  RETURN_IF_ERROR(impl_->RequireWritable("ClaimQueuedRuns"));
+  if (limit < 0) return absl::InvalidArgumentError("ClaimQueuedRuns: negative limit");
+  Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * head, m.Prepared(m.queue_head));
+  ASSIGN_OR_RETURN(Statement * claim, m.Prepared(m.claim_run));
+  ASSIGN_OR_RETURN(Statement * start, m.Prepared(m.start_experiment));
+  ClaimedRuns out;
+  if (limit == 0) return out;
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kWrite));
+  {
+    ScopedReset reset(*head);
+    head->BindInt64(1, limit);
+    for (;;) {
+      ASSIGN_OR_RETURN(bool row, head->Step("ClaimQueuedRuns: queue head"));
+      if (!row) break;
+      ASSIGN_OR_RETURN(RunRow r, ReadRun(*head));
+      out.runs.push_back(std::move(r));
+    }
+  }
+  const int64_t now = NowMs();
+  for (RunRow& r : out.runs) {
+    {
+      ScopedReset reset(*claim);
+      claim->BindInt64(1, r.id);
+      claim->BindInt64(2, now);
+      RETURN_IF_ERROR(m.RunUpdate(*claim, r.id, "ClaimQueuedRuns: run"));
+    }
+    r.state = RunState::kRunning;
+    r.started_at_ms = now;
+    r.finished_at_ms.reset();
+    r.error.clear();
+    if (out.started_experiments.empty() || out.started_experiments.back() != r.experiment_id) {
+      ScopedReset reset(*start);
+      start->BindInt64(1, r.experiment_id);
+      RETURN_IF_ERROR(start->Run("ClaimQueuedRuns: experiment"));
+      if (sqlite3_changes(m.db) > 0) out.started_experiments.push_back(r.experiment_id);
+    }
+  }
+  RETURN_IF_ERROR(Annotate(txn.Commit(), "ClaimQueuedRuns"));
+  return out;
+}
+
+absl::StatusOr<std::vector<RunRow>> Database::RequeueRunningRuns() {
+  RETURN_IF_ERROR(impl_->RequireWritable("RequeueRunningRuns"));
+  Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * running, m.Prepared(m.running_runs));
+  ASSIGN_OR_RETURN(Statement * requeue, m.Prepared(m.requeue_run));
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kWrite));
+  std::vector<RunRow> out;
+  {
+    ScopedReset reset(*running);
+    for (;;) {
+      ASSIGN_OR_RETURN(bool row, running->Step("RequeueRunningRuns: running runs"));
+      if (!row) break;
+      ASSIGN_OR_RETURN(RunRow r, ReadRun(*running));
+      out.push_back(std::move(r));
+    }
+  }
+  for (RunRow& r : out) {
+    RETURN_IF_ERROR(m.DeleteRunOutput(r.id, "RequeueRunningRuns: delete partial output"));
+    ScopedReset reset(*requeue);
+    requeue->BindInt64(1, r.id);
+    RETURN_IF_ERROR(m.RunUpdate(*requeue, r.id, "RequeueRunningRuns: run"));
+    r.state = RunState::kQueued;
+    r.finished_at_ms.reset();
+  }
+  RETURN_IF_ERROR(Annotate(txn.Commit(), "RequeueRunningRuns"));
+  return out;
+}
+
+absl::StatusOr<RunCounts> Database::CancelExperiment(int64_t experiment_id) {
+  RETURN_IF_ERROR(impl_->RequireWritable("CancelExperiment"));
+  Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * runs, m.Prepared(m.cancel_runs));
+  ASSIGN_OR_RETURN(Statement * experiment, m.Prepared(m.cancel_experiment));
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kWrite));
+  RETURN_IF_ERROR(m.RequireRow(m.experiment_exists, experiment_id, "CancelExperiment: experiment"));
+  const int64_t now = NowMs();
+  {
+    ScopedReset reset(*experiment);
+    experiment->BindInt64(1, experiment_id);
+    experiment->BindInt64(2, now);
+    RETURN_IF_ERROR(experiment->Run("CancelExperiment: experiment"));
+  }
+  if (sqlite3_changes(m.db) == 0) return m.CountRunsOf(experiment_id);  // terminal: unchanged
+  ASSIGN_OR_RETURN(RunCounts before, m.CountRunsOf(experiment_id));
+  {
+    ScopedReset reset(*runs);
+    runs->BindInt64(1, experiment_id);
+    runs->BindInt64(2, now);
+    RETURN_IF_ERROR(runs->Run("CancelExperiment: runs"));
+  }
+  RETURN_IF_ERROR(Annotate(txn.Commit(), "CancelExperiment"));
+  return before;
+}
+
+absl::StatusOr<int64_t> Database::CountQueuedRuns() {
+  ASSIGN_OR_RETURN(Statement * s, impl_->Prepared(impl_->count_queued));
+  ScopedReset reset(*s);
+  ASSIGN_OR_RETURN(bool row, s->Step("CountQueuedRuns"));
+  if (!row) return absl::InternalError("CountQueuedRuns: no row");
+  return s->ColumnInt64(0);
+}
+
+absl::StatusOr<std::vector<ExperimentRow>> Database::ListUnfinishedExperiments() {
+  ASSIGN_OR_RETURN(Statement * s, impl_->Prepared(impl_->unfinished_experiments));
+  ScopedReset reset(*s);
+  std::vector<ExperimentRow> out;
+  for (;;) {
+    ASSIGN_OR_RETURN(bool row, s->Step("ListUnfinishedExperiments"));
+    if (!row) break;
+    ASSIGN_OR_RETURN(ExperimentRow e, ReadExperiment(*s));
+    out.push_back(std::move(e));
+  }
   return out;
 }
 

@@ -135,8 +135,27 @@ CREATE TABLE state_transitions (
 ) STRICT, WITHOUT ROWID;
 )sql";
 
+// ---------------------------------------------------------------------------------------------
+// Version 2: the service's durable job queue (issue 3).
+// ---------------------------------------------------------------------------------------------
+constexpr std::string_view kMigration2 = R"sql(
+-- dolsim experiment store, schema version 2: indexes for dolsimd's job queue. No table changes.
+--
+-- The queue is the set of QUEUED runs, served in (experiment_id, run_index) order: older
+-- experiments first, each in expansion order. The index is partial, so it holds only the queue:
+-- claiming the next runs is a scan of its first rows, and counting the queue reads the queue only.
+CREATE INDEX runs_queued ON runs (experiment_id, run_index) WHERE state = 'QUEUED';
+
+-- Runs of an experiment by state: CountRuns (progress, GetExperiment) reads the index alone.
+CREATE INDEX runs_by_state ON runs (experiment_id, state);
+
+-- Runs left RUNNING, found at start-up after a crash (normally none or a few: one per worker).
+CREATE INDEX runs_running ON runs (id) WHERE state = 'RUNNING';
+)sql";
+
 constexpr Migration kMigrations[] = {
     {1, kMigration1},
+    {2, kMigration2},
 };
 
 absl::StatusOr<int> UserVersion(sqlite3* db) {

@@ -9,44 +9,13 @@
 #include <vector>
 
 #include "dolsim/engine/foraging_run.h"
-#include "dolsim/spec/foraging_adapter.h"
+#include "dolsim/runner/execute_run.h"
 #include "dolsim/spec/run_plan.h"
-#include "dolsim/spec/spec_json.h"
 
 namespace dolsim::runner {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-// Collects one run's traces as storage rows.
-class CollectingSink : public foraging::RunSink {
- public:
-  explicit CollectingSink(storage::RunOutput& out) : out_(out) {}
-  void OnPlChanges(std::span<const foraging::PlChange> changes) override {
-    for (const foraging::PlChange& c : changes) {
-      out_.pl_changes.push_back(storage::PlChangeRow{c.robot, c.t_s, 0, c.pl, c.tl_s});
-    }
-  }
-  void OnStateTransitions(std::span<const foraging::StateTransition> transitions) override {
-    for (const foraging::StateTransition& t : transitions) {
-      out_.transitions.push_back(storage::TransitionRow{t.robot, 0, t.t_s,
-                                                        static_cast<int32_t>(t.from),
-                                                        static_cast<int32_t>(t.to)});
-    }
-  }
-
- private:
-  storage::RunOutput& out_;
-};
-
-storage::RobotClass ToStorage(foraging::RobotClass c) {
-  switch (c) {
-    case foraging::RobotClass::kForager: return storage::RobotClass::kForager;
-    case foraging::RobotClass::kUndecided: return storage::RobotClass::kUndecided;
-    case foraging::RobotClass::kLoafer: return storage::RobotClass::kLoafer;
-  }
-  return storage::RobotClass::kUndecided;
-}
 
 struct Finished {
   size_t plan = 0;
@@ -63,27 +32,8 @@ absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::Experiment
   if (options.instances) spec.set_instances(*options.instances);
   const std::vector<spec::RunPlan> plans = spec::ExpandRuns(spec);
 
-  storage::NewExperiment experiment;
-  experiment.name = spec.name();
-  experiment.kind = "foraging";
-  experiment.spec_json = spec::CanonicalSpecJson(spec);
-  experiment.seed = spec.seed();
-  std::vector<storage::RunRow> rows;
-  rows.reserve(plans.size());
-  for (const spec::RunPlan& p : plans) {
-    storage::RunRow r;
-    r.run_index = p.run_index;
-    r.policy = p.policy_name;
-    r.robot_kind = p.robot_name;
-    r.fidelity = p.fidelity_name;
-    r.group_size = p.group_size;
-    r.density = p.density;
-    r.instance = p.instance;
-    r.speed_factors = p.speed_factors;
-    r.run_seed = p.run_seed;
-    r.instance_seed = p.instance_seed;
-    rows.push_back(std::move(r));
-  }
+  const storage::NewExperiment experiment = MakeNewExperiment(spec);
+  std::vector<storage::RunRow> rows = ToRunRows(plans);
   absl::StatusOr<int64_t> experiment_id = db.CreateExperiment(experiment, rows);
   if (!experiment_id.ok()) return experiment_id.status();
   if (absl::Status s = db.SetExperimentState(*experiment_id, storage::RunState::kRunning); !s.ok()) {
@@ -107,26 +57,11 @@ absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::Experiment
       for (size_t i = next.fetch_add(1); i < plans.size(); i = next.fetch_add(1)) {
         Finished f;
         f.plan = i;
-        const foraging::ForagingRunConfig config = spec::ToForagingRunConfig(spec, plans[i]);
-        CollectingSink sink(f.output);
         foraging::RunControl control{options.cancel, &in_flight[static_cast<size_t>(w)]};
-        const auto t0 = Clock::now();
-        const foraging::RunResult r = foraging::RunForaging(config, &sink, control);
-        f.output.wall_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+        ExecutedRun run = ExecuteForagingRun(spec, plans[i], control);
         in_flight[static_cast<size_t>(w)].store(0);
-        f.cancelled = r.cancelled;
-        storage::RunResultRow& out = f.output.result;
-        out.prey_appeared = r.prey_appeared;
-        out.prey_retrieved = r.prey_retrieved;
-        out.group_duty_time_s = r.group_duty_time_s;
-        out.efficiency = r.efficiency;
-        out.simulated_s = r.simulated_s;
-        for (const foraging::RobotResult& rr : r.robots) {
-          out.robots.push_back(storage::RobotResultRow{rr.robot, rr.speed_factor, rr.retrieved,
-                                                       rr.failures, rr.duty_time_s, rr.final_pl,
-                                                       rr.final_mean_rest_s,
-                                                       ToStorage(rr.final_class)});
-        }
+        f.output = std::move(run.output);
+        f.cancelled = run.cancelled;
         {
           std::lock_guard<std::mutex> lock(mu);
           done.push_back(std::move(f));

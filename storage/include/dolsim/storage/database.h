@@ -121,6 +121,36 @@ class Database {
   absl::StatusOr<std::vector<TransitionRow>> GetTransitions(int64_t run_id,
                                                             std::optional<int32_t> robot);
 
+  // ResamplePl, one page at a time: the same grid and values (bit-identical t_s), the points
+  // after q.after in (robot, index) order, at most q.limit. A page shorter than the limit is the
+  // last one; otherwise continue with after = KeyOf(last point). Same errors as ResamplePl.
+  absl::StatusOr<std::vector<PlSample>> ResamplePlPage(const ResampleQuery& q);
+
+  // --- The job queue (dolsimd: a writer thread owns the read-write connection) ---
+  //
+  // The queue is the QUEUED runs in (experiment_id, run_index) order (partial index runs_queued).
+
+  // Takes up to `limit` runs off the queue in one transaction: each becomes RUNNING (stamping
+  // started_at_ms), and each of their experiments that was QUEUED becomes RUNNING. Empty when the
+  // queue is. REQUIRES: limit >= 0.
+  absl::StatusOr<ClaimedRuns> ClaimQueuedRuns(int limit);
+
+  // Crash recovery, in one transaction: every RUNNING run goes back to QUEUED, and every row of
+  // output those runs may have (results, robot results, P_l changes, transitions) is deleted.
+  // Returns the runs requeued (state QUEUED). Experiments keep their state.
+  absl::StatusOr<std::vector<RunRow>> RequeueRunningRuns();
+
+  // Cancels an experiment in one transaction: its QUEUED and RUNNING runs become CANCELLED and,
+  // unless it is terminal, the experiment becomes CANCELLED. Returns the counts by state before
+  // the cancel. A terminal experiment is left as it is. NotFound for an unknown experiment.
+  absl::StatusOr<RunCounts> CancelExperiment(int64_t experiment_id);
+
+  // QUEUED runs over all experiments.
+  absl::StatusOr<int64_t> CountQueuedRuns();
+
+  // Experiments in state QUEUED or RUNNING, in id order.
+  absl::StatusOr<std::vector<ExperimentRow>> ListUnfinishedExperiments();
+
  private:
   struct Impl;
   friend class DatabaseTestPeer;  // storage/database_test_peer.h

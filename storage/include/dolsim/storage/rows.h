@@ -149,6 +149,26 @@ struct PlSample {
   double changed_s = 0;  // time of the change point that holds at t_s
   double pl = 0;
   double tl_s = 0;       // NaN when not applicable
+  int64_t index = 0;     // i of the grid point: t_s = from_s + i * step_s
+};
+
+// Key of a grid point, for keyset pagination of ResamplePlPage.
+struct PlGridKey {
+  int32_t robot = 0;
+  int64_t index = 0;  // PlSample::index
+};
+inline PlGridKey KeyOf(const PlSample& sample) { return {sample.robot, sample.index}; }
+
+// A page of a resampled trace: the grid of ResamplePl (t_i = from_s + i * step_s <= to_s), the
+// points after `after` in (robot, i) order, at most `limit` of them.
+struct ResampleQuery {
+  int64_t run_id = 0;
+  std::optional<int32_t> robot{};  // unset: every robot
+  double from_s = 0;
+  double to_s = 0;
+  double step_s = 0;               // > 0
+  std::optional<PlGridKey> after{};  // only points after this key (KeyOf the last point read)
+  int limit = -1;                  // < 0: no limit
 };
 
 // A factor cell of one experiment (the runs that differ only by instance).
@@ -170,6 +190,12 @@ struct CellSample {
   double changed_s = 0;  // time of the change point that holds at t
   double pl = 0;
   double tl_s = 0;       // NaN when not applicable
+};
+
+// What ClaimQueuedRuns took from the queue.
+struct ClaimedRuns {
+  std::vector<RunRow> runs{};                   // now RUNNING, in queue order
+  std::vector<int64_t> started_experiments{};   // experiments that went QUEUED -> RUNNING
 };
 
 // Runs of an experiment by state.

@@ -1,0 +1,177 @@
+// dolsimd: the dolsim service. gRPC (dolsim.v1 ExperimentService and TraceService, health
+// checking, reflection) and, when built with dolsim_rest, the REST/JSON gateway, over a durable
+// job queue in one SQLite file and in-process worker threads.
+//
+// After binding it prints one line to stdout and flushes it, so that callers that asked for
+// ephemeral ports (port 0) can find them:
+//   dolsimd listening grpc=127.0.0.1:PORT http=127.0.0.1:PORT     (http=none without REST)
+// Logs (one line per request and per job state change) go to stderr.
+// SIGTERM / SIGINT: stop accepting, end open streams, put running runs back to the queue, flush
+// the writer, exit 0.
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <pthread.h>
+#include <signal.h>
+#include <spdlog/sinks/stdout_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdint>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include "dolsim/service/grpc_services.h"
+#include "dolsim/service/job_manager.h"
+
+#if __has_include("dolsim/rest/rest_gateway.h")
+#include "dolsim/rest/rest_gateway.h"
+#define DOLSIM_HAVE_REST 1
+#else
+#define DOLSIM_HAVE_REST 0
+#endif
+
+namespace {
+
+constexpr int kExitOk = 0;
+constexpr int kExitFailure = 1;
+constexpr int kExitBadUsage = 2;
+
+struct Flags {
+  std::string db = "./dolsim.db";
+  std::string grpc_listen = "127.0.0.1:50051";
+  std::string http_listen = "127.0.0.1:8080";
+  int workers = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  int64_t max_queued_runs = 1'000'000;
+  std::string log_level = "info";
+};
+
+// "host:port" -> host ("[::1]:0" -> "[::1]").
+std::string HostOf(const std::string& addr) {
+  const size_t colon = addr.rfind(':');
+  return colon == std::string::npos ? addr : addr.substr(0, colon);
+}
+
+int Serve(const Flags& flags, const sigset_t& stop_signals) {
+  dolsim::service::JobManagerOptions options;
+  options.db_path = flags.db;
+  options.workers = flags.workers;
+  options.max_queued_runs = flags.max_queued_runs;
+  absl::StatusOr<std::unique_ptr<dolsim::service::JobManager>> jobs =
+      dolsim::service::JobManager::Start(options);
+  if (!jobs.ok()) {
+    spdlog::critical("event=start_failed db=\"{}\" error=\"{}\"", flags.db,
+                     jobs.status().ToString());
+    return kExitFailure;
+  }
+
+  dolsim::service::ExperimentServiceImpl experiments(**jobs);
+  dolsim::service::TraceServiceImpl traces(**jobs);
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  int grpc_port = 0;
+  builder.AddListeningPort(flags.grpc_listen, grpc::InsecureServerCredentials(), &grpc_port);
+  builder.RegisterService(&experiments);
+  builder.RegisterService(&traces);
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  if (server == nullptr || grpc_port == 0) {
+    spdlog::critical("event=start_failed grpc_listen=\"{}\" error=\"cannot listen\"",
+                     flags.grpc_listen);
+    (*jobs)->Shutdown();
+    return kExitFailure;
+  }
+
+  std::string http = "none";
+#if DOLSIM_HAVE_REST
+  std::unique_ptr<dolsim::rest::RestGateway> gateway;
+  if (!flags.http_listen.empty()) {
+    absl::StatusOr<std::unique_ptr<dolsim::rest::RestGateway>> started =
+        dolsim::rest::RestGateway::Start(server->InProcessChannel(grpc::ChannelArguments()),
+                                         flags.http_listen);
+    if (!started.ok()) {
+      spdlog::critical("event=start_failed http_listen=\"{}\" error=\"{}\"", flags.http_listen,
+                       started.status().ToString());
+      experiments.Shutdown();
+      server->Shutdown();
+      (*jobs)->Shutdown();
+      return kExitFailure;
+    }
+    gateway = *std::move(started);
+    http = HostOf(flags.http_listen) + ":" + std::to_string(gateway->port());
+  }
+#else
+  if (!flags.http_listen.empty()) {
+    spdlog::warn("event=no_rest http_listen=\"{}\" note=\"built without dolsim_rest; REST is off\"",
+                 flags.http_listen);
+  }
+#endif
+  const std::string grpc = HostOf(flags.grpc_listen) + ":" + std::to_string(grpc_port);
+  std::printf("dolsimd listening grpc=%s http=%s\n", grpc.c_str(), http.c_str());
+  std::fflush(stdout);
+  spdlog::info("event=listening grpc={} http={} db=\"{}\" workers={} max_queued_runs={}", grpc,
+               http, flags.db, flags.workers, flags.max_queued_runs);
+
+  int signal_number = 0;
+  sigwait(&stop_signals, &signal_number);
+  spdlog::info("event=stopping signal={}", signal_number);
+  if (grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService()) {
+    health->SetServingStatus(false);
+  }
+#if DOLSIM_HAVE_REST
+  if (gateway != nullptr) gateway->Shutdown();
+#endif
+  experiments.Shutdown();  // ends WatchExperiment streams
+  server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(5));
+  server->Wait();
+  (*jobs)->Shutdown();  // running runs back to QUEUED, writer flushed
+  spdlog::info("event=stopped");
+  return kExitOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // Block the stop signals in every thread (threads inherit the mask); the main thread waits
+  // for them with sigwait.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGTERM);
+  sigaddset(&stop_signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+
+  Flags flags;
+  CLI::App app{"dolsimd: the dolsim service (gRPC + REST over a durable job queue in SQLite)"};
+  app.add_option("--db", flags.db, "SQLite file (created if missing)")->capture_default_str();
+  app.add_option("--grpc-listen", flags.grpc_listen, "gRPC address host:port (port 0: any free)")
+      ->capture_default_str();
+  app.add_option("--http-listen", flags.http_listen,
+                 "REST address host:port (port 0: any free; empty: no REST)")
+      ->capture_default_str();
+  app.add_option("--workers", flags.workers, "worker threads running simulations")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1024));
+  app.add_option("--max-queued-runs", flags.max_queued_runs,
+                 "at most this many queued runs; more is RESOURCE_EXHAUSTED")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--log-level", flags.log_level, "trace, debug, info, warn, error, critical, off")
+      ->capture_default_str();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? kExitOk : kExitBadUsage;
+  }
+
+  auto logger = spdlog::stderr_logger_mt("dolsimd");
+  spdlog::set_default_logger(logger);
+  spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e%z %l %v");
+  spdlog::set_level(spdlog::level::from_str(flags.log_level));
+  spdlog::flush_on(spdlog::level::info);
+  return Serve(flags, stop_signals);
+}

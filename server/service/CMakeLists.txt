@@ -1,0 +1,17 @@
+# dolsim_service: dolsimd's job manager (durable queue in SQLite, one writer thread, worker
+# threads), the plain functions behind every RPC, and the gRPC service classes over them.
+# Public headers: include/dolsim/service/; service_util.h is private.
+add_library(dolsim_service STATIC
+  experiments.cc
+  grpc_services.cc
+  job_manager.cc
+  logging.cc
+  reader_pool.cc
+  service_util.cc
+  traces.cc)
+target_include_directories(dolsim_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
+                                          PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(dolsim_service
+  PUBLIC dolsim_grpc_proto dolsim_storage absl::status absl::statusor
+  PRIVATE dolsim_runner dolsim_summary dolsim_spec dolsim_engine spdlog::spdlog absl::strings
+          dolsim_warnings Threads::Threads)

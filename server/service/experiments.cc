@@ -1,0 +1,178 @@
+#include "dolsim/service/experiments.h"
+
+#include <map>
+#include <string>
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+#include "server/service/service_util.h"
+
+namespace dolsim::service {
+
+using internal::ExperimentProto;
+using internal::RequireId;
+
+namespace {
+
+absl::StatusOr<storage::ExperimentRow> FindExperiment(storage::Database& reader, int64_t id) {
+  absl::StatusOr<storage::ExperimentRow> row = reader.GetExperiment(id);
+  if (!row.ok() && row.status().code() == absl::StatusCode::kNotFound) {
+    return absl::NotFoundError(absl::StrCat("experiment ", id, " not found"));
+  }
+  return row;
+}
+
+absl::StatusOr<dolsim::v1::Experiment> ReadExperiment(JobManager& jobs, int64_t id) {
+  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  if (!reader.ok()) return reader.status();
+  absl::StatusOr<storage::ExperimentRow> row = FindExperiment(**reader, id);
+  if (!row.ok()) return row.status();
+  return ExperimentProto(jobs, **reader, *row);
+}
+
+}  // namespace
+
+absl::StatusOr<dolsim::v1::Experiment> SubmitExperiment(
+    JobManager& jobs, const dolsim::v1::SubmitExperimentRequest& request) {
+  if (!request.has_spec()) return absl::InvalidArgumentError("spec: required");
+  absl::StatusOr<SubmitResult> submitted = jobs.Submit(request.spec(), request.request_id());
+  if (!submitted.ok()) return submitted.status();
+  return ReadExperiment(jobs, submitted->experiment_id);
+}
+
+absl::StatusOr<dolsim::v1::Experiment> GetExperiment(
+    JobManager& jobs, const dolsim::v1::GetExperimentRequest& request) {
+  if (absl::Status s = RequireId(request.id(), "id"); !s.ok()) return s;
+  return ReadExperiment(jobs, request.id());
+}
+
+absl::StatusOr<dolsim::v1::ListExperimentsResponse> ListExperiments(
+    JobManager& jobs, const dolsim::v1::ListExperimentsRequest& request) {
+  absl::StatusOr<int> page_size =
+      internal::PageSize(request.page_size(), kDefaultExperimentsPageSize, kMaxExperimentsPageSize);
+  if (!page_size.ok()) return page_size.status();
+  int64_t after_id = 0;
+  if (!request.page_token().empty()) {
+    absl::StatusOr<std::vector<std::string>> fields =
+        internal::DecodePageToken(request.page_token(), "experiments", 1);
+    if (!fields.ok()) return fields.status();
+    absl::StatusOr<int64_t> after = internal::ParseInt64Field((*fields)[0]);
+    if (!after.ok()) return after.status();
+    after_id = *after;
+  }
+  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  if (!reader.ok()) return reader.status();
+  // One row more than the page: whether a next page exists.
+  absl::StatusOr<std::vector<storage::ExperimentRow>> rows =
+      (*reader)->ListExperiments(after_id, *page_size + 1);
+  if (!rows.ok()) return rows.status();
+  dolsim::v1::ListExperimentsResponse response;
+  const bool more = rows->size() > static_cast<size_t>(*page_size);
+  if (more) rows->resize(static_cast<size_t>(*page_size));
+  for (const storage::ExperimentRow& row : *rows) {
+    absl::StatusOr<dolsim::v1::Experiment> e = ExperimentProto(jobs, **reader, row);
+    if (!e.ok()) return e.status();
+    *response.add_experiments() = *std::move(e);
+  }
+  if (more) {
+    response.set_next_page_token(
+        internal::EncodePageToken("experiments", {absl::StrCat(rows->back().id)}));
+  }
+  return response;
+}
+
+absl::StatusOr<dolsim::v1::Experiment> CancelExperiment(
+    JobManager& jobs, const dolsim::v1::CancelExperimentRequest& request) {
+  if (absl::Status s = RequireId(request.id(), "id"); !s.ok()) return s;
+  if (absl::Status s = jobs.Cancel(request.id()); !s.ok()) {
+    if (s.code() == absl::StatusCode::kNotFound) {
+      return absl::NotFoundError(absl::StrCat("experiment ", request.id(), " not found"));
+    }
+    return s;
+  }
+  return ReadExperiment(jobs, request.id());
+}
+
+absl::StatusOr<dolsim::v1::ListRunsResponse> ListRuns(JobManager& jobs,
+                                                      const dolsim::v1::ListRunsRequest& request) {
+  if (absl::Status s = RequireId(request.experiment_id(), "experiment_id"); !s.ok()) return s;
+  absl::StatusOr<int> page_size =
+      internal::PageSize(request.page_size(), kDefaultRunsPageSize, kMaxRunsPageSize);
+  if (!page_size.ok()) return page_size.status();
+  int64_t after_index = -1;
+  if (!request.page_token().empty()) {
+    absl::StatusOr<std::vector<std::string>> fields =
+        internal::DecodePageToken(request.page_token(), "runs", 2);
+    if (!fields.ok()) return fields.status();
+    absl::StatusOr<int64_t> experiment = internal::ParseInt64Field((*fields)[0]);
+    absl::StatusOr<int64_t> after = internal::ParseInt64Field((*fields)[1]);
+    if (!experiment.ok()) return experiment.status();
+    if (!after.ok()) return after.status();
+    if (*experiment != request.experiment_id()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("page_token: was issued for the runs of experiment ", *experiment, ", not ",
+                       request.experiment_id()));
+    }
+    after_index = *after;
+  }
+  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  if (!reader.ok()) return reader.status();
+  absl::StatusOr<storage::ExperimentRow> experiment =
+      FindExperiment(**reader, request.experiment_id());
+  if (!experiment.ok()) return experiment.status();
+  absl::StatusOr<dolsim::v1::ExperimentSpec> spec = internal::SpecOf(*experiment);
+  if (!spec.ok()) return spec.status();
+  const double duration_s = spec->foraging().duration_s();
+  absl::StatusOr<std::vector<storage::RunRow>> rows =
+      (*reader)->ListRuns(request.experiment_id(), after_index, *page_size + 1);
+  if (!rows.ok()) return rows.status();
+  const bool more = rows->size() > static_cast<size_t>(*page_size);
+  if (more) rows->resize(static_cast<size_t>(*page_size));
+
+  std::map<int64_t, double> reached;  // runs in flight: simulated seconds so far
+  for (const auto& [run_id, s] : jobs.Progress(request.experiment_id()).simulated_s) {
+    reached[run_id] = s;
+  }
+  dolsim::v1::ListRunsResponse response;
+  for (const storage::RunRow& r : *rows) {
+    dolsim::v1::Run* run = response.add_runs();
+    run->set_id(r.id);
+    run->set_experiment_id(r.experiment_id);
+    run->set_run_index(r.run_index);
+    run->set_state(internal::ToProto(r.state));
+    run->set_policy(r.policy);
+    run->set_robot(r.robot_kind);
+    run->set_physics(r.fidelity);
+    run->set_group_size(r.group_size);
+    run->set_density(r.density);
+    run->set_instance(r.instance);
+    for (double f : r.speed_factors) run->add_speed_factors(f);
+    if (r.state == storage::RunState::kSucceeded) {
+      run->set_simulated_s(duration_s);
+    } else if (r.state == storage::RunState::kRunning) {
+      if (auto it = reached.find(r.id); it != reached.end()) run->set_simulated_s(it->second);
+    }
+    run->set_wall_seconds(r.wall_seconds.value_or(0));
+    run->set_error(r.error);
+  }
+  if (more) {
+    response.set_next_page_token(internal::EncodePageToken(
+        "runs", {absl::StrCat(request.experiment_id()), absl::StrCat(rows->back().run_index)}));
+  }
+  return response;
+}
+
+absl::StatusOr<dolsim::v1::ExperimentEvent> ExperimentEventNow(JobManager& jobs,
+                                                               int64_t experiment_id) {
+  if (absl::Status s = RequireId(experiment_id, "id"); !s.ok()) return s;
+  absl::StatusOr<dolsim::v1::Experiment> e = ReadExperiment(jobs, experiment_id);
+  if (!e.ok()) return e.status();
+  dolsim::v1::ExperimentEvent event;
+  if (e->state() == dolsim::v1::RUNNING || e->state() == dolsim::v1::QUEUED) {
+    event.set_eta_s(jobs.EtaSeconds(experiment_id, e->progress()));
+  }
+  *event.mutable_experiment() = *std::move(e);
+  return event;
+}
+
+}  // namespace dolsim::service

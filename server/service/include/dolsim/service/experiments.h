@@ -1,0 +1,35 @@
+// The calls of dolsim.v1.ExperimentService as plain functions (the gRPC class in
+// grpc_services.h only maps their absl::Status to grpc::Status). Errors: InvalidArgument naming
+// the field, NotFound for unknown ids, AlreadyExists for a request_id reused with another spec,
+// ResourceExhausted for a full queue, Unavailable while shutting down.
+#pragma once
+
+#include <cstdint>
+
+#include "absl/status/statusor.h"
+#include "dolsim/service/job_manager.h"
+#include "dolsim/v1/service.pb.h"
+
+namespace dolsim::service {
+
+inline constexpr int kDefaultExperimentsPageSize = 50;
+inline constexpr int kMaxExperimentsPageSize = 1000;
+inline constexpr int kDefaultRunsPageSize = 100;
+inline constexpr int kMaxRunsPageSize = 10000;
+
+absl::StatusOr<dolsim::v1::Experiment> SubmitExperiment(
+    JobManager& jobs, const dolsim::v1::SubmitExperimentRequest& request);
+absl::StatusOr<dolsim::v1::Experiment> GetExperiment(
+    JobManager& jobs, const dolsim::v1::GetExperimentRequest& request);
+absl::StatusOr<dolsim::v1::ListExperimentsResponse> ListExperiments(
+    JobManager& jobs, const dolsim::v1::ListExperimentsRequest& request);
+absl::StatusOr<dolsim::v1::Experiment> CancelExperiment(
+    JobManager& jobs, const dolsim::v1::CancelExperimentRequest& request);
+absl::StatusOr<dolsim::v1::ListRunsResponse> ListRuns(JobManager& jobs,
+                                                      const dolsim::v1::ListRunsRequest& request);
+
+// One WatchExperiment event: the experiment as it is now and its ETA. NotFound, InvalidArgument.
+absl::StatusOr<dolsim::v1::ExperimentEvent> ExperimentEventNow(JobManager& jobs,
+                                                               int64_t experiment_id);
+
+}  // namespace dolsim::service

@@ -1,0 +1,80 @@
+// The gRPC services of dolsimd: thin classes over the plain functions of experiments.h and
+// traces.h. Unary methods use the synchronous API (gRPC's thread pool may block on SQLite or on
+// the writer); the streaming methods (WatchExperiment, GetPlTrace, ExportTrace) are callback
+// reactors. absl::Status codes are gRPC's, so the mapping is one line (ToGrpcStatus). Every call
+// logs one line: method, status, duration.
+#pragma once
+
+#include <memory>
+
+#include "absl/status/status.h"
+#include "dolsim/service/job_manager.h"
+#include "dolsim/v1/service.grpc.pb.h"
+
+namespace dolsim::service {
+
+grpc::Status ToGrpcStatus(const absl::Status& status);
+
+class WatchHub;  // the open WatchExperiment streams (grpc_services.cc)
+
+class ExperimentServiceImpl final
+    : public dolsim::v1::ExperimentService::WithCallbackMethod_WatchExperiment<
+          dolsim::v1::ExperimentService::Service> {
+ public:
+  // jobs must outlive this service.
+  explicit ExperimentServiceImpl(JobManager& jobs);
+  ~ExperimentServiceImpl() override;
+
+  // Ends every open WatchExperiment stream with UNAVAILABLE and refuses new ones. Call before
+  // grpc::Server::Shutdown so that the server does not wait for them.
+  void Shutdown();
+
+  grpc::Status SubmitExperiment(grpc::ServerContext* context,
+                                const dolsim::v1::SubmitExperimentRequest* request,
+                                dolsim::v1::Experiment* response) override;
+  grpc::Status GetExperiment(grpc::ServerContext* context,
+                             const dolsim::v1::GetExperimentRequest* request,
+                             dolsim::v1::Experiment* response) override;
+  grpc::Status ListExperiments(grpc::ServerContext* context,
+                               const dolsim::v1::ListExperimentsRequest* request,
+                               dolsim::v1::ListExperimentsResponse* response) override;
+  grpc::Status CancelExperiment(grpc::ServerContext* context,
+                                const dolsim::v1::CancelExperimentRequest* request,
+                                dolsim::v1::Experiment* response) override;
+  grpc::Status ListRuns(grpc::ServerContext* context, const dolsim::v1::ListRunsRequest* request,
+                        dolsim::v1::ListRunsResponse* response) override;
+  grpc::ServerWriteReactor<dolsim::v1::ExperimentEvent>* WatchExperiment(
+      grpc::CallbackServerContext* context,
+      const dolsim::v1::WatchExperimentRequest* request) override;
+
+ private:
+  JobManager& jobs_;
+  std::unique_ptr<WatchHub> hub_;
+};
+
+class TraceServiceImpl final : public dolsim::v1::TraceService::WithCallbackMethod_GetPlTrace<
+                                   dolsim::v1::TraceService::WithCallbackMethod_ExportTrace<
+                                       dolsim::v1::TraceService::Service>> {
+ public:
+  // jobs must outlive this service.
+  explicit TraceServiceImpl(JobManager& jobs) : jobs_(jobs) {}
+
+  grpc::ServerWriteReactor<dolsim::v1::PlTraceChunk>* GetPlTrace(
+      grpc::CallbackServerContext* context, const dolsim::v1::GetPlTraceRequest* request) override;
+  grpc::Status GetRunResult(grpc::ServerContext* context,
+                            const dolsim::v1::GetRunResultRequest* request,
+                            dolsim::v1::RunResult* response) override;
+  grpc::Status GetExperimentSummary(grpc::ServerContext* context,
+                                    const dolsim::v1::GetExperimentSummaryRequest* request,
+                                    dolsim::v1::ExperimentSummary* response) override;
+  grpc::Status GetPlDistribution(grpc::ServerContext* context,
+                                 const dolsim::v1::GetPlDistributionRequest* request,
+                                 dolsim::v1::PlDistribution* response) override;
+  grpc::ServerWriteReactor<dolsim::v1::ExportTraceChunk>* ExportTrace(
+      grpc::CallbackServerContext* context, const dolsim::v1::ExportTraceRequest* request) override;
+
+ private:
+  JobManager& jobs_;
+};
+
+}  // namespace dolsim::service

@@ -1,0 +1,120 @@
+// dolsimd's jobs: a durable queue in SQLite, one writer thread, a pool of worker threads.
+//
+// The queue is the runs in state QUEUED, served in (experiment id, run_index) order. One writer
+// thread owns the only read-write connection and applies every write: creating experiments,
+// claiming runs (QUEUED -> RUNNING), storing a finished run's output (one transaction), state
+// changes. Worker threads execute runs (runner::ExecuteForagingRun) and hand the outputs to the
+// writer; they never touch SQLite. Readers (RPC handlers) lease read-only connections from
+// readers(), so queries never wait for a long write (WAL).
+//
+// Crash safety: a run's output is stored in the same transaction that marks it SUCCEEDED, so after
+// a kill -9 the runs found RUNNING never stored anything; Start() deletes whatever rows they may
+// have and queues them again. The engine is deterministic, so the finished experiment is the same
+// as if the process had never died.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "dolsim/service/reader_pool.h"
+#include "dolsim/v1/spec.pb.h"
+
+namespace dolsim::service {
+
+struct JobManagerOptions {
+  // The SQLite file; created and migrated if needed. Default: ./dolsim.db.
+  std::string db_path = "dolsim.db";
+  // Worker threads executing runs. 0: runs are queued but none starts (tests, maintenance).
+  // Default: 1.
+  int workers = 1;
+  // At most this many QUEUED runs over all experiments: a submission that would go above it is
+  // ResourceExhausted and stores nothing. Default: 1 000 000.
+  int64_t max_queued_runs = 1'000'000;
+  // Niceness added to each worker thread (Linux: per-thread setpriority), so that RPC handlers
+  // and the writer preempt simulations on a busy machine; 0 = same priority. Default: 10.
+  int worker_nice = 10;
+  // SQLite busy timeout of every connection (ms). Default: 5000.
+  int busy_timeout_ms = 5000;
+  // Idle read-only connections kept by readers(). Default: 8.
+  size_t max_idle_readers = 8;
+};
+
+struct SubmitResult {
+  int64_t experiment_id = 0;
+  bool created = false;  // false: an earlier submission with the same request_id and spec
+};
+
+// The runs of one experiment that are executing now (their progress is not in the database).
+struct InFlightProgress {
+  int32_t runs = 0;
+  double runs_fraction = 0;  // sum over those runs of simulated time reached / duration
+  std::vector<std::pair<int64_t, double>> simulated_s;  // (run id, simulated seconds reached)
+};
+
+class JobManager {
+ public:
+  // Opens (creates, migrates) the database, puts runs left RUNNING by a crash back to QUEUED
+  // (deleting any partial output), finishes experiments whose runs have all ended, calls
+  // foraging::EngineGlobalInit(), and starts the writer and the workers.
+  static absl::StatusOr<std::unique_ptr<JobManager>> Start(const JobManagerOptions& options);
+  ~JobManager();  // Shutdown()
+  JobManager(const JobManager&) = delete;
+  JobManager& operator=(const JobManager&) = delete;
+
+  // Validates the spec (InvalidArgument naming the field), expands it and stores the experiment
+  // with all its runs QUEUED in one transaction. With a non-empty request_id: when an experiment
+  // with that id exists, returns it if its canonical spec is the same, else AlreadyExists.
+  // ResourceExhausted (nothing stored) when the queue would exceed max_queued_runs. Unavailable
+  // after Shutdown(). Blocks until the writer has committed. Thread-safe.
+  absl::StatusOr<SubmitResult> Submit(const dolsim::v1::ExperimentSpec& spec,
+                                      const std::string& request_id);
+
+  // Cancels an experiment: its QUEUED and RUNNING runs become CANCELLED and the experiment
+  // CANCELLED, in one transaction; running runs are stopped through their cancel flag (the
+  // engine polls it between control cycles). A terminal experiment is left as it is. NotFound
+  // for an unknown id. Blocks until committed. Thread-safe.
+  absl::Status Cancel(int64_t experiment_id);
+
+  // Clean stop: no run starts any more, running runs are cancelled and go back to QUEUED (not
+  // CANCELLED), the writer applies everything pending, threads are joined, the database closed.
+  // Idempotent; Submit and Cancel answer Unavailable afterwards.
+  void Shutdown();
+
+  // Read-only connections for queries. Thread-safe.
+  ReaderPool& readers() { return *readers_; }
+
+  // The runs of an experiment executing now. Thread-safe.
+  InFlightProgress Progress(int64_t experiment_id) const;
+
+  // Estimated seconds until the experiment ends, from its progress rate since its first run
+  // started in this process; 0 when unknown. progress: its current progress in [0, 1].
+  double EtaSeconds(int64_t experiment_id, double progress) const;
+
+  // listener(experiment_id) is called on the writer thread after every committed change of an
+  // experiment or of one of its runs. It must be quick and must not call Submit, Cancel or
+  // Shutdown. Returns a handle for RemoveListener. Thread-safe.
+  int AddListener(std::function<void(int64_t experiment_id)> listener);
+  void RemoveListener(int handle);
+
+  // QUEUED runs over all experiments, as the writer last counted them. Thread-safe.
+  int64_t queued_runs() const;
+
+  const JobManagerOptions& options() const { return options_; }
+
+ private:
+  struct State;
+  explicit JobManager(const JobManagerOptions& options);
+
+  const JobManagerOptions options_;
+  std::unique_ptr<ReaderPool> readers_;
+  std::unique_ptr<State> state_;
+};
+
+}  // namespace dolsim::service

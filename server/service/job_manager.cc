@@ -1,0 +1,617 @@
+#include "dolsim/service/job_manager.h"
+
+#include <spdlog/spdlog.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <exception>
+#include <future>
+#include <map>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <utility>
+#include <variant>
+#include <vector>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/strings/str_cat.h"
+#include "dolsim/engine/foraging_run.h"
+#include "dolsim/runner/execute_run.h"
+#include "dolsim/spec/run_plan.h"
+#include "dolsim/spec/spec_json.h"
+#include "dolsim/spec/validate.h"
+#include "dolsim/storage/database.h"
+
+namespace dolsim::service {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using storage::RunState;
+
+constexpr size_t kMaxRequestIdBytes = 256;
+
+std::string_view Name(RunState s) { return storage::ToString(s); }
+
+// Job state changes, one structured line each (ids are enough to find everything else).
+void LogRunState(int64_t experiment_id, int64_t run_id, RunState from, RunState to,
+                 std::string_view note = {}) {
+  if (note.empty()) {
+    spdlog::info("event=run_state experiment={} run={} from={} to={}", experiment_id, run_id,
+                 Name(from), Name(to));
+  } else {
+    spdlog::info("event=run_state experiment={} run={} from={} to={} note=\"{}\"", experiment_id,
+                 run_id, Name(from), Name(to), note);
+  }
+}
+
+void LogExperimentState(int64_t experiment_id, std::string_view from, RunState to,
+                        std::string_view note = {}) {
+  if (note.empty()) {
+    spdlog::info("event=experiment_state experiment={} from={} to={}", experiment_id, from,
+                 Name(to));
+  } else {
+    spdlog::info("event=experiment_state experiment={} from={} to={} note=\"{}\"", experiment_id,
+                 from, Name(to), note);
+  }
+}
+
+// A run handed to a worker. The atomics are shared with the worker and with readers of progress;
+// the rest is constant after creation, except cancelled_by_user (writer thread only).
+struct Job {
+  storage::RunRow run;
+  std::shared_ptr<const dolsim::v1::ExperimentSpec> spec;
+  spec::RunPlan plan;
+  double duration_s = 0;
+  std::atomic<bool> cancel{false};
+  std::atomic<double> progress_s{0};
+  bool cancelled_by_user = false;
+};
+
+struct SubmitCmd {
+  storage::NewExperiment experiment;
+  std::vector<storage::RunRow> rows;
+  std::promise<absl::StatusOr<SubmitResult>> reply;
+};
+struct CancelCmd {
+  int64_t experiment_id = 0;
+  std::promise<absl::Status> reply;
+};
+struct RunDone {
+  std::shared_ptr<Job> job;
+  runner::ExecutedRun executed;
+  std::string error;  // non-empty: the run failed (an exception from the engine)
+};
+using Message = std::variant<SubmitCmd, CancelCmd, RunDone>;
+
+// Runs waiting for a worker. Pop blocks; it returns null once closed and empty.
+class WorkQueue {
+ public:
+  void Push(std::shared_ptr<Job> job) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      jobs_.push_back(std::move(job));
+    }
+    cv_.notify_one();
+  }
+  std::shared_ptr<Job> Pop() {
+    std::unique_lock<std::mutex> lock(mu_);
+    cv_.wait(lock, [&] { return closed_ || !jobs_.empty(); });
+    if (jobs_.empty()) return nullptr;
+    std::shared_ptr<Job> job = std::move(jobs_.front());
+    jobs_.pop_front();
+    return job;
+  }
+  void Close() {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      closed_ = true;
+    }
+    cv_.notify_all();
+  }
+
+ private:
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::deque<std::shared_ptr<Job>> jobs_ ABSL_GUARDED_BY(mu_);
+  bool closed_ ABSL_GUARDED_BY(mu_) = false;
+};
+
+}  // namespace
+
+struct JobManager::State {
+  explicit State(const JobManagerOptions& o) : options(o) {}
+
+  const JobManagerOptions& options;
+
+  // --- Owned by the writer thread (and by Start() before the threads exist) ---
+  std::unique_ptr<storage::Database> db;  // the only read-write connection
+  std::map<int64_t, std::shared_ptr<const dolsim::v1::ExperimentSpec>> specs;  // active ones
+  int idle_workers = 0;
+  bool stop_applied = false;
+  bool retry_dispatch = false;  // a claim failed: try again after a pause
+
+  std::atomic<int64_t> queued{0};  // QUEUED runs; written by the writer, read by Submit
+
+  // --- The writer's inbox ---
+  std::mutex inbox_mu;
+  std::condition_variable inbox_cv;
+  std::deque<Message> inbox ABSL_GUARDED_BY(inbox_mu);
+  bool stop_requested ABSL_GUARDED_BY(inbox_mu) = false;
+
+  // --- Runs in flight, read by Progress() ---
+  mutable std::mutex flight_mu;
+  std::map<int64_t, std::shared_ptr<Job>> in_flight ABSL_GUARDED_BY(flight_mu);  // by run id
+  // ETA anchors: when an experiment's first run started in this process, and its progress then.
+  struct Anchor {
+    Clock::time_point t0;
+    double progress0 = 0;
+  };
+  std::map<int64_t, Anchor> anchors ABSL_GUARDED_BY(flight_mu);
+
+  // --- Listeners ---
+  std::mutex listeners_mu;
+  std::map<int, std::function<void(int64_t)>> listeners ABSL_GUARDED_BY(listeners_mu);
+  int next_listener = 1 ABSL_GUARDED_BY(listeners_mu);
+
+  WorkQueue work;
+  std::thread writer;
+  std::vector<std::thread> workers;
+  std::mutex shutdown_mu;
+  bool shut_down ABSL_GUARDED_BY(shutdown_mu) = false;
+
+  // Posts a message to the writer. Commands are refused after a stop request; RunDone never is.
+  bool Post(Message m) {
+    {
+      std::lock_guard<std::mutex> lock(inbox_mu);
+      if (stop_requested && !std::holds_alternative<RunDone>(m)) return false;
+      inbox.push_back(std::move(m));
+    }
+    inbox_cv.notify_one();
+    return true;
+  }
+
+  void Notify(int64_t experiment_id) {
+    std::lock_guard<std::mutex> lock(listeners_mu);
+    for (auto& [handle, listener] : listeners) listener(experiment_id);
+  }
+
+  // --- Writer thread ---
+
+  void WriterLoop() {
+    Dispatch();  // what the queue already holds (after a restart)
+    for (;;) {
+      std::deque<Message> batch;
+      bool stopping = false;
+      {
+        std::unique_lock<std::mutex> lock(inbox_mu);
+        const auto ready = [&] { return !inbox.empty() || (stop_requested && !stop_applied); };
+        if (retry_dispatch) {
+          inbox_cv.wait_for(lock, std::chrono::seconds(1), ready);
+        } else {
+          inbox_cv.wait(lock, ready);
+        }
+        batch.swap(inbox);
+        stopping = stop_requested;
+      }
+      if (stopping && !stop_applied) {
+        stop_applied = true;
+        std::lock_guard<std::mutex> lock(flight_mu);
+        for (auto& [run_id, job] : in_flight) job->cancel.store(true);
+        spdlog::info("event=shutdown runs_in_flight={}", in_flight.size());
+      }
+      for (Message& m : batch) {
+        std::visit([&](auto& msg) { Handle(msg); }, m);
+      }
+      if (!stopping) {
+        retry_dispatch = false;
+        Dispatch();
+      }
+      if (stopping) {
+        bool idle = false;
+        {
+          std::lock_guard<std::mutex> lock(flight_mu);
+          idle = in_flight.empty();
+        }
+        std::lock_guard<std::mutex> lock(inbox_mu);
+        if (idle && inbox.empty()) break;
+      }
+    }
+  }
+
+  void Handle(SubmitCmd& cmd) {
+    const storage::NewExperiment& e = cmd.experiment;
+    if (e.request_id.has_value()) {
+      absl::StatusOr<storage::ExperimentRow> existing =
+          db->FindExperimentByRequestId(*e.request_id);
+      if (existing.ok()) {
+        if (existing->spec_json == e.spec_json && existing->kind == e.kind) {
+          cmd.reply.set_value(SubmitResult{existing->id, false});
+        } else {
+          cmd.reply.set_value(absl::AlreadyExistsError(
+              absl::StrCat("request_id: '", *e.request_id, "' was already used for experiment ",
+                           existing->id, " with a different spec")));
+        }
+        return;
+      }
+      if (existing.status().code() != absl::StatusCode::kNotFound) {
+        cmd.reply.set_value(existing.status());
+        return;
+      }
+    }
+    const int64_t n = static_cast<int64_t>(cmd.rows.size());
+    const int64_t queued_now = queued.load();
+    if (queued_now + n > options.max_queued_runs) {
+      cmd.reply.set_value(absl::ResourceExhaustedError(
+          absl::StrCat("the queue is full: ", queued_now, " runs queued, this experiment adds ", n,
+                       ", at most ", options.max_queued_runs, " (--max-queued-runs)")));
+      return;
+    }
+    absl::StatusOr<int64_t> id = db->CreateExperiment(e, cmd.rows);
+    if (!id.ok()) {
+      cmd.reply.set_value(id.status());
+      return;
+    }
+    queued.fetch_add(n);
+    spdlog::info("event=experiment_state experiment={} from=NONE to=QUEUED runs={}{}", *id, n,
+                 e.request_id.has_value() ? absl::StrCat(" request_id=\"", *e.request_id, "\"")
+                                          : std::string());
+    cmd.reply.set_value(SubmitResult{*id, true});
+    Notify(*id);
+  }
+
+  void Handle(CancelCmd& cmd) {
+    const int64_t id = cmd.experiment_id;
+    absl::StatusOr<storage::ExperimentRow> before = db->GetExperiment(id);
+    if (!before.ok()) {
+      cmd.reply.set_value(before.status());
+      return;
+    }
+    if (storage::IsTerminal(before->state)) {
+      cmd.reply.set_value(absl::OkStatus());
+      return;
+    }
+    absl::StatusOr<storage::RunCounts> counts = db->CancelExperiment(id);
+    if (!counts.ok()) {
+      cmd.reply.set_value(counts.status());
+      return;
+    }
+    queued.fetch_sub(counts->queued);
+    {
+      std::lock_guard<std::mutex> lock(flight_mu);
+      for (auto& [run_id, job] : in_flight) {
+        if (job->run.experiment_id != id) continue;
+        job->cancelled_by_user = true;
+        job->cancel.store(true);
+        LogRunState(id, run_id, RunState::kRunning, RunState::kCancelled);
+      }
+      anchors.erase(id);
+    }
+    if (counts->queued > 0) {
+      spdlog::info("event=runs_cancelled experiment={} from=QUEUED to=CANCELLED runs={}", id,
+                   counts->queued);
+    }
+    LogExperimentState(id, Name(before->state), RunState::kCancelled, "cancelled by request");
+    specs.erase(id);
+    cmd.reply.set_value(absl::OkStatus());
+    Notify(id);
+  }
+
+  void Handle(RunDone& done) {
+    Job& job = *done.job;
+    const int64_t run_id = job.run.id;
+    const int64_t experiment_id = job.run.experiment_id;
+    ++idle_workers;
+    {
+      std::lock_guard<std::mutex> lock(flight_mu);
+      in_flight.erase(run_id);
+    }
+    if (job.cancelled_by_user) {
+      Notify(experiment_id);  // already CANCELLED in the database; the output is dropped
+      return;
+    }
+    if (!done.error.empty()) {
+      FailRun(job.run, done.error);
+    } else if (done.executed.cancelled) {
+      // Only Shutdown() cancels a run that the user did not: back to the queue, nothing stored.
+      if (absl::Status s = db->SetRunState(run_id, RunState::kQueued); !s.ok()) {
+        spdlog::error("event=store_failed experiment={} run={} error=\"{}\"", experiment_id, run_id,
+                      s.ToString());
+      } else {
+        queued.fetch_add(1);
+        LogRunState(experiment_id, run_id, RunState::kRunning, RunState::kQueued, "shutdown");
+      }
+    } else if (absl::Status s = db->StoreRunOutput(run_id, done.executed.output); !s.ok()) {
+      FailRun(job.run, absl::StrCat("storing the output failed: ", s.ToString()));
+    } else {
+      LogRunState(experiment_id, run_id, RunState::kRunning, RunState::kSucceeded);
+    }
+    MaybeFinishExperiment(experiment_id);
+    Notify(experiment_id);
+  }
+
+  void FailRun(const storage::RunRow& run, const std::string& error) {
+    if (absl::Status s = db->SetRunState(run.id, RunState::kFailed, error); !s.ok()) {
+      spdlog::error("event=store_failed experiment={} run={} error=\"{}\"", run.experiment_id,
+                    run.id, s.ToString());
+      return;
+    }
+    LogRunState(run.experiment_id, run.id, run.state, RunState::kFailed, error);
+  }
+
+  // Ends the experiment when none of its runs is QUEUED or RUNNING any more.
+  void MaybeFinishExperiment(int64_t experiment_id) {
+    absl::StatusOr<storage::RunCounts> counts = db->CountRuns(experiment_id);
+    if (!counts.ok() || counts->queued + counts->running > 0) return;
+    absl::StatusOr<storage::ExperimentRow> e = db->GetExperiment(experiment_id);
+    if (!e.ok() || storage::IsTerminal(e->state)) return;
+    const RunState state = counts->failed > 0      ? RunState::kFailed
+                           : counts->cancelled > 0 ? RunState::kCancelled
+                                                   : RunState::kSucceeded;
+    if (absl::Status s = db->SetExperimentState(experiment_id, state); !s.ok()) {
+      spdlog::error("event=store_failed experiment={} error=\"{}\"", experiment_id, s.ToString());
+      return;
+    }
+    LogExperimentState(experiment_id, Name(e->state), state);
+    specs.erase(experiment_id);
+    std::lock_guard<std::mutex> lock(flight_mu);
+    anchors.erase(experiment_id);
+  }
+
+  absl::StatusOr<std::shared_ptr<const dolsim::v1::ExperimentSpec>> SpecOf(int64_t experiment_id) {
+    if (auto it = specs.find(experiment_id); it != specs.end()) return it->second;
+    absl::StatusOr<storage::ExperimentRow> e = db->GetExperiment(experiment_id);
+    if (!e.ok()) return e.status();
+    if (e->kind != "foraging") {
+      return absl::UnimplementedError(
+          absl::StrCat("experiment kind '", e->kind, "' does not run on this server"));
+    }
+    absl::StatusOr<dolsim::v1::ExperimentSpec> spec = spec::ParseSpecJson(e->spec_json);
+    if (!spec.ok()) return spec.status();
+    if (absl::Status s = spec::ValidateSpec(*spec); !s.ok()) return s;
+    auto shared = std::make_shared<const dolsim::v1::ExperimentSpec>(*std::move(spec));
+    specs.emplace(experiment_id, shared);
+    return shared;
+  }
+
+  // Hands queued runs to idle workers, claiming them in the database first.
+  void Dispatch() {
+    while (idle_workers > 0 && queued.load() > 0) {
+      absl::StatusOr<storage::ClaimedRuns> claimed = db->ClaimQueuedRuns(idle_workers);
+      if (!claimed.ok()) {
+        spdlog::error("event=claim_failed error=\"{}\"", claimed.status().ToString());
+        retry_dispatch = true;
+        return;
+      }
+      if (claimed->runs.empty()) {  // the count drifted: recount
+        absl::StatusOr<int64_t> n = db->CountQueuedRuns();
+        queued.store(n.ok() ? *n : 0);
+        if (!n.ok() || *n > 0) retry_dispatch = true;
+        return;
+      }
+      queued.fetch_sub(static_cast<int64_t>(claimed->runs.size()));
+      for (int64_t id : claimed->started_experiments) {
+        LogExperimentState(id, "QUEUED", RunState::kRunning);
+      }
+      std::vector<int64_t> touched;
+      for (storage::RunRow& run : claimed->runs) {
+        if (touched.empty() || touched.back() != run.experiment_id) {
+          touched.push_back(run.experiment_id);
+          AnchorEta(run.experiment_id);
+        }
+        absl::StatusOr<std::shared_ptr<const dolsim::v1::ExperimentSpec>> spec =
+            SpecOf(run.experiment_id);
+        absl::StatusOr<spec::RunPlan> plan =
+            spec.ok() ? runner::RunPlanFromRow(run) : absl::StatusOr<spec::RunPlan>(spec.status());
+        if (!plan.ok()) {
+          FailRun(run, plan.status().ToString());
+          MaybeFinishExperiment(run.experiment_id);
+          continue;
+        }
+        auto job = std::make_shared<Job>();
+        job->run = run;
+        job->spec = *spec;
+        job->plan = *std::move(plan);
+        job->duration_s = (*spec)->foraging().duration_s();
+        LogRunState(run.experiment_id, run.id, RunState::kQueued, RunState::kRunning);
+        {
+          std::lock_guard<std::mutex> lock(flight_mu);
+          in_flight.emplace(run.id, job);
+        }
+        --idle_workers;
+        work.Push(std::move(job));
+      }
+      for (int64_t id : touched) Notify(id);
+    }
+  }
+
+  void AnchorEta(int64_t experiment_id) {
+    {
+      std::lock_guard<std::mutex> lock(flight_mu);
+      if (anchors.contains(experiment_id)) return;
+    }
+    absl::StatusOr<storage::RunCounts> c = db->CountRuns(experiment_id);
+    double p0 = 0;
+    if (c.ok() && c->total() > 0) {
+      p0 = static_cast<double>(c->succeeded + c->failed + c->cancelled) /
+           static_cast<double>(c->total());
+    }
+    std::lock_guard<std::mutex> lock(flight_mu);
+    anchors.emplace(experiment_id, Anchor{Clock::now(), p0});
+  }
+
+  // --- Worker threads ---
+
+  void WorkerLoop() {
+    if (options.worker_nice != 0) {
+      // On Linux a thread id names one thread for setpriority. Failure only costs latency.
+      const id_t tid = static_cast<id_t>(syscall(SYS_gettid));
+      const int current = getpriority(PRIO_PROCESS, tid);
+      if (setpriority(PRIO_PROCESS, tid, current + options.worker_nice) != 0) {
+        spdlog::warn("event=worker_nice_failed nice={}", options.worker_nice);
+      }
+    }
+    foraging::EngineThreadInit();
+    while (std::shared_ptr<Job> job = work.Pop()) {
+      RunDone done;
+      done.job = job;
+      try {
+        const foraging::RunControl control{&job->cancel, &job->progress_s};
+        done.executed = runner::ExecuteForagingRun(*job->spec, job->plan, control);
+      } catch (const std::exception& e) {
+        done.error = absl::StrCat("run failed: ", e.what());
+      } catch (...) {
+        done.error = "run failed: unknown exception";
+      }
+      Post(std::move(done));
+    }
+    foraging::EngineThreadCleanup();
+  }
+};
+
+JobManager::JobManager(const JobManagerOptions& options)
+    : options_(options),
+      readers_(std::make_unique<ReaderPool>(options.db_path, options.busy_timeout_ms,
+                                            options.max_idle_readers)),
+      state_(std::make_unique<State>(options_)) {}
+
+absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Start(const JobManagerOptions& options) {
+  if (options.workers < 0) return absl::InvalidArgumentError("workers: must be >= 0");
+  if (options.max_queued_runs < 0) {
+    return absl::InvalidArgumentError("max_queued_runs: must be >= 0");
+  }
+  std::unique_ptr<JobManager> jm(new JobManager(options));
+  State& st = *jm->state_;
+  absl::StatusOr<std::unique_ptr<storage::Database>> db =
+      storage::Database::Open(options.db_path, {.busy_timeout_ms = options.busy_timeout_ms});
+  if (!db.ok()) return db.status();
+  st.db = *std::move(db);
+  if (absl::Status s = st.db->Migrate(); !s.ok()) return s;
+
+  // Recovery: runs a crash left RUNNING never stored their output; queue them again.
+  absl::StatusOr<std::vector<storage::RunRow>> requeued = st.db->RequeueRunningRuns();
+  if (!requeued.ok()) return requeued.status();
+  for (const storage::RunRow& r : *requeued) {
+    LogRunState(r.experiment_id, r.id, RunState::kRunning, RunState::kQueued, "recovered");
+  }
+  absl::StatusOr<std::vector<storage::ExperimentRow>> unfinished =
+      st.db->ListUnfinishedExperiments();
+  if (!unfinished.ok()) return unfinished.status();
+  for (const storage::ExperimentRow& e : *unfinished) st.MaybeFinishExperiment(e.id);
+  absl::StatusOr<int64_t> queued = st.db->CountQueuedRuns();
+  if (!queued.ok()) return queued.status();
+  st.queued.store(*queued);
+  spdlog::info("event=jobs_start db=\"{}\" workers={} queued_runs={} recovered_runs={}",
+               options.db_path, options.workers, *queued, requeued->size());
+
+  foraging::EngineGlobalInit();
+  st.idle_workers = options.workers;
+  for (int i = 0; i < options.workers; ++i) st.workers.emplace_back([&st] { st.WorkerLoop(); });
+  st.writer = std::thread([&st] { st.WriterLoop(); });
+  return jm;
+}
+
+JobManager::~JobManager() { Shutdown(); }
+
+void JobManager::Shutdown() {
+  State& st = *state_;
+  std::lock_guard<std::mutex> once(st.shutdown_mu);
+  if (st.shut_down) return;
+  st.shut_down = true;
+  {
+    std::lock_guard<std::mutex> lock(st.inbox_mu);
+    st.stop_requested = true;
+  }
+  st.inbox_cv.notify_one();
+  const bool started = st.writer.joinable();
+  if (started) st.writer.join();
+  st.work.Close();
+  for (std::thread& t : st.workers) t.join();
+  st.workers.clear();
+  st.db.reset();
+  if (started) spdlog::info("event=jobs_stopped queued_runs={}", st.queued.load());
+}
+
+absl::StatusOr<SubmitResult> JobManager::Submit(const dolsim::v1::ExperimentSpec& spec,
+                                                const std::string& request_id) {
+  if (absl::Status s = spec::ValidateSpec(spec); !s.ok()) return s;
+  if (!spec.has_foraging()) {
+    return absl::InvalidArgumentError("spec: only foraging experiments run on this server yet");
+  }
+  if (request_id.size() > kMaxRequestIdBytes) {
+    return absl::InvalidArgumentError(absl::StrCat("request_id: ", request_id.size(),
+                                                   " bytes is too long; allowed at most ",
+                                                   kMaxRequestIdBytes));
+  }
+  // Refuse a submission that cannot fit before expanding it (a resubmission with a request_id
+  // may still be answered with its experiment, so the writer decides those).
+  if (request_id.empty()) {
+    const int64_t runs = static_cast<int64_t>(spec::ExpandRuns(spec, 1).size()) * spec.instances();
+    const int64_t queued = state_->queued.load();
+    if (queued + runs > options_.max_queued_runs) {
+      return absl::ResourceExhaustedError(
+          absl::StrCat("the queue is full: ", queued, " runs queued, this experiment adds ", runs,
+                       ", at most ", options_.max_queued_runs, " (--max-queued-runs)"));
+    }
+  }
+  SubmitCmd cmd;
+  cmd.experiment = runner::MakeNewExperiment(spec);
+  if (!request_id.empty()) cmd.experiment.request_id = request_id;
+  cmd.rows = runner::ToRunRows(spec::ExpandRuns(spec));
+  std::future<absl::StatusOr<SubmitResult>> reply = cmd.reply.get_future();
+  if (!state_->Post(std::move(cmd))) return absl::UnavailableError("the server is shutting down");
+  return reply.get();
+}
+
+absl::Status JobManager::Cancel(int64_t experiment_id) {
+  CancelCmd cmd;
+  cmd.experiment_id = experiment_id;
+  std::future<absl::Status> reply = cmd.reply.get_future();
+  if (!state_->Post(std::move(cmd))) return absl::UnavailableError("the server is shutting down");
+  return reply.get();
+}
+
+InFlightProgress JobManager::Progress(int64_t experiment_id) const {
+  InFlightProgress p;
+  std::lock_guard<std::mutex> lock(state_->flight_mu);
+  for (const auto& [run_id, job] : state_->in_flight) {
+    if (job->run.experiment_id != experiment_id) continue;
+    ++p.runs;
+    const double reached = job->progress_s.load(std::memory_order_relaxed);
+    if (job->duration_s > 0) p.runs_fraction += std::clamp(reached / job->duration_s, 0.0, 1.0);
+    p.simulated_s.emplace_back(run_id, reached);
+  }
+  return p;
+}
+
+double JobManager::EtaSeconds(int64_t experiment_id, double progress) const {
+  std::lock_guard<std::mutex> lock(state_->flight_mu);
+  auto it = state_->anchors.find(experiment_id);
+  if (it == state_->anchors.end()) return 0;
+  const double done = progress - it->second.progress0;
+  const double elapsed = std::chrono::duration<double>(Clock::now() - it->second.t0).count();
+  if (done <= 1e-9 || elapsed <= 0 || progress >= 1) return 0;
+  return elapsed * (1 - progress) / done;
+}
+
+int JobManager::AddListener(std::function<void(int64_t)> listener) {
+  std::lock_guard<std::mutex> lock(state_->listeners_mu);
+  const int handle = state_->next_listener++;
+  state_->listeners.emplace(handle, std::move(listener));
+  return handle;
+}
+
+void JobManager::RemoveListener(int handle) {
+  std::lock_guard<std::mutex> lock(state_->listeners_mu);
+  state_->listeners.erase(handle);
+}
+
+int64_t JobManager::queued_runs() const { return state_->queued.load(); }
+
+}  // namespace dolsim::service

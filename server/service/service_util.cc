@@ -1,0 +1,142 @@
+#include "server/service/service_util.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <system_error>
+
+#include "absl/strings/escaping.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
+#include "dolsim/spec/spec_json.h"
+
+namespace dolsim::service::internal {
+
+std::string EncodePageToken(std::string_view kind, const std::vector<std::string>& fields) {
+  std::string text(kind);
+  for (const std::string& f : fields) absl::StrAppend(&text, "|", f);
+  return absl::WebSafeBase64Escape(text);
+}
+
+absl::StatusOr<std::vector<std::string>> DecodePageToken(std::string_view token,
+                                                         std::string_view kind, size_t fields) {
+  std::string text;
+  const auto bad = [&] {
+    return absl::InvalidArgumentError(
+        absl::StrCat("page_token: '", ToAbsl(token.substr(0, 64)),
+                     "' is not a page token of this call (use next_page_token as returned)"));
+  };
+  if (!absl::WebSafeBase64Unescape(ToAbsl(token), &text)) return bad();
+  std::vector<std::string> parts = absl::StrSplit(text, '|');
+  if (parts.size() != fields + 1 || parts[0] != kind) return bad();
+  parts.erase(parts.begin());
+  return parts;
+}
+
+absl::StatusOr<int64_t> ParseInt64Field(std::string_view text) {
+  int64_t v = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (ec != std::errc() || end != text.data() + text.size() || text.empty()) {
+    return absl::InvalidArgumentError("page_token: malformed");
+  }
+  return v;
+}
+
+absl::StatusOr<double> ParseDoubleField(std::string_view text) {
+  if (text == "inf") return INFINITY;
+  if (text == "-inf") return -INFINITY;
+  double v = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (ec != std::errc() || end != text.data() + text.size() || text.empty()) {
+    return absl::InvalidArgumentError("page_token: malformed");
+  }
+  return v;
+}
+
+std::string FormatDouble(double v) {
+  if (std::isnan(v)) return "nan";
+  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+  char buf[32];
+  const auto [end, ec] = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, ec == std::errc() ? end : buf);
+}
+
+absl::StatusOr<int> PageSize(int32_t requested, int default_size, int max_size,
+                             std::string_view field) {
+  if (requested < 0) {
+    return absl::InvalidArgumentError(absl::StrCat(ToAbsl(field), ": ", requested,
+                                                   " is out of range; allowed [0, ", max_size,
+                                                   "] (0 = default ", default_size, ")"));
+  }
+  if (requested == 0) return default_size;
+  return std::min(requested, max_size);
+}
+
+dolsim::v1::JobState ToProto(storage::RunState state) {
+  switch (state) {
+    case storage::RunState::kQueued:
+      return dolsim::v1::QUEUED;
+    case storage::RunState::kRunning:
+      return dolsim::v1::RUNNING;
+    case storage::RunState::kSucceeded:
+      return dolsim::v1::SUCCEEDED;
+    case storage::RunState::kFailed:
+      return dolsim::v1::FAILED;
+    case storage::RunState::kCancelled:
+      return dolsim::v1::CANCELLED;
+  }
+  return dolsim::v1::JOB_STATE_UNSPECIFIED;
+}
+
+bool IsTerminal(dolsim::v1::JobState state) {
+  return state == dolsim::v1::SUCCEEDED || state == dolsim::v1::FAILED ||
+         state == dolsim::v1::CANCELLED;
+}
+
+absl::StatusOr<dolsim::v1::ExperimentSpec> SpecOf(const storage::ExperimentRow& row) {
+  absl::StatusOr<dolsim::v1::ExperimentSpec> spec = spec::ParseSpecJson(row.spec_json);
+  if (!spec.ok()) {
+    return absl::DataLossError(absl::StrCat(
+        "experiment ", row.id, ": stored spec does not parse: ", spec.status().message()));
+  }
+  return spec;
+}
+
+absl::StatusOr<dolsim::v1::Experiment> ExperimentProto(JobManager& jobs, storage::Database& reader,
+                                                       const storage::ExperimentRow& row) {
+  absl::StatusOr<storage::RunCounts> counts = reader.CountRuns(row.id);
+  if (!counts.ok()) return counts.status();
+  absl::StatusOr<dolsim::v1::ExperimentSpec> spec = SpecOf(row);
+  if (!spec.ok()) return spec.status();
+  dolsim::v1::Experiment e;
+  e.set_id(row.id);
+  e.set_name(row.name);
+  e.set_state(ToProto(row.state));
+  *e.mutable_spec() = *std::move(spec);
+  e.set_request_id(row.request_id.value_or(""));
+  e.set_runs_total(static_cast<int32_t>(counts->total()));
+  e.set_runs_succeeded(static_cast<int32_t>(counts->succeeded));
+  e.set_runs_failed(static_cast<int32_t>(counts->failed));
+  e.set_runs_cancelled(static_cast<int32_t>(counts->cancelled));
+  e.set_runs_running(static_cast<int32_t>(counts->running));
+  double progress = 1;
+  if (counts->total() > 0) {
+    const double done = static_cast<double>(counts->succeeded + counts->failed + counts->cancelled);
+    const double in_flight = counts->running > 0 ? jobs.Progress(row.id).runs_fraction : 0;
+    progress = std::clamp((done + in_flight) / static_cast<double>(counts->total()), 0.0, 1.0);
+  }
+  if (storage::IsTerminal(row.state)) progress = 1;
+  e.set_progress(progress);
+  e.set_created_at_ms(row.created_at_ms);
+  e.set_finished_at_ms(row.finished_at_ms.value_or(0));
+  return e;
+}
+
+absl::Status RequireId(int64_t id, std::string_view field) {
+  if (id >= 1) return absl::OkStatus();
+  return absl::InvalidArgumentError(
+      absl::StrCat(ToAbsl(field), ": ", id, " is not an id; ids are >= 1"));
+}
+
+}  // namespace dolsim::service::internal

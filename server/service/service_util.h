@@ -1,0 +1,54 @@
+// Helpers private to dolsim_service: page tokens, number formatting, storage rows to protos.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
+#include "dolsim/service/job_manager.h"
+#include "dolsim/storage/database.h"
+#include "dolsim/v1/service.pb.h"
+
+namespace dolsim::service::internal {
+
+// Debian's Abseil has its own absl::string_view: std::string_view does not convert.
+inline absl::string_view ToAbsl(std::string_view s) {
+  return absl::string_view(s.data(), s.size());
+}
+
+// Opaque page tokens (AIP-158): web-safe base64 of "kind|field|field|...". Fields must not hold
+// '|'. Decode checks the kind and the field count; anything else is InvalidArgument naming
+// page_token.
+std::string EncodePageToken(std::string_view kind, const std::vector<std::string>& fields);
+absl::StatusOr<std::vector<std::string>> DecodePageToken(std::string_view token,
+                                                         std::string_view kind, size_t fields);
+absl::StatusOr<int64_t> ParseInt64Field(std::string_view text);
+absl::StatusOr<double> ParseDoubleField(std::string_view text);
+
+// Shortest text that reads back as the same double ("nan", "inf", "-inf" for the rest).
+std::string FormatDouble(double v);
+
+// The effective page size: default when 0, at most max; InvalidArgument when negative.
+absl::StatusOr<int> PageSize(int32_t requested, int default_size, int max_size,
+                             std::string_view field = "page_size");
+
+dolsim::v1::JobState ToProto(storage::RunState state);
+bool IsTerminal(dolsim::v1::JobState state);
+
+// The Experiment message of a stored experiment: its spec, run counts (reader), and the progress
+// of its runs in flight (jobs).
+absl::StatusOr<dolsim::v1::Experiment> ExperimentProto(JobManager& jobs, storage::Database& reader,
+                                                       const storage::ExperimentRow& row);
+
+// The spec of a stored experiment. DataLoss if the stored JSON does not parse.
+absl::StatusOr<dolsim::v1::ExperimentSpec> SpecOf(const storage::ExperimentRow& row);
+
+// InvalidArgument naming `field` unless id >= 1.
+absl::Status RequireId(int64_t id, std::string_view field);
+
+}  // namespace dolsim::service::internal
