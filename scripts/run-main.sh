@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
-# The main job. Until the service exists (issue 3) this is a local run of the Chapter 4 efficiency
-# experiment (examples/ch4-efficiency.json) with a reduced instance count, into ./dolsim.db.
-#   INSTANCES (default 3), THREADS (default: all cores), DB (default ./dolsim.db)
+# The main job: builds everything and starts the service, dolsimd, with an embedded SQLite file
+# (default ./dolsim.db) and in-process workers. gRPC on 127.0.0.1:50051, REST on 127.0.0.1:8080.
+#   DB, GRPC_LISTEN, HTTP_LISTEN, WORKERS (default: all cores) override the defaults.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 "$here/scripts/build.sh"
 build=${BUILD_DIR:-$here/build}
-exec "$build/clients/cli/dolsim" sim "$here/examples/ch4-efficiency.json" \
-  --db "${DB:-dolsim.db}" --instances "${INSTANCES:-3}" --threads "${THREADS:-$(nproc)}"
+exec "$build/server/dolsimd/dolsimd" --db "${DB:-dolsim.db}" \
+  --grpc-listen "${GRPC_LISTEN:-127.0.0.1:50051}" --http-listen "${HTTP_LISTEN:-127.0.0.1:8080}" \
+  --workers "${WORKERS:-$(nproc)}"
