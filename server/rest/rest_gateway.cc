@@ -42,7 +42,9 @@ constexpr auto kUnaryDeadline = std::chrono::seconds(60);
 // Watching a long experiment is one long call; trace streams are long answers.
 constexpr auto kStreamDeadline = std::chrono::hours(6);
 constexpr auto kHealthDeadline = std::chrono::seconds(5);
-constexpr int kHttpThreads = 32;           // each open stream (watch) holds one
+constexpr int kHttpThreads = 128;          // each open stream (watch) holds one
+// Streams beyond this get 429, so that unary calls and /healthz always find a free thread.
+constexpr int kMaxOpenStreams = kHttpThreads - 16;
 constexpr size_t kMaxBodyBytes = 16 << 20;  // specs are a few kB
 constexpr char kJsonType[] = "application/json";
 constexpr char kNdjsonType[] = "application/x-ndjson";
@@ -122,9 +124,15 @@ class RestGateway::Impl {
 
   // A server-streaming call that outlives the handler: the response body streams from it.
   struct Stream {
+    explicit Stream(std::atomic<int>& open) : open_streams(open) { ++open_streams; }
+    ~Stream() { --open_streams; }
+    Stream(const Stream&) = delete;
+    Stream& operator=(const Stream&) = delete;
+    std::atomic<int>& open_streams;  // Impl's count; Impl outlives every response
     std::unique_ptr<TrackedContext> context;
     std::optional<ServerStreamCall> call;
   };
+  std::atomic<int> open_streams_{0};
 
   std::unique_ptr<TrackedContext> NewContext(std::chrono::seconds deadline,
                                              const httplib::Request& req);
@@ -386,7 +394,12 @@ void RestGateway::Impl::HandleUnary(const Route& route, const std::string& reque
 void RestGateway::Impl::HandleStream(const Route& route, StreamFormat format,
                                      const std::string& request, const httplib::Request& req,
                                      httplib::Response& res) {
-  auto stream = std::make_shared<Stream>();
+  if (open_streams_.load() >= kMaxOpenStreams) {
+    SetError(res, grpc::StatusCode::RESOURCE_EXHAUSTED,
+             absl::StrCat(kMaxOpenStreams, " REST streams are open; close one or use gRPC"));
+    return;
+  }
+  auto stream = std::make_shared<Stream>(open_streams_);
   stream->context = NewContext(kStreamDeadline, req);
   if (stream->context == nullptr) {
     SetError(res, grpc::StatusCode::UNAVAILABLE, "the server is shutting down");

@@ -1,0 +1,92 @@
+#!/usr/bin/env bash
+# Prints dolsimd's performance figures (issue 3, "Performance"), one line per figure with units:
+#   * submissions per second of small specs (server with --workers 1 and a large
+#     --max-queued-runs, so that the queue fills), 1 client and 16 clients;
+#   * p50 / p99 latency of GetExperiment under 16 concurrent clients on loopback while the
+#     workers are busy (--workers 2, two long runs);
+#   * time to read one run's full P_l trace (8 s-bots, 7200 s, VARIABLE_DELTA);
+#   * time to compute GetPlDistribution over one factor cell of 50 runs;
+#   * peak RSS (VmHWM) of each dolsimd, and the database sizes.
+# Not a test: nothing is asserted. Each server gets ephemeral loopback ports and a temporary
+# database, and is stopped with SIGTERM at the end.
+#
+#   bench/service/run.sh [BUILD_DIR]     (default: build)
+#   SUBMISSIONS=N (default 2000), DIST_RUNS=N (default 50), DIST_DURATION=S (default 2400)
+set -euo pipefail
+here=$(cd "$(dirname "$0")/../.." && pwd)
+build=${1:-$here/build}
+dolsimd="$build/server/dolsimd/dolsimd"
+bench="$build/bench/service/service_bench"
+for f in "$dolsimd" "$bench"; do
+  [ -x "$f" ] || { echo "missing $f (cmake --build $build --target dolsimd service_bench)" >&2; exit 1; }
+done
+
+tmp=$(mktemp -d)
+pids=()
+cleanup() {
+  for pid in "${pids[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
+  for pid in "${pids[@]}"; do wait "$pid" 2>/dev/null || true; done
+  rm -rf "$tmp"
+}
+trap cleanup EXIT
+
+# start NAME LOG_LEVEL ARGS...: starts dolsimd on a temp db; sets $addr and $pid.
+start() {
+  local name=$1 level=$2
+  shift 2
+  "$dolsimd" --db "$tmp/$name.db" --grpc-listen 127.0.0.1:0 --http-listen 127.0.0.1:0 \
+    --log-level "$level" "$@" >"$tmp/$name.out" 2>"$tmp/$name.err" &
+  pid=$!
+  pids+=("$pid")
+  for _ in $(seq 1 300); do
+    addr=$(sed -n 's/^dolsimd listening grpc=\([^ ]*\) .*/\1/p' "$tmp/$name.out")
+    [ -n "$addr" ] && return 0
+    kill -0 "$pid" 2>/dev/null || { cat "$tmp/$name.err" >&2; exit 1; }
+    sleep 0.05
+  done
+  echo "dolsimd $name did not start" >&2
+  exit 1
+}
+
+# report NAME PID: peak and current RSS of a dolsimd, and its database size.
+report() {
+  local name=$1 pid=$2
+  awk -v n="$name" '/^VmHWM/ {h=$2} /^VmRSS/ {r=$2} END {printf "dolsimd peak RSS (%s): %.1f MiB (VmHWM %d kB; now %d kB)\n", n, h/1024, h, r}' \
+    "/proc/$pid/status"
+  local bytes
+  bytes=$(cat "$tmp/$name.db" "$tmp/$name.db-wal" 2>/dev/null | wc -c)
+  echo "database size ($name): $((bytes / 1024)) KiB (with WAL)"
+}
+
+echo "== dolsimd service figures ($(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg)) =="
+
+echo "-- submissions: --workers 1 --max-queued-runs 100000000"
+start submit warn --workers 1 --max-queued-runs 100000000
+submit_pid=$pid
+"$bench" submit "$addr" --count "${SUBMISSIONS:-2000}" --clients 1
+"$bench" submit "$addr" --count "${SUBMISSIONS:-2000}" --clients 16
+report submit "$submit_pid"
+
+echo "-- reads: --workers 2 (log level info: the server logs each request's handler time)"
+start reads info --workers 2
+reads_pid=$pid
+reads_addr=$addr
+reads_http=$(sed -n 's/.* http=\([^ ]*\)$/\1/p' "$tmp/reads.out")
+"$bench" latency "$addr" --clients 16 --seconds 5 --busy-runs 2
+# Server-side handler time of those calls, from the request log (duration_ms).
+grep -o 'method=GetExperiment status=OK duration_ms=[0-9.]*' "$tmp/reads.err" |
+  awk -F= '{print $NF}' | sort -n |
+  awk '{v[NR]=$1} END {if (NR) printf "GetExperiment handler time in dolsimd (16 clients, 2 workers busy): p50 %.3f ms, p99 %.3f ms (n=%d)\n", v[int(NR*0.5)], v[int(NR*0.99)], NR}'
+"$bench" latency "$addr" --clients 1 --seconds 3 --busy-runs 2
+"$bench" latency "$addr" --clients 16 --seconds 3 --busy-runs 0
+"$bench" trace "$addr" --robots 8 --duration 7200 --repeat 20 | tee "$tmp/trace.txt"
+run_id=$(sed -n 's/.*trace run id \([0-9]*\).*/\1/p' "$tmp/trace.txt")
+if command -v curl >/dev/null && [ -n "$run_id" ]; then
+  for target in "/v1/runs/$run_id/pl" "/v1/runs/$run_id/pl?stepS=1"; do
+    curl -s -o /dev/null "http://$reads_http$target"  # warm-up
+    best=$(for _ in 1 2 3 4 5; do curl -s -o /dev/null -w '%{time_total}\n' "http://$reads_http$target"; done | sort -n | head -1)
+    awk -v t="$best" -v u="$target" 'BEGIN {printf "REST GET %s (NDJSON, curl): %.3f ms (best of 5)\n", u, t*1000}'
+  done
+fi
+"$bench" distribution "$addr" --runs "${DIST_RUNS:-50}" --duration "${DIST_DURATION:-2400}" --repeat 20
+report reads "$reads_pid"
