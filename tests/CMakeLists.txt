@@ -60,4 +60,7 @@ if(E2E_TEST_SOURCES AND TARGET dolsimd)
                    LIBS dolsim_grpc_proto gRPC::grpc++ gRPC::grpc++_reflection SQLite::SQLite3
                    LABELS e2e)
   add_dependencies(e2e_tests dolsimd dolsim)
+  # gtest_discover_tests passes only the first ENVIRONMENT entry: compile the paths in as well.
+  target_compile_definitions(e2e_tests PRIVATE DOLSIM_DOLSIMD_PATH="$<TARGET_FILE:dolsimd>"
+                                               DOLSIM_CLI_PATH="$<TARGET_FILE:dolsim>")
 endif()

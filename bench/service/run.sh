@@ -3,10 +3,14 @@
 #   * submissions per second of small specs (server with --workers 1 and a large
 #     --max-queued-runs, so that the queue fills), 1 client and 16 clients;
 #   * p50 / p99 latency of GetExperiment under 16 concurrent clients on loopback while the
-#     workers are busy (--workers 2, two long runs);
-#   * time to read one run's full P_l trace (8 s-bots, 7200 s, VARIABLE_DELTA);
+#     workers are busy (--workers 2, two long runs), the handler time the server logged for
+#     those calls, and for comparison 1 client busy and 16 clients idle. On 2 cores the 16
+#     client threads compete with the 2 workers for CPU, which the end-to-end figure includes;
+#   * time to read one run's full P_l trace (8 s-bots, 7200 s, VARIABLE_DELTA), also resampled
+#     every second, over gRPC and over REST (curl);
 #   * time to compute GetPlDistribution over one factor cell of 50 runs;
-#   * peak RSS (VmHWM) of each dolsimd, and the database sizes.
+#   * peak RSS (VmHWM) of each dolsimd, the RSS held after large REST trace answers, and the
+#     database sizes.
 # Not a test: nothing is asserted. Each server gets ephemeral loopback ports and a temporary
 # database, and is stopped with SIGTERM at the end.
 #
@@ -87,6 +91,18 @@ if command -v curl >/dev/null && [ -n "$run_id" ]; then
     best=$(for _ in 1 2 3 4 5; do curl -s -o /dev/null -w '%{time_total}\n' "http://$reads_http$target"; done | sort -n | head -1)
     awk -v t="$best" -v u="$target" 'BEGIN {printf "REST GET %s (NDJSON, curl): %.3f ms (best of 5)\n", u, t*1000}'
   done
+fi
+# Memory held after large REST answers: 4 reads of one 100000-point page merged into one JSON
+# object (?format=json), then 4 as NDJSON.
+if command -v curl >/dev/null && [ -n "$run_id" ]; then
+  rss() { awk '/^VmRSS/ {print $2}' "/proc/$reads_pid/status"; }
+  before=$(rss)
+  for _ in 1 2 3 4; do curl -s -o /dev/null "http://$reads_http/v1/runs/$run_id/pl?stepS=0.01&format=json"; done
+  after_json=$(rss)
+  for _ in 1 2 3 4; do curl -s -o /dev/null "http://$reads_http/v1/runs/$run_id/pl?stepS=0.01"; done
+  after_ndjson=$(rss)
+  awk -v b="$before" -v j="$after_json" -v n="$after_ndjson" 'BEGIN {
+    printf "dolsimd RSS around REST reads of 100000-point pages: %.1f MiB before, %.1f MiB after 4 x ?format=json, %.1f MiB after 4 x NDJSON\n", b/1024, j/1024, n/1024}'
 fi
 "$bench" distribution "$addr" --runs "${DIST_RUNS:-50}" --duration "${DIST_DURATION:-2400}" --repeat 20
 report reads "$reads_pid"

@@ -65,7 +65,7 @@ TEST_F(CancelTest, CancelStopsRunningRunsPromptly) {
         return events;
       });
   const auto watch_start = Clock::now();
-  std::this_thread::sleep_for(std::chrono::milliseconds(2600));
+  std::this_thread::sleep_for(std::chrono::milliseconds(3100));
 
   const auto cancelled_at = Clock::now();
   const ProcessResult cli = RunCli({"cancel", std::to_string(e.id()), "--server", address()});

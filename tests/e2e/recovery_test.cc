@@ -290,5 +290,55 @@ TEST_F(RecoveryTest, SigtermRequeuesRunningRunsAndLosesNothing) {
   ASSERT_TRUE(rpc_.Cancel(running.id(), &e).ok());
 }
 
+// kill -9 while a 100000-run expansion is being stored: after the restart the experiment is
+// either absent or whole ("the whole expansion is stored in one transaction or not at all").
+class SubmissionCrashTest : public DolsimdTest {
+ protected:
+  ServerOptions Options() override {
+    ServerOptions o = DolsimdTest::Options();
+    o.workers = 0;  // nothing runs: only the submission writes
+    return o;
+  }
+};
+
+TEST_F(SubmissionCrashTest, KillDuringSubmissionStoresAllOrNothing) {
+  SpecBuilder big;
+  big.name = "e2e-big";
+  big.instances = 20000;
+  big.group_sizes = {2, 4, 6, 8, 10};
+  big.duration_s = 300;
+  ASSERT_EQ(big.Runs(), 100000);
+  const std::string body = R"({"spec": )" + big.Json() + "}";
+  const int port = server_.http_port();
+  std::future<std::optional<HttpResponse>> submit = std::async(std::launch::async, [&] {
+    return rest::test_http::Fetch(port, {"POST", "/v1/experiments", body, "application/json", true});
+  });
+  // Storing 100000 runs takes about a second, so a kill 300 ms after sending usually lands inside
+  // the transaction; landing after the commit is checked too.
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  server_.Kill9();
+  std::optional<HttpResponse> answer = submit.get();
+  std::printf("submission answered before the kill: %s\n",
+              answer ? std::to_string(answer->status).c_str() : "no");
+
+  ASSERT_NO_FATAL_FAILURE(StartServer());
+  std::vector<v1::Experiment> all;
+  ASSERT_TRUE(rpc_.AllExperiments(&all).ok());
+  ASSERT_LE(all.size(), 1u);
+  if (all.empty()) {
+    EXPECT_FALSE(answer && answer->status == 200) << "an acknowledged submission was lost";
+    std::printf("the experiment was not stored (killed before the commit)\n");
+  } else {
+    EXPECT_EQ(all[0].runs_total(), 100000) << all[0].ShortDebugString();
+    const std::map<std::string, int> stored = StoredRunStates(db_path(), all[0].id());
+    EXPECT_EQ(StatesString(stored), "QUEUED=100000 ");
+    std::printf("the experiment was stored whole (killed after the commit)\n");
+  }
+  // The server works on: a small submission is accepted.
+  SpecBuilder small;
+  v1::Experiment e;
+  EXPECT_TRUE(rpc_.Submit(small.Proto(), "", &e).ok());
+}
+
 }  // namespace
 }  // namespace dolsim::e2e

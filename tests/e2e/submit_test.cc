@@ -3,6 +3,8 @@
 // a requestId; a full queue.
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <future>
 #include <set>
 
 #include "tests/e2e/e2e_util.h"
@@ -117,6 +119,36 @@ TEST_F(SubmitTest, CliSubmitWatchAndSummaryEqualLocalSim) {
     EXPECT_FALSE(points.empty());
     EXPECT_EQ(TraceDiff(points, LocalPlTrace(local_db, 1, run.run_index())), "")
         << "run index " << run.run_index();
+  }
+}
+
+// The same for the summary's other shapes: MindS-bots, a zero density (no prey: no relative
+// performance), a speed-factor pool (by_speed_factor rows), ALLIANCE and FIXED_DELTA.
+TEST_F(SubmitTest, HeterogeneousSummaryEqualsLocalSim) {
+  const std::string spec_json =
+      R"({"name": "e2e-het", "seed": 9, "instances": 1, "foraging": {"robot": "MINDSBOT", )"
+      R"("groupSizes": [2], "densities": [0, 0.03], "speedFactorPool": [0.5, 1, 1.5], )"
+      R"("policies": ["ALLIANCE", "FIXED_DELTA"], "durationS": 300}})";
+  const std::string spec_path = SpecFile("het.json", spec_json);
+  const ProcessResult submit =
+      RunCli({"submit", spec_path, "--server", address(), "--watch"}, 180);
+  ASSERT_EQ(submit.exit_code, kExitOk) << submit.Describe();
+  const std::string id = FirstLine(submit.out);
+  const ProcessResult summary = RunCli({"summary", id, "--server", address(), "--json"});
+  ASSERT_EQ(summary.exit_code, kExitOk) << summary.Describe();
+  const ProcessResult local =
+      RunCli({"sim", spec_path, "--db", dir_.File("local.db"), "--json"}, 180);
+  ASSERT_EQ(local.exit_code, kExitOk) << local.Describe();
+  EXPECT_EQ(StripSummaryJson(LastLine(summary.out), false),
+            StripSummaryJson(LastLine(local.out), false));
+  v1::ExperimentSummary parsed;
+  ASSERT_EQ(FromJson(LastLine(summary.out), &parsed), "");
+  EXPECT_EQ(parsed.runs(), 12);
+  ASSERT_EQ(parsed.groups_size(), 4);
+  for (const v1::GroupSummary& g : parsed.groups()) {
+    EXPECT_EQ(g.robot(), "MINDSBOT");
+    EXPECT_EQ(g.by_speed_factor_size(), 3) << g.ShortDebugString();
+    EXPECT_EQ(g.has_median_relative_performance(), g.density() > 0) << g.ShortDebugString();
   }
 }
 
@@ -379,6 +411,59 @@ TEST_F(QueueLimitTest, FullQueueIsResourceExhaustedAndStoresNothing) {
     rpc_.WaitTerminal(fits.id(), 60, &reached);
     EXPECT_TRUE(reached);
   }
+}
+
+// No workers, room for 10 queued runs: 8 clients submit 3 runs each at the same moment. Exactly
+// three submissions fit; the others are RESOURCE_EXHAUSTED and store nothing.
+class QueueRaceTest : public DolsimdTest {
+ protected:
+  ServerOptions Options() override {
+    ServerOptions o = DolsimdTest::Options();
+    o.workers = 0;
+    o.max_queued_runs = 10;
+    return o;
+  }
+};
+
+TEST_F(QueueRaceTest, ConcurrentSubmissionsNeverOverfillTheQueue) {
+  std::atomic<bool> go{false};
+  std::vector<std::future<grpc::Status>> results;
+  for (int i = 0; i < 8; ++i) {
+    results.push_back(std::async(std::launch::async, [&, i] {
+      SpecBuilder spec;
+      spec.seed = 500 + i;
+      spec.instances = 3;
+      spec.duration_s = 300;
+      const v1::ExperimentSpec proto = spec.Proto();
+      Clients own(address());
+      while (!go.load()) std::this_thread::yield();
+      v1::Experiment e;
+      return own.Submit(proto, "", &e);
+    }));
+  }
+  go = true;
+  int accepted = 0;
+  for (auto& f : results) {
+    const grpc::Status s = f.get();
+    if (s.ok()) {
+      ++accepted;
+    } else {
+      EXPECT_EQ(s.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << Describe(s);
+    }
+  }
+  EXPECT_EQ(accepted, 3);
+  std::vector<v1::Experiment> all;
+  ASSERT_TRUE(rpc_.AllExperiments(&all).ok());
+  EXPECT_EQ(static_cast<int>(all.size()), accepted);
+  int queued_runs = 0;
+  for (const v1::Experiment& e : all) {
+    EXPECT_EQ(e.runs_total(), 3);
+    EXPECT_EQ(e.state(), v1::QUEUED);
+    std::vector<v1::Run> runs;
+    ASSERT_TRUE(rpc_.AllRuns(e.id(), &runs).ok());
+    queued_runs += static_cast<int>(runs.size());
+  }
+  EXPECT_LE(queued_runs, 10);
 }
 
 }  // namespace
