@@ -792,26 +792,38 @@ absl::StatusOr<std::vector<PlChangeRow>> Database::GetPlChanges(const PlQuery& q
   return out;
 }
 
-absl::StatusOr<std::vector<PlSample>> Database::ResamplePl(int64_t run_id,
-                                                          std::optional<int32_t> robot,
-                                                          double from_s, double to_s,
-                                                          double step_s) {
+namespace {
+
+// The number of grid points t_i = from + i * step with t_i <= to + 1e-9 step, so that a `to` meant
+// to be on the grid (to = from + k step up to rounding) is included; the same arithmetic as the
+// SQL of ResamplePl. InvalidArgument (prefixed by `what`) for a bad or too large grid.
+absl::StatusOr<int64_t> GridPoints(std::string_view what, double from_s, double to_s,
+                                   double step_s) {
   if (!std::isfinite(from_s) || !std::isfinite(to_s) || !std::isfinite(step_s) || step_s <= 0 ||
       from_s > to_s) {
-    return absl::InvalidArgumentError(Cat("ResamplePl: bad grid from ", from_s, " to ",
-                                                   to_s, " step ", step_s));
+    return absl::InvalidArgumentError(
+        Cat(what, ": bad grid from ", from_s, " to ", to_s, " step ", step_s));
   }
-  // Grid points t_i = from + i * step with t_i <= to + 1e-9 step, so that a `to` meant to be on
-  // the grid (to = from + k step up to rounding) is included. Same arithmetic as the SQL.
   const double span = (to_s - from_s) / step_s;
   if (span >= static_cast<double>(kMaxGridPoints)) {
-    return absl::InvalidArgumentError(
-        Cat("ResamplePl: more than ", kMaxGridPoints, " grid points"));
+    return absl::InvalidArgumentError(Cat(what, ": more than ", kMaxGridPoints, " grid points"));
   }
   const double limit_t = to_s + 1e-9 * step_s;
   int64_t points = static_cast<int64_t>(std::floor(span)) + 1;
   while (from_s + static_cast<double>(points) * step_s <= limit_t) ++points;
   while (points > 1 && from_s + static_cast<double>(points - 1) * step_s > limit_t) --points;
+  return points;
+}
+
+}  // namespace
+
+absl::StatusOr<std::vector<PlSample>> Database::ResamplePl(int64_t run_id,
+                                                          std::optional<int32_t> robot,
+                                                          double from_s, double to_s,
+                                                          double step_s) {
+  absl::StatusOr<int64_t> grid = GridPoints("ResamplePl", from_s, to_s, step_s);
+  if (!grid.ok()) return grid.status();
+  const int64_t points = *grid;
 
   Impl& m = *impl_;
   ASSIGN_OR_RETURN(Statement * next_robot, m.Prepared(m.pl_next_robot));
@@ -934,21 +946,9 @@ absl::StatusOr<std::vector<TransitionRow>> Database::GetTransitions(int64_t run_
 
 absl::StatusOr<std::vector<PlSample>> Database::ResamplePlPage(const ResampleQuery& q) {
   const double from_s = q.from_s, to_s = q.to_s, step_s = q.step_s;
-  if (!std::isfinite(from_s) || !std::isfinite(to_s) || !std::isfinite(step_s) || step_s <= 0 ||
-      from_s > to_s) {
-    return absl::InvalidArgumentError(Cat("ResamplePlPage: bad grid from ", from_s, " to ",
-                                          to_s, " step ", step_s));
-  }
-  // The grid of ResamplePl, by the same arithmetic.
-  const double span = (to_s - from_s) / step_s;
-  if (span >= static_cast<double>(kMaxGridPoints)) {
-    return absl::InvalidArgumentError(
-        Cat("ResamplePlPage: more than ", kMaxGridPoints, " grid points"));
-  }
-  const double limit_t = to_s + 1e-9 * step_s;
-  int64_t points = static_cast<int64_t>(std::floor(span)) + 1;
-  while (from_s + static_cast<double>(points) * step_s <= limit_t) ++points;
-  while (points > 1 && from_s + static_cast<double>(points - 1) * step_s > limit_t) --points;
+  absl::StatusOr<int64_t> grid = GridPoints("ResamplePlPage", from_s, to_s, step_s);
+  if (!grid.ok()) return grid.status();
+  const int64_t points = *grid;
   const int64_t limit = q.limit < 0 ? std::numeric_limits<int64_t>::max() : q.limit;
 
   Impl& m = *impl_;
