@@ -64,3 +64,11 @@ if(E2E_TEST_SOURCES AND TARGET dolsimd)
   target_compile_definitions(e2e_tests PRIVATE DOLSIM_DOLSIMD_PATH="$<TARGET_FILE:dolsimd>"
                                                DOLSIM_CLI_PATH="$<TARGET_FILE:dolsim>")
 endif()
+
+# `dolsim reproduce`: its fidelity rows on synthetic inputs and its embedded specs (cheap).
+file(GLOB REPRODUCE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/clients/reproduce/*_test.cc)
+if(REPRODUCE_TEST_SOURCES)
+  dolsim_add_gtest(reproduce_tests SOURCES ${REPRODUCE_TEST_SOURCES} LIBS dolsim_reproduce
+                   LABELS unit)
+  target_compile_definitions(reproduce_tests PRIVATE DOLSIM_SOURCE_DIR_PATH="${PROJECT_SOURCE_DIR}")
+endif()

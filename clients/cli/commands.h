@@ -37,4 +37,7 @@ Command AddFitCommand(CLI::App& app);
 Command AddCompareCommand(CLI::App& app);
 Command AddReportCommand(CLI::App& app);
 
+// Every thesis experiment and the fidelity sheet (through a server, or a private dolsimd).
+Command AddReproduceCommand(CLI::App& app);
+
 }  // namespace dolsim::cli

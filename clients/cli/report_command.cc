@@ -23,6 +23,8 @@
 #include "dolsim/v1/service.grpc.pb.h"
 #include "rpc.h"
 #include "summary_table.h"
+#include "thesis_comparisons.h"
+#include "thesis_values.h"
 
 namespace dolsim::cli {
 namespace {
@@ -36,87 +38,6 @@ struct ReportOptions {
   bool json = false;
 };
 
-// A thesis value with its 95 % interval.
-struct ThesisValue {
-  double value, lower, upper;
-};
-struct ThesisFit {
-  const char* policy;
-  ThesisValue alpha, beta, gamma;
-};
-// Table 4.4 (s-bots, Ch. 4: learning = VD, control = always out).
-constexpr ThesisFit kTable44[] = {
-    {"VARIABLE_DELTA", {0.65, 0.63, 0.66}, {0.78, 0.76, 0.81}, {0.33, 0.30, 0.36}},
-    {"ALWAYS_OUT", {0.97, 0.95, 0.98}, {0.95, 0.93, 0.98}, {0.85, 0.79, 0.92}}};
-// Table 5.5 (MindS-bots, Ch. 5).
-constexpr ThesisFit kTable55[] = {
-    {"VARIABLE_DELTA", {0.70, 0.66, 0.74}, {0.58, 0.52, 0.63}, {0.16, 0.13, 0.20}},
-    {"ALLIANCE", {0.60, 0.55, 0.65}, {0.52, 0.46, 0.58}, {0.13, 0.01, 0.16}},
-    {"LI", {0.69, 0.65, 0.72}, {0.55, 0.50, 0.60}, {0.15, 0.13, 0.19}}};
-
-struct Kind {
-  bool learning_vs_control = false;  // VD and ALWAYS_OUT (Ch. 4)
-  bool three_rules = false;          // VD, ALLIANCE, LI (Ch. 5)
-  bool heterogeneous = false;        // speed-factor pool (Sec. 4.10)
-  bool dynamic = false;              // density changes (Sec. 4.11, 5.8)
-  bool fittable = false;             // >= 2 densities and >= 2 group sizes
-};
-
-bool Has(const std::vector<std::string>& v, const char* s) {
-  return std::find(v.begin(), v.end(), s) != v.end();
-}
-
-dolsim::v1::Comparison Make(const char* label, dolsim::v1::StatisticalTest test,
-                            dolsim::v1::Metric metric, dolsim::v1::TestAlternative alt,
-                            std::vector<std::string> policies) {
-  dolsim::v1::Comparison c;
-  c.set_label(label);
-  c.set_test(test);
-  c.set_metric(metric);
-  c.set_alternative(alt);
-  for (const std::string& p : policies) c.add_groups()->set_policy(p);
-  return c;
-}
-
-// The comparisons the thesis reports for this kind of experiment.
-std::vector<dolsim::v1::Comparison> ThesisComparisons(const Kind& k,
-                                                      const std::vector<std::string>& policies) {
-  using namespace dolsim::v1;
-  std::vector<Comparison> out;
-  if (k.learning_vs_control) {
-    const std::vector<std::string> vc = {"VARIABLE_DELTA", "ALWAYS_OUT"};
-    out.push_back(Make("4.8.3 fn.7", SIGN, EFFICIENCY, GREATER, vc));
-    out.push_back(Make("4.8.3 fn.8", RANK_SUM, EFFICIENCY, GREATER, vc));
-    out.push_back(Make("4.8.3 fn.9", PERMUTATION, PREY_RETRIEVED, GREATER, vc));
-    out.push_back(Make("4.8.3 fn.10", RANK_SUM, PREY_RETRIEVED, GREATER, vc));
-  }
-  if (k.three_rules) {
-    const std::vector<std::string> all = {"VARIABLE_DELTA", "ALLIANCE", "LI"};
-    out.push_back(Make("5.6.3 fn.9", FRIEDMAN, EFFICIENCY, TWO_SIDED, all));
-    out.push_back(Make("5.6.3 fn.10", PERMUTATION, EFFICIENCY, GREATER, {"ALLIANCE", "VARIABLE_DELTA"}));
-    out.push_back(Make("5.6.3 fn.10", PERMUTATION, EFFICIENCY, GREATER, {"ALLIANCE", "LI"}));
-    out.push_back(Make("5.6.3 fn.11", PERMUTATION, EFFICIENCY, TWO_SIDED, {"VARIABLE_DELTA", "LI"}));
-    out.push_back(Make("5.6.3 fn.12", FRIEDMAN, PREY_RETRIEVED, TWO_SIDED, all));
-    out.push_back(Make("5.6.3 fn.13", PERMUTATION, PREY_RETRIEVED, LESS, {"ALLIANCE", "VARIABLE_DELTA"}));
-    out.push_back(Make("5.6.3 fn.13", PERMUTATION, PREY_RETRIEVED, LESS, {"ALLIANCE", "LI"}));
-    out.push_back(Make("5.6.3 fn.14", PERMUTATION, PREY_RETRIEVED, TWO_SIDED, {"VARIABLE_DELTA", "LI"}));
-  }
-  if (k.heterogeneous) {
-    for (const std::string& p : policies) {
-      out.push_back(Make("4.10.3 fn.12", CHI_SQUARED, FORAGERS, TWO_SIDED, {p}));
-      out.push_back(Make("4.10.3 fn.13", TWO_WAY_ANOVA, FORAGERS, TWO_SIDED, {p}));
-    }
-  }
-  if (out.empty() && policies.size() >= 2) {
-    // No thesis counterpart: efficiency of the first policy against each other one.
-    for (size_t i = 1; i < policies.size(); ++i) {
-      out.push_back(Make("efficiency", RANK_SUM, EFFICIENCY, TWO_SIDED, {policies[0], policies[i]}));
-    }
-    if (policies.size() >= 3) out.push_back(Make("efficiency", FRIEDMAN, EFFICIENCY, TWO_SIDED, policies));
-  }
-  return out;
-}
-
 std::string Interval(const ThesisValue& v) {
   return absl::StrFormat("%.2f [%.2f, %.2f]", v.value, v.lower, v.upper);
 }
@@ -124,20 +45,15 @@ std::string Interval(const dolsim::v1::ParameterEstimate& p) {
   return absl::StrFormat("%.3f [%.3f, %.3f]", p.value(), p.lower(), p.upper());
 }
 
-void PrintFitBesideThesis(const dolsim::v1::EfficiencyModel& m, const Kind& k) {
+void PrintFitBesideThesis(const dolsim::v1::EfficiencyModel& m, const ExperimentKind& k) {
   PrintEfficiencyModel(m);
   const bool ch5 = k.three_rules;
-  const ThesisFit* table = ch5 ? kTable55 : kTable44;
-  const size_t rows = ch5 ? std::size(kTable55) : std::size(kTable44);
   std::printf("\nbeside the thesis's Table %s (%s):\n", ch5 ? "5.5" : "4.4",
               ch5 ? "simulated MindS-bots, Sec. 5.6" : "simulated s-bots, Sec. 4.8.4");
   std::printf("%-15s %-6s %-24s %-20s %s\n", "policy", "param", "fitted", "thesis",
               "thesis value in our interval");
   for (const auto& f : m.fits()) {
-    const ThesisFit* t = nullptr;
-    for (size_t i = 0; i < rows; ++i) {
-      if (f.policy() == table[i].policy) t = &table[i];
-    }
+    const ThesisFit* t = ch5 ? FindThesisFit(kTable55, f.policy()) : FindThesisFit(kTable44, f.policy());
     const struct {
       const char* name;
       const dolsim::v1::ParameterEstimate& ours;
@@ -156,7 +72,7 @@ void PrintFitBesideThesis(const dolsim::v1::EfficiencyModel& m, const Kind& k) {
   if (!ch5) std::printf("thesis Eq. 4.6: VD is more efficient than the control where D < 0.52 G^0.53\n");
 }
 
-void PrintDivisionOfLabour(const dolsim::v1::DivisionOfLabour& d, const Kind& k) {
+void PrintDivisionOfLabour(const dolsim::v1::DivisionOfLabour& d, const ExperimentKind& k) {
   std::printf("\nclass proportions (Figs. 4.15, 4.16): forager P_l > %.3g, loafer P_l < %.3g\n",
               d.forager_above(), d.loafer_below());
   std::printf("%-15s %4s %8s %5s %8s %6s %8s %9s %7s\n", "policy", "G", "D", "runs", "t_s",
@@ -248,17 +164,8 @@ int RunReport(const ReportOptions& o) {
     return kExitFailure;
   }
   const dolsim::v1::ForagingSpec& f = e.spec().foraging();
-  std::vector<std::string> policies;
-  for (int p : f.policies()) {
-    policies.push_back(dolsim::v1::RestPolicy_Name(static_cast<dolsim::v1::RestPolicy>(p)));
-  }
-  Kind kind;
-  kind.learning_vs_control = Has(policies, "VARIABLE_DELTA") && Has(policies, "ALWAYS_OUT");
-  kind.three_rules =
-      Has(policies, "VARIABLE_DELTA") && Has(policies, "ALLIANCE") && Has(policies, "LI");
-  kind.heterogeneous = f.speed_factor_pool_size() > 0;
-  kind.dynamic = f.density_changes_size() > 0;
-  kind.fittable = f.densities_size() >= 2 && f.group_sizes_size() >= 2;
+  const std::vector<std::string> policies = PolicyNames(f);
+  const ExperimentKind kind = KindOf(f, policies);
 
   dolsim::v1::ExperimentSummary summary;
   {

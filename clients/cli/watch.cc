@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cstdio>
 #include <memory>
+#include <thread>
 
 #include "commands.h"
 #include "dolsim/v1/service.grpc.pb.h"
@@ -72,6 +73,62 @@ int WatchExperiment(const char* command, const std::string& server,
   }
   std::printf("%s\n", ExperimentLine(last).c_str());
   return last.state() == dolsim::v1::SUCCEEDED ? kExitOk : kExitFailure;
+}
+
+int WatchExperiments(const char* command, const std::string& server,
+                     const std::shared_ptr<grpc::Channel>& channel, const std::vector<int64_t>& ids,
+                     const std::vector<double>& weights, std::vector<dolsim::v1::Experiment>* last,
+                     double period_s) {
+  auto stub = dolsim::v1::ExperimentService::NewStub(channel);
+  last->assign(ids.size(), dolsim::v1::Experiment());
+  double total_weight = 0;
+  for (double w : weights) total_weight += w;
+  ProgressReporter progress;
+  const double start = NowUnixS();
+  while (true) {
+    double done_weight = 0;
+    int finished = 0, runs_done = 0, runs_total = 0;
+    for (size_t i = 0; i < ids.size(); ++i) {
+      if (IsTerminal((*last)[i].state())) {
+        ++finished;
+        done_weight += weights[i];
+        runs_done += RunsDone((*last)[i]);
+        runs_total += (*last)[i].runs_total();
+        continue;
+      }
+      dolsim::v1::GetExperimentRequest request;
+      request.set_id(ids[i]);
+      const auto ctx = NewContext();
+      const grpc::Status status = stub->GetExperiment(ctx.get(), request, &(*last)[i]);
+      if (!status.ok()) {
+        progress.Finish();
+        return ReportRpcError(command, server, status, *channel);
+      }
+      const dolsim::v1::Experiment& e = (*last)[i];
+      const bool terminal = IsTerminal(e.state());
+      finished += terminal;
+      done_weight += weights[i] * (terminal ? 1.0 : e.progress());
+      runs_done += RunsDone(e);
+      runs_total += e.runs_total();
+    }
+    char label[96];
+    std::snprintf(label, sizeof label, "%d/%zu experiments %d/%d runs", finished, ids.size(),
+                  runs_done, runs_total);
+    const bool all = finished == static_cast<int>(ids.size());
+    progress.Update(all ? 1.0 : total_weight > 0 ? done_weight / total_weight : 0,
+                    NowUnixS() - start, all ? 0 : -1, label);
+    if (all) break;
+    std::this_thread::sleep_for(std::chrono::duration<double>(period_s));
+  }
+  progress.Finish();
+  int code = kExitOk;
+  for (const dolsim::v1::Experiment& e : *last) {
+    if (e.state() != dolsim::v1::SUCCEEDED) {
+      std::fprintf(stderr, "dolsim %s: %s\n", command, ExperimentLine(e).c_str());
+      code = kExitFailure;
+    }
+  }
+  return code;
 }
 
 }  // namespace dolsim::cli

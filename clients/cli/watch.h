@@ -4,8 +4,11 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <grpcpp/channel.h>
+
+#include "dolsim/v1/service.pb.h"
 
 namespace dolsim::cli {
 
@@ -15,5 +18,15 @@ namespace dolsim::cli {
 // ReportRpcError.
 int WatchExperiment(const char* command, const std::string& server,
                     const std::shared_ptr<grpc::Channel>& channel, int64_t id);
+
+// Follows several experiments with ONE progress bar (`dolsim reproduce`): polls GetExperiment
+// every `period_s`, weighting each experiment's progress by weights[i] (its estimated cost), with
+// the ETA extrapolated from the elapsed time since the call. Returns when every experiment is
+// terminal: 0 if all SUCCEEDED, 1 otherwise (each failed one named on stderr); errors as
+// ReportRpcError. `last` receives the final state of each experiment.
+int WatchExperiments(const char* command, const std::string& server,
+                     const std::shared_ptr<grpc::Channel>& channel, const std::vector<int64_t>& ids,
+                     const std::vector<double>& weights, std::vector<dolsim::v1::Experiment>* last,
+                     double period_s = 1.0);
 
 }  // namespace dolsim::cli
