@@ -72,3 +72,4 @@ if(REPRODUCE_TEST_SOURCES)
                    LABELS unit)
   target_compile_definitions(reproduce_tests PRIVATE DOLSIM_SOURCE_DIR_PATH="${PROJECT_SOURCE_DIR}")
 endif()
+

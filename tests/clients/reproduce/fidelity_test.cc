@@ -379,6 +379,17 @@ TEST(FidelityRows, AlliancePeakAndAdaptation) {
   share(al, 7200, 0.25);
   EXPECT_TRUE(Evaluate("fig5.11/vd-li-adapt", in).holds);
   EXPECT_TRUE(Evaluate("fig5.11/alliance-slow", in).holds);
+  // A cell with every robot most active before the change cannot rise: not tested.
+  auto* li = AddCell(*d.division_of_labour, "LI", 2, 0.005);
+  share(li, 3600, 1.0);
+  share(li, 7200, 1.0);
+  const RowOutcome adapt = Evaluate("fig5.11/vd-li-adapt", in);
+  EXPECT_TRUE(adapt.holds);
+  EXPECT_NE(adapt.ours.find("not tested"), std::string::npos) << adapt.ours;
+  li->mutable_most_active(0)->set_fraction(0.5);  // 50 % -> 100 % of 160 robot-runs: rises
+  EXPECT_TRUE(Evaluate("fig5.11/vd-li-adapt", in).holds);
+  li->mutable_most_active(1)->set_fraction(0.5);  // 50 % -> 50 %: does not
+  EXPECT_FALSE(Evaluate("fig5.11/vd-li-adapt", in).holds);
   al->mutable_most_active(1)->set_fraction(0.6);
   EXPECT_FALSE(Evaluate("fig5.11/alliance-slow", in).holds);
 }
