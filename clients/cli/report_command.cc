@@ -69,7 +69,11 @@ void PrintFitBesideThesis(const dolsim::v1::EfficiencyModel& m, const Experiment
                                                                                            : "no");
     }
   }
-  if (!ch5) std::printf("thesis Eq. 4.6: VD is more efficient than the control where D < 0.52 G^0.53\n");
+  if (!ch5) {
+    // Table 4.4 gives c = (0.33 / 0.85)^(1 / (0.97 - 0.65)) = 0.052; the thesis prints 0.52.
+    std::printf("thesis Eq. 4.6: VD is more efficient than the control where D < 0.052 G^0.53 "
+                "(printed as 0.52 G^0.53; Table 4.4 gives 0.052)\n");
+  }
 }
 
 void PrintDivisionOfLabour(const dolsim::v1::DivisionOfLabour& d, const ExperimentKind& k) {
