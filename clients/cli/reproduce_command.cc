@@ -6,8 +6,9 @@
 // started on an ephemeral loopback port (no REST) with its database in DIR/reproduce.db and
 // stopped at the end, so a local reproduction and one against a shared server run the same code
 // path (Submit with a request id, GetExperiment for the one progress bar, the summaries and the
-// AnalysisService). Submissions carry the request id "reproduce/<spec>/<instances>": a second
-// `dolsim reproduce` against the same server or DIR reuses the experiments already run.
+// AnalysisService). Submissions carry a request id made of the spec's name, instances and hash
+// (RequestId): a second `dolsim reproduce` against the same server or DIR reuses the experiments
+// already run.
 //
 // Exit codes: 0 the experiments ran and the sheet was written (whether rows hold is in the
 // sheet), 1 an experiment failed or dolsimd could not be started, 2 bad input, 4 the server is
@@ -33,6 +34,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "commands.h"
+#include "dolsim/spec/spec_json.h"
 #include "dolsim/v1/analysis_service.grpc.pb.h"
 #include "dolsim/v1/service.grpc.pb.h"
 #include "experiment_format.h"
@@ -238,6 +240,16 @@ double CostWeight(const dolsim::v1::ExperimentSpec& spec) {
   return runs * cells * robots * f.duration_s();
 }
 
+// "reproduce/<spec>/<instances>/<FNV-1a of the canonical spec>": the same experiment is reused on
+// a second run, and an edited spec (another build) is a new one instead of ALREADY_EXISTS.
+std::string RequestId(const ReproduceExperiment& e) {
+  uint64_t h = 1469598103934665603ull;
+  for (const unsigned char c : spec::CanonicalSpecJson(e.spec)) {
+    h = (h ^ c) * 1099511628211ull;
+  }
+  return absl::StrFormat("reproduce/%s/%d/%016x", e.name, e.spec.instances(), h);
+}
+
 grpc::Status CollectForaging(dolsim::v1::AnalysisService::Stub& analysis, int64_t id,
                              const AnalysisPlan& plan, ForagingData* out) {
   if (plan.fit) {
@@ -398,7 +410,7 @@ int RunReproduce(const ReproduceOptions& o) {
   for (const ReproduceExperiment& e : *experiments) {
     dolsim::v1::SubmitExperimentRequest req;
     *req.mutable_spec() = e.spec;
-    req.set_request_id(absl::StrFormat("reproduce/%s/%d", e.name, e.spec.instances()));
+    req.set_request_id(RequestId(e));
     dolsim::v1::Experiment submitted;
     const auto ctx = NewContext();
     const grpc::Status s = exp_stub->SubmitExperiment(ctx.get(), req, &submitted);
