@@ -73,3 +73,20 @@ if(REPRODUCE_TEST_SOURCES)
   target_compile_definitions(reproduce_tests PRIVATE DOLSIM_SOURCE_DIR_PATH="${PROJECT_SOURCE_DIR}")
 endif()
 
+# `dolsim reproduce --scale 0.1` end to end (label validation, 3-4 min on two free cores): its own
+# binary (the other validation tests link only the engine) and one ctest test with its own
+# timeout, above scripts/test.sh's 1500 s default, for a loaded machine.
+file(GLOB REPRODUCE_VALIDATION_SOURCES CONFIGURE_DEPENDS
+     ${CMAKE_CURRENT_SOURCE_DIR}/validation/reproduce/*_test.cc)
+if(REPRODUCE_VALIDATION_SOURCES AND TARGET dolsimd)
+  add_executable(reproduce_validation_tests ${REPRODUCE_VALIDATION_SOURCES})
+  target_link_libraries(reproduce_validation_tests PRIVATE dolsim_grpc_proto gRPC::grpc++
+                        SQLite::SQLite3 GTest::gtest_main dolsim_warnings)
+  target_include_directories(reproduce_validation_tests PRIVATE ${PROJECT_SOURCE_DIR})
+  add_dependencies(reproduce_validation_tests dolsimd dolsim)
+  target_compile_definitions(reproduce_validation_tests PRIVATE
+                             DOLSIM_DOLSIMD_PATH="$<TARGET_FILE:dolsimd>"
+                             DOLSIM_CLI_PATH="$<TARGET_FILE:dolsim>")
+  add_test(NAME ReproduceValidation.ScaleOneTenth COMMAND reproduce_validation_tests)
+  set_tests_properties(ReproduceValidation.ScaleOneTenth PROPERTIES LABELS validation TIMEOUT 3000)
+endif()
