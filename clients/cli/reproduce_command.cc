@@ -224,20 +224,15 @@ class PrivateServer {
   int stdout_ = -1;
 };
 
-// Relative cost of an experiment for the progress bar: simulated robot-seconds (SANET runs count
-// as 3 robots: a 12-robot, 3600 s SANET run costs about as much as a 3-robot foraging run).
-double CostWeight(const dolsim::v1::ExperimentSpec& spec) {
-  double runs = spec.instances();
-  if (spec.has_sanet()) {
-    return runs * spec.sanet().robots_size() * spec.sanet().help_densities_size() *
-           spec.sanet().duration_s() * 3;
-  }
+// Relative cost of an experiment for the progress bar: its runs x robots per run x simulated
+// seconds (a SANET run counts as 3 robots: a 12-robot, 3600 s SANET run costs about as much as a
+// 3-robot foraging run of the same length).
+double CostWeight(const dolsim::v1::ExperimentSpec& spec, int runs) {
+  if (spec.has_sanet()) return runs * 3.0 * spec.sanet().duration_s();
   const auto& f = spec.foraging();
   double robots = 0;
   for (int g : f.group_sizes()) robots += g;
-  double cells = f.densities_size() * f.policies_size();
-  if (f.speed_factor_pool_size() > 0) cells *= 15;  // combinations (Sec. 4.10: 15 groups of 4)
-  return runs * cells * robots * f.duration_s();
+  return runs * (f.group_sizes_size() > 0 ? robots / f.group_sizes_size() : 1) * f.duration_s();
 }
 
 // "reproduce/<spec>/<instances>/<FNV-1a of the canonical spec>": the same experiment is reused on
@@ -416,7 +411,7 @@ int RunReproduce(const ReproduceOptions& o) {
     const grpc::Status s = exp_stub->SubmitExperiment(ctx.get(), req, &submitted);
     if (!s.ok()) return ReportRpcError("reproduce", server, s, *channel);
     ids.push_back(submitted.id());
-    weights.push_back(CostWeight(e.spec));
+    weights.push_back(CostWeight(e.spec, submitted.runs_total()));
     std::fprintf(stderr, "dolsim reproduce: %s: experiment %lld, %d runs (%d instances)\n",
                  e.name.c_str(), static_cast<long long>(submitted.id()), submitted.runs_total(),
                  e.spec.instances());
