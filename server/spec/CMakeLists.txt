@@ -1,6 +1,7 @@
 # dolsim_spec: the experiment spec's JSON loading, validation, expansion into runs, and the one
 # adapter from protobuf to engine config structs. No gRPC, no SQLite.
 add_library(dolsim_spec STATIC
+  cost.cc
   foraging_adapter.cc
   run_plan.cc
   sanet_adapter.cc

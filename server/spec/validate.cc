@@ -222,14 +222,19 @@ constexpr FieldRange kLiRanges[] = {
 constexpr double kPi = 3.14159265358979323846;
 constexpr Range kHalfAngle = Range::Closed(0, kPi);
 constexpr Range kRelativeSd = Range::Closed(0, 1);
+// Physical minimums of masses and lengths: ODE asserts on a zero or denormal mass (dMassCheck) and
+// a vanishing wheel base gives an infinite turn rate (dxNormalize4 on a NaN quaternion). The floors
+// are far below any real robot (1 cm, 10 g) and keep the mass ratios the solver meets within 1e4.
+constexpr Range kRobotLength = Range::Closed(0.01, 0.25);
+constexpr Range kRobotMass = Range::Closed(0.01, 100);
 constexpr FieldRange kRobotRanges[] = {
-    {"body_radius_m", Range::OpenClosed(0, 0.25)},
-    {"body_height_m", Range::OpenClosed(0, 1)},
-    {"body_mass_kg", Range::OpenClosed(0, 100)},
-    {"max_speed_mps", Range::OpenClosed(0, 2)},
-    {"wheel_base_m", Range::OpenClosed(0, 0.5)},
-    {"wheel_radius_m", Range::OpenClosed(0, 0.25)},
-    {"motor_force_n", Range::OpenClosed(0, 1000)},
+    {"body_radius_m", kRobotLength},
+    {"body_height_m", Range::Closed(0.01, 1)},
+    {"body_mass_kg", kRobotMass},
+    {"max_speed_mps", Range::Closed(0.001, 2)},
+    {"wheel_base_m", Range::Closed(0.01, 0.5)},
+    {"wheel_radius_m", Range::Closed(0.005, 0.25)},
+    {"motor_force_n", Range::Closed(0.001, 1000)},
     {"prey_sense_range_m", Range::Closed(0, 3)},
     {"prey_sense_half_angle_rad", kHalfAngle},
     {"proximity_range_m", Range::Closed(0, 1)},
@@ -250,15 +255,19 @@ constexpr FieldRange kRobotRanges[] = {
     {"light_noise_rel_sd", kRelativeSd}};
 constexpr Range kFriction = Range::Closed(0, 10);
 constexpr FieldRange kArenaRanges[] = {
-    {"radius_m", Range::OpenClosed(0, 50)},      {"nest_radius_m", Range::OpenClosed(0, 50)},
+    {"radius_m", Range::Closed(0.1, 50)},        {"nest_radius_m", Range::Closed(0.01, 50)},
     {"prey_min_r_m", Range::Closed(0, 50)},      {"prey_max_r_m", Range::Closed(0, 50)},
-    {"prey_radius_m", Range::OpenClosed(0, 1)},  {"prey_height_m", Range::OpenClosed(0, 1)},
-    {"prey_mass_kg", Range::OpenClosed(0, 100)}, {"prey_friction_mu", kFriction},
+    {"prey_radius_m", Range::Closed(0.005, 1)},  {"prey_height_m", Range::Closed(0.005, 1)},
+    {"prey_mass_kg", Range::Closed(0.001, 100)}, {"prey_friction_mu", kFriction},
     {"wall_friction_mu", kFriction},             {"robot_friction_mu", kFriction}};
 constexpr FieldRange kClassThresholdRanges[] = {{"forager_pl", kProbability},
                                                 {"loafer_pl", kProbability}};
-constexpr FieldRange kTimingRanges[] = {{"control_step_s", Range::OpenClosed(0, 10)},
-                                        {"physics_step_s", Range::OpenClosed(0, 1)},
+// Time steps: the control cycle at most 1 s (the rest policies decide once per second of rest,
+// so a second must be a whole number of cycles, checked below), the physics step at least 10 us
+// (2000 times finer than the 20 ms default; the cost ceiling bounds the steps per run).
+constexpr double kMinPhysicsStepS = 1e-5;
+constexpr FieldRange kTimingRanges[] = {{"control_step_s", Range::Closed(0.001, 1)},
+                                        {"physics_step_s", Range::Closed(kMinPhysicsStepS, 1)},
                                         {"solver_iterations", Range::Closed(1, 1000)}};
 
 // One step of a cross-field check: a field's effective value (override, or engine default).
@@ -579,6 +588,14 @@ void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
                                       "physicsStepS; got ",
                                 control.ToString(), ", ", physics.ToString()));
       }
+      // The rest policies decide once per second of rest (Alg. 1-4), counted in control cycles.
+      const double per_second = 1 / control.value;
+      const double k = std::round(per_second);
+      if (k < 1 || std::abs(per_second - k) > 1e-9 * k) {
+        errors.Add(absl::StrCat(path, ".controlStepS: ", FormatNumber(control.value),
+                                " does not divide 1 s (the rest policies decide once per second); "
+                                "allowed 1 / n s for a whole n in [1, 1000], e.g. 1, 0.5, 0.1"));
+      }
     }
   }
 }
@@ -586,7 +603,9 @@ void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
 // ---- The SANET task (Ch. 6). ----
 
 constexpr Range kUnit = Range::Closed(0, 1);
-constexpr Range kSanetTime = Range::OpenClosed(0, 1e6);
+// Periods, timeouts and thresholds in seconds: at least 1 ms, so that no timer fires faster than
+// the radio can send a packet (the cost ceiling bounds the events per run).
+constexpr Range kSanetTime = Range::Closed(1e-3, 1e6);
 constexpr Range kRetries = Range::Closed(0, 100);
 constexpr Range kBytes = Range::Closed(1, 65535);
 constexpr FieldRange kSanetScenarioRanges[] = {
@@ -614,9 +633,9 @@ constexpr FieldRange kSanetNetworkRanges[] = {
     {"a1", Range::Closed(0, 10)},
     {"a2", Range::Closed(0, 10)},
     {"pheromone_gamma", kUnit},
-    {"t_hop_s", Range::OpenClosed(0, 10)},
+    {"t_hop_s", Range::Closed(1e-6, 10)},
     {"h_constant", Range::OpenClosed(0, 1e12)},
-    {"discovery_timeout_s", Range::OpenClosed(0, 1e4)},
+    {"discovery_timeout_s", Range::Closed(1e-3, 1e4)},
     {"discovery_retries", kRetries},
     {"proactive_every_packets", Range::Closed(1, 1e6)},
     {"proactive_broadcast_p", kUnit},
@@ -643,7 +662,7 @@ constexpr FieldRange kSanetAppRanges[] = {
     {"sound_stream_bytes", Range::Closed(1, 1e9)},
     {"video_stream_bytes", Range::Closed(1, 1e9)},
     {"stream_chunk_bytes", kBytes},
-    {"stream_chunk_interval_s", Range::OpenClosed(0, 1e4)},
+    {"stream_chunk_interval_s", Range::Closed(1e-3, 1e4)},
     {"mt_req_s", kSanetTime},
     {"m_retr", kRetries},
     {"rt_req_s", kSanetTime},
@@ -653,18 +672,20 @@ constexpr FieldRange kSanetAppRanges[] = {
     {"rd_reach_m", kSanetDistance},
     {"keepalive_period_s", kSanetTime},
     {"help_dest_exponent", Range::Closed(-10, 10)}};
+// Physical minimums as for the prey-retrieval robots (ODE's dMassCheck refuses a zero or denormal
+// mass): 1 cm, 10 g for the body, 1 g for a wheel.
 constexpr FieldRange kSanetRobotRanges[] = {
-    {"max_speed_mps", Range::OpenClosed(0, 10)},
-    {"body_radius_m", Range::OpenClosed(0, 5)},
-    {"body_height_m", Range::OpenClosed(0, 5)},
-    {"body_mass_kg", Range::OpenClosed(0, 1000)},
-    {"wheel_radius_m", Range::OpenClosed(0, 1)},
-    {"wheel_mass_kg", Range::OpenClosed(0, 100)},
+    {"max_speed_mps", Range::Closed(0.001, 10)},
+    {"body_radius_m", Range::Closed(0.01, 5)},
+    {"body_height_m", Range::Closed(0.01, 5)},
+    {"body_mass_kg", Range::Closed(0.01, 1000)},
+    {"wheel_radius_m", Range::Closed(0.005, 1)},
+    {"wheel_mass_kg", Range::Closed(0.001, 100)},
     {"wheel_mu_rolling", Range::Closed(0, 10)},
     {"wheel_mu_lateral", Range::Closed(0, 10)},
-    {"motor_max_torque_nm", Range::OpenClosed(0, 1e4)},
-    {"physics_step_s", Range::OpenClosed(0, 1)},
-    {"control_period_s", Range::OpenClosed(0, 10)}};
+    {"motor_max_torque_nm", Range::Closed(1e-4, 1e4)},
+    {"physics_step_s", Range::Closed(kMinPhysicsStepS, 1)},
+    {"control_period_s", Range::Closed(0.001, 1)}};
 constexpr FieldRange kSanetMeasurementRanges[] = {
     {"entropy_period_s", kSanetTime},
     {"snapshot_period_s", kSanetTime},

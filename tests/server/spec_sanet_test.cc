@@ -72,7 +72,7 @@ TEST(SanetValidateTest, OverridesNameFieldValueAndRange) {
   EXPECT_EQ(Error(Sanet(R"("filter": {"qMin": 1.5})")),
             "sanet.filter.qMin: 1.5 is out of range; allowed [0, 1]");
   EXPECT_EQ(Error(Sanet(R"("robot": {"maxSpeedMps": 0})")),
-            "sanet.robot.maxSpeedMps: 0 is out of range; allowed (0, 10]");
+            "sanet.robot.maxSpeedMps: 0 is out of range; allowed [0.001, 10]");
   EXPECT_EQ(Error(Sanet(R"("scenario": {"moteGridN": 0})")),
             "sanet.scenario.moteGridN: 0 is out of range; allowed [1, 100]");
   EXPECT_EQ(Error(Sanet(R"("measurement": {"upperBoundStarts": 0})")),

@@ -220,7 +220,7 @@ TEST(ValidateSpecTest, BadOverrideRanges) {
   EXPECT_EQ(Refusal(SpecJson(R"("timing": {"solverIterations": 0})")),
             "foraging.timing.solverIterations: 0 is out of range; allowed [1, 1000]");
   EXPECT_EQ(Refusal(SpecJson(R"("timing": {"physicsStepS": 0})")),
-            "foraging.timing.physicsStepS: 0 is out of range; allowed (0, 1]");
+            "foraging.timing.physicsStepS: 0 is out of range; allowed [1e-05, 1]");
 }
 
 // Every numeric field of every overrides message has a range: set each alone to NaN (or an
@@ -367,7 +367,7 @@ TEST(ValidateSpecTest, RobotArenaThresholdAndTimingCrossChecks) {
   EXPECT_EQ(Refusal(SpecJson(R"("physics": "WHEELED", "timing": {"controlStepS": 0.01})")),
             "foraging.timing: requires controlStepS to be a whole multiple (>= 1) of "
             "physicsStepS; got controlStepS 0.01, physicsStepS 0.02 (default)");
-  EXPECT_TRUE(ValidateSpec(Parse(SpecJson(R"("timing": {"controlStepS": 0.3, "physicsStepS": 0.01,
+  EXPECT_TRUE(ValidateSpec(Parse(SpecJson(R"("timing": {"controlStepS": 0.2, "physicsStepS": 0.01,
                                                         "solverIterations": 5})")))
                   .ok());
 }
@@ -379,6 +379,50 @@ TEST(ValidateSpecTest, ManyErrorsAreCapped) {
   EXPECT_THAT(message, HasSubstr("foraging.groupSizes[19]: 119 is out of range"));
   EXPECT_THAT(message, Not(HasSubstr("foraging.groupSizes[20]")));
   EXPECT_THAT(message, ::testing::EndsWith("; and 10 more"));
+}
+
+// Specs that crashed the engine (issue 10) are refused with the field, the value and the range.
+TEST(ValidateSpecTest, RefusesWhatCannotRun) {
+  // llround(1 / controlStepS) was 0 for a control step above 2 s: SIGFPE in the rest decision.
+  EXPECT_EQ(Refusal(SpecJson(R"("timing": {"controlStepS": 4})")),
+            "foraging.timing.controlStepS: 4 is out of range; allowed [0.001, 1]");
+  // A control cycle that does not divide a second breaks the once-per-second rest decision.
+  EXPECT_EQ(Refusal(SpecJson(R"("timing": {"controlStepS": 0.3, "physicsStepS": 0.01})")),
+            "foraging.timing.controlStepS: 0.3 does not divide 1 s (the rest policies decide once "
+            "per second); allowed 1 / n s for a whole n in [1, 1000], e.g. 1, 0.5, 0.1");
+  EXPECT_TRUE(ValidateSpec(Parse(SpecJson(R"("timing": {"controlStepS": 1, "physicsStepS": 0.02})")))
+                  .ok());
+  // 10^8 physics steps a control cycle.
+  EXPECT_EQ(Refusal(SpecJson(R"("timing": {"physicsStepS": 1e-9})")),
+            "foraging.timing.physicsStepS: 1e-09 is out of range; allowed [1e-05, 1]");
+  // A denormal wheel base gave an infinite turn rate: SIGABRT in ODE's dxNormalize4 (PLANAR).
+  EXPECT_EQ(Refusal(SpecJson(R"("physics": "PLANAR", "robotOverrides": {"wheelBaseM": 5e-324})")),
+            "foraging.robotOverrides.wheelBaseM: 5e-324 is out of range; allowed [0.01, 0.5]");
+  EXPECT_EQ(Refusal(SpecJson(R"("robotOverrides": {"bodyMassKg": 1e-300})")),
+            "foraging.robotOverrides.bodyMassKg: 1e-300 is out of range; allowed [0.01, 100]");
+  EXPECT_EQ(Refusal(SpecJson(R"("arenaOverrides": {"preyMassKg": 5e-324})")),
+            "foraging.arenaOverrides.preyMassKg: 5e-324 is out of range; allowed [0.001, 100]");
+}
+
+TEST(ValidateSpecTest, RefusesSanetSpecsThatCannotRun) {
+  const auto sanet = [](const std::string& member) {
+    return Parse(R"({"instances": 1, "sanet": {)" + member + "}}");
+  };
+  // A denormal wheel mass: SIGABRT in ODE's dMassCheck.
+  EXPECT_EQ(Refusal(sanet(R"("robot": {"wheelMassKg": 5e-324})")),
+            "sanet.robot.wheelMassKg: 5e-324 is out of range; allowed [0.001, 100]");
+  EXPECT_EQ(Refusal(sanet(R"("robot": {"bodyMassKg": 0.001})")),
+            "sanet.robot.bodyMassKg: 0.001 is out of range; allowed [0.01, 1000]");
+  EXPECT_EQ(Refusal(sanet(R"("robot": {"physicsStepS": 1e-9, "controlPeriodS": 1e-9})")),
+            "sanet.robot.physicsStepS: 1e-09 is out of range; allowed [1e-05, 1]; "
+            "sanet.robot.controlPeriodS: 1e-09 is out of range; allowed [0.001, 1]");
+  // Periods of 1 ns.
+  EXPECT_EQ(Refusal(sanet(R"("network": {"helloPeriodMoteS": 1e-9})")),
+            "sanet.network.helloPeriodMoteS: 1e-09 is out of range; allowed [0.001, 1000000]");
+  EXPECT_EQ(Refusal(sanet(R"("app": {"taskPeriodS": 1e-9, "streamChunkIntervalS": 1e-9})")),
+            "sanet.app.taskPeriodS: 1e-09 is out of range; allowed [0.001, 1000000]; "
+            "sanet.app.streamChunkIntervalS: 1e-09 is out of range; allowed [0.001, 10000]");
+  EXPECT_TRUE(ValidateSpec(sanet(R"("robot": {"wheelMassKg": 0.001, "physicsStepS": 0.01})")).ok());
 }
 
 }  // namespace

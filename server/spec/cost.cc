@@ -1,0 +1,162 @@
+#include "dolsim/spec/cost.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "dolsim/engine/foraging_config.h"
+#include "dolsim/engine/sanet_config.h"
+#include "dolsim/spec/foraging_adapter.h"
+#include "dolsim/spec/run_plan.h"
+#include "dolsim/spec/sanet_adapter.h"
+
+namespace dolsim::spec {
+namespace {
+
+// Kernel events one transmission costs: the MAC access, the end of the transmission and the MAC's
+// completion (receptions are handled inside the end-of-transmission event).
+constexpr double kEventsPerTransmission = 3;
+
+std::string Number(double v) {
+  if (v == std::trunc(v) && std::abs(v) < 1e15) return absl::StrCat(static_cast<int64_t>(v));
+  char buf[32];
+  const auto result = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 3);
+  return std::string(buf, result.ptr);
+}
+
+double Binomial(int n, int k) {
+  double c = 1;
+  for (int i = 1; i <= k; ++i) c = c * (n - k + i) / i;
+  return std::round(c);
+}
+
+double ForagingRuns(const dolsim::v1::ExperimentSpec& spec) {
+  const dolsim::v1::ForagingSpec& f = spec.foraging();
+  double cells = static_cast<double>(f.densities_size()) * f.policies_size();
+  if (f.speed_factor_pool().empty()) {
+    cells *= f.group_sizes_size();
+  } else {
+    cells *= f.group_sizes().empty() ? 0 : Binomial(f.speed_factor_pool_size(), f.group_sizes(0));
+  }
+  return cells * spec.instances();
+}
+
+double ForagingPhysicsStepS(const dolsim::v1::ForagingSpec& f) {
+  if (f.timing().has_physics_step_s() && f.timing().physics_step_s() > 0) {
+    return f.timing().physics_step_s();
+  }
+  return dolsim::foraging::DefaultPhysicsStepS(ToFidelity(f.physics()));
+}
+
+// The engine config of the spec's costliest SANET cell: its most robots and highest help density.
+dolsim::sanet::SanetRunConfig CostliestSanetConfig(const dolsim::v1::ExperimentSpec& spec) {
+  RunPlan plan;
+  plan.kind = RunKind::kSanet;
+  const std::vector<int> robots = SanetRobotLevels(spec.sanet());
+  const std::vector<double> help = SanetHelpDensityLevels(spec.sanet());
+  plan.robots = robots.empty() ? 0 : *std::max_element(robots.begin(), robots.end());
+  plan.help_density = help.empty() ? 0 : *std::max_element(help.begin(), help.end());
+  return ToSanetRunConfig(spec, plan);
+}
+
+// Kernel events of one SANET run, from its periodic sources. Every packet is taken to cross the
+// mote grid (mote_grid_n hops) and every task selection to start the costliest task, so the
+// estimate is an upper bound of the usual run rather than its mean.
+double SanetEvents(const dolsim::sanet::SanetRunConfig& c) {
+  const double d = c.duration_s;
+  const double motes = static_cast<double>(c.scenario.mote_grid_n) * c.scenario.mote_grid_n;
+  const double robots = c.scenario.robots;
+  const double agents = motes + robots;
+  const double hops = std::max(1, c.scenario.mote_grid_n);
+  const double per_packet = kEventsPerTransmission * hops;
+  const double hellos = motes / c.network.hello_period_mote_s +
+                        robots / c.network.hello_period_robot_s +
+                        1 / c.scenario.base_hello_period_s;
+  const double chunk = std::max(1, c.app.stream_chunk_bytes);
+  const double costliest_task_packets =
+      std::max({1.0, std::ceil(c.app.sound_stream_bytes / chunk),
+                std::ceil(c.app.video_stream_bytes / chunk)});
+  // A task's packets (and their chunk timers) plus the selection event itself.
+  const double selections = agents / c.app.task_period_s;
+  const double tasks = selections * (1 + costliest_task_packets * (1 + per_packet));
+  // Help requests: each raised one is retried and answered through the network, and its robot
+  // sends keep-alives while it travels (bounded by the robots' keep-alive rate).
+  const double help = motes * c.scenario.help_density_per_s * (1 + c.app.m_retr) * 4 * per_packet;
+  const double robot_timers = robots * (1 / c.robot.control_period_s + 1 / c.app.keepalive_period_s);
+  const double physics = 1 / c.robot.physics_step_s;
+  double measurements = 0;
+  if (c.measurement.entropy_period_s > 0) measurements += 1 / c.measurement.entropy_period_s;
+  if (c.measurement.snapshot_period_s > 0) measurements += 1 / c.measurement.snapshot_period_s;
+  // The upper-bound search runs before the first event, outside the cancel checks of the event
+  // loop: each of its iterations evaluates the entropy over all agents, counted as that many events.
+  const double upper_bound = static_cast<double>(c.measurement.upper_bound_starts) *
+                             c.measurement.upper_bound_iterations * (agents + 1);
+  return d * (hellos * kEventsPerTransmission + tasks + help + robot_timers + physics +
+              measurements) +
+         upper_bound;
+}
+
+}  // namespace
+
+CostEstimate EstimateCost(const dolsim::v1::ExperimentSpec& spec) {
+  CostEstimate e;
+  if (spec.has_sanet()) {
+    const dolsim::sanet::SanetRunConfig c = CostliestSanetConfig(spec);
+    const double runs = static_cast<double>(SanetRobotLevels(spec.sanet()).size()) *
+                        static_cast<double>(SanetHelpDensityLevels(spec.sanet()).size()) *
+                        spec.instances();
+    e.runs = static_cast<int64_t>(runs);
+    e.physics_steps_per_run = c.duration_s / c.robot.physics_step_s;
+    e.events_per_run = SanetEvents(c);
+    return e;
+  }
+  const dolsim::v1::ForagingSpec& f = spec.foraging();
+  e.runs = static_cast<int64_t>(ForagingRuns(spec));
+  e.physics_steps_per_run = f.duration_s() / ForagingPhysicsStepS(f);
+  return e;
+}
+
+absl::Status CheckCost(const dolsim::v1::ExperimentSpec& spec, const CostLimits& limits) {
+  const CostEstimate e = EstimateCost(spec);
+  std::vector<std::string> errors;
+  if (e.runs > limits.max_runs_per_experiment) {
+    errors.push_back(absl::StrCat("instances: the spec expands into ", e.runs, " runs (",
+                                  spec.instances(), " instances of ", e.runs / spec.instances(),
+                                  " factor cells); allowed at most ",
+                                  limits.max_runs_per_experiment,
+                                  " runs per experiment (max_runs_per_experiment)"));
+  }
+  if (e.physics_steps_per_run > limits.max_physics_steps_per_run) {
+    if (spec.has_sanet()) {
+      const dolsim::sanet::SanetRunConfig c = CostliestSanetConfig(spec);
+      errors.push_back(absl::StrCat(
+          "sanet.robot.physicsStepS: ", Number(c.robot.physics_step_s), " gives ",
+          Number(e.physics_steps_per_run), " physics steps per run (durationS ",
+          Number(c.duration_s), " / physicsStepS); allowed at most ",
+          Number(limits.max_physics_steps_per_run), " (max_physics_steps_per_run)"));
+    } else {
+      const dolsim::v1::ForagingSpec& f = spec.foraging();
+      errors.push_back(absl::StrCat(
+          "foraging.timing.physicsStepS: ", Number(ForagingPhysicsStepS(f)),
+          f.timing().has_physics_step_s() ? "" : " (default)", " gives ",
+          Number(e.physics_steps_per_run), " physics steps per run (durationS ",
+          Number(f.duration_s()), " / physicsStepS); allowed at most ",
+          Number(limits.max_physics_steps_per_run), " (max_physics_steps_per_run)"));
+    }
+  }
+  if (e.events_per_run > limits.max_events_per_run) {
+    errors.push_back(absl::StrCat(
+        "sanet: the estimated cost is ", Number(e.events_per_run),
+        " simulation events per run (from durationS and the periods of hellos, task selections, "
+        "streams, help requests, robot control and physics); allowed at most ",
+        Number(limits.max_events_per_run), " (max_events_per_run)"));
+  }
+  if (errors.empty()) return absl::OkStatus();
+  return absl::InvalidArgumentError(absl::StrJoin(errors, "; "));
+}
+
+}  // namespace dolsim::spec
