@@ -89,6 +89,9 @@ absl::StatusOr<std::vector<double>> ParseSpeedFactors(std::string_view json) {
 constexpr char kInsertExperimentSql[] =
     "INSERT INTO experiments (name, kind, spec_json, seed, request_id, state, created_at_ms) "
     "VALUES (?1, ?2, ?3, ?4, ?5, 'QUEUED', ?6)";
+// Separate from the insert (only when set), so that files at older schema versions still take
+// experiments in the migration tests.
+constexpr char kSetExperimentClientSql[] = "UPDATE experiments SET client = ?2 WHERE id = ?1";
 constexpr char kInsertRunSql[] =
     "INSERT INTO runs (experiment_id, run_index, state, policy, robot_kind, fidelity, group_size, "
     "density, instance, speed_factors, run_seed, instance_seed) "
@@ -279,7 +282,15 @@ constexpr char kStartExperimentSql[] =
 constexpr char kRunningRunsSql[] =
     "SELECT " DOLSIM_RUN_COLUMNS " FROM runs WHERE state = 'RUNNING' ORDER BY id";
 constexpr char kRequeueRunSql[] =
-    "UPDATE runs SET state = 'QUEUED', finished_at_ms = NULL, simulated_s = NULL WHERE id = ?1";
+    "UPDATE runs SET state = 'QUEUED', finished_at_ms = NULL, simulated_s = NULL, "
+    "crashes = crashes + ?2 WHERE id = ?1";
+constexpr char kRunCrashesSql[] = "SELECT crashes FROM runs WHERE id = ?1";
+constexpr char kQuarantineRunSql[] =
+    "UPDATE runs SET state = 'FAILED', finished_at_ms = ?2, simulated_s = NULL, error = ?3, "
+    "crashes = crashes + 1 WHERE id = ?1";
+constexpr char kCountQueuedOfClientSql[] =
+    "SELECT COUNT(*) FROM runs WHERE state = 'QUEUED' AND experiment_id IN "
+    "(SELECT id FROM experiments WHERE client = ?1 AND state IN ('QUEUED', 'RUNNING'))";
 constexpr char kCancelRunsSql[] =
     "UPDATE runs SET state = 'CANCELLED', finished_at_ms = ?2 "
     "WHERE experiment_id = ?1 AND state IN ('QUEUED', 'RUNNING')";
@@ -380,6 +391,10 @@ struct Database::Impl {
   CachedStatement start_experiment{kStartExperimentSql, {}};
   CachedStatement running_runs{kRunningRunsSql, {}};
   CachedStatement requeue_run{kRequeueRunSql, {}};
+  CachedStatement run_crashes{kRunCrashesSql, {}};
+  CachedStatement quarantine_run{kQuarantineRunSql, {}};
+  CachedStatement count_queued_of_client{kCountQueuedOfClientSql, {}};
+  CachedStatement set_experiment_client{kSetExperimentClientSql, {}};
   CachedStatement cancel_runs{kCancelRunsSql, {}};
   CachedStatement cancel_experiment{kCancelExperimentSql, {}};
   CachedStatement count_queued{kCountQueuedSql, {}};
@@ -548,6 +563,13 @@ absl::StatusOr<int64_t> Database::CreateExperiment(const NewExperiment& experime
     RETURN_IF_ERROR(insert_experiment->Run("CreateExperiment: insert experiment"));
   }
   const int64_t experiment_id = sqlite3_last_insert_rowid(impl_->db);
+  if (!experiment.client.empty()) {
+    ASSIGN_OR_RETURN(Statement * set_client, impl_->Prepared(impl_->set_experiment_client));
+    ScopedReset reset(*set_client);
+    set_client->BindInt64(1, experiment_id);
+    set_client->BindText(2, experiment.client);
+    RETURN_IF_ERROR(set_client->Run("CreateExperiment: client"));
+  }
   std::vector<int64_t> run_ids(runs.size());
   for (size_t i = 0; i < runs.size(); ++i) {
     const RunRow& r = runs[i];
@@ -1430,32 +1452,73 @@ absl::StatusOr<ClaimedRuns> Database::ClaimQueuedRuns(int limit) {
 }
 
 absl::StatusOr<std::vector<RunRow>> Database::RequeueRunningRuns() {
-  RETURN_IF_ERROR(impl_->RequireWritable("RequeueRunningRuns"));
+  ASSIGN_OR_RETURN(RecoveredRuns recovered, RecoverRunningRuns(0));
+  return std::move(recovered.requeued);
+}
+
+absl::StatusOr<Database::RecoveredRuns> Database::RecoverRunningRuns(int quarantine_after) {
+  RETURN_IF_ERROR(impl_->RequireWritable("RecoverRunningRuns"));
   Impl& m = *impl_;
   ASSIGN_OR_RETURN(Statement * running, m.Prepared(m.running_runs));
   ASSIGN_OR_RETURN(Statement * requeue, m.Prepared(m.requeue_run));
+  ASSIGN_OR_RETURN(Statement * crashes, m.Prepared(m.run_crashes));
+  ASSIGN_OR_RETURN(Statement * quarantine, m.Prepared(m.quarantine_run));
   ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kWrite));
-  std::vector<RunRow> out;
+  std::vector<RunRow> found;
   {
     ScopedReset reset(*running);
     for (;;) {
-      ASSIGN_OR_RETURN(bool row, running->Step("RequeueRunningRuns: running runs"));
+      ASSIGN_OR_RETURN(bool row, running->Step("RecoverRunningRuns: running runs"));
       if (!row) break;
       ASSIGN_OR_RETURN(RunRow r, ReadRun(*running));
-      out.push_back(std::move(r));
+      found.push_back(std::move(r));
     }
   }
-  for (RunRow& r : out) {
-    RETURN_IF_ERROR(m.DeleteRunOutput(r.id, "RequeueRunningRuns: delete partial output"));
-    ScopedReset reset(*requeue);
-    requeue->BindInt64(1, r.id);
-    RETURN_IF_ERROR(m.RunUpdate(*requeue, r.id, "RequeueRunningRuns: run"));
-    r.state = RunState::kQueued;
+  RecoveredRuns out;
+  const int64_t now = NowMs();
+  for (RunRow& r : found) {
+    RETURN_IF_ERROR(m.DeleteRunOutput(r.id, "RecoverRunningRuns: delete partial output"));
+    int64_t before = 0;
+    {
+      ScopedReset reset(*crashes);
+      crashes->BindInt64(1, r.id);
+      ASSIGN_OR_RETURN(bool row, crashes->Step("RecoverRunningRuns: crashes"));
+      if (row) before = crashes->ColumnInt64(0);
+    }
     r.finished_at_ms.reset();
     r.simulated_s.reset();
+    if (quarantine_after > 0 && before + 1 >= quarantine_after) {
+      r.state = RunState::kFailed;
+      r.finished_at_ms = now;
+      r.error = Cat("quarantined: the server stopped without finishing this run (a crash or a "
+                    "kill) ", before + 1, " times while it was RUNNING; it is not retried "
+                    "(see the server log)");
+      ScopedReset reset(*quarantine);
+      quarantine->BindInt64(1, r.id);
+      quarantine->BindInt64(2, now);
+      quarantine->BindText(3, r.error);
+      RETURN_IF_ERROR(m.RunUpdate(*quarantine, r.id, "RecoverRunningRuns: quarantine"));
+      out.quarantined.push_back(std::move(r));
+      continue;
+    }
+    ScopedReset reset(*requeue);
+    requeue->BindInt64(1, r.id);
+    requeue->BindInt64(2, quarantine_after > 0 ? 1 : 0);
+    RETURN_IF_ERROR(m.RunUpdate(*requeue, r.id, "RecoverRunningRuns: run"));
+    r.state = RunState::kQueued;
+    out.requeued.push_back(std::move(r));
   }
-  RETURN_IF_ERROR(Annotate(txn.Commit(), "RequeueRunningRuns"));
+  RETURN_IF_ERROR(Annotate(txn.Commit(), "RecoverRunningRuns"));
   return out;
+}
+
+absl::StatusOr<int64_t> Database::CountQueuedRunsOfClient(const std::string& client) {
+  Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * count, m.Prepared(m.count_queued_of_client));
+  ScopedReset reset(*count);
+  count->BindText(1, client);
+  ASSIGN_OR_RETURN(bool row, count->Step("CountQueuedRunsOfClient"));
+  return row ? count->ColumnInt64(0) : 0;
 }
 
 absl::StatusOr<RunCounts> Database::CancelExperiment(int64_t experiment_id) {

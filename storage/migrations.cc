@@ -245,10 +245,24 @@ CREATE TABLE sanet_task_snapshots (
 ) STRICT, WITHOUT ROWID;
 )sql";
 
+// Version 4 (issue 10): crash quarantine and per-client queue quotas.
+constexpr char kMigration4[] = R"sql(
+-- How many start-ups found this run RUNNING, i.e. the process died while it ran. Recovery queues
+-- it again the first time and fails it (quarantine) the second, so a run that kills its server
+-- cannot do so on every restart.
+ALTER TABLE runs ADD COLUMN crashes INTEGER NOT NULL DEFAULT 0 CHECK (crashes >= 0);
+-- Who submitted the experiment: the key of the per-client queue quota (the gRPC peer's host until
+-- authentication exists, then the principal). '' for local runs and rows older than version 4.
+ALTER TABLE experiments ADD COLUMN client TEXT NOT NULL DEFAULT '';
+CREATE INDEX experiments_active_by_client ON experiments (client)
+  WHERE state IN ('QUEUED', 'RUNNING');
+)sql";
+
 constexpr Migration kMigrations[] = {
     {1, kMigration1},
     {2, kMigration2},
     {3, kMigration3},
+    {4, kMigration4},
 };
 
 absl::StatusOr<int> UserVersion(sqlite3* db) {

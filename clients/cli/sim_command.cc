@@ -4,7 +4,9 @@
 #include <thread>
 
 #include "commands.h"
+#include "dolsim/runner/isolated_run.h"
 #include "dolsim/runner/local_runner.h"
+#include "dolsim/spec/cost.h"
 #include "dolsim/spec/spec_json.h"
 #include "dolsim/spec/validate.h"
 #include "dolsim/storage/database.h"
@@ -22,6 +24,8 @@ struct SimOptions {
   int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   int instances = 0;  // 0: the spec's
   bool json = false;
+  spec::CostLimits limits;             // the same defaults as dolsimd's
+  std::string isolation = "process";  // runner::RunIsolation
 };
 
 int RunSim(const SimOptions& o) {
@@ -32,6 +36,8 @@ int RunSim(const SimOptions& o) {
   }
   absl::StatusOr<dolsim::v1::ExperimentSpec> spec = spec::ParseSpecJson(text);
   absl::Status valid = spec.ok() ? spec::ValidateSpec(*spec) : spec.status();
+  if (valid.ok() && o.instances > 0) spec->set_instances(o.instances);
+  if (valid.ok()) valid = spec::CheckCost(*spec, o.limits);
   if (!valid.ok()) {
     std::fprintf(stderr, "dolsim sim: invalid spec '%s': %s\n", o.spec_path.c_str(),
                  std::string(valid.message()).c_str());
@@ -48,7 +54,7 @@ int RunSim(const SimOptions& o) {
   ProgressReporter progress;
   runner::LocalRunOptions options;
   options.threads = o.threads;
-  if (o.instances > 0) options.instances = o.instances;
+  if (!runner::ParseRunIsolation(o.isolation, &options.isolation)) return kExitBadInput;
   options.on_progress = [&](const runner::Progress& p) {
     char label[64];
     std::snprintf(label, sizeof label, "%lld/%lld runs", static_cast<long long>(p.runs_done),
@@ -70,6 +76,11 @@ int RunSim(const SimOptions& o) {
     return kExitFailure;
   }
   summary->set_wall_seconds(report->wall_seconds);
+  if (report->failed > 0) {
+    std::fprintf(stderr, "dolsim sim: %lld of %lld runs failed; the first: %s\n",
+                 static_cast<long long>(report->failed), static_cast<long long>(report->runs),
+                 report->first_error.c_str());
+  }
   if (o.json) {
     std::printf("%s\n", summary::SummaryToJson(*summary).c_str());
   } else {
@@ -79,7 +90,7 @@ int RunSim(const SimOptions& o) {
                 report->wall_seconds, report->simulated_seconds / std::max(1e-9, report->wall_seconds));
     PrintSummaryTable(*summary);
   }
-  return kExitOk;
+  return report->failed > 0 ? kExitFailure : kExitOk;
 }
 
 }  // namespace
@@ -98,6 +109,23 @@ Command AddSimCommand(CLI::App& app) {
                   "override the spec's instance count (quick looks)")
       ->check(CLI::Range(1, spec::kMaxInstances));
   sub->add_flag("--json", o->json, "print the summary as one JSON object on stdout");
+  sub->add_option("--max-physics-steps-per-run", o->limits.max_physics_steps_per_run,
+                  "refuse a spec whose runs need more ODE steps each (cost ceiling)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  sub->add_option("--max-events-per-run", o->limits.max_events_per_run,
+                  "refuse a SANET spec whose runs need more events each (estimate)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  sub->add_option("--max-runs-per-experiment", o->limits.max_runs_per_experiment,
+                  "refuse a spec that expands into more runs")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  sub->add_option("--run-isolation", o->isolation,
+                  "process: each run in a supervised child process (an engine fault fails that "
+                  "run alone); thread: in the worker thread")
+      ->check(CLI::IsMember({"process", "thread"}))
+      ->capture_default_str();
   return {sub, [o] { return RunSim(*o); }};
 }
 

@@ -2,6 +2,8 @@
 
 #include <ode/ode.h>
 
+#include <algorithm>
+
 #include "foraging/simulation.h"
 
 namespace dolsim::foraging {
@@ -65,10 +67,15 @@ RunResult RunForaging(const ForagingRunConfig& config, RunSink* sink, const RunC
   ForagingSimulation sim(cfg, MakePreySchedule(cfg.instance_seed, cfg.density, cfg.density_changes,
                                                cfg.duration_s, cfg.arena));
   const int64_t ticks = std::llround(cfg.duration_s / cfg.control_step_s);
+  sim.set_cancel(control.cancel);
+  // Cancel and progress every 256 control cycles, or more often when the cycles have many physics
+  // sub-steps: at least every ~1024 physics steps, so a cancel stops any run within a second.
+  const int64_t poll_ticks =
+      std::clamp<int64_t>(ForagingSimulation::kCancelPollSubsteps / sim.substeps(), 1, 256);
   bool cancelled = false;
   for (int64_t t = 0; t < ticks; ++t) {
     sim.Step();
-    if ((t & 255) == 0) {
+    if (t % poll_ticks == 0) {
       if (control.cancel != nullptr && control.cancel->load(std::memory_order_relaxed)) {
         cancelled = true;
         break;

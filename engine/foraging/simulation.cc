@@ -381,7 +381,10 @@ void ForagingSimulation::Step() {
   }
   for (int i = 0; i < cfg_.group_size; ++i) ControlAndCount(i);
   world_.ClearContactFlags();
-  for (int s = 0; s < substeps_; ++s) world_.Step();
+  for (int s = 0; s < substeps_; ++s) {
+    world_.Step();
+    if ((s + 1) % kCancelPollSubsteps == 0 && cancelled()) break;
+  }
   ++tick_;
 }
 

@@ -5,6 +5,7 @@
 // drive it with hand-placed prey.
 #pragma once
 
+#include <atomic>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -36,8 +37,13 @@ class ForagingSimulation {
   // schedule: prey appearances to play (may be empty). config must be resolved (ResolveDefaults).
   ForagingSimulation(const ForagingRunConfig& config, std::vector<PreyAppearance> schedule);
 
-  // One control cycle.
+  // One control cycle. With a cancel flag set (set_cancel), the physics sub-steps stop early once
+  // it reads true (a relaxed load every kCancelPollSubsteps sub-steps): the run is then abandoned.
   void Step();
+  void set_cancel(const std::atomic<bool>* cancel) { cancel_ = cancel; }
+  bool cancelled() const { return cancel_ != nullptr && cancel_->load(std::memory_order_relaxed); }
+  int substeps() const { return substeps_; }
+  static constexpr int kCancelPollSubsteps = 1024;
   double time_s() const { return static_cast<double>(tick_) * cfg_.control_step_s; }
   int64_t tick() const { return tick_; }
 
@@ -103,6 +109,7 @@ class ForagingSimulation {
   int64_t tick_ = 0;
   int64_t ticks_per_second_;
   int substeps_;
+  const std::atomic<bool>* cancel_ = nullptr;
   int prey_appeared_ = 0;
   int prey_retrieved_ = 0;
   std::vector<PlChange> pl_changes_;

@@ -171,18 +171,37 @@ absl::Status StoreExecutedRun(storage::Database& db, int64_t run_id, const Execu
   return db.StoreRunOutput(run_id, run.output);
 }
 
+PreparedRun PrepareRun(const dolsim::v1::ExperimentSpec& spec, const spec::RunPlan& plan) {
+  PreparedRun prepared;
+  if (spec.has_sanet()) {
+    prepared.config = spec::ToSanetRunConfig(spec, plan);
+  } else {
+    prepared.config = spec::ToForagingRunConfig(spec, plan);
+  }
+  return prepared;
+}
+
 ExecutedRun ExecuteRun(const dolsim::v1::ExperimentSpec& spec, const spec::RunPlan& plan,
                        const RunControl& control) {
-  if (spec.has_sanet()) return ExecuteSanetRun(spec, plan, control);
-  return ExecuteForagingRun(spec, plan, control);
+  return ExecutePrepared(PrepareRun(spec, plan), control);
 }
 
 ExecutedRun ExecuteSanetRun(const dolsim::v1::ExperimentSpec& spec, const spec::RunPlan& plan,
                             const RunControl& control) {
+  return ExecutePrepared(PrepareRun(spec, plan), control);
+}
+
+ExecutedRun ExecuteForagingRun(const dolsim::v1::ExperimentSpec& spec, const spec::RunPlan& plan,
+                               const foraging::RunControl& control) {
+  return ExecutePrepared(PrepareRun(spec, plan), control);
+}
+
+namespace {
+
+ExecutedRun ExecuteSanet(const sanet::SanetRunConfig& config, const RunControl& control) {
   using Clock = std::chrono::steady_clock;
   ExecutedRun run;
   storage::SanetRunOutput& out = run.sanet.emplace();
-  const sanet::SanetRunConfig config = spec::ToSanetRunConfig(spec, plan);
   SanetCollectingSink sink(out);
   const auto t0 = Clock::now();
   const sanet::SanetRunResult r = sanet::RunSanet(config, &sink, control);
@@ -216,11 +235,10 @@ ExecutedRun ExecuteSanetRun(const dolsim::v1::ExperimentSpec& spec, const spec::
   return run;
 }
 
-ExecutedRun ExecuteForagingRun(const dolsim::v1::ExperimentSpec& spec, const spec::RunPlan& plan,
-                               const foraging::RunControl& control) {
+ExecutedRun ExecuteForaging(const foraging::ForagingRunConfig& config,
+                            const foraging::RunControl& control) {
   using Clock = std::chrono::steady_clock;
   ExecutedRun run;
-  const foraging::ForagingRunConfig config = spec::ToForagingRunConfig(spec, plan);
   CollectingSink sink(run.output);
   const auto t0 = Clock::now();
   const foraging::RunResult r = foraging::RunForaging(config, &sink, control);
@@ -239,6 +257,15 @@ ExecutedRun ExecuteForagingRun(const dolsim::v1::ExperimentSpec& spec, const spe
                                                  rr.final_mean_rest_s, ToStorage(rr.final_class)});
   }
   return run;
+}
+
+}  // namespace
+
+ExecutedRun ExecutePrepared(const PreparedRun& prepared, const RunControl& control) {
+  if (const auto* sanet = std::get_if<sanet::SanetRunConfig>(&prepared.config)) {
+    return ExecuteSanet(*sanet, control);
+  }
+  return ExecuteForaging(std::get<foraging::ForagingRunConfig>(prepared.config), control);
 }
 
 }  // namespace dolsim::runner

@@ -10,6 +10,8 @@
 
 #include "dolsim/engine/foraging_run.h"
 #include "dolsim/runner/execute_run.h"
+#include "dolsim/runner/isolated_run.h"
+#include "absl/strings/str_cat.h"
 #include "dolsim/spec/run_plan.h"
 
 namespace dolsim::runner {
@@ -19,7 +21,7 @@ using Clock = std::chrono::steady_clock;
 
 struct Finished {
   size_t plan = 0;
-  ExecutedRun run;
+  absl::StatusOr<ExecutedRun> run;  // an error: the run failed (isolated_run.h)
 };
 
 }  // namespace
@@ -57,7 +59,7 @@ absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::Experiment
         Finished f;
         f.plan = i;
         foraging::RunControl control{options.cancel, &in_flight[static_cast<size_t>(w)]};
-        f.run = ExecuteRun(spec, plans[i], control);
+        f.run = ExecuteRunIsolated(spec, plans[i], control, options.isolation);
         in_flight[static_cast<size_t>(w)].store(0);
         {
           std::lock_guard<std::mutex> lock(mu);
@@ -88,15 +90,28 @@ absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::Experiment
     for (Finished& f : batch) {
       ++stored;
       const int64_t run_id = rows[f.plan].id;
-      if (f.run.cancelled) {
+      if (!f.run.ok()) {
+        // The run failed alone (an engine fault in its process); the others go on.
+        ++report.failed;
+        if (report.first_error.empty()) {
+          report.first_error = absl::StrCat("run ", run_id, " (run_index ", plans[f.plan].run_index,
+                                            "): ", f.run.status().message());
+        }
+        if (status.ok()) {
+          status = db.SetRunState(run_id, storage::RunState::kFailed,
+                                  std::string(f.run.status().message()));
+        }
+        continue;
+      }
+      if (f.run->cancelled) {
         // The partial output is dropped; the simulated time reached is kept.
         report.cancelled = true;
         if (status.ok()) status = db.SetRunState(run_id, storage::RunState::kCancelled);
-        if (status.ok()) status = db.SetRunSimulatedS(run_id, f.run.simulated_s());
+        if (status.ok()) status = db.SetRunSimulatedS(run_id, f.run->simulated_s());
         continue;
       }
-      finished_sim += f.run.simulated_s();
-      if (status.ok()) status = StoreExecutedRun(db, run_id, f.run);
+      finished_sim += f.run->simulated_s();
+      if (status.ok()) status = StoreExecutedRun(db, run_id, *f.run);
     }
     if (options.on_progress) {
       const auto now = Clock::now();
@@ -120,8 +135,9 @@ absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::Experiment
   report.wall_seconds = std::chrono::duration<double>(Clock::now() - start).count();
   report.simulated_seconds = finished_sim;
   if (absl::Status s = db.SetExperimentState(
-          *experiment_id, report.cancelled ? storage::RunState::kCancelled
-                                           : storage::RunState::kSucceeded);
+          *experiment_id, report.failed > 0  ? storage::RunState::kFailed
+                          : report.cancelled ? storage::RunState::kCancelled
+                                             : storage::RunState::kSucceeded);
       !s.ok()) {
     return s;
   }

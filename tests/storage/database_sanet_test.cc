@@ -316,8 +316,8 @@ TEST(DatabaseSanetMigrationTest, VersionTwoFilesMigrateWithTheirData) {
   }
   auto db = OpenMigrated(path.path());
   ASSERT_NE(db, nullptr);
-  EXPECT_EQ(*db->SchemaVersion(), 3);
-  EXPECT_EQ(LatestSchemaVersion(), 3);
+  EXPECT_EQ(*db->SchemaVersion(), LatestSchemaVersion());
+  EXPECT_GE(LatestSchemaVersion(), 3);
   absl::StatusOr<RunRow> run = db->GetRun(foraging_run);
   ASSERT_TRUE(run.ok()) << run.status();
   EXPECT_EQ(run->state, RunState::kSucceeded);

@@ -176,6 +176,19 @@ class Database {
   // Returns the runs requeued (state QUEUED). Experiments keep their state.
   absl::StatusOr<std::vector<RunRow>> RequeueRunningRuns();
 
+  // Crash recovery with quarantine, in one transaction: each RUNNING run counts one more crash;
+  // a run whose count reaches quarantine_after becomes FAILED with an error saying so, the others
+  // are requeued as by RequeueRunningRuns. Both lose any partial output. quarantine_after <= 0:
+  // never quarantine.
+  struct RecoveredRuns {
+    std::vector<RunRow> requeued;     // state QUEUED
+    std::vector<RunRow> quarantined;  // state FAILED, error set
+  };
+  absl::StatusOr<RecoveredRuns> RecoverRunningRuns(int quarantine_after);
+
+  // QUEUED runs of the experiments submitted by `client` (NewExperiment::client).
+  absl::StatusOr<int64_t> CountQueuedRunsOfClient(const std::string& client);
+
   // Cancels an experiment in one transaction: its QUEUED and RUNNING runs become CANCELLED and,
   // unless it is terminal, the experiment becomes CANCELLED. Returns the counts by state before
   // the cancel. A terminal experiment is left as it is. NotFound for an unknown experiment.

@@ -37,6 +37,7 @@ struct NewExperiment {
   std::string spec_json{};                  // canonical JSON of the spec; must be valid JSON
   uint64_t seed = 0;                        // master seed
   std::optional<std::string> request_id{};  // client idempotency key, unique when set
+  std::string client{};                     // who submitted: the queue quota's key; may be empty
 };
 
 struct ExperimentRow {

@@ -7,11 +7,13 @@
 #pragma once
 
 #include <optional>
+#include <variant>
 #include <vector>
 
 #include "absl/status/statusor.h"
 #include "dolsim/engine/foraging_run.h"
 #include "dolsim/engine/run_control.h"
+#include "dolsim/engine/sanet_config.h"
 #include "dolsim/storage/database.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/storage/rows.h"
@@ -66,6 +68,17 @@ ExecutedRun ExecuteForagingRun(const dolsim::v1::ExperimentSpec& spec, const spe
 // REQUIRES, with spec.has_sanet().
 ExecutedRun ExecuteSanetRun(const dolsim::v1::ExperimentSpec& spec, const spec::RunPlan& plan,
                             const RunControl& control = {});
+
+// One run's engine config, computed from the spec (protobuf) before the run executes: the
+// execution itself then touches neither protobuf nor storage, so it can run in a forked process
+// (isolated_run.h).
+struct PreparedRun {
+  std::variant<foraging::ForagingRunConfig, sanet::SanetRunConfig> config;
+};
+// REQUIRES: as ExecuteRun.
+PreparedRun PrepareRun(const dolsim::v1::ExperimentSpec& spec, const spec::RunPlan& plan);
+// Runs a prepared run in the calling thread (same REQUIRES on the engine's thread set-up).
+ExecutedRun ExecutePrepared(const PreparedRun& prepared, const RunControl& control = {});
 
 // ExecuteForagingRun or ExecuteSanetRun by the spec's kind.
 ExecutedRun ExecuteRun(const dolsim::v1::ExperimentSpec& spec, const spec::RunPlan& plan,

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "dolsim/runner/isolated_run.h"
 #include "dolsim/storage/database.h"
 #include "dolsim/v1/spec.pb.h"
 
@@ -28,7 +29,8 @@ struct LocalRunOptions {
   std::optional<int> instances;           // replaces spec.instances (quick looks)
   std::function<void(const Progress&)> on_progress;  // called from the calling thread
   double progress_interval_s = 0.25;
-  const std::atomic<bool>* cancel = nullptr;         // stops the run between control cycles
+  const std::atomic<bool>* cancel = nullptr;         // stops the runs (within 20 ms: isolated_run.h)
+  RunIsolation isolation = RunIsolation::kProcess;   // each run in a child process (isolated_run.h)
 };
 
 struct LocalRunReport {
@@ -37,11 +39,14 @@ struct LocalRunReport {
   double wall_seconds = 0;
   double simulated_seconds = 0;
   bool cancelled = false;
+  int64_t failed = 0;        // runs that failed (an engine fault in their process); FAILED stored
+  std::string first_error;   // the first failed run's error
 };
 
 // REQUIRES: spec passed ValidateSpec. Stores the experiment and its expansion (one transaction),
 // runs every run, stores each run's outputs (one transaction per run) and marks the experiment
-// SUCCEEDED (or CANCELLED). db must be a migrated read-write connection.
+// SUCCEEDED (or CANCELLED, or FAILED when a run failed: that run is FAILED with its error and the
+// others still run). db must be a migrated read-write connection.
 absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::ExperimentSpec& spec,
                                                     storage::Database& db,
                                                     const LocalRunOptions& options);
