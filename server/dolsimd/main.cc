@@ -49,6 +49,9 @@ struct Flags {
   std::string http_listen = "127.0.0.1:8080";
   int workers = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   int64_t max_queued_runs = 1'000'000;
+  // Run safety (issue 10; server/service/README.md).
+  dolsim::service::JobManagerOptions run_safety;
+  std::string run_isolation = "process";
   std::string log_level = "info";
 };
 
@@ -59,7 +62,8 @@ std::string HostOf(const std::string& addr) {
 }
 
 int Serve(const Flags& flags, const sigset_t& stop_signals) {
-  dolsim::service::JobManagerOptions options;
+  dolsim::service::JobManagerOptions options = flags.run_safety;
+  dolsim::runner::ParseRunIsolation(flags.run_isolation, &options.isolation);  // checked by CLI11
   options.db_path = flags.db;
   options.workers = flags.workers;
   options.max_queued_runs = flags.max_queued_runs;
@@ -171,6 +175,36 @@ int main(int argc, char** argv) {
                  "at most this many queued runs; more is RESOURCE_EXHAUSTED")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--max-queued-runs-per-client", flags.run_safety.max_queued_runs_per_client,
+                 "at most this many queued runs per client (gRPC peer host); more is "
+                 "RESOURCE_EXHAUSTED; 0: no per-client quota")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--max-runs-per-experiment",
+                 flags.run_safety.cost_limits.max_runs_per_experiment,
+                 "a spec expanding into more runs is INVALID_ARGUMENT")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  app.add_option("--max-physics-steps-per-run",
+                 flags.run_safety.cost_limits.max_physics_steps_per_run,
+                 "a spec whose runs need more ODE steps each is INVALID_ARGUMENT")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  app.add_option("--max-events-per-run", flags.run_safety.cost_limits.max_events_per_run,
+                 "a SANET spec whose runs need more simulation events each (estimate) is "
+                 "INVALID_ARGUMENT")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  app.add_option("--run-isolation", flags.run_isolation,
+                 "process: each run in a supervised child process, an engine fault fails that run "
+                 "alone; thread: in the worker thread (an engine fault kills the server)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"process", "thread"}));
+  app.add_option("--quarantine-after-crashes", flags.run_safety.quarantine_after_crashes,
+                 "a run found RUNNING at this many start-ups is FAILED instead of requeued; 0: "
+                 "never")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1000));
   app.add_option("--log-level", flags.log_level, "trace, debug, info, warn, error, critical, off")
       ->capture_default_str();
   try {

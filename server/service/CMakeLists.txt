@@ -12,6 +12,6 @@ add_library(dolsim_service STATIC
 target_include_directories(dolsim_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                           PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(dolsim_service
-  PUBLIC dolsim_grpc_proto dolsim_storage absl::status absl::statusor
-  PRIVATE dolsim_runner dolsim_summary dolsim_spec dolsim_engine spdlog::spdlog absl::strings
+  PUBLIC dolsim_grpc_proto dolsim_storage dolsim_runner dolsim_spec absl::status absl::statusor
+  PRIVATE dolsim_summary dolsim_engine spdlog::spdlog absl::strings
           dolsim_warnings Threads::Threads)

@@ -26,11 +26,30 @@ absl::StatusOr<dolsim::v1::Experiment> ReadExperiment(JobManager& jobs, int64_t 
 }  // namespace
 
 absl::StatusOr<dolsim::v1::Experiment> SubmitExperiment(
-    JobManager& jobs, const dolsim::v1::SubmitExperimentRequest& request) {
+    JobManager& jobs, const dolsim::v1::SubmitExperimentRequest& request,
+    const std::string& client) {
   if (!request.has_spec()) return absl::InvalidArgumentError("spec: required");
-  absl::StatusOr<SubmitResult> submitted = jobs.Submit(request.spec(), request.request_id());
+  absl::StatusOr<SubmitResult> submitted =
+      jobs.Submit(request.spec(), request.request_id(), client);
   if (!submitted.ok()) return submitted.status();
   return ReadExperiment(jobs, submitted->experiment_id);
+}
+
+std::string ClientKeyFromPeer(std::string_view peer) {
+  const auto consume = [&peer](std::string_view prefix) {
+    if (peer.substr(0, prefix.size()) != prefix) return false;
+    peer.remove_prefix(prefix.size());
+    return true;
+  };
+  if (consume("unix:") || consume("unix-abstract:")) return "peer:unix";
+  if (consume("ipv4:") || consume("ipv6:")) {
+    const size_t colon = peer.rfind(':');
+    const size_t bracket = peer.rfind(']');
+    if (colon != std::string_view::npos && (bracket == std::string_view::npos || colon > bracket)) {
+      peer = peer.substr(0, colon);
+    }
+  }
+  return "peer:" + std::string(peer);
 }
 
 absl::StatusOr<dolsim::v1::Experiment> GetExperiment(

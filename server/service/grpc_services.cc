@@ -183,6 +183,24 @@ grpc::Status ToGrpcStatus(const absl::Status& status) {
   return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
 }
 
+// The quota key of a caller (experiments.h: ClientKeyFromPeer). The REST gateway calls through
+// the in-process channel, whose peer is not an address: there the HTTP client's address comes from
+// the gateway's x-forwarded-for metadata, trusted only on that channel (a network peer that sends
+// the header keeps its own address).
+namespace {
+std::string ClientKey(const grpc::ServerContext& context) {
+  const std::string peer = context.peer();
+  const bool in_process = peer.empty() || peer == "unknown" || peer.rfind("inproc", 0) == 0;
+  if (in_process) {
+    const auto& metadata = context.client_metadata();
+    if (auto it = metadata.find("x-forwarded-for"); it != metadata.end()) {
+      return "peer:" + std::string(it->second.data(), it->second.size());
+    }
+  }
+  return ClientKeyFromPeer(peer);
+}
+}  // namespace
+
 // --- ExperimentService ---
 
 ExperimentServiceImpl::ExperimentServiceImpl(JobManager& jobs)
@@ -196,7 +214,9 @@ grpc::Status ExperimentServiceImpl::SubmitExperiment(
     grpc::ServerContext* context, const dolsim::v1::SubmitExperimentRequest* request,
     dolsim::v1::Experiment* response) {
   return Respond("SubmitExperiment", context, response,
-                 [&] { return service::SubmitExperiment(jobs_, *request); });
+                 [&] {
+                   return service::SubmitExperiment(jobs_, *request, ClientKey(*context));
+                 });
 }
 
 grpc::Status ExperimentServiceImpl::GetExperiment(grpc::ServerContext* context,

@@ -24,6 +24,8 @@
 #include "absl/strings/str_cat.h"
 #include "dolsim/engine/foraging_run.h"
 #include "dolsim/runner/execute_run.h"
+#include "dolsim/runner/isolated_run.h"
+#include "dolsim/spec/cost.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/spec/spec_json.h"
 #include "dolsim/spec/validate.h"
@@ -253,6 +255,20 @@ struct JobManager::State {
                        ", at most ", options.max_queued_runs, " (--max-queued-runs)")));
       return;
     }
+    if (options.max_queued_runs_per_client > 0) {
+      absl::StatusOr<int64_t> mine = db->CountQueuedRunsOfClient(e.client);
+      if (!mine.ok()) {
+        cmd.reply.set_value(mine.status());
+        return;
+      }
+      if (*mine + n > options.max_queued_runs_per_client) {
+        cmd.reply.set_value(absl::ResourceExhaustedError(absl::StrCat(
+            "client '", e.client, "' has ", *mine, " runs queued, this experiment adds ", n,
+            ", at most ", options.max_queued_runs_per_client,
+            " per client (--max-queued-runs-per-client); wait for some to finish")));
+        return;
+      }
+    }
     absl::StatusOr<int64_t> id = db->CreateExperiment(e, cmd.rows);
     if (!id.ok()) {
       cmd.reply.set_value(id.status());
@@ -472,13 +488,13 @@ struct JobManager::State {
     while (std::shared_ptr<Job> job = work.Pop()) {
       RunDone done;
       done.job = job;
-      try {
-        const foraging::RunControl control{&job->cancel, &job->progress_s};
-        done.executed = runner::ExecuteRun(*job->spec, job->plan, control);
-      } catch (const std::exception& e) {
-        done.error = absl::StrCat("run failed: ", e.what());
-      } catch (...) {
-        done.error = "run failed: unknown exception";
+      const foraging::RunControl control{&job->cancel, &job->progress_s};
+      absl::StatusOr<runner::ExecutedRun> executed =
+          runner::ExecuteRunIsolated(*job->spec, job->plan, control, options.isolation);
+      if (executed.ok()) {
+        done.executed = *std::move(executed);
+      } else {
+        done.error = std::string(executed.status().message());
       }
       Post(std::move(done));
     }
@@ -505,11 +521,19 @@ absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Start(const JobManagerOp
   st.db = *std::move(db);
   if (absl::Status s = st.db->Migrate(); !s.ok()) return s;
 
-  // Recovery: runs a crash left RUNNING never stored their output; queue them again.
-  absl::StatusOr<std::vector<storage::RunRow>> requeued = st.db->RequeueRunningRuns();
-  if (!requeued.ok()) return requeued.status();
+  // Recovery: runs a crash left RUNNING never stored their output; queue them again, unless this
+  // is the quarantine_after_crashes-th time: then the run itself may be what kills the server.
+  absl::StatusOr<storage::Database::RecoveredRuns> recovered =
+      st.db->RecoverRunningRuns(options.quarantine_after_crashes);
+  if (!recovered.ok()) return recovered.status();
+  const std::vector<storage::RunRow>* requeued = &recovered->requeued;
   for (const storage::RunRow& r : *requeued) {
     LogRunState(r.experiment_id, r.id, RunState::kRunning, RunState::kQueued, "recovered");
+  }
+  for (const storage::RunRow& r : recovered->quarantined) {
+    spdlog::warn("event=run_quarantined experiment={} run={} error=\"{}\"", r.experiment_id, r.id,
+                 r.error);
+    LogRunState(r.experiment_id, r.id, RunState::kRunning, RunState::kFailed, "quarantined");
   }
   absl::StatusOr<std::vector<storage::ExperimentRow>> unfinished =
       st.db->ListUnfinishedExperiments();
@@ -550,8 +574,10 @@ void JobManager::Shutdown() {
 }
 
 absl::StatusOr<SubmitResult> JobManager::Submit(const dolsim::v1::ExperimentSpec& spec,
-                                                const std::string& request_id) {
+                                                const std::string& request_id,
+                                                const std::string& client) {
   if (absl::Status s = spec::ValidateSpec(spec); !s.ok()) return s;
+  if (absl::Status s = spec::CheckCost(spec, options_.cost_limits); !s.ok()) return s;
   if (request_id.size() > kMaxRequestIdBytes) {
     return absl::InvalidArgumentError(absl::StrCat("request_id: ", request_id.size(),
                                                    " bytes is too long; allowed at most ",
@@ -560,7 +586,7 @@ absl::StatusOr<SubmitResult> JobManager::Submit(const dolsim::v1::ExperimentSpec
   // Refuse a submission that cannot fit before expanding it (a resubmission with a request_id
   // may still be answered with its experiment, so the writer decides those).
   if (request_id.empty()) {
-    const int64_t runs = static_cast<int64_t>(spec::ExpandRuns(spec, 1).size()) * spec.instances();
+    const int64_t runs = spec::EstimateCost(spec).runs;
     const int64_t queued = state_->queued.load();
     if (queued + runs > options_.max_queued_runs) {
       return absl::ResourceExhaustedError(
@@ -571,6 +597,7 @@ absl::StatusOr<SubmitResult> JobManager::Submit(const dolsim::v1::ExperimentSpec
   SubmitCmd cmd;
   cmd.experiment = runner::MakeNewExperiment(spec);
   if (!request_id.empty()) cmd.experiment.request_id = request_id;
+  cmd.experiment.client = client;
   cmd.rows = runner::ToRunRows(spec::ExpandRuns(spec));
   std::future<absl::StatusOr<SubmitResult>> reply = cmd.reply.get_future();
   if (!state_->Post(std::move(cmd))) return absl::UnavailableError("the server is shutting down");

@@ -22,7 +22,7 @@ namespace {
 constexpr double kEventsPerTransmission = 3;
 
 std::string Number(double v) {
-  if (v == std::trunc(v) && std::abs(v) < 1e15) return absl::StrCat(static_cast<int64_t>(v));
+  if (v == std::trunc(v) && std::abs(v) < 1e9) return absl::StrCat(static_cast<int64_t>(v));
   char buf[32];
   const auto result = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 3);
   return std::string(buf, result.ptr);
@@ -63,28 +63,33 @@ dolsim::sanet::SanetRunConfig CostliestSanetConfig(const dolsim::v1::ExperimentS
   return ToSanetRunConfig(spec, plan);
 }
 
-// Kernel events of one SANET run, from its periodic sources. Every packet is taken to cross the
-// mote grid (mote_grid_n hops) and every task selection to start the costliest task, so the
-// estimate is an upper bound of the usual run rather than its mean.
+// Kernel events of one SANET run, from its periodic sources. A packet crosses half the mote grid
+// (ceil(mote_grid_n / 2) hops, the base being at the centre) at kEventsPerTransmission events a
+// hop. An idle agent selects a task every task_period_s with the initial, uniform probabilities
+// and is busy while its stream lasts (one chunk every stream_chunk_interval_s), so its cycle is
+// task_period_s plus the expected stream time. Measured on the thesis's scenario (12 robots,
+// 3600 s, Table 6.3 defaults): 1.53e6 events; this estimates 1.1e7, an upper side on purpose,
+// since the packet filter and the task learning only lower the real count.
 double SanetEvents(const dolsim::sanet::SanetRunConfig& c) {
   const double d = c.duration_s;
   const double motes = static_cast<double>(c.scenario.mote_grid_n) * c.scenario.mote_grid_n;
   const double robots = c.scenario.robots;
   const double agents = motes + robots;
-  const double hops = std::max(1, c.scenario.mote_grid_n);
+  const double hops = std::max(1, (c.scenario.mote_grid_n + 1) / 2);
   const double per_packet = kEventsPerTransmission * hops;
   const double hellos = motes / c.network.hello_period_mote_s +
                         robots / c.network.hello_period_robot_s +
                         1 / c.scenario.base_hello_period_s;
   const double chunk = std::max(1, c.app.stream_chunk_bytes);
-  const double costliest_task_packets =
-      std::max({1.0, std::ceil(c.app.sound_stream_bytes / chunk),
-                std::ceil(c.app.video_stream_bytes / chunk)});
-  // A task's packets (and their chunk timers) plus the selection event itself.
-  const double selections = agents / c.app.task_period_s;
-  const double tasks = selections * (1 + costliest_task_packets * (1 + per_packet));
-  // Help requests: each raised one is retried and answered through the network, and its robot
-  // sends keep-alives while it travels (bounded by the robots' keep-alive rate).
+  // Packets of T1 (one), T2 and T3 (streams of chunks) and T4 (a help exchange, one packet here).
+  const double packets[] = {1, std::ceil(c.app.sound_stream_bytes / chunk),
+                            std::ceil(c.app.video_stream_bytes / chunk), 1};
+  double expected_packets = 0;
+  for (double p : packets) expected_packets += p / std::size(packets);
+  const double cycle_s = c.app.task_period_s + expected_packets * c.app.stream_chunk_interval_s;
+  // Per agent and second: the selection, and each packet with its chunk timer and its hops.
+  const double tasks = agents * (1 + expected_packets * (1 + per_packet)) / cycle_s;
+  // Help requests: each raised one is retried and answered through the network.
   const double help = motes * c.scenario.help_density_per_s * (1 + c.app.m_retr) * 4 * per_packet;
   const double robot_timers = robots * (1 / c.robot.control_period_s + 1 / c.app.keepalive_period_s);
   const double physics = 1 / c.robot.physics_step_s;

@@ -287,6 +287,7 @@ struct ServerOptions {
   std::string db;  // required
   int workers = 2;
   std::optional<int64_t> max_queued_runs;
+  std::vector<std::string> extra_args;  // more flags, e.g. {"--max-queued-runs-per-client", "5"}
 };
 
 // One dolsimd process on 127.0.0.1, ports 0, started with Start(), stopped with Terminate()
@@ -316,6 +317,7 @@ class Dolsimd {
       args.push_back("--max-queued-runs");
       args.push_back(std::to_string(*o.max_queued_runs));
     }
+    args.insert(args.end(), o.extra_args.begin(), o.extra_args.end());
     pid_ = Spawn(DolsimdPath(), args, out_path_, err_path_, error);
     if (pid_ < 0) return false;
     static const std::regex kListening(

@@ -5,6 +5,8 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
+#include <string_view>
 
 #include "absl/status/statusor.h"
 #include "dolsim/service/job_manager.h"
@@ -17,8 +19,16 @@ inline constexpr int kMaxExperimentsPageSize = 1000;
 inline constexpr int kDefaultRunsPageSize = 100;
 inline constexpr int kMaxRunsPageSize = 10000;
 
+// `client`: the quota key (JobManager::Submit), from ClientKey over gRPC.
 absl::StatusOr<dolsim::v1::Experiment> SubmitExperiment(
-    JobManager& jobs, const dolsim::v1::SubmitExperimentRequest& request);
+    JobManager& jobs, const dolsim::v1::SubmitExperimentRequest& request,
+    const std::string& client = "");
+
+// The key of a gRPC caller's queue quota: "peer:<host>" from ServerContext::peer()
+// ("ipv4:127.0.0.1:53122" -> "peer:127.0.0.1", "ipv6:[::1]:4" -> "peer:[::1]", a Unix socket ->
+// "peer:unix"). The port is dropped, so that a client cannot get a fresh quota by reconnecting.
+// Authentication (a later session) replaces it with "principal:<name>" in this one place.
+std::string ClientKeyFromPeer(std::string_view peer);
 absl::StatusOr<dolsim::v1::Experiment> GetExperiment(
     JobManager& jobs, const dolsim::v1::GetExperimentRequest& request);
 absl::StatusOr<dolsim::v1::ListExperimentsResponse> ListExperiments(

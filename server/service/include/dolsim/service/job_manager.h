@@ -23,7 +23,9 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "dolsim/runner/isolated_run.h"
 #include "dolsim/service/reader_pool.h"
+#include "dolsim/spec/cost.h"
 #include "dolsim/v1/spec.pb.h"
 
 namespace dolsim::service {
@@ -44,6 +46,19 @@ struct JobManagerOptions {
   int busy_timeout_ms = 5000;
   // Idle read-only connections kept by readers(). Default: 8.
   size_t max_idle_readers = 8;
+  // Cost ceilings: a spec estimated above one is InvalidArgument naming the estimate and the
+  // ceiling, before anything is expanded or stored (spec/cost.h).
+  spec::CostLimits cost_limits{};
+  // At most this many QUEUED runs per client (SubmitExperiment's `client`): ResourceExhausted
+  // beyond, so one client cannot fill the queue for everyone. 0: no per-client quota. Default:
+  // 200 000.
+  int64_t max_queued_runs_per_client = 200'000;
+  // How runs execute: each in a supervised child process (an engine fault fails that run alone)
+  // or in the worker thread (runner/isolated_run.h). Default: process.
+  runner::RunIsolation isolation = runner::RunIsolation::kProcess;
+  // A run found RUNNING at this many start-ups (the process died while it ran, each time) is
+  // FAILED as quarantined instead of queued again; <= 0: always requeued. Default: 2.
+  int quarantine_after_crashes = 2;
 };
 
 struct SubmitResult {
@@ -73,12 +88,19 @@ class JobManager {
   // with that id exists, returns it if its canonical spec is the same, else AlreadyExists.
   // ResourceExhausted (nothing stored) when the queue would exceed max_queued_runs. Unavailable
   // after Shutdown(). Blocks until the writer has committed. Thread-safe.
+  //
+  // `client` keys the per-client queue quota and is stored with the experiment: the principal
+  // once authentication exists, until then the gRPC peer's host ("peer:127.0.0.1"; see
+  // server/service/README.md). InvalidArgument when the spec's cost estimate is above a ceiling;
+  // ResourceExhausted when the client's quota would be exceeded.
   absl::StatusOr<SubmitResult> Submit(const dolsim::v1::ExperimentSpec& spec,
-                                      const std::string& request_id);
+                                      const std::string& request_id,
+                                      const std::string& client = "");
 
   // Cancels an experiment: its QUEUED and RUNNING runs become CANCELLED and the experiment
-  // CANCELLED, in one transaction; running runs are stopped through their cancel flag (the
-  // engine polls it between control cycles). A terminal experiment is left as it is. NotFound
+  // CANCELLED, in one transaction; running runs are stopped through their cancel flag (their
+  // process is killed within 20 ms; in thread isolation the engine polls it every ~1000 physics
+  // steps or events). A terminal experiment is left as it is. NotFound
   // for an unknown id. Blocks until committed. Thread-safe.
   absl::Status Cancel(int64_t experiment_id);
 

@@ -19,9 +19,10 @@ struct CostLimits {
   // ODE world steps one run may take. Default 5e7: the longest allowed run (durationS 1e6) at the
   // default 20 ms step, 100 times the thesis's 10 000 s runs.
   double max_physics_steps_per_run = 5e7;
-  // SANET kernel events one run may take (estimate). Default 2e9, about 200 times the estimate of
-  // the thesis's 3600 s runs with 12 robots.
-  double max_events_per_run = 2e9;
+  // SANET kernel events one run may take (estimate). Default 5e9: about 450 times the estimate of
+  // the thesis's 3600 s runs with 12 robots (1.1e7; 1.5e6 measured), so that the longest allowed
+  // run (1e6 s) at the defaults passes.
+  double max_events_per_run = 5e9;
   // Runs one experiment may expand into. Default 100 000 (the thesis's largest sweep is 3 000).
   int64_t max_runs_per_experiment = 100'000;
 };
