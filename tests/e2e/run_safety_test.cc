@@ -306,5 +306,60 @@ TEST_F(OneWorkerTest, ARunRunningAtTwoCrashesIsQuarantined) {
       << runs[0].error();
 }
 
+// `dolsim sim` has the same protection: the crashing specs exit 2 with the field named and leave
+// no database; an engine abort fails its run alone (exit 1, the run FAILED, the others stored).
+TEST(SimRunSafetyTest, CrashingSpecsAreBadInputAndTouchNothing) {
+  TempDir dir;
+  const std::string spec = dir.File("spec.json");
+  const std::string db = dir.File("sim.db");
+  WriteFile(spec, ForagingSpec(R"("timing": {"controlStepS": 4})"));
+  const ProcessResult r = RunCli({"sim", spec, "--db", db, "--threads", "1"});
+  EXPECT_EQ(r.exit_code, kExitBadInput) << r.Describe();
+  EXPECT_NE(r.err.find("foraging.timing.controlStepS: 4 is out of range"), std::string::npos)
+      << r.err;
+  WriteFile(spec, ForagingSpec(R"("timing": {"physicsStepS": 1e-5})", 1, "[1]", 10000));
+  const ProcessResult cost = RunCli({"sim", spec, "--db", db, "--threads", "1"});
+  EXPECT_EQ(cost.exit_code, kExitBadInput) << cost.Describe();
+  EXPECT_NE(cost.err.find("physics steps per run"), std::string::npos) << cost.err;
+  // Its own ceilings can be raised (and lowered) like dolsimd's.
+  WriteFile(spec, ForagingSpec("", 3));
+  const ProcessResult runs =
+      RunCli({"sim", spec, "--db", db, "--threads", "1", "--max-runs-per-experiment", "2"});
+  EXPECT_EQ(runs.exit_code, kExitBadInput) << runs.Describe();
+  EXPECT_NE(runs.err.find("allowed at most 2 runs per experiment"), std::string::npos) << runs.err;
+  EXPECT_FALSE(fs::exists(db));
+}
+
+TEST(SimRunSafetyTest, AnEngineAbortFailsThatRunAlone) {
+  TempDir dir;
+  const std::string spec = dir.File("spec.json");
+  const std::string db = dir.File("sim.db");
+  WriteFile(spec, ForagingSpec("", 3, "[2]", 200));
+  setenv("DOLSIM_TEST_FAULT_RUN_INDEX", "2", 1);
+  const ProcessResult r = RunCli({"sim", spec, "--db", db, "--threads", "2"});
+  unsetenv("DOLSIM_TEST_FAULT_RUN_INDEX");
+  EXPECT_EQ(r.exit_code, 1) << r.Describe();
+  EXPECT_NE(r.err.find("1 of 3 runs failed"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("killed by signal 6 (Aborted)"), std::string::npos) << r.err;
+  sqlite3* handle = nullptr;
+  ASSERT_EQ(sqlite3_open_v2(db.c_str(), &handle, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+  sqlite3_stmt* st = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(handle, "SELECT run_index, state, error FROM runs ORDER BY run_index",
+                               -1, &st, nullptr),
+            SQLITE_OK);
+  std::vector<std::string> states;
+  while (sqlite3_step(st) == SQLITE_ROW) {
+    states.push_back(reinterpret_cast<const char*>(sqlite3_column_text(st, 1)));
+    if (sqlite3_column_int(st, 0) == 2) {
+      EXPECT_NE(std::string(reinterpret_cast<const char*>(sqlite3_column_text(st, 2)))
+                    .find("dMassCheck"),
+                std::string::npos);
+    }
+  }
+  sqlite3_finalize(st);
+  sqlite3_close(handle);
+  EXPECT_EQ(states, (std::vector<std::string>{"SUCCEEDED", "SUCCEEDED", "FAILED"}));
+}
+
 }  // namespace
 }  // namespace dolsim::e2e
