@@ -3,9 +3,9 @@
 //
 // The estimate is arithmetic on the spec: no run is expanded. Physics steps are ODE world steps of
 // one run (duration / physics step, both kinds). SANET events are the discrete-event kernel's events
-// of one run, estimated from its periodic sources (hellos, task selections with the costliest
+// of one run, estimated from its periodic sources (hellos, task selections with the expected
 // task's packets over the grid, help requests, robot physics and control, measurements); the model
-// and its calibration against measured runs are in docs/sanet-service.md.
+// and its calibration against a measured run are in cost.cc (SanetEvents).
 #pragma once
 
 #include <cstdint>
