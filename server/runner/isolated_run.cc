@@ -322,13 +322,21 @@ absl::StatusOr<ExecutedRun> ExecuteInProcess(const PreparedRun& prepared,
   if (control.progress_s != nullptr) control.progress_s->store(reached, std::memory_order_relaxed);
   if (killed) return CancelledRun(prepared, reached);
   if (WIFEXITED(status) && WEXITSTATUS(status) == 0) {
-    std::string bytes;
-    ExecutedRun run;
-    if (!ReadAll(out.fd, &bytes)) {
-      return absl::InternalError("run isolation: reading the run's output failed");
+    // Read in place (mmap of the memfd): the output is copied once, into the rows.
+    struct stat st {};
+    if (fstat(out.fd, &st) != 0 || st.st_size <= 0) {
+      return absl::InternalError("run isolation: the run's output is missing");
     }
-    Reader reader(bytes);
+    const size_t size = static_cast<size_t>(st.st_size);
+    void* bytes = mmap(nullptr, size, PROT_READ, MAP_PRIVATE, out.fd, 0);
+    if (bytes == MAP_FAILED) {
+      return absl::InternalError(
+          absl::StrCat("run isolation: mapping the run's output failed: ", std::strerror(errno)));
+    }
+    ExecutedRun run;
+    Reader reader(std::string_view(static_cast<const char*>(bytes), size));
     Transfer(reader, run);
+    munmap(bytes, size);
     if (!reader.ok()) return absl::InternalError("run isolation: the run's output is truncated");
     return run;
   }

@@ -4,6 +4,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
 #include "dolsim/spec/spec_json.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/spec/validate.h"
@@ -59,6 +64,27 @@ TEST(CostTest, TheThesisExperimentsPassTheDefaultCeilings) {
                   .ok());
   EXPECT_TRUE(
       CheckCost(Parse(R"({"instances": 1, "sanet": {"durationS": 1e6}})"), CostLimits{}).ok());
+}
+
+// The shipped experiments (the thesis's, which `dolsim reproduce` submits) pass the defaults.
+TEST(CostTest, EveryExamplePassesTheDefaultCeilings) {
+  const char* source = std::getenv("DOLSIM_SOURCE_DIR");
+  const std::filesystem::path dir =
+      source != nullptr && *source != '\0'
+          ? std::filesystem::path(source) / "examples"
+          : std::filesystem::path(__FILE__).parent_path().parent_path().parent_path() / "examples";
+  int checked = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    if (entry.path().extension() != ".json") continue;
+    std::ifstream in(entry.path());
+    std::stringstream text;
+    text << in.rdbuf();
+    const v1::ExperimentSpec spec = Parse(text.str());
+    const absl::Status s = CheckCost(spec, CostLimits{});
+    EXPECT_TRUE(s.ok()) << entry.path() << ": " << s;
+    ++checked;
+  }
+  EXPECT_GE(checked, 5);
 }
 
 TEST(CostTest, SanetEventsGrowWithThePeriodsAndAgents) {
