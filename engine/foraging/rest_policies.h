@@ -15,7 +15,7 @@ class VariableDeltaPolicy final : public RestPolicy {
  public:
   explicit VariableDeltaPolicy(const VariableDeltaParams& params);
   bool RestSecond(Rng& rng) override;  // one rng.Uniform() per call
-  void OnSuccess(double search_time_s) override;
+  void OnSuccess(double search_time_s, double trip_time_s) override;
   void OnFailure(double search_time_s) override;
   double Pl() const override { return pl_; }
   double MeanRestS() const override { return 1.0 / pl_; }
@@ -35,7 +35,7 @@ class FixedDeltaPolicy final : public RestPolicy {
  public:
   explicit FixedDeltaPolicy(const FixedDeltaParams& params);
   bool RestSecond(Rng& rng) override;  // one rng.Uniform() per call
-  void OnSuccess(double search_time_s) override;
+  void OnSuccess(double search_time_s, double trip_time_s) override;
   void OnFailure(double search_time_s) override;
   double Pl() const override { return pl_; }
   double MeanRestS() const override { return 1.0 / pl_; }
@@ -49,7 +49,7 @@ class FixedDeltaPolicy final : public RestPolicy {
 class AlwaysOutPolicy final : public RestPolicy {
  public:
   bool RestSecond(Rng& rng) override;
-  void OnSuccess(double) override {}
+  void OnSuccess(double, double) override {}
   void OnFailure(double) override {}
   double Pl() const override { return 1.0; }
   double MeanRestS() const override { return 1.0; }
@@ -62,7 +62,9 @@ class AlliancePolicy final : public RestPolicy {
   AlliancePolicy(const AllianceParams& params, double search_timeout_s);
   void OnEnterRest() override;
   bool RestSecond(Rng& rng) override;
-  void OnSuccess(double search_time_s) override { AddTrial(search_time_s); }
+  void OnSuccess(double search_time_s, double trip_time_s) override {
+    AddTrial(task_time_ == AllianceTaskTime::kTripTime ? trip_time_s : search_time_s);
+  }
   void OnFailure(double search_time_s) override { AddTrial(search_time_s); }
   double Pl() const override { return 1.0 / MeanRestS(); }
   // T_l: the rest implied by the current impatience, capped at T_max.
@@ -78,6 +80,7 @@ class AlliancePolicy final : public RestPolicy {
  private:
   void AddTrial(double search_time_s);
 
+  AllianceTaskTime task_time_;
   double theta_;
   double t_max_s_;
   double min_delay_s_;
@@ -102,7 +105,7 @@ class LiPolicy final : public RestPolicy {
   explicit LiPolicy(const LiParams& params);
   void OnEnterRest() override { rested_s_ = 0; }
   bool RestSecond(Rng& rng) override;
-  void OnSuccess(double search_time_s) override;
+  void OnSuccess(double search_time_s, double trip_time_s) override;
   void OnFailure(double search_time_s) override;
   double Pl() const override { return 1.0 / tl_s_; }
   double MeanRestS() const override { return tl_s_; }

@@ -17,7 +17,7 @@ VariableDeltaPolicy::VariableDeltaPolicy(const VariableDeltaParams& params)
 
 bool VariableDeltaPolicy::RestSecond(Rng& rng) { return rng.Uniform() < pl_; }
 
-void VariableDeltaPolicy::OnSuccess(double /*search_time_s*/) {
+void VariableDeltaPolicy::OnSuccess(double /*search_time_s*/, double /*trip_time_s*/) {
   ++succ_;
   fail_ = 0;
   pl_ = std::min(params_.p_max, pl_ + succ_ * params_.delta);
@@ -36,7 +36,7 @@ FixedDeltaPolicy::FixedDeltaPolicy(const FixedDeltaParams& params)
 
 bool FixedDeltaPolicy::RestSecond(Rng& rng) { return rng.Uniform() < pl_; }
 
-void FixedDeltaPolicy::OnSuccess(double /*search_time_s*/) {
+void FixedDeltaPolicy::OnSuccess(double /*search_time_s*/, double /*trip_time_s*/) {
   pl_ = std::min(params_.p_max, pl_ + params_.delta_plus);  // Alg. 1: min{1, P_l + Delta_P^+}
 }
 
@@ -62,7 +62,8 @@ constexpr double kMinDelayDenominatorS = 1.0;
 }  // namespace
 
 AlliancePolicy::AlliancePolicy(const AllianceParams& params, double search_timeout_s)
-    : theta_(params.theta),
+    : task_time_(params.task_time),
+      theta_(params.theta),
       t_max_s_(params.t_max_s),
       min_delay_s_(params.min_delay_s),
       // Sec. 5.4.1: max_delay is the search timeout; low = min_delay, high = max_delay.
@@ -166,7 +167,7 @@ void LiPolicy::RestrictMinus() {
   factor_minus_ = std::clamp(factor_minus_, params_.factor_minus_min, params_.factor_minus_max);
 }
 
-void LiPolicy::OnSuccess(double /*search_time_s*/) {
+void LiPolicy::OnSuccess(double /*search_time_s*/, double /*trip_time_s*/) {
   if (r_ == Outcome::kVoid) {
     repeat_ = false;
   } else if (r_ == Outcome::kSuccess) {

@@ -360,7 +360,8 @@ void ForagingSimulation::Control(int i) {
       ++a.retrieved;
       ++prey_retrieved_;
       a.last_success_s = time_s();
-      a.policy->OnSuccess(a.last_found_s);
+      a.policy->OnSuccess(a.last_found_s,
+                          static_cast<double>(tick_ - a.search_start_tick) * cfg_.control_step_s);
       RecordPl(i);
       Transition(i, RobotState::kRest);
       break;

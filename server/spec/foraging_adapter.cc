@@ -113,6 +113,9 @@ void ApplyPolicies(const dolsim::v1::PolicyOverrides& o, dolsim::foraging::Polic
   DOLSIM_APPLY(al, p.alliance, max_delay_s);
   DOLSIM_APPLY(al, p.alliance, low_s);
   DOLSIM_APPLY(al, p.alliance, high_s);
+  p.alliance.task_time = al.task_time() == dolsim::v1::TRIP_TIME
+                             ? dolsim::foraging::AllianceTaskTime::kTripTime
+                             : dolsim::foraging::AllianceTaskTime::kSearchTime;
 
   const auto& li = o.li();
   DOLSIM_APPLY(li, p.li, t_init_s);

@@ -293,6 +293,18 @@ TEST(ForagingAdapterTest, AppliesEveryOverride) {
   EXPECT_EQ(next, 25 + 10 + 4 + 5 + 7 + 19 + 2 + 2);
 }
 
+TEST(ForagingAdapterTest, AllianceTaskTime) {
+  const auto task_time = [](const char* overrides) {
+    const v1::ExperimentSpec spec = ValidSpec(std::string(R"({"instances": 1, "foraging": {
+        "robot": "MINDSBOT", "groupSizes": [2], "densities": [0.01], "policies": ["ALLIANCE"],
+        "durationS": 100, "policyOverrides": {"alliance": {)") + overrides + "}}}}");
+    return ToForagingRunConfig(spec, ExpandRuns(spec)[0]).policy.alliance.task_time;
+  };
+  EXPECT_EQ(task_time(""), fc::AllianceTaskTime::kSearchTime);  // Alg. 3, the default
+  EXPECT_EQ(task_time(R"("taskTime": "SEARCH_TIME")"), fc::AllianceTaskTime::kSearchTime);
+  EXPECT_EQ(task_time(R"("taskTime": "TRIP_TIME")"), fc::AllianceTaskTime::kTripTime);
+}
+
 TEST(ForagingAdapterTest, UnsetOverridesKeepTheModelDefaults) {
   const v1::ExperimentSpec spec = ValidSpec(R"({"instances": 1, "foraging": {
       "robot": "MINDSBOT", "groupSizes": [2], "densities": [0.01], "policies": ["VARIABLE_DELTA"],

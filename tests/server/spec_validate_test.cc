@@ -328,6 +328,16 @@ TEST(ValidateSpecTest, LiBoundsMustBeOrdered) {
   EXPECT_TRUE(ValidateSpec(Parse(SpecJson(li + R"({"tMinS": 2, "tInitS": 2}})"))).ok());
 }
 
+TEST(ValidateSpecTest, AllianceTaskTimeMustBeKnown) {
+  const std::string al = R"("policies": ["ALLIANCE"], )";
+  EXPECT_TRUE(ValidateSpec(Parse(SpecJson(
+                  al + R"("policyOverrides": {"alliance": {"taskTime": "TRIP_TIME"}})")))
+                  .ok());
+  EXPECT_EQ(Refusal(SpecJson(al + R"("policyOverrides": {"alliance": {"taskTime": 7}})")),
+            "foraging.policyOverrides.alliance.taskTime: 7 is not a AllianceTaskTime; allowed "
+            "SEARCH_TIME, TRIP_TIME");
+}
+
 TEST(ValidateSpecTest, AllianceDelaysUseTheRobotsSearchTimeout) {
   const std::string al = R"("policies": ["ALLIANCE"], )";
   // min_delay must not exceed max_delay, which defaults to T_L (71.2 s for the s-bot).

@@ -39,13 +39,13 @@ TEST(VariableDeltaTest, StartsAtPInit) {
 
 TEST(VariableDeltaTest, ConsecutiveSuccessesGrowTheIncrementUpToPMax) {
   VariableDeltaPolicy p(VariableDeltaParams{});
-  p.OnSuccess(10);
+  p.OnSuccess(10, 10);
   EXPECT_EQ(p.succ(), 1);
   EXPECT_NEAR(p.Pl(), 0.038, kEps);  // 0.033 + 1 * 0.005
-  p.OnSuccess(10);
+  p.OnSuccess(10, 10);
   EXPECT_EQ(p.succ(), 2);
   EXPECT_NEAR(p.Pl(), 0.048, kEps);  // 0.038 + 2 * 0.005
-  p.OnSuccess(10);
+  p.OnSuccess(10, 10);
   EXPECT_EQ(p.succ(), 3);
   EXPECT_NEAR(p.Pl(), 0.05, kEps);  // min(0.05, 0.048 + 3 * 0.005 = 0.063)
   EXPECT_NEAR(p.MeanRestS(), 20.0, 1e-9);  // 1 / 0.05
@@ -53,9 +53,9 @@ TEST(VariableDeltaTest, ConsecutiveSuccessesGrowTheIncrementUpToPMax) {
 
 TEST(VariableDeltaTest, FailureResetsSuccessesAndGrowsTheDecrementDownToPMin) {
   VariableDeltaPolicy p(VariableDeltaParams{});
-  p.OnSuccess(10);  // 0.038
-  p.OnSuccess(10);  // 0.048
-  p.OnSuccess(10);  // 0.05 (capped)
+  p.OnSuccess(10, 10);  // 0.038
+  p.OnSuccess(10, 10);  // 0.048
+  p.OnSuccess(10, 10);  // 0.05 (capped)
   p.OnFailure(71.2);
   EXPECT_EQ(p.succ(), 0);
   EXPECT_EQ(p.fail(), 1);
@@ -71,7 +71,7 @@ TEST(VariableDeltaTest, FailureResetsSuccessesAndGrowsTheDecrementDownToPMin) {
   EXPECT_NEAR(p.Pl(), 0.0015, kEps);  // stays at P_min
   EXPECT_NEAR(p.MeanRestS(), 1.0 / 0.0015, 1e-9);  // 667 s = ALLIANCE's T_max
   // A success resets the failure counter and restarts the increment at 1 * Delta.
-  p.OnSuccess(10);
+  p.OnSuccess(10, 10);
   EXPECT_EQ(p.succ(), 1);
   EXPECT_EQ(p.fail(), 0);
   EXPECT_NEAR(p.Pl(), 0.0065, kEps);  // 0.0015 + 1 * 0.005
@@ -81,7 +81,7 @@ TEST(VariableDeltaTest, AlternatingOutcomesUseSingleDeltas) {
   VariableDeltaPolicy p(VariableDeltaParams{});
   p.OnFailure(71.2);
   EXPECT_NEAR(p.Pl(), 0.028, kEps);  // 0.033 - 0.005
-  p.OnSuccess(10);
+  p.OnSuccess(10, 10);
   EXPECT_NEAR(p.Pl(), 0.033, kEps);  // 0.028 + 0.005
   p.OnFailure(71.2);
   EXPECT_NEAR(p.Pl(), 0.028, kEps);
@@ -96,11 +96,11 @@ TEST(VariableDeltaTest, CustomBounds) {
   params.p_max = 0.6;
   params.p_init = 0.3;
   VariableDeltaPolicy p(params);
-  p.OnSuccess(1);
+  p.OnSuccess(1, 1);
   EXPECT_NEAR(p.Pl(), 0.4, kEps);  // 0.3 + 0.1
-  p.OnSuccess(1);
+  p.OnSuccess(1, 1);
   EXPECT_NEAR(p.Pl(), 0.6, kEps);  // 0.4 + 0.2
-  p.OnSuccess(1);
+  p.OnSuccess(1, 1);
   EXPECT_NEAR(p.Pl(), 0.6, kEps);  // min(0.6, 0.9)
   p.OnFailure(1);
   EXPECT_NEAR(p.Pl(), 0.5, kEps);  // 0.6 - 0.1
@@ -142,9 +142,9 @@ TEST(FixedDeltaTest, FixedIncrementsAndBounds) {
   FixedDeltaPolicy p(FixedDeltaParams{});
   EXPECT_NEAR(p.Pl(), 0.0015, kEps);  // Alg. 1: P_l <- P_min
   EXPECT_FALSE(p.TimeBased());
-  p.OnSuccess(1);
+  p.OnSuccess(1, 1);
   EXPECT_NEAR(p.Pl(), 0.0065, kEps);  // 0.0015 + 0.005
-  p.OnSuccess(1);
+  p.OnSuccess(1, 1);
   EXPECT_NEAR(p.Pl(), 0.0115, kEps);  // 0.0065 + 0.005: the increment does not grow
   p.OnFailure(1);
   EXPECT_NEAR(p.Pl(), 0.0065, kEps);  // 0.0115 - 0.005
@@ -163,11 +163,11 @@ TEST(FixedDeltaTest, AsymmetricDeltasAndPMax) {
   params.p_max = 0.8;
   params.p_init = 0.2;
   FixedDeltaPolicy p(params);
-  p.OnSuccess(1);
+  p.OnSuccess(1, 1);
   EXPECT_NEAR(p.Pl(), 0.5, kEps);  // 0.2 + 0.3
-  p.OnSuccess(1);
+  p.OnSuccess(1, 1);
   EXPECT_NEAR(p.Pl(), 0.8, kEps);  // 0.5 + 0.3
-  p.OnSuccess(1);
+  p.OnSuccess(1, 1);
   EXPECT_NEAR(p.Pl(), 0.8, kEps);  // min(0.8, 1.1)
   p.OnFailure(1);
   EXPECT_NEAR(p.Pl(), 0.7, kEps);  // 0.8 - 0.1
@@ -192,7 +192,7 @@ TEST(AlwaysOutTest, LeavesAfterTheFirstSecondAndDrawsNothing) {
   for (int rest = 0; rest < 3; ++rest) {
     p.OnEnterRest();
     EXPECT_EQ(SecondsUntilLeave(p, rng), 1);
-    p.OnSuccess(5);
+    p.OnSuccess(5, 5);
     p.OnFailure(71.2);
   }
   EXPECT_TRUE(SameState(rng, reference));
@@ -235,7 +235,7 @@ TEST(AllianceTest, LaterRestsResetMotivationAndUseTaskTime) {
   Rng rng(1);
   p.OnEnterRest();
   ASSERT_EQ(SecondsUntilLeave(p, rng), 30);
-  p.OnSuccess(40);
+  p.OnSuccess(40, 40);
   // task_time = 40 (one trial, sd 0); delta_fast = 1 / (12 + (40 - 12) * 1) = 1 / 40.
   EXPECT_EQ(p.trials(), 1);
   EXPECT_NEAR(p.task_time_s(), 40.0, kEps);
@@ -250,9 +250,22 @@ TEST(AllianceTest, LaterRestsResetMotivationAndUseTaskTime) {
   EXPECT_EQ(SecondsUntilLeave(p, rng), 40);  // impatience unchanged without a new trial
 }
 
+TEST(AllianceTest, TaskTimeCanBeTheTripTime) {
+  AllianceParams params = MindSAlliance();
+  AlliancePolicy search(params, kMindSTimeout);
+  params.task_time = AllianceTaskTime::kTripTime;
+  AlliancePolicy trip(params, kMindSTimeout);
+  search.OnSuccess(40, 55);  // found after 40 s, deposited 55 s after leaving the nest
+  trip.OnSuccess(40, 55);
+  EXPECT_NEAR(search.task_time_s(), 40.0, 1e-9);
+  EXPECT_NEAR(trip.task_time_s(), 55.0, 1e-9);
+  trip.OnFailure(228);  // a failure contributes the timeout value either way
+  EXPECT_NEAR(trip.task_time_s(), 141.5 + 86.5 * std::sqrt(2.0), 1e-9);
+}
+
 TEST(AllianceTest, TaskTimeIsMeanPlusSampleSdOfAllTrials) {
   AlliancePolicy p(MindSAlliance(), kMindSTimeout);
-  p.OnSuccess(40);
+  p.OnSuccess(40, 40);
   p.OnFailure(228);  // a failure counts with the timeout value
   // mean = 134; sample sd = sqrt(((40-134)^2 + (228-134)^2) / 1) = 94 sqrt(2) = 132.936;
   // task_time = 266.936; denominator = 12 + (266.936 - 12) * 1 = 266.936.
@@ -260,7 +273,7 @@ TEST(AllianceTest, TaskTimeIsMeanPlusSampleSdOfAllTrials) {
   EXPECT_NEAR(p.task_time_s(), tt2, 1e-9);
   EXPECT_NEAR(p.impatience(), 1.0 / tt2, kEps);
   EXPECT_NEAR(p.MeanRestS(), tt2, 1e-9);
-  p.OnSuccess(100);
+  p.OnSuccess(100, 100);
   // mean = 368 / 3 = 122.667; sum of squares about the mean = 1600 + 51984 + 10000 - 368^2 / 3
   // = 18442.667; sd = sqrt(18442.667 / 2) = 96.028; task_time = 218.694.
   const double tt3 = 368.0 / 3 + std::sqrt((63584.0 - 368.0 * 368.0 / 3) / 2);
@@ -292,7 +305,7 @@ TEST(AllianceTest, RestIsCappedAtTMax) {
 
 TEST(AllianceTest, ShortTaskTimeClampsTheDelayToOneSecond) {
   AlliancePolicy p(MindSAlliance(), kMindSTimeout);
-  p.OnSuccess(0.5);  // 12 + (0.5 - 12) = 0.5 s -> clamped to 1 s
+  p.OnSuccess(0.5, 0.5);  // 12 + (0.5 - 12) = 0.5 s -> clamped to 1 s
   EXPECT_NEAR(p.impatience(), 1.0, kEps);
   EXPECT_NEAR(p.MeanRestS(), 1.0, kEps);
   p.OnEnterRest();
@@ -312,7 +325,7 @@ TEST(AllianceTest, ExplicitDelaysAndRange) {
   EXPECT_DOUBLE_EQ(p.max_delay_s(), 100.0);
   EXPECT_NEAR(p.motivation(), 1.74, kEps);       // 0.87 * 2
   EXPECT_NEAR(p.impatience(), 2.0 / 100, kEps);  // theta / max_delay
-  p.OnSuccess(30);
+  p.OnSuccess(30, 30);
   // scale_factor = (100 - 10) / (60 - 20) = 2.25; delta_fast = 2 / (10 + (30 - 20) * 2.25) = 2 / 32.5
   EXPECT_NEAR(p.impatience(), 2.0 / 32.5, kEps);
   EXPECT_NEAR(p.MeanRestS(), 32.5, 1e-9);  // theta / impatience
@@ -337,28 +350,28 @@ TEST(LiTest, Initialisation) {
 
 TEST(LiTest, ConsecutiveSuccessesEnlargeEverySecondRepeat) {
   LiPolicy p(LiParams{});
-  p.OnSuccess(10);  // r = void: repeat = false; T = 0.5 * (30 - 5) = 12.5
+  p.OnSuccess(10, 10);  // r = void: repeat = false; T = 0.5 * (30 - 5) = 12.5
   EXPECT_NEAR(p.tl_s(), 12.5, kEps);
   EXPECT_FALSE(p.repeat());
   EXPECT_EQ(p.last(), LiPolicy::Outcome::kSuccess);
-  p.OnSuccess(10);  // r = success, repeat false: no enlarge; repeat = true; T = 0.5 * 7.5
+  p.OnSuccess(10, 10);  // r = success, repeat false: no enlarge; repeat = true; T = 0.5 * 7.5
   EXPECT_NEAR(p.tl_s(), 3.75, kEps);
   EXPECT_TRUE(p.repeat());
   EXPECT_DOUBLE_EQ(p.offset_minus(), -5.0);
   EXPECT_DOUBLE_EQ(p.factor_minus(), 0.5);
-  p.OnSuccess(10);  // repeat: Delta- = 1.9 * -5 = -9.5; delta- = 0.5 + 0.3 * (0.5 - 1) = 0.35
+  p.OnSuccess(10, 10);  // repeat: Delta- = 1.9 * -5 = -9.5; delta- = 0.5 + 0.3 * (0.5 - 1) = 0.35
   EXPECT_NEAR(p.offset_minus(), -9.5, kEps);
   EXPECT_NEAR(p.factor_minus(), 0.35, kEps);
   EXPECT_FALSE(p.repeat());
   EXPECT_DOUBLE_EQ(p.tl_s(), 1.0);  // 0.35 * (3.75 - 9.5) = -2.01 -> T_min
-  p.OnSuccess(10);  // no enlarge; repeat = true
+  p.OnSuccess(10, 10);  // no enlarge; repeat = true
   EXPECT_NEAR(p.offset_minus(), -9.5, kEps);
   EXPECT_TRUE(p.repeat());
-  p.OnSuccess(10);  // Delta- = -18.05; delta- = 0.35 + 0.3 * (-0.65) = 0.155 -> 0.2
+  p.OnSuccess(10, 10);  // Delta- = -18.05; delta- = 0.35 + 0.3 * (-0.65) = 0.155 -> 0.2
   EXPECT_NEAR(p.offset_minus(), -18.05, 1e-9);
   EXPECT_DOUBLE_EQ(p.factor_minus(), 0.2);
-  p.OnSuccess(10);  // no enlarge
-  p.OnSuccess(10);  // Delta- = -34.295 -> -30; delta- = 0.2 + 0.3 * (-0.8) = -0.04 -> 0.2
+  p.OnSuccess(10, 10);  // no enlarge
+  p.OnSuccess(10, 10);  // Delta- = -34.295 -> -30; delta- = 0.2 + 0.3 * (-0.8) = -0.04 -> 0.2
   EXPECT_DOUBLE_EQ(p.offset_minus(), -30.0);
   EXPECT_DOUBLE_EQ(p.factor_minus(), 0.2);
   EXPECT_DOUBLE_EQ(p.tl_s(), 1.0);
@@ -424,7 +437,7 @@ TEST(LiTest, FiveConsecutiveUpdatesCrossTheRange) {
   // 0.2 * (15.47875 - 18.05) < 0 -> 1.
   const double expected_down[] = {331.0, 163.0, 53.725, 15.47875, 1.0};
   for (double expected : expected_down) {
-    down.OnSuccess(10);
+    down.OnSuccess(10, 10);
     EXPECT_NEAR(down.tl_s(), expected, 1e-9);
   }
 }
@@ -432,7 +445,7 @@ TEST(LiTest, FiveConsecutiveUpdatesCrossTheRange) {
 TEST(LiTest, DirectionSwitchUndoesTheLastUpdateAndShrinks) {
   LiPolicy p(LiParams{});
   p.OnFailure(228);  // T = 2.4 * 35 = 84
-  p.OnSuccess(10);
+  p.OnSuccess(10, 10);
   // Undo: 84 / 2.4 - 5 = 30. Shrink +: Delta+ = 5 / 2 = 2.5; delta+ = 2.4 - 0.5 * 1.4 = 1.7.
   // Then T = 0.5 * (30 - 5) = 12.5.
   EXPECT_NEAR(p.offset_plus(), 2.5, kEps);
@@ -447,7 +460,7 @@ TEST(LiTest, DirectionSwitchUndoesTheLastUpdateAndShrinks) {
   EXPECT_NEAR(p.factor_minus(), 0.75, kEps);
   EXPECT_NEAR(p.tl_s(), 55.25, 1e-9);
   EXPECT_EQ(p.last(), LiPolicy::Outcome::kFailure);
-  p.OnSuccess(10);
+  p.OnSuccess(10, 10);
   // Undo: 55.25 / 1.7 - 2.5 = 30. Delta+ = 1.25 -> 2 (bound); delta+ = 1.7 - 0.5 * 0.7 = 1.35.
   // Then T = 0.75 * (30 - 2.5) = 20.625.
   EXPECT_DOUBLE_EQ(p.offset_plus(), 2.0);
@@ -460,17 +473,17 @@ TEST(LiTest, DirectionSwitchUndoesTheLastUpdateAndShrinks) {
   EXPECT_NEAR(p.factor_minus(), 0.875, kEps);
   EXPECT_NEAR(p.tl_s(), 43.2, 1e-9);
   // Repeated shrinking: delta+ -> 1.35 - 0.5 * 0.35 = 1.175 -> 1.1 after two more switches.
-  p.OnSuccess(10);
+  p.OnSuccess(10, 10);
   EXPECT_NEAR(p.factor_plus(), 1.175, kEps);
   p.OnFailure(228);
-  p.OnSuccess(10);
+  p.OnSuccess(10, 10);
   EXPECT_DOUBLE_EQ(p.factor_plus(), 1.1);  // 1.175 - 0.5 * 0.175 = 1.0875 -> 1.1
 }
 
 TEST(LiTest, SwitchClearsRepeatSoTheNextSameOutcomeDoesNotEnlarge) {
   LiPolicy p(LiParams{});
-  p.OnSuccess(10);  // 12.5
-  p.OnSuccess(10);  // 3.75, repeat = true
+  p.OnSuccess(10, 10);  // 12.5
+  p.OnSuccess(10, 10);  // 3.75, repeat = true
   ASSERT_TRUE(p.repeat());
   p.OnFailure(228);
   // Undo: 3.75 / 0.5 + 5 = 12.5; Delta- = -2.5; delta- = 0.75; repeat = false;
@@ -485,9 +498,9 @@ TEST(LiTest, SwitchClearsRepeatSoTheNextSameOutcomeDoesNotEnlarge) {
 
 TEST(LiTest, UndoAfterAClampedUpdateIsNotExact) {
   LiPolicy p(LiParams{});
-  p.OnSuccess(10);  // 12.5
-  p.OnSuccess(10);  // 3.75
-  p.OnSuccess(10);  // Delta- = -9.5, delta- = 0.35; 0.35 * (3.75 - 9.5) < 0 -> 1
+  p.OnSuccess(10, 10);  // 12.5
+  p.OnSuccess(10, 10);  // 3.75
+  p.OnSuccess(10, 10);  // Delta- = -9.5, delta- = 0.35; 0.35 * (3.75 - 9.5) < 0 -> 1
   ASSERT_DOUBLE_EQ(p.tl_s(), 1.0);
   p.OnFailure(228);
   // Undo from the clamped value: 1 / 0.35 + 9.5 = 12.357; Delta- = -4.75;
@@ -499,7 +512,7 @@ TEST(LiTest, UndoAfterAClampedUpdateIsNotExact) {
 
 TEST(LiTest, RestLastsCeilTl) {
   LiPolicy p(LiParams{});
-  p.OnSuccess(10);  // T_l = 12.5
+  p.OnSuccess(10, 10);  // T_l = 12.5
   Rng rng(1);
   p.OnEnterRest();
   EXPECT_EQ(SecondsUntilLeave(p, rng), 13);

@@ -101,8 +101,17 @@ struct FixedDeltaParams {
   double p_max = 1.0;
   double p_init = 0.0015;
 };
+// What a successful trial contributes to ALLIANCE's task_time (a failure always contributes the
+// search timeout, Sec. 5.4.1). Alg. 3 says "average searching time"; the text of Sec. 5.4.1 says
+// "the average time to retrieve a prey", and Eq. 5.4 measures task_time from low = min_delay,
+// the time "to exit the nest, to grab a prey and to retrieve it" (docs/fidelity.md).
+enum class AllianceTaskTime : uint8_t {
+  kSearchTime,  // leaving the nest -> gripping (Alg. 3)
+  kTripTime,    // leaving the nest -> the deposit in the nest (Sec. 5.4.1's text, Eq. 5.4's low)
+};
 // Alg. 3 (ALLIANCE ported to prey retrieval, Sec. 5.4.1).
 struct AllianceParams {
+  AllianceTaskTime task_time = AllianceTaskTime::kSearchTime;
   double theta = 1.0;
   double m0_fraction = 0.87;    // m(0) = 0.87 theta
   double t_max_s = 667.0;       // = 1 / P_min

@@ -5,9 +5,11 @@
 // Protocol, driven by the controller once per robot:
 //   OnEnterRest()            the robot enters the nest to rest (after Deposit or GiveUp, and at t=0)
 //   RestSecond(rng) -> bool  called once per whole second of rest; true = leave now (Rest->Search)
-//   OnSuccess(search_time_s) Deposit -> Rest (a prey was retrieved)
+//   OnSuccess(search_time_s, trip_time_s)  Deposit -> Rest (a prey was retrieved)
 //   OnFailure(search_time_s) Search -> GiveUp (the search timeout expired); search_time_s = T_L
-// search_time_s is the time spent in Search on that trip (ALLIANCE's task time, Sec. 5.4.1).
+// search_time_s is the time spent in Search on that trip; trip_time_s the time from leaving the
+// nest to the deposit (search, grip, pull home, LeavePrey). ALLIANCE's task time is one of them
+// (AllianceParams::task_time, Sec. 5.4.1).
 #pragma once
 
 #include <memory>
@@ -22,7 +24,7 @@ class RestPolicy {
   virtual ~RestPolicy() = default;
   virtual void OnEnterRest() {}
   virtual bool RestSecond(Rng& rng) = 0;
-  virtual void OnSuccess(double search_time_s) = 0;
+  virtual void OnSuccess(double search_time_s, double trip_time_s) = 0;
   virtual void OnFailure(double search_time_s) = 0;
   // P_l: the probability to leave the nest per second. Time-based rules report 1 / T_l.
   virtual double Pl() const = 0;
