@@ -281,6 +281,9 @@ TEST(ValidateSpecTest, EveryOverrideFieldIsRangeChecked) {
         case google::protobuf::FieldDescriptor::CPPTYPE_INT32:
           r.SetInt32(m, &field, std::numeric_limits<int32_t>::min());
           break;
+        case google::protobuf::FieldDescriptor::CPPTYPE_ENUM:
+          r.SetEnumValue(m, &field, 99);  // not a value of the enum
+          break;
         case google::protobuf::FieldDescriptor::CPPTYPE_BOOL:
           continue;  // any value is allowed
         default:
@@ -293,7 +296,7 @@ TEST(ValidateSpecTest, EveryOverrideFieldIsRangeChecked) {
       ++checked;
     }
   }
-  EXPECT_EQ(checked, 4 + 5 + 7 + 19 + 25 + 10 + 2 + 3);
+  EXPECT_EQ(checked, 4 + 5 + 8 + 19 + 25 + 10 + 2 + 3);
 }
 
 TEST(ValidateSpecTest, ProbabilityBoundsMustBeOrdered) {
