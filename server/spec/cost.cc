@@ -133,7 +133,7 @@ absl::Status CheckCost(const dolsim::v1::ExperimentSpec& spec, const CostLimits&
                                   spec.instances(), " instances of ", e.runs / spec.instances(),
                                   " factor cells); allowed at most ",
                                   limits.max_runs_per_experiment,
-                                  " runs per experiment (max_runs_per_experiment)"));
+                                  " runs per experiment (--max-runs-per-experiment)"));
   }
   if (e.physics_steps_per_run > limits.max_physics_steps_per_run) {
     if (spec.has_sanet()) {
@@ -142,7 +142,7 @@ absl::Status CheckCost(const dolsim::v1::ExperimentSpec& spec, const CostLimits&
           "sanet.robot.physicsStepS: ", Number(c.robot.physics_step_s), " gives ",
           Number(e.physics_steps_per_run), " physics steps per run (durationS ",
           Number(c.duration_s), " / physicsStepS); allowed at most ",
-          Number(limits.max_physics_steps_per_run), " (max_physics_steps_per_run)"));
+          Number(limits.max_physics_steps_per_run), " (--max-physics-steps-per-run)"));
     } else {
       const dolsim::v1::ForagingSpec& f = spec.foraging();
       errors.push_back(absl::StrCat(
@@ -150,7 +150,7 @@ absl::Status CheckCost(const dolsim::v1::ExperimentSpec& spec, const CostLimits&
           f.timing().has_physics_step_s() ? "" : " (default)", " gives ",
           Number(e.physics_steps_per_run), " physics steps per run (durationS ",
           Number(f.duration_s()), " / physicsStepS); allowed at most ",
-          Number(limits.max_physics_steps_per_run), " (max_physics_steps_per_run)"));
+          Number(limits.max_physics_steps_per_run), " (--max-physics-steps-per-run)"));
     }
   }
   if (e.events_per_run > limits.max_events_per_run) {
@@ -158,7 +158,7 @@ absl::Status CheckCost(const dolsim::v1::ExperimentSpec& spec, const CostLimits&
         "sanet: the estimated cost is ", Number(e.events_per_run),
         " simulation events per run (from durationS and the periods of hellos, task selections, "
         "streams, help requests, robot control and physics); allowed at most ",
-        Number(limits.max_events_per_run), " (max_events_per_run)"));
+        Number(limits.max_events_per_run), " (--max-events-per-run)"));
   }
   if (errors.empty()) return absl::OkStatus();
   return absl::InvalidArgumentError(absl::StrJoin(errors, "; "));

@@ -110,13 +110,13 @@ TEST(CostTest, EachCeilingNamesTheEstimateAndTheCeiling) {
   EXPECT_EQ(runs.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(runs.message(),
             "instances: the spec expands into 104 runs (13 instances of 8 factor cells); allowed "
-            "at most 100 runs per experiment (max_runs_per_experiment)");
+            "at most 100 runs per experiment (--max-runs-per-experiment)");
   const absl::Status steps =
       CheckCost(Parse(Foraging(R"("timing": {"physicsStepS": 1e-5})")), CostLimits{});
   EXPECT_EQ(steps.message(),
             "foraging.timing.physicsStepS: 1e-05 gives 1e+09 physics steps per run "
             "(durationS 10000 / physicsStepS); allowed at most 50000000 "
-            "(max_physics_steps_per_run)");
+            "(--max-physics-steps-per-run)");
   const absl::Status default_step = CheckCost(Parse(Foraging("")), {.max_physics_steps_per_run = 1e5});
   EXPECT_THAT(default_step.message(),
               HasSubstr("foraging.timing.physicsStepS: 0.02 (default) gives 500000 physics"));
@@ -130,7 +130,7 @@ TEST(CostTest, EachCeilingNamesTheEstimateAndTheCeiling) {
                                         CostLimits{});
   EXPECT_THAT(events.message(), HasSubstr("sanet: the estimated cost is "));
   EXPECT_THAT(events.message(), HasSubstr("simulation events per run"));
-  EXPECT_THAT(events.message(), HasSubstr("allowed at most 5e+09 (max_events_per_run)"));
+  EXPECT_THAT(events.message(), HasSubstr("allowed at most 5e+09 (--max-events-per-run)"));
 }
 
 }  // namespace

@@ -39,7 +39,7 @@ CostEstimate EstimateCost(const dolsim::v1::ExperimentSpec& spec);
 // OK, or InvalidArgument naming each estimate that is above its ceiling, with the fields it comes
 // from and the ceiling, e.g.
 //   foraging.timing.physicsStepS: 1e-05 gives 1e+09 physics steps per run (durationS 10000 /
-//   physicsStepS 1e-05); allowed at most 5e+07 (max_physics_steps_per_run)
+//   physicsStepS 1e-05); allowed at most 5e+07 (--max-physics-steps-per-run)
 // REQUIRES: ValidateSpec(spec).ok().
 absl::Status CheckCost(const dolsim::v1::ExperimentSpec& spec, const CostLimits& limits);
 
