@@ -714,12 +714,13 @@ void SanetSimulation::SendHello(int node) {
 // Sec. 6.6.1: the probabilistic rejection of others' packets.
 bool SanetSimulation::FilterAccepts(int node, const Packet& pkt) {
   const FilterConfig& f = cfg_.filter;
+  if (!f.enabled || node >= agents_ || pkt.flood || pkt.mac_dest < 0 || pkt.task < 0) return true;
+  FilterEntry& e = filters_[(static_cast<size_t>(node) * kNumTasks + pkt.task) * nodes_ + pkt.dest];
   // Exemptions: broadcast; not the first packet of a stream; T4; source beyond D hops.
-  if (!f.enabled || node >= agents_ || pkt.flood || pkt.mac_dest < 0 || !pkt.first_of_stream ||
-      pkt.task == kHelpClass || pkt.hops > f.hop_threshold) {
+  if (!pkt.first_of_stream || pkt.task == kHelpClass || pkt.hops > f.hop_threshold) {
+    if (f.remember_every_packet) e.last_seen = kernel_.now();
     return true;
   }
-  FilterEntry& e = filters_[(static_cast<size_t>(node) * kNumTasks + pkt.task) * nodes_ + pkt.dest];
   const bool first = e.last_seen < 0;
   const double dt = first ? 0.0 : ToSeconds(kernel_.now() - e.last_seen);
   const double p_route = FilterRouteProbability(f, e.q, first, pkt.hops, dt);
@@ -1396,6 +1397,11 @@ void SanetSimulation::SetNodeEnabled(int node, bool enabled) { enabled_[node] = 
 
 double SanetSimulation::filter_q(int node, int task, int dest) const {
   return filters_[(static_cast<size_t>(node) * kNumTasks + task) * nodes_ + dest].q;
+}
+
+double SanetSimulation::filter_last_seen_s(int node, int task, int dest) const {
+  const SimTime t = filters_[(static_cast<size_t>(node) * kNumTasks + task) * nodes_ + dest].last_seen;
+  return t < 0 ? -1.0 : ToSeconds(t);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -93,6 +93,8 @@ class SanetSimulation {
   double tau(int agent, int task) const { return agents_state_[agent].tau[task]; }
   std::array<double, kNumTasks> TaskProbabilities(int agent) const;  // Eq. 6.1
   double filter_q(int node, int task, int dest) const;
+  // When the filter last remembered a packet of (class, destination); negative if never.
+  double filter_last_seen_s(int node, int task, int dest) const;
   const RouteTuple& route(int node, int task, int dest, int next) const {
     return routes_[RouteIndex(node, task, dest, next)];
   }

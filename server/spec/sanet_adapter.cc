@@ -82,6 +82,7 @@ void ApplyNetwork(const dolsim::v1::SanetNetwork& o, dolsim::sanet::NetworkConfi
   DOLSIM_APPLY(o, c, max_hops);
   DOLSIM_APPLY(o, c, control_packet_bytes);
   DOLSIM_APPLY(o, c, route_info_bytes);
+  DOLSIM_APPLY(o, c, hello_on_base_learned);
 }
 
 void ApplyFilter(const dolsim::v1::SanetFilter& o, dolsim::sanet::FilterConfig& c) {
@@ -92,6 +93,7 @@ void ApplyFilter(const dolsim::v1::SanetFilter& o, dolsim::sanet::FilterConfig& 
   DOLSIM_APPLY(o, c, delta_q);
   DOLSIM_APPLY(o, c, gamma1_per_s);
   DOLSIM_APPLY(o, c, hop_threshold);
+  DOLSIM_APPLY(o, c, remember_every_packet);
 }
 
 void ApplyApp(const dolsim::v1::SanetApp& o, dolsim::sanet::AppConfig& c) {
@@ -115,6 +117,7 @@ void ApplyApp(const dolsim::v1::SanetApp& o, dolsim::sanet::AppConfig& c) {
   DOLSIM_APPLY(o, c, rd_reach_m);
   DOLSIM_APPLY(o, c, keepalive_period_s);
   DOLSIM_APPLY(o, c, help_dest_exponent);
+  DOLSIM_APPLY(o, c, help_buffer_lifetime_s);
 }
 
 void ApplyRobot(const dolsim::v1::SanetRobot& o, dolsim::sanet::RobotConfig& c) {

@@ -671,7 +671,8 @@ constexpr FieldRange kSanetAppRanges[] = {
     {"rd_appr_m", kSanetDistance},
     {"rd_reach_m", kSanetDistance},
     {"keepalive_period_s", kSanetTime},
-    {"help_dest_exponent", Range::Closed(-10, 10)}};
+    {"help_dest_exponent", Range::Closed(-10, 10)},
+    {"help_buffer_lifetime_s", kSanetTime}};
 // Physical minimums as for the prey-retrieval robots (ODE's dMassCheck refuses a zero or denormal
 // mass): 1 cm, 10 g for the body, 1 g for a wheel.
 constexpr FieldRange kSanetRobotRanges[] = {

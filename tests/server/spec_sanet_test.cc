@@ -187,14 +187,15 @@ TEST(SanetAdapterTest, DefaultsAndEveryOverrideReachTheEngineConfig) {
                   "discoveryRetries": 2, "proactiveEveryPackets": 6, "proactiveBroadcastP": 0.2,
                   "helloPeriodRobotS": 25, "helloPeriodMoteS": 100, "helloTimeoutMobileS": 150,
                   "helloTimeoutStaticS": 500, "maxHops": 20, "controlPacketBytes": 40,
-                  "routeInfoBytes": 6},
+                  "routeInfoBytes": 6, "helloOnBaseLearned": false},
       "filter": {"enabled": false, "qMin": 0.02, "qMax": 0.9, "qInit": 0.8, "deltaQ": 0.03,
-                 "gamma1PerS": 0.02, "hopThreshold": 3},
+                 "gamma1PerS": 0.02, "hopThreshold": 3, "rememberEveryPacket": true},
       "app": {"betaTask": 2, "tauMin": 0.2, "tauMax": 9, "deltaTau": 0.4, "tauInit": 2,
               "taskPeriodS": 5, "temperaturePacketBytes": 32, "soundStreamBytes": 30000,
               "videoStreamBytes": 300000, "streamChunkBytes": 500, "streamChunkIntervalS": 0.1,
               "mtReqS": 20, "mRetr": 2, "rtReqS": 25, "rRetr": 4, "rtTravS": 200,
-              "rdApprM": 8, "rdReachM": 3, "keepalivePeriodS": 5, "helpDestExponent": -1},
+              "rdApprM": 8, "rdReachM": 3, "keepalivePeriodS": 5, "helpDestExponent": -1,
+              "helpBufferLifetimeS": 90},
       "robot": {"maxSpeedMps": 0.5, "bodyRadiusM": 0.25, "bodyHeightM": 0.4, "bodyMassKg": 4,
                 "wheelRadiusM": 0.05, "wheelMassKg": 0.3, "wheelMuRolling": 0.9,
                 "wheelMuLateral": 0.03, "motorMaxTorqueNm": 3, "physicsStepS": 0.02,
@@ -249,6 +250,7 @@ TEST(SanetAdapterTest, DefaultsAndEveryOverrideReachTheEngineConfig) {
   EXPECT_EQ(c.network.max_hops, 20);
   EXPECT_EQ(c.network.control_packet_bytes, 40);
   EXPECT_EQ(c.network.route_info_bytes, 6);
+  EXPECT_FALSE(c.network.hello_on_base_learned);
   EXPECT_FALSE(c.filter.enabled);
   EXPECT_EQ(c.filter.q_min, 0.02);
   EXPECT_EQ(c.filter.q_max, 0.9);
@@ -256,6 +258,7 @@ TEST(SanetAdapterTest, DefaultsAndEveryOverrideReachTheEngineConfig) {
   EXPECT_EQ(c.filter.delta_q, 0.03);
   EXPECT_EQ(c.filter.gamma1_per_s, 0.02);
   EXPECT_EQ(c.filter.hop_threshold, 3);
+  EXPECT_TRUE(c.filter.remember_every_packet);
   EXPECT_EQ(c.app.beta_task, 2);
   EXPECT_EQ(c.app.tau_min, 0.2);
   EXPECT_EQ(c.app.tau_max, 9);
@@ -276,6 +279,7 @@ TEST(SanetAdapterTest, DefaultsAndEveryOverrideReachTheEngineConfig) {
   EXPECT_EQ(c.app.rd_reach_m, 3);
   EXPECT_EQ(c.app.keepalive_period_s, 5);
   EXPECT_EQ(c.app.help_dest_exponent, -1);
+  EXPECT_EQ(c.app.help_buffer_lifetime_s, 90);
   EXPECT_EQ(c.robot.max_speed_mps, 0.5);
   EXPECT_EQ(c.robot.body_radius_m, 0.25);
   EXPECT_EQ(c.robot.body_height_m, 0.4);

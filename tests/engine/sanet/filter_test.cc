@@ -96,5 +96,36 @@ TEST_F(FilterSimTest, ExemptionsAreNotFiltered) {
   EXPECT_GE(sim2.counters(PacketType::kVideo).delivered_to_base, 390);
 }
 
+// Which packets set "the last packet received of a given type and for a given destination"
+// whose age is dt (FilterConfig::remember_every_packet). M0 -> M1 -> M2 -> base with D = 1: at M2,
+// M1's packets (h = 1) are filter candidates and M0's (h = 2 > D) are exempt.
+TEST_F(FilterSimTest, RememberEveryPacketCountsExemptPacketsForDt) {
+  for (const bool every : {false, true}) {
+    SCOPED_TRACE(every ? "every packet" : "candidates only");
+    SanetRunConfig c;
+    c.scenario.robots = 0;
+    c.filter.hop_threshold = 1;
+    c.filter.remember_every_packet = every;
+    SanetSimulation sim(c, Line(3));
+    const int base = sim.base();
+    sim.SendProbe(1, base, 0);  // candidate at M2, first of its class: routed, remembered
+    sim.RunUntil(1.0);
+    const double first = sim.filter_last_seen_s(2, 0, base);
+    ASSERT_GE(first, 0.0);
+    ASSERT_LT(first, 1.0);
+    sim.RunUntil(100.0);
+    sim.SendProbe(0, base, 0);  // exempt at M2 (h = 2 > D)
+    sim.RunUntil(101.0);
+    ASSERT_EQ(sim.delivered_from(0), 1);
+    if (every) {
+      EXPECT_GE(sim.filter_last_seen_s(2, 0, base), 100.0);
+    } else {
+      EXPECT_EQ(sim.filter_last_seen_s(2, 0, base), first);
+    }
+    // Exempt packets never change Q or M2's tau.
+    EXPECT_DOUBLE_EQ(sim.filter_q(2, 0, base), 1.0);
+  }
+}
+
 }  // namespace
 }  // namespace dolsim::sanet

@@ -101,6 +101,10 @@ struct FilterConfig {
   double delta_q = 0.02;
   double gamma1_per_s = 0.01;  // gamma in alpha_2 = 1 - exp(-gamma * dt) (Table 6.3: gamma_2)
   int32_t hop_threshold = 2;   // D
+  // choice: which packets set "the last packet received of a given type and for a given
+  // destination" whose age is dt. false: only the packets the filter decides on (first packets of
+  // sources within D hops); true: every data packet the node relays, exempt ones included.
+  bool remember_every_packet = false;
 };
 
 // Application layer (Sec. 6.3, 6.6.2; Table 6.3b).
