@@ -9,6 +9,7 @@ endif()
 
 add_library(dolsim_rest STATIC
   generic_call.cc
+  http_front.cc
   http_status.cc
   path_template.cc
   request_binder.cc
@@ -18,4 +19,4 @@ target_include_directories(dolsim_rest PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/includ
                                        PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dolsim_rest
   PUBLIC gRPC::grpc++ absl::statusor
-  PRIVATE dolsim_grpc_proto PkgConfig::HTTPLIB absl::status absl::strings dolsim_warnings)
+  PRIVATE dolsim_grpc_proto dolsim_spec PkgConfig::HTTPLIB absl::status absl::strings dolsim_warnings)

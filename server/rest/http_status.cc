@@ -3,6 +3,7 @@
 #include <cstdio>
 
 #include "absl/strings/str_cat.h"
+#include "google/protobuf/stubs/common.h"
 
 namespace dolsim::rest {
 
@@ -50,6 +51,24 @@ const char* StatusCodeName(grpc::StatusCode code) {
 }
 
 std::string JsonQuote(std::string_view text) {
+  // Bytes that are not UTF-8 (a message echoing a client's raw value) become U+FFFD, so that the
+  // document stays valid JSON.
+  std::string valid;
+  if (!google::protobuf::internal::IsStructurallyValidUTF8(text.data(),
+                                                           static_cast<int>(text.size()))) {
+    std::string_view rest = text;
+    while (!rest.empty()) {
+      const int ok = google::protobuf::internal::UTF8SpnStructurallyValid(
+          google::protobuf::StringPiece(rest.data(), rest.size()));
+      valid.append(rest.data(), static_cast<size_t>(ok));
+      rest.remove_prefix(static_cast<size_t>(ok));
+      if (!rest.empty()) {
+        valid += "\xEF\xBF\xBD";
+        rest.remove_prefix(1);
+      }
+    }
+    text = valid;
+  }
   std::string out = "\"";
   for (char c : text) {
     switch (c) {

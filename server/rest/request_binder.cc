@@ -12,7 +12,9 @@
 #include "absl/strings/escaping.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "dolsim/spec/strict_json.h"
 #include "google/protobuf/descriptor.h"
+#include "google/protobuf/stubs/common.h"
 #include "google/protobuf/util/json_util.h"
 
 namespace dolsim::rest {
@@ -170,6 +172,14 @@ absl::Status SetScalar(Message* m, const FieldDescriptor* f, std::string_view te
     }
     case FieldDescriptor::CPPTYPE_STRING: {
       std::string v(text);
+      // A string field holds UTF-8 (protobuf refuses to parse it otherwise, which the server
+      // would answer with INTERNAL): say which parameter is wrong instead.
+      if (f->type() == FieldDescriptor::TYPE_STRING &&
+          !google::protobuf::internal::IsStructurallyValidUTF8(v.data(),
+                                                               static_cast<int>(v.size()))) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(where, ": not valid UTF-8 (percent-decoded)"));
+      }
       if (f->type() == FieldDescriptor::TYPE_BYTES) {  // base64, standard or URL-safe
         std::string decoded;
         if (!absl::Base64Unescape(v, &decoded) && !absl::WebSafeBase64Unescape(v, &decoded)) {
@@ -190,6 +200,16 @@ absl::Status SetScalar(Message* m, const FieldDescriptor* f, std::string_view te
 absl::Status BindBody(std::string_view body_field, std::string_view body, Message* request) {
   if (body_field.empty()) return absl::OkStatus();
   const bool blank = body.find_first_not_of(" \t\r\n") == std::string_view::npos;
+  // protobuf's JSON parser is lenient (trailing commas, single quotes, bare and duplicate keys)
+  // and unbounded (depth, array lengths): the body's syntax is checked strictly first.
+  if (!blank) {
+    if (absl::Status strict = spec::CheckStrictJson(body); !strict.ok()) {
+      std::string message(strict.message());
+      constexpr std::string_view kPrefix = "JSON at ";
+      if (message.starts_with(kPrefix)) message.replace(0, kPrefix.size(), "invalid JSON body at ");
+      return absl::InvalidArgumentError(message);
+    }
+  }
   std::string json;
   if (body_field == "*") {
     json = blank ? "{}" : std::string(body);

@@ -23,6 +23,7 @@
 #include "absl/strings/str_cat.h"
 #include "dolsim/v1/service.pb.h"
 #include "generic_call.h"
+#include "http_front.h"
 #include "google/protobuf/descriptor.h"
 #include "google/protobuf/dynamic_message.h"
 #include "google/protobuf/unknown_field_set.h"
@@ -42,10 +43,6 @@ constexpr auto kUnaryDeadline = std::chrono::seconds(60);
 // Watching a long experiment is one long call; trace streams are long answers.
 constexpr auto kStreamDeadline = std::chrono::hours(6);
 constexpr auto kHealthDeadline = std::chrono::seconds(5);
-constexpr int kHttpThreads = 128;          // each open stream (watch) holds one
-// Streams beyond this get 429, so that unary calls and /healthz always find a free thread.
-constexpr int kMaxOpenStreams = kHttpThreads - 16;
-constexpr size_t kMaxBodyBytes = 16 << 20;  // specs are a few kB
 constexpr char kJsonType[] = "application/json";
 constexpr char kNdjsonType[] = "application/x-ndjson";
 
@@ -108,12 +105,56 @@ const FieldDescriptor* RepeatedMessageField(const google::protobuf::Descriptor& 
 
 enum class StreamFormat { kNdjson, kJson, kRaw };
 
+std::string Lower(std::string_view s) {
+  std::string out(s);
+  for (char& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return out;
+}
+
+// "example.org:8080" -> "example.org", "[::1]:8080" -> "::1"; lower case.
+std::string HostName(std::string_view authority) {
+  if (!authority.empty() && authority.front() == '[') {
+    const size_t close = authority.find(']');
+    return Lower(authority.substr(1, close == std::string_view::npos ? close : close - 1));
+  }
+  return Lower(authority.substr(0, authority.find(':')));
+}
+
+// The host of an Origin ("http://localhost:8080" -> "localhost"); "" for "null" or no scheme.
+std::string OriginHost(std::string_view origin) {
+  const size_t scheme = origin.find("://");
+  if (scheme == std::string_view::npos) return "";
+  std::string_view rest = origin.substr(scheme + 3);
+  rest = rest.substr(0, rest.find('/'));
+  return HostName(rest);
+}
+
+bool IsMutation(const std::string& method) {
+  return method == "POST" || method == "PUT" || method == "PATCH" || method == "DELETE";
+}
+
+// "application/json", "application/json; charset=utf-8" (any case).
+bool IsJsonContentType(std::string_view value) {
+  const std::string type = Lower(value.substr(0, value.find(';')));
+  const size_t end = type.find_last_not_of(" \t");
+  return type.substr(0, end == std::string::npos ? 0 : end + 1) == kJsonType;
+}
+
 }  // namespace
 
 class RestGateway::Impl {
  public:
-  Impl(std::shared_ptr<grpc::Channel> channel, RouteTable routes)
-      : stub_(std::move(channel)), routes_(std::move(routes)) {}
+  Impl(std::shared_ptr<grpc::Channel> channel, RouteTable routes, const RestGatewayOptions& options)
+      : options_(options),
+        stub_(std::move(channel)),
+        routes_(std::move(routes)),
+        http_(FrontOptions{.header_timeout = options.header_timeout,
+                           .idle_timeout = options.idle_timeout,
+                           .max_waiting = options.max_waiting_connections,
+                           .threads = options.threads}) {
+    allowed_hosts_ = {"localhost", "127.0.0.1", "::1"};
+    for (const std::string& h : options.allowed_hosts) allowed_hosts_.insert(HostName(h));
+  }
 
   absl::Status Listen(const std::string& listen_addr);
   void Shutdown();
@@ -151,6 +192,13 @@ class RestGateway::Impl {
   std::unique_ptr<TrackedContext> NewContext(std::chrono::seconds deadline,
                                              const httplib::Request& req);
   void Handle(const httplib::Request& req, httplib::Response& res);
+  bool HostAllowed(const std::string& host) const {
+    return allowed_hosts_.count("*") != 0 || allowed_hosts_.count(host) != 0;
+  }
+  // Host, Origin and Content-Type; false when `res` holds the refusal. Sets the CORS headers of
+  // an allowed Origin.
+  bool Admit(const httplib::Request& req, httplib::Response& res);
+  void HandlePreflight(const httplib::Request& req, httplib::Response& res);
   void HandleHealth(const httplib::Request& req, httplib::Response& res);
   void HandleUnary(const Route& route, const std::string& request, const httplib::Request& req,
                    httplib::Response& res);
@@ -162,9 +210,11 @@ class RestGateway::Impl {
                     const httplib::Request& req, httplib::Response& res);
 
   // Constant after construction (port_ and listener_: after Listen()).
+  const RestGatewayOptions options_;
+  std::set<std::string> allowed_hosts_;  // lower case, without port
   grpc::GenericStub stub_;  // thread-safe
   const RouteTable routes_;
-  httplib::Server http_;
+  FrontServer http_;
   int port_ = 0;
   std::thread listener_;
   std::atomic<bool> listen_returned_{false};
@@ -192,8 +242,7 @@ absl::Status RestGateway::Impl::Listen(const std::string& listen_addr) {
     return absl::InvalidArgumentError(
         absl::StrCat("http listen address \"", listen_addr, "\" is not host:port"));
   }
-  http_.new_task_queue = [] { return new httplib::ThreadPool(kHttpThreads); };
-  http_.set_payload_max_length(kMaxBodyBytes);
+  http_.set_payload_max_length(options_.max_body_bytes);
   http_.set_tcp_nodelay(true);
   // cpp-httplib's default is SO_REUSEPORT, with which a second server binds the same port and
   // takes part of the connections. SO_REUSEADDR only: a taken port is an error.
@@ -205,10 +254,12 @@ absl::Status RestGateway::Impl::Listen(const std::string& listen_addr) {
                                                   httplib::Response& res) { Handle(req, res); };
   const std::string any = ".*";
   http_.Get(any, handler).Post(any, handler).Put(any, handler).Patch(any, handler);
-  http_.Delete(any, handler);
+  http_.Delete(any, handler).Options(any, handler);
   // cpp-httplib answers 400 to a POST without Content-Length (`curl -X POST URL`); a request
   // that announces no body is complete already, so it is served before routing.
   http_.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+    // Before any body is read: Host, Origin, Content-Type.
+    if (!Admit(req, res)) return httplib::Server::HandlerResponse::Handled;
     const bool may_have_body = req.method == "POST" || req.method == "PUT" ||
                                req.method == "PATCH" || req.method == "DELETE";
     if (!may_have_body || req.has_header("Content-Length") ||
@@ -219,8 +270,9 @@ absl::Status RestGateway::Impl::Listen(const std::string& listen_addr) {
     return httplib::Server::HandlerResponse::Handled;
   });
   // Errors cpp-httplib answers itself (413, 400 for a malformed request, ...) get a JSON body too.
-  const httplib::Server::HandlerWithResponse on_error = [](const httplib::Request& req,
-                                                          httplib::Response& res) {
+  const size_t max_body = options_.max_body_bytes;
+  const httplib::Server::HandlerWithResponse on_error = [max_body](const httplib::Request& req,
+                                                                  httplib::Response& res) {
     if (!res.body.empty()) return httplib::Server::HandlerResponse::Unhandled;
     if (res.status == 404) {  // a method no route uses (OPTIONS, ...)
       res.set_content(ErrorJson(grpc::StatusCode::NOT_FOUND,
@@ -230,7 +282,7 @@ absl::Status RestGateway::Impl::Listen(const std::string& listen_addr) {
       const grpc::StatusCode code = res.status < 500 ? grpc::StatusCode::INVALID_ARGUMENT
                                                      : grpc::StatusCode::INTERNAL;
       const std::string message =
-          res.status == 413 ? absl::StrCat("request body over ", kMaxBodyBytes >> 20, " MiB")
+          res.status == 413 ? absl::StrCat("request body over ", max_body, " bytes")
                             : absl::StrCat("HTTP ", res.status);
       res.set_content(ErrorJson(code, message), kJsonType);
     }
@@ -285,7 +337,71 @@ void RestGateway::Impl::Shutdown() {
   if (listener_.joinable()) listener_.join();  // joins the HTTP threads too
 }
 
+bool RestGateway::Impl::Admit(const httplib::Request& req, httplib::Response& res) {
+  // Host: a page on evil.example whose name resolves to 127.0.0.1 (DNS rebinding) sends its own
+  // name. HTTP/1.1 requires the header.
+  const std::string host = HostName(req.get_header_value("Host"));
+  if (!HostAllowed(host)) {
+    SetError(res, grpc::StatusCode::PERMISSION_DENIED,
+             host.empty() ? std::string("a Host header is required")
+                          : absl::StrCat("Host \"", host,
+                                         "\" is not allowed; dolsimd --http-allowed-host adds it"));
+    return false;
+  }
+  // Origin: browsers send it on cross-origin requests and on every POST.
+  if (req.has_header("Origin")) {
+    const std::string origin = req.get_header_value("Origin");
+    const std::string origin_host = OriginHost(origin);
+    if (origin_host.empty() || !HostAllowed(origin_host)) {
+      SetError(res, grpc::StatusCode::PERMISSION_DENIED,
+               absl::StrCat("Origin \"", origin,
+                            "\" is not allowed; dolsimd --http-allowed-host adds its host"));
+      return false;
+    }
+    res.set_header("Access-Control-Allow-Origin", origin);
+    res.set_header("Vary", "Origin");
+  }
+  // Mutations take JSON only: text/plain, form and multipart bodies are what a page may send
+  // cross-origin without a preflight.
+  if (IsMutation(req.method)) {
+    const bool has_type = req.has_header("Content-Type");
+    // Called before the body is read: its framing says whether there is one.
+    const std::string length = req.get_header_value("Content-Length");
+    const bool has_body =
+        (!length.empty() && length != "0") || req.has_header("Transfer-Encoding");
+    if ((has_type && !IsJsonContentType(req.get_header_value("Content-Type"))) ||
+        (!has_type && has_body)) {
+      SetError(res, grpc::StatusCode::INVALID_ARGUMENT,
+               absl::StrCat(req.method, " bodies must be Content-Type: application/json; got ",
+                            has_type ? absl::StrCat("\"", req.get_header_value("Content-Type"), "\"")
+                                     : std::string("none")));
+      res.status = 415;
+      return false;
+    }
+  }
+  return true;
+}
+
+void RestGateway::Impl::HandlePreflight(const httplib::Request& req, httplib::Response& res) {
+  // Admit() has checked Host and an Origin, and set Access-Control-Allow-Origin for it.
+  const std::string method = req.get_header_value("Access-Control-Request-Method");
+  if (!req.has_header("Origin") || method.empty()) {
+    res.set_header("Allow", "GET, HEAD, POST, PUT, PATCH, DELETE, OPTIONS");
+    res.status = 204;
+    return;
+  }
+  res.set_header("Access-Control-Allow-Methods", "GET, HEAD, POST, PUT, PATCH, DELETE");
+  res.set_header("Access-Control-Allow-Headers", "Content-Type, Authorization");
+  res.set_header("Access-Control-Max-Age", "600");
+  res.status = 204;
+}
+
 void RestGateway::Impl::Handle(const httplib::Request& req, httplib::Response& res) {
+  // Admit() ran in the pre-routing handler.
+  if (req.method == "OPTIONS") {
+    HandlePreflight(req, res);
+    return;
+  }
   const size_t question = req.target.find('?');
   const std::string path = req.target.substr(0, question);
   if (path == "/healthz") {
@@ -361,6 +477,14 @@ void RestGateway::Impl::Handle(const httplib::Request& req, httplib::Response& r
   if (absl::Status s = BindRequest(route.body, req.body, query, match.bindings, request.get());
       !s.ok()) {
     SetError(res, grpc::StatusCode::INVALID_ARGUMENT, std::string(s.message()));
+    return;
+  }
+  // The gRPC server takes messages up to the same size as bodies; a body's binary encoding can be
+  // larger than its JSON (packed doubles), and that too is 413, not gRPC's RESOURCE_EXHAUSTED.
+  if (request->ByteSizeLong() > options_.max_body_bytes) {
+    SetError(res, grpc::StatusCode::INVALID_ARGUMENT,
+             absl::StrCat("request over ", options_.max_body_bytes, " bytes once encoded"));
+    res.status = 413;
     return;
   }
   std::string bytes;
@@ -486,9 +610,9 @@ void RestGateway::Impl::StreamMergedJson(std::shared_ptr<Stream> stream, const M
 void RestGateway::Impl::HandleStream(const Route& route, StreamFormat format,
                                      const std::string& request, const httplib::Request& req,
                                      httplib::Response& res) {
-  if (open_streams_.load() >= kMaxOpenStreams) {
+  if (open_streams_.load() >= options_.max_open_streams) {
     SetError(res, grpc::StatusCode::RESOURCE_EXHAUSTED,
-             absl::StrCat(kMaxOpenStreams, " REST streams are open; close one or use gRPC"));
+             absl::StrCat(options_.max_open_streams, " REST streams are open; close one or use gRPC"));
     return;
   }
   auto stream = std::make_shared<Stream>(open_streams_);
@@ -616,7 +740,8 @@ void RestGateway::Impl::HandleHealth(const httplib::Request& req, httplib::Respo
 }
 
 absl::StatusOr<std::unique_ptr<RestGateway>> RestGateway::Start(
-    std::shared_ptr<grpc::Channel> channel, const std::string& listen_addr) {
+    std::shared_ptr<grpc::Channel> channel, const std::string& listen_addr,
+    const RestGatewayOptions& options) {
   if (channel == nullptr) return absl::InvalidArgumentError("RestGateway needs a channel");
   // The descriptors of the generated code; naming a message links service.pb.cc in.
   // Services of every file (service.proto, analysis_service.proto) are in the generated pool
@@ -634,7 +759,11 @@ absl::StatusOr<std::unique_ptr<RestGateway>> RestGateway::Start(
   }
   absl::StatusOr<RouteTable> routes = RouteTable::FromServices(services);
   if (!routes.ok()) return routes.status();
-  auto impl = std::make_unique<Impl>(std::move(channel), *std::move(routes));
+  if (options.threads < 2 || options.max_open_streams < 0 ||
+      options.max_open_streams >= options.threads) {
+    return absl::InvalidArgumentError("RestGateway needs max_open_streams < threads");
+  }
+  auto impl = std::make_unique<Impl>(std::move(channel), *std::move(routes), options);
   if (absl::Status s = impl->Listen(listen_addr); !s.ok()) return s;
   return std::unique_ptr<RestGateway>(new RestGateway(std::move(impl)));
 }

@@ -6,6 +6,7 @@ add_library(dolsim_spec STATIC
   run_plan.cc
   sanet_adapter.cc
   spec_json.cc
+  strict_json.cc
   validate.cc)
 target_include_directories(dolsim_spec PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                        PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

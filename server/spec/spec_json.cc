@@ -9,6 +9,7 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "dolsim/spec/strict_json.h"
 #include "google/protobuf/descriptor.h"
 #include "google/protobuf/util/json_util.h"
 
@@ -79,6 +80,11 @@ std::string ExplainParseError(const std::string& message) {
 }  // namespace
 
 absl::StatusOr<dolsim::v1::ExperimentSpec> ParseSpecJson(std::string_view json) {
+  // protobuf's parser is lenient (trailing commas, single quotes, bare and duplicate keys): the
+  // syntax is checked strictly first, with the position of the first problem.
+  if (absl::Status strict = CheckStrictJson(json); !strict.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("spec ", strict.message()));
+  }
   google::protobuf::util::JsonParseOptions options;
   options.ignore_unknown_fields = false;
   options.case_insensitive_enum_parsing = false;

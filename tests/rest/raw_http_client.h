@@ -16,6 +16,8 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace dolsim::rest::test_http {
 
@@ -38,6 +40,8 @@ struct HttpRequest {
   std::string body;
   std::string content_type = "application/json";
   bool content_length = true;  // false: send no Content-Length (and no body)
+  std::string host = "127.0.0.1";                           // "" sends no Host header
+  std::vector<std::pair<std::string, std::string>> headers;  // extra header lines
 };
 
 namespace internal {
@@ -78,8 +82,10 @@ inline std::optional<HttpResponse> Fetch(
     close(fd);
     return std::nullopt;
   }
-  std::string wire = request.method + " " + request.target +
-                     " HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n";
+  std::string wire = request.method + " " + request.target + " HTTP/1.1\r\n";
+  if (!request.host.empty()) wire += "Host: " + request.host + "\r\n";
+  wire += "Connection: close\r\n";
+  for (const auto& [name, value] : request.headers) wire += name + ": " + value + "\r\n";
   if (request.content_length) {
     if (!request.content_type.empty()) wire += "Content-Type: " + request.content_type + "\r\n";
     wire += "Content-Length: " + std::to_string(request.body.size()) + "\r\n";

@@ -20,6 +20,7 @@
 #include <grpcpp/server_builder.h>
 
 #include "dolsim/v1/service.grpc.pb.h"
+#include "google/protobuf/struct.pb.h"
 #include "google/protobuf/util/json_util.h"
 #include "google/protobuf/util/message_differencer.h"
 #include "tests/rest/raw_http_client.h"
@@ -28,6 +29,7 @@ namespace dolsim::rest {
 namespace {
 
 using ::testing::HasSubstr;
+using ::testing::Not;
 using ::testing::StartsWith;
 using test_http::HttpResponse;
 using test_http::RawHttpClient;
@@ -179,6 +181,8 @@ class FakeTraceService final : public v1::TraceService::Service {
 
 class RestGatewayTest : public ::testing::Test {
  protected:
+  virtual RestGatewayOptions Options() { return {}; }
+
   void SetUp() override {
     grpc::EnableDefaultHealthCheckService(true);
     grpc::ServerBuilder builder;
@@ -191,7 +195,8 @@ class RestGatewayTest : public ::testing::Test {
     ASSERT_GT(grpc_port, 0);
     channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(grpc_port),
                                    grpc::InsecureChannelCredentials());
-    absl::StatusOr<std::unique_ptr<RestGateway>> gw = RestGateway::Start(channel_, "127.0.0.1:0");
+    absl::StatusOr<std::unique_ptr<RestGateway>> gw =
+        RestGateway::Start(channel_, "127.0.0.1:0", Options());
     ASSERT_TRUE(gw.ok()) << gw.status();
     gateway_ = *std::move(gw);
     ASSERT_GT(gateway_->port(), 0);
@@ -288,12 +293,12 @@ TEST_F(RestGatewayTest, SubmitBindsTheBodyToTheWholeRequest) {
   EXPECT_EQ(e.spec().seed(), 3u);
   EXPECT_EQ(e.spec().foraging().group_sizes_size(), 2);
   EXPECT_EQ(e.state(), v1::QUEUED);
-  // `curl -d` labels the body as a form: it is still the JSON body, not query parameters.
-  const Result form = http_->Post("/v1/experiments", R"({"spec": {"name": "f"}})",
-                                           "application/x-www-form-urlencoded");
-  ASSERT_TRUE(form);
-  ASSERT_EQ(form->status, 200) << form->body;
-  EXPECT_EQ(Parse<v1::Experiment>(form->body).name(), "f");
+  // A charset parameter is fine.
+  const Result charset = http_->Post("/v1/experiments", R"({"spec": {"name": "f"}})",
+                                     "application/json; charset=utf-8");
+  ASSERT_TRUE(charset);
+  ASSERT_EQ(charset->status, 200) << charset->body;
+  EXPECT_EQ(Parse<v1::Experiment>(charset->body).name(), "f");
 }
 
 TEST_F(RestGatewayTest, BadBodiesAreRefusedBeforeAnyCall) {
@@ -372,10 +377,8 @@ TEST_F(RestGatewayTest, UnknownRoutesAreJson404) {
               "no route for GET /v2/nothing");
   ExpectError(http_->Get("/v1/experiments/42/"), 404, grpc::StatusCode::NOT_FOUND, "no route");
   ExpectError(http_->Send("DELETE", "/v1/experiments/42"), 405, grpc::StatusCode::UNIMPLEMENTED, "GET");
-  ExpectError(http_->Send("OPTIONS", "/v1/experiments"), 404, grpc::StatusCode::NOT_FOUND,
-              "no route for OPTIONS /v1/experiments");
   ExpectError(http_->Post("/v1/experiments", std::string(17 << 20, ' '), kJson), 413,
-              grpc::StatusCode::INVALID_ARGUMENT, "request body over 16 MiB");
+              grpc::StatusCode::INVALID_ARGUMENT, "request body over 1048576 bytes");
 }
 
 TEST_F(RestGatewayTest, WatchStreamsNewlineDelimitedJson) {
@@ -502,6 +505,285 @@ TEST_F(RestGatewayTest, ShutdownEndsOpenStreams) {
   EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(3));
   EXPECT_TRUE(got_response);
   gateway_->Shutdown();  // idempotent
+}
+
+// --- Bounded requests (issue 10, "Bounded resources") ---
+
+// A valid JSON body of `bytes` bytes: a spec whose name is long.
+std::string BigSubmitBody(size_t bytes) {
+  const std::string head = R"({"spec": {"name": ")";
+  const std::string tail = R"("}})";
+  return head + std::string(bytes - head.size() - tail.size(), 'a') + tail;
+}
+
+TEST_F(RestGatewayTest, ATenMegabyteBodyIs413NotGrpcsResourceExhausted) {
+  const int before = experiments_.submits.load();
+  const Result r = http_->Post("/v1/experiments", BigSubmitBody(10 << 20), kJson);
+  ExpectError(r, 413, grpc::StatusCode::INVALID_ARGUMENT, "request body over 1048576 bytes");
+  EXPECT_THAT(r->body, Not(HasSubstr("larger than max")));
+  EXPECT_EQ(experiments_.submits.load(), before);
+  // Just under the limit is served.
+  const Result ok = http_->Post("/v1/experiments", BigSubmitBody((1 << 20) - 64), kJson);
+  ASSERT_TRUE(ok);
+  EXPECT_EQ(ok->status, 200) << ok->body.substr(0, 300);
+}
+
+class RestGatewaySmallBodyTest : public RestGatewayTest {
+ protected:
+  RestGatewayOptions Options() override {
+    RestGatewayOptions o;
+    o.max_body_bytes = 16 << 10;
+    return o;
+  }
+};
+
+TEST_F(RestGatewaySmallBodyTest, ABodyWhoseEncodingIsOverTheLimitIs413) {
+  // 4096 zeros are 8 kB of JSON but 32 kB as packed doubles: over the 16 kB the gRPC server takes.
+  std::string body = R"({"spec": {"name": "x", "foraging": {"densities": [)";
+  for (int i = 0; i < 4096; ++i) body += i == 0 ? "0" : ",0";
+  body += "]}}}";
+  ASSERT_LT(body.size(), 16u << 10);
+  ExpectError(http_->Post("/v1/experiments", body, kJson), 413, grpc::StatusCode::INVALID_ARGUMENT,
+              "request over 16384 bytes once encoded");
+  EXPECT_EQ(experiments_.submits.load(), 0);
+}
+
+TEST_F(RestGatewayTest, StrictJsonRefusesWhatProtobufWouldAcceptNamingThePosition) {
+  const int before = experiments_.submits.load();
+  struct Case {
+    std::string body;
+    std::string message;
+  };
+  const std::vector<Case> cases = {
+      {R"({"spec": {"name": "a", "seed": 1,}})", "line 1, column 34 (byte 33): trailing comma"},
+      {"{\"spec\": {\"name\": \"a\",\n  \"foraging\": {\"groupSizes\": [1, 2,]}}}",
+       "line 2, column 36 (byte 58): trailing comma"},
+      {R"({"spec": {'name': "a"}})", "line 1, column 11 (byte 10): single quotes"},
+      {R"({"spec": {"name": 'a'}})", "single quotes"},
+      {R"({"spec": {name: "a"}})", "line 1, column 11 (byte 10): object keys must be double-quoted"},
+      {R"({"spec": {"name": "a", "seed": 1, "seed": 2}})",
+       "line 1, column 35 (byte 34): duplicate key \\\"seed\\\""},
+      {"{\"spec\": {\"name\": \"a\xff\"}}", "invalid UTF-8"},
+      {R"({"spec": {"name": "\udc00"}})", "lone surrogate"},
+      {R"({"spec": {"name": "a"}} x)", "must not be followed by other values"},
+      {std::string(40, '[') + std::string(40, ']'), "nested deeper than 32 levels"},
+  };
+  for (const Case& c : cases) {
+    const Result r = http_->Post("/v1/experiments", c.body, kJson);
+    ExpectError(r, 400, grpc::StatusCode::INVALID_ARGUMENT, c.message);
+    EXPECT_THAT(r->body, HasSubstr("invalid JSON body at line")) << c.body;
+  }
+  // An array longer than 4096 elements is refused before it is parsed into the request.
+  std::string long_array = R"({"spec": {"name": "a", "foraging": {"groupSizes": [)";
+  for (int i = 0; i < 5000; ++i) long_array += i == 0 ? "1" : ",1";
+  long_array += "]}}}";
+  ExpectError(http_->Post("/v1/experiments", long_array, kJson), 400,
+              grpc::StatusCode::INVALID_ARGUMENT, "array longer than 4096 elements");
+  EXPECT_EQ(experiments_.submits.load(), before) << "a bad body reached the service";
+}
+
+TEST_F(RestGatewayTest, InvalidUtf8InAQueryParameterIs400NamingItAndTheBodyIsValidJson) {
+  const Result r = http_->Get("/v1/experiments?pageToken=%ff");
+  ExpectError(r, 400, grpc::StatusCode::INVALID_ARGUMENT,
+              "query parameter \\\"pageToken\\\": not valid UTF-8");
+  // A name that is not UTF-8 is echoed in the message: replaced, so the body stays JSON.
+  const Result name = http_->Get("/v1/experiments?bad%ffname=1");
+  ExpectError(name, 400, grpc::StatusCode::INVALID_ARGUMENT, "no field");
+  google::protobuf::Struct parsed;
+  EXPECT_TRUE(google::protobuf::util::JsonStringToMessage(name->body, &parsed).ok()) << name->body;
+  EXPECT_THAT(parsed.fields().at("message").string_value(), HasSubstr("bad\xEF\xBF\xBDname"));
+}
+
+TEST_F(RestGatewayTest, MutationsTakeOnlyJsonBodies) {
+  const int before = experiments_.submits.load();
+  for (const char* type : {"text/plain", "application/x-www-form-urlencoded",
+                           "multipart/form-data; boundary=x", "application/jsonx"}) {
+    const Result r = http_->Post("/v1/experiments", R"({"spec": {"name": "p"}})", type);
+    ExpectError(r, 415, grpc::StatusCode::INVALID_ARGUMENT, "must be Content-Type: application/json");
+    EXPECT_THAT(r->body, HasSubstr(type));
+  }
+  // A body without any Content-Type, and a bodiless cancel with a wrong one.
+  ExpectError(http_->Post("/v1/experiments", R"({"spec": {"name": "p"}})", ""), 415,
+              grpc::StatusCode::INVALID_ARGUMENT, "got none");
+  ExpectError(http_->Post("/v1/experiments/42:cancel", "", "text/plain"), 415,
+              grpc::StatusCode::INVALID_ARGUMENT, "text/plain");
+  EXPECT_EQ(experiments_.submits.load(), before);
+  // A bodiless POST without a type (curl -X POST) is still fine.
+  const Result bare = http_->PostBare("/v1/experiments/42:cancel");
+  ASSERT_TRUE(bare);
+  EXPECT_EQ(bare->status, 200) << bare->body;
+}
+
+Result FetchWith(int port, test_http::HttpRequest request) { return test_http::Fetch(port, request); }
+
+TEST_F(RestGatewayTest, HostAndOriginMustBeAllowed) {
+  const int port = gateway_->port();
+  const int before = experiments_.submits.load();
+  test_http::HttpRequest submit{"POST", "/v1/experiments", R"({"spec": {"name": "h"}})", kJson};
+  // DNS rebinding: the page's own name arrives as Host.
+  submit.host = "evil.example:8080";
+  ExpectError(FetchWith(port, submit), 403, grpc::StatusCode::PERMISSION_DENIED,
+              "Host \\\"evil.example\\\" is not allowed");
+  test_http::HttpRequest cancel{"POST", "/v1/experiments/42:cancel", "", ""};
+  cancel.host = "evil.example";
+  ExpectError(FetchWith(port, cancel), 403, grpc::StatusCode::PERMISSION_DENIED, "evil.example");
+  submit.host = "";
+  ExpectError(FetchWith(port, submit), 403, grpc::StatusCode::PERMISSION_DENIED,
+              "a Host header is required");
+  // A cross-site page: its Origin.
+  submit.host = "127.0.0.1:8080";
+  submit.headers = {{"Origin", "http://evil.example"}};
+  ExpectError(FetchWith(port, submit), 403, grpc::StatusCode::PERMISSION_DENIED,
+              "Origin \\\"http://evil.example\\\" is not allowed");
+  submit.headers = {{"Origin", "null"}};
+  ExpectError(FetchWith(port, submit), 403, grpc::StatusCode::PERMISSION_DENIED, "null");
+  EXPECT_EQ(experiments_.submits.load(), before);
+  // Loopback names in any spelling, with an allowed Origin that gets the CORS answer.
+  for (const char* host : {"localhost", "LOCALHOST:1", "127.0.0.1", "[::1]:8080"}) {
+    test_http::HttpRequest get{"GET", "/v1/experiments/42", "", ""};
+    get.host = host;
+    get.headers = {{"Origin", "http://localhost:3000"}};
+    const Result r = FetchWith(port, get);
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 200) << host << ": " << r->body;
+    EXPECT_EQ(r->Header("access-control-allow-origin"), "http://localhost:3000");
+    EXPECT_EQ(r->Header("vary"), "Origin");
+  }
+}
+
+TEST_F(RestGatewayTest, CorsPreflightIsAnsweredForAllowedOriginsOnly) {
+  const int port = gateway_->port();
+  test_http::HttpRequest preflight{"OPTIONS", "/v1/experiments", "", ""};
+  preflight.content_length = false;
+  preflight.headers = {{"Origin", "http://localhost:3000"},
+                       {"Access-Control-Request-Method", "POST"},
+                       {"Access-Control-Request-Headers", "content-type"}};
+  const Result ok = FetchWith(port, preflight);
+  ASSERT_TRUE(ok);
+  EXPECT_EQ(ok->status, 204) << ok->body;
+  EXPECT_EQ(ok->Header("access-control-allow-origin"), "http://localhost:3000");
+  EXPECT_THAT(ok->Header("access-control-allow-methods"), HasSubstr("POST"));
+  EXPECT_THAT(ok->Header("access-control-allow-headers"), HasSubstr("Content-Type"));
+  EXPECT_EQ(ok->Header("access-control-max-age"), "600");
+  preflight.headers[0].second = "https://evil.example";
+  const Result refused = FetchWith(port, preflight);
+  ExpectError(refused, 403, grpc::StatusCode::PERMISSION_DENIED, "evil.example");
+  EXPECT_EQ(refused->Header("access-control-allow-origin"), "");
+}
+
+class RestGatewayAllowedHostTest : public RestGatewayTest {
+ protected:
+  RestGatewayOptions Options() override {
+    RestGatewayOptions o;
+    o.allowed_hosts = {"Dolsim.Lab"};
+    return o;
+  }
+};
+
+TEST_F(RestGatewayAllowedHostTest, TheAllowListExtendsTheLoopbackNames) {
+  test_http::HttpRequest get{"GET", "/v1/experiments/42", "", ""};
+  get.host = "dolsim.lab:8080";
+  get.headers = {{"Origin", "https://dolsim.lab"}};
+  const Result r = FetchWith(gateway_->port(), get);
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200) << r->body;
+  get.host = "other.lab";
+  EXPECT_EQ(FetchWith(gateway_->port(), get)->status, 403);
+}
+
+// Slow clients (slowloris) against a gateway with few threads and short deadlines.
+class RestGatewaySlowClientTest : public RestGatewayTest {
+ protected:
+  RestGatewayOptions Options() override {
+    RestGatewayOptions o;
+    o.threads = 4;
+    o.max_open_streams = 2;
+    o.header_timeout = std::chrono::milliseconds(600);
+    o.idle_timeout = std::chrono::milliseconds(400);
+    o.max_waiting_connections = 64;
+    return o;
+  }
+
+  static int Connect(int port) {
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_port = htons(static_cast<uint16_t>(port));
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+      close(fd);
+      return -1;
+    }
+    timeval timeout{3, 0};
+    setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
+    return fd;
+  }
+  static bool SendAll(int fd, const std::string& s) {
+    return send(fd, s.data(), s.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(s.size());
+  }
+  // Reads until `until` appears in what arrived, EOF or the socket's timeout.
+  static std::string ReadUntil(int fd, const std::string& until) {
+    std::string got;
+    char buf[4096];
+    while (got.find(until) == std::string::npos) {
+      const ssize_t n = recv(fd, buf, sizeof buf, 0);
+      if (n <= 0) break;
+      got.append(buf, static_cast<size_t>(n));
+    }
+    return got;
+  }
+};
+
+TEST_F(RestGatewaySlowClientTest, SlowHeadersHoldNoThreadSoHealthzStaysFast) {
+  const int port = gateway_->port();
+  // Twelve connections (three times the threads) each send part of a header and then dribble.
+  std::vector<int> slow;
+  for (int i = 0; i < 12; ++i) {
+    const int fd = Connect(port);
+    ASSERT_GE(fd, 0);
+    ASSERT_TRUE(SendAll(fd, "GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n"));
+    slow.push_back(fd);
+  }
+  for (int round = 0; round < 3; ++round) {
+    for (int fd : slow) SendAll(fd, "X-Slow: 1\r\n");
+    const auto start = std::chrono::steady_clock::now();
+    const Result r = http_->Get("/healthz");
+    const auto took = std::chrono::steady_clock::now() - start;
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 200) << r->body;
+    EXPECT_LT(took, std::chrono::milliseconds(300)) << "round " << round;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  // The header deadline (600 ms from the connection) has passed: each got 408 and was closed.
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  for (int fd : slow) {
+    const std::string got = ReadUntil(fd, "\r\n\r\n");
+    EXPECT_THAT(got, StartsWith("HTTP/1.1 408 ")) << got;
+    close(fd);
+  }
+}
+
+TEST_F(RestGatewaySlowClientTest, KeepAliveAndPipelinedRequestsAreServedThenIdleOnesClose) {
+  const int fd = Connect(gateway_->port());
+  ASSERT_GE(fd, 0);
+  const std::string get = "GET /v1/experiments/42 HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n";
+  const std::string post =
+      "POST /v1/experiments HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+      "Content-Length: 21\r\n\r\n{\"spec\":{\"name\":\"k\"}}";
+  // Two requests in one write (pipelined), then a third after the answers.
+  ASSERT_TRUE(SendAll(fd, get + post));
+  std::string got = ReadUntil(fd, "\"name\":\"k\"");
+  EXPECT_THAT(got, StartsWith("HTTP/1.1 200 "));
+  EXPECT_THAT(got, HasSubstr("\"runsTotal\":120"));
+  EXPECT_THAT(got, HasSubstr("\"name\":\"k\""));
+  ASSERT_TRUE(SendAll(fd, get));
+  got = ReadUntil(fd, "\"runsTotal\":120");
+  EXPECT_THAT(got, StartsWith("HTTP/1.1 200 "));
+  // Idle longer than the idle timeout: closed (EOF) without an answer.
+  std::this_thread::sleep_for(std::chrono::milliseconds(700));
+  char c;
+  EXPECT_EQ(recv(fd, &c, 1, 0), 0);
+  close(fd);
 }
 
 TEST(RestGatewayStartTest, RefusesBadListenAddresses) {

@@ -4,6 +4,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <string>
+#include <vector>
+
 namespace dolsim::spec {
 namespace {
 
@@ -75,7 +78,7 @@ TEST(ParseSpecJsonTest, MalformedJsonIsInvalidArgument) {
                           R"({"densities": [1e400]})"}) {
     const auto spec = ParseSpecJson(doc);
     EXPECT_EQ(spec.status().code(), absl::StatusCode::kInvalidArgument) << doc;
-    EXPECT_THAT(spec.status().message(), HasSubstr("spec JSON: ")) << doc;
+    EXPECT_THAT(spec.status().message(), HasSubstr("spec JSON")) << doc;
   }
 }
 
@@ -141,6 +144,40 @@ TEST(CanonicalSpecJsonTest, KeepsOverridesThatAreSetToZero) {
   ASSERT_TRUE(spec.ok()) << spec.status();
   EXPECT_EQ(CanonicalSpecJson(*spec),
             R"({"foraging":{"robotOverrides":{"obstaclesByContact":false,"scanRatePerS":0}}})");
+}
+
+// protobuf's parser alone accepts all of these (the last duplicate wins); `dolsim sim` and the
+// server read specs through ParseSpecJson, so each is refused with its position.
+TEST(ParseSpecJsonTest, IsStrictAboutSyntaxAndNamesThePosition) {
+  struct Case {
+    std::string json;
+    std::string message;
+  };
+  const std::vector<Case> cases = {
+      {"{\"name\": \"a\",\n \"seed\": 1,\n}", "spec JSON at line 3, column 1 (byte 26): trailing comma"},
+      {R"({"name": "a", "foraging": {"groupSizes": [2,]}})", "column 45 (byte 44): trailing comma"},
+      {R"({'name': "a"})", "line 1, column 2 (byte 1): single quotes"},
+      {R"({name: "a"})", "object keys must be double-quoted strings"},
+      {R"({"seed": 1, "name": "a", "seed": 2})", "line 1, column 26 (byte 25): duplicate key \"seed\""},
+      {R"({"foraging": {"policies": ["LI"], "policies": ["ALLIANCE"]}})", "duplicate key \"policies\""},
+      {"{\"name\": \"caf\xe9\"}", "invalid UTF-8"},
+      {R"({"name": "a"} {"name": "b"})", "must not be followed by other values"},
+      {R"({"name": "a")", "the document ends early"},
+      {"", "empty document"},
+      {std::string(33, '[') + std::string(33, ']'), "nested deeper than 32 levels"},
+  };
+  for (const Case& c : cases) {
+    const absl::StatusOr<v1::ExperimentSpec> spec = ParseSpecJson(c.json);
+    ASSERT_FALSE(spec.ok()) << c.json;
+    EXPECT_EQ(spec.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_THAT(std::string(spec.status().message()), HasSubstr(c.message)) << c.json;
+    EXPECT_THAT(std::string(spec.status().message()), ::testing::StartsWith("spec JSON at line ")) << c.json;
+  }
+  // Escapes and non-ASCII UTF-8 are fine, and so is the canonical form.
+  const absl::StatusOr<v1::ExperimentSpec> ok = ParseSpecJson(R"({"name": "caf\u00e9 \"\u00e9\" é"})");
+  ASSERT_TRUE(ok.ok()) << ok.status();
+  EXPECT_EQ(ok->name(), "caf\u00e9 \"\u00e9\" \u00e9");
+  EXPECT_TRUE(ParseSpecJson(CanonicalSpecJson(*ParseSpecJson(kMinimal))).ok());
 }
 
 }  // namespace

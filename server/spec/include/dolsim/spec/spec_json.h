@@ -10,7 +10,9 @@
 
 namespace dolsim::spec {
 
-// Parses a spec document. Unknown fields are errors. A malformed document, an unknown field, an
+// Parses a spec document. Its syntax is checked strictly first (CheckStrictJson: trailing commas,
+// single quotes, bare or duplicate keys, invalid UTF-8 and nesting beyond 32 levels are
+// InvalidArgument `spec JSON at line L, column C (byte B): ...`). Unknown fields are errors. A malformed document, an unknown field, an
 // unknown enum name or a value of the wrong type gives InvalidArgument naming the field in JSON
 // spelling, e.g. `foraging.densityChanges[0].dens: unknown field`. Does not validate ranges: call
 // ValidateSpec() on the result.
