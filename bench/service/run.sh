@@ -16,6 +16,7 @@
 #
 #   bench/service/run.sh [BUILD_DIR]     (default: build)
 #   SUBMISSIONS=N (default 2000), DIST_RUNS=N (default 50), DIST_DURATION=S (default 2400)
+#   ONLY=load: only the load test (issue 10); LOAD_GRPC, LOAD_REST, LOAD_WATCHES, LOAD_SECONDS
 set -euo pipefail
 here=$(cd "$(dirname "$0")/../.." && pwd)
 build=${1:-$here/build}
@@ -64,6 +65,7 @@ report() {
 
 echo "== dolsimd service figures ($(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg)) =="
 
+if [ "${ONLY:-}" != load ]; then  # ONLY=load runs the load test alone
 echo "-- submissions: --workers 1 --max-queued-runs 100000000"
 start submit warn --workers 1 --max-queued-runs 100000000
 submit_pid=$pid
@@ -108,3 +110,15 @@ if command -v curl >/dev/null && [ -n "$run_id" ]; then
 fi
 "$bench" distribution "$addr" --runs "${DIST_RUNS:-50}" --duration "${DIST_DURATION:-2400}" --repeat 20
 report reads "$reads_pid"
+fi
+
+# Issue 10's load test: 1 000 Watch streams, 64 gRPC and 32 REST clients at once; latency and
+# RSS before, during and after (the after figure follows 5 s without clients).
+echo "-- load: --workers 2"
+start load warn --workers 2
+load_pid=$pid
+load_http=$(sed -n 's/.* http=\([^ ]*\)$/\1/p' "$tmp/load.out")
+"$bench" load "$addr" --http "$load_http" --pid "$load_pid" --grpc-clients "${LOAD_GRPC:-64}" \
+  --rest-clients "${LOAD_REST:-32}" --watches "${LOAD_WATCHES:-1000}" --seconds "${LOAD_SECONDS:-10}"
+echo "database descriptors held by dolsimd after the load: $(ls -l /proc/$load_pid/fd | grep -c 'load.db')"
+report load "$load_pid"

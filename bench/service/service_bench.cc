@@ -17,9 +17,21 @@
 //   service_bench distribution ADDR [--runs N] [--duration S] [--repeat R]
 //       Runs one factor cell of N instances (4 s-bots, Variable Delta, D = 0.02) and computes its
 //       GetPlDistribution R times (100 s time bins x 20 P_l bins): time per call.
+//   service_bench load ADDR --http HOST:PORT --pid PID [--grpc-clients 64] [--rest-clients 32]
+//                    [--watches 1000] [--seconds 10] [--period-ms 20] [--settle-s 5]
+//       Issue 10's load test. Keeps the workers busy (two long runs) with nine experiments
+//       queued behind them, then measures dolsimd (pid PID) in phases: before (16 paced
+//       GetExperiment clients, one call per 10 ms each), with W WatchExperiment streams open
+//       (the same 16 paced clients), under load (W streams plus G gRPC and R REST clients, each
+//       calling GetExperiment once per period), and after everything closed and S seconds of
+//       rest. Each phase: p50 / p99 latency and dolsimd's RSS and thread count.
 //
 // Each figure is one line "name: value unit [details]".
+#include <arpa/inet.h>
 #include <grpcpp/grpcpp.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -28,7 +40,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <functional>
+#include <mutex>
 #include <map>
 #include <memory>
 #include <string>
@@ -370,12 +384,302 @@ int Distribution(const std::string& address, const std::map<std::string, std::st
   return 0;
 }
 
+// --- load (issue 10) -----------------------------------------------------------------------
+
+// A field of /proc/PID/status in kB or a count (VmRSS, VmHWM, Threads); -1 if unreadable.
+long ProcField(int pid, const char* field) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  const std::string prefix = std::string(field) + ":";
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind(prefix, 0) == 0) return std::strtol(line.c_str() + prefix.size(), nullptr, 10);
+  }
+  return -1;
+}
+
+// One HTTP/1.1 keep-alive connection for GET requests (Content-Length answers only).
+class RestConnection {
+ public:
+  explicit RestConnection(const std::string& host_port) {
+    const size_t colon = host_port.rfind(':');
+    port_ = std::atoi(host_port.c_str() + colon + 1);
+  }
+  ~RestConnection() {
+    if (fd_ >= 0) close(fd_);
+  }
+  // The status code, or -1 on a transport error (the next call reconnects).
+  int Get(const std::string& target) {
+    if (fd_ < 0 && !Connect()) return -1;
+    const std::string req = "GET " + target + " HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n";
+    if (send(fd_, req.data(), req.size(), MSG_NOSIGNAL) != static_cast<ssize_t>(req.size())) {
+      return Reset();
+    }
+    std::string got;
+    char buf[8192];
+    size_t head_end;
+    while ((head_end = got.find("\r\n\r\n")) == std::string::npos) {
+      const ssize_t n = recv(fd_, buf, sizeof buf, 0);
+      if (n <= 0) return Reset();
+      got.append(buf, static_cast<size_t>(n));
+    }
+    const int status = std::atoi(got.c_str() + 9);
+    size_t length = 0;
+    const size_t cl = got.find("Content-Length: ");
+    if (cl != std::string::npos && cl < head_end) length = std::strtoul(got.c_str() + cl + 16, nullptr, 10);
+    while (got.size() < head_end + 4 + length) {
+      const ssize_t n = recv(fd_, buf, sizeof buf, 0);
+      if (n <= 0) return Reset();
+      got.append(buf, static_cast<size_t>(n));
+    }
+    return status;
+  }
+
+ private:
+  bool Connect() {
+    fd_ = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_port = htons(static_cast<uint16_t>(port_));
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    if (connect(fd_, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+      close(fd_);
+      fd_ = -1;
+      return false;
+    }
+    return true;
+  }
+  int Reset() {
+    close(fd_);
+    fd_ = -1;
+    return -1;
+  }
+  int port_ = 0;
+  int fd_ = -1;
+};
+
+// W WatchExperiment streams read on one completion queue by one thread.
+class WatchCrowd {
+ public:
+  WatchCrowd(const std::string& address, const std::vector<int64_t>& ids, int count) {
+    const int per_channel = 200;  // under dolsimd's --grpc-max-concurrent-streams (256)
+    for (int i = 0; i < count; ++i) {
+      if (i % per_channel == 0) stubs_.push_back(v1::ExperimentService::NewStub(Channel(address)));
+      auto w = std::make_unique<Stream>();
+      w->ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::hours(1));
+      v1::WatchExperimentRequest req;
+      req.set_id(ids[static_cast<size_t>(i) % ids.size()]);
+      w->reader = stubs_.back()->PrepareAsyncWatchExperiment(&w->ctx, req, &cq_);
+      w->reader->StartCall(w.get());
+      streams_.push_back(std::move(w));
+    }
+    drain_ = std::thread([this] { Drain(); });
+  }
+  ~WatchCrowd() { Close(); }
+
+  int opened() const { return opened_; }
+  long events() const { return events_; }
+  int failed() const { return failed_; }
+
+  void Close() {
+    if (closed_) return;
+    closed_ = true;
+    for (auto& w : streams_) w->ctx.TryCancel();
+    while (finished_ < static_cast<int>(streams_.size())) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    cq_.Shutdown();
+    drain_.join();
+  }
+
+ private:
+  struct Stream {
+    grpc::ClientContext ctx;
+    std::unique_ptr<grpc::ClientAsyncReader<v1::ExperimentEvent>> reader;
+    v1::ExperimentEvent event;
+    grpc::Status status;
+    int state = 0;  // 0 starting, 1 reading, 2 finishing
+    bool got_first = false;
+  };
+  void Drain() {
+    void* tag;
+    bool ok;
+    while (cq_.Next(&tag, &ok)) {
+      Stream* w = static_cast<Stream*>(tag);
+      if (w->state == 2) {
+        if (!w->got_first) ++failed_;
+        ++finished_;
+        continue;
+      }
+      if (ok) {
+        if (w->state == 1) {
+          if (!w->got_first) {
+            w->got_first = true;
+            ++opened_;
+          }
+          ++events_;
+        }
+        w->state = 1;
+        w->reader->Read(&w->event, w);
+      } else {
+        w->state = 2;
+        w->reader->Finish(&w->status, w);
+      }
+    }
+  }
+
+  std::vector<std::unique_ptr<v1::ExperimentService::Stub>> stubs_;
+  std::vector<std::unique_ptr<Stream>> streams_;
+  grpc::CompletionQueue cq_;
+  std::thread drain_;
+  std::atomic<int> opened_{0}, finished_{0}, failed_{0};
+  std::atomic<long> events_{0};
+  bool closed_ = false;
+};
+
+// `clients` threads, each calling `call` once per period_ms for `seconds`; the latencies (ms).
+std::vector<double> Paced(int clients, double seconds, double period_ms,
+                          const std::function<std::function<bool()>(int)>& make_call,
+                          std::atomic<int>* errors) {
+  std::vector<std::vector<double>> latencies(clients);
+  std::vector<std::thread> threads;
+  const auto start = Clock::now();
+  const auto until = start + std::chrono::duration<double>(seconds);
+  for (int c = 0; c < clients; ++c) {
+    threads.emplace_back([&, c] {
+      std::function<bool()> call = make_call(c);
+      auto next = start + std::chrono::duration<double, std::milli>(period_ms * c / clients);
+      while (Clock::now() < until) {
+        std::this_thread::sleep_until(next);
+        next += std::chrono::duration<double, std::milli>(period_ms);
+        const auto t0 = Clock::now();
+        if (!call()) ++*errors;
+        latencies[c].push_back(Seconds(Clock::now() - t0) * 1000);
+      }
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  std::vector<double> all;
+  for (const auto& l : latencies) all.insert(all.end(), l.begin(), l.end());
+  return all;
+}
+
+int Load(const std::string& address, const std::map<std::string, std::string>& f) {
+  const int grpc_clients = IntFlag(f, "grpc-clients", 64);
+  const int rest_clients = IntFlag(f, "rest-clients", 32);
+  const int watches = IntFlag(f, "watches", 1000);
+  const double seconds = DoubleFlag(f, "seconds", 10);
+  const double period_ms = DoubleFlag(f, "period-ms", 20);
+  const double settle_s = DoubleFlag(f, "settle-s", 5);
+  const int pid = IntFlag(f, "pid", 0);
+  auto it = f.find("http");
+  if (it == f.end() || pid <= 0) Die("load needs --http HOST:PORT and --pid PID");
+  const std::string http = it->second;
+
+  auto stub = v1::ExperimentService::NewStub(Channel(address));
+  v1::SubmitExperimentRequest sub;
+  *sub.mutable_spec() = Spec("bench-load-busy", 5, 2, 8, 100000);
+  v1::Experiment busy;
+  Check(stub->SubmitExperiment(Ctx().get(), sub, &busy), "SubmitExperiment");
+  std::vector<int64_t> ids = {busy.id()};
+  for (int i = 0; i < 9; ++i) {
+    *sub.mutable_spec() = Spec("bench-load-queued", 6 + i, 1, 2, 300);
+    v1::Experiment e;
+    Check(stub->SubmitExperiment(Ctx().get(), sub, &e), "SubmitExperiment");
+    ids.push_back(e.id());
+  }
+  WaitFor(*stub, busy.id(), [](const v1::Experiment& e) { return e.runs_running() >= 2; }, 60);
+
+  std::atomic<int> errors{0};
+  auto grpc_call = [&](int) -> std::function<bool()> {
+    auto s = std::make_shared<std::unique_ptr<v1::ExperimentService::Stub>>(
+        v1::ExperimentService::NewStub(Channel(address)));
+    auto n = std::make_shared<int>(0);
+    return [s, n, &ids] {
+      v1::GetExperimentRequest req;
+      req.set_id(ids[static_cast<size_t>((*n)++) % ids.size()]);
+      v1::Experiment e;
+      return (*s)->GetExperiment(Ctx().get(), req, &e).ok();
+    };
+  };
+  auto rest_call = [&](int) -> std::function<bool()> {
+    auto conn = std::make_shared<RestConnection>(http);
+    auto n = std::make_shared<int>(0);
+    return [conn, n, &ids] {
+      return conn->Get("/v1/experiments/" +
+                       std::to_string(ids[static_cast<size_t>((*n)++) % ids.size()])) == 200;
+    };
+  };
+  auto report = [&](const char* phase, std::vector<double> ms) {
+    std::sort(ms.begin(), ms.end());
+    std::printf("load %s: GetExperiment p50 %.3f ms, p99 %.3f ms, max %.3f ms (n=%zu); dolsimd "
+                "RSS %.1f MiB, %ld threads\n",
+                phase, Percentile(ms, 50), Percentile(ms, 99), ms.empty() ? 0.0 : ms.back(),
+                ms.size(), ProcField(pid, "VmRSS") / 1024.0, ProcField(pid, "Threads"));
+  };
+
+  const long rss_before = ProcField(pid, "VmRSS");
+  report("before (16 gRPC clients, 1 call / 10 ms each)",
+         Paced(16, 3, 10, grpc_call, &errors));
+
+  const auto open_start = Clock::now();
+  auto crowd = std::make_unique<WatchCrowd>(address, ids, watches);
+  while (crowd->opened() + crowd->failed() < watches && Clock::now() - open_start < std::chrono::seconds(60)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  std::printf("load: %d of %d WatchExperiment streams open in %.2f s (%d refused)\n",
+              crowd->opened(), watches, Seconds(Clock::now() - open_start), crowd->failed());
+  char label[160];
+  std::snprintf(label, sizeof label, "with %d watches open (16 gRPC clients, 1 call / 10 ms each)",
+                crowd->opened());
+  report(label, Paced(16, 3, 10, grpc_call, &errors));
+
+  // Under load: the watches, G gRPC and R REST clients at once; RSS sampled meanwhile.
+  std::atomic<bool> sampling{true};
+  long rss_peak = 0;
+  std::thread sampler([&] {
+    while (sampling) {
+      rss_peak = std::max(rss_peak, ProcField(pid, "VmRSS"));
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+  });
+  std::vector<double> grpc_ms, rest_ms;
+  std::thread rest_thread([&] { rest_ms = Paced(rest_clients, seconds, period_ms, rest_call, &errors); });
+  grpc_ms = Paced(grpc_clients, seconds, period_ms, grpc_call, &errors);
+  rest_thread.join();
+  sampling = false;
+  sampler.join();
+  std::snprintf(label, sizeof label, "under load, gRPC (%d gRPC + %d REST clients, 1 call / %g ms each, %d watches)",
+                grpc_clients, rest_clients, period_ms, crowd->opened());
+  report(label, grpc_ms);
+  std::snprintf(label, sizeof label, "under load, REST (%d REST clients, keep-alive)", rest_clients);
+  report(label, rest_ms);
+  std::printf("load: dolsimd peak RSS under load %.1f MiB; watch events received %ld\n",
+              rss_peak / 1024.0, crowd->events());
+
+  crowd->Close();
+  crowd.reset();
+  std::this_thread::sleep_for(std::chrono::duration<double>(settle_s));
+  const long rss_after = ProcField(pid, "VmRSS");
+  report("after (all closed, 16 gRPC clients, 1 call / 10 ms each)",
+         Paced(16, 3, 10, grpc_call, &errors));
+  std::printf("load: dolsimd RSS %.1f MiB before, %.1f MiB peak, %.1f MiB after (%+.0f %%); "
+              "%d failed calls\n",
+              rss_before / 1024.0, rss_peak / 1024.0, rss_after / 1024.0,
+              100.0 * (rss_after - rss_before) / rss_before, errors.load());
+  v1::CancelExperimentRequest cancel;
+  for (int64_t id : ids) {
+    cancel.set_id(id);
+    v1::Experiment e;
+    Check(stub->CancelExperiment(Ctx().get(), cancel, &e), "CancelExperiment");
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   if (argc < 3) {
     std::fprintf(stderr,
-                 "usage: service_bench submit|latency|trace|distribution HOST:PORT [--flag v]...\n");
+                 "usage: service_bench submit|latency|trace|distribution|load HOST:PORT [--flag v]...\n");
     return 2;
   }
   const std::string mode = argv[1];
@@ -385,6 +689,7 @@ int main(int argc, char** argv) {
   if (mode == "latency") return Latency(address, flags);
   if (mode == "trace") return Trace(address, flags);
   if (mode == "distribution") return Distribution(address, flags);
+  if (mode == "load") return Load(address, flags);
   std::fprintf(stderr, "service_bench: unknown mode %s\n", mode.c_str());
   return 2;
 }

@@ -11,6 +11,7 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
+#include <grpcpp/resource_quota.h>
 #include <malloc.h>
 #include <pthread.h>
 #include <signal.h>
@@ -19,12 +20,14 @@
 
 #include <CLI/CLI.hpp>
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "dolsim/analysis_service/analysis.h"
 #include "dolsim/service/grpc_services.h"
@@ -53,7 +56,74 @@ struct Flags {
   dolsim::service::JobManagerOptions run_safety;
   std::string run_isolation = "process";
   std::string log_level = "info";
+
+  // Request, connection and stream limits (issue 10, "Bounded resources").
+  int64_t max_request_bytes = 1 << 20;
+  int grpc_max_concurrent_streams = 256;
+  int grpc_max_threads = 2400;
+  int max_watch_streams = 2048;
+  int max_watch_streams_per_client = 1024;
+  int max_db_readers = 16;
+  std::vector<std::string> http_allowed_hosts;
+  double http_header_timeout_s = 10;
+  double http_idle_timeout_s = 5;
+  int http_max_connections = 1024;
+  int http_threads = 64;
+  int http_max_streams = 48;
 };
+
+// The limit flags: one block, apart from the others.
+void AddLimitFlags(CLI::App& app, Flags& flags) {
+  app.add_option("--max-request-bytes", flags.max_request_bytes,
+                 "largest gRPC request message and REST body (REST: 413 above it)")
+      ->capture_default_str()
+      ->check(CLI::Range(int64_t{4096}, int64_t{64} << 20));
+  app.add_option("--grpc-max-concurrent-streams", flags.grpc_max_concurrent_streams,
+                 "concurrent calls per gRPC connection (HTTP/2 SETTINGS_MAX_CONCURRENT_STREAMS)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1 << 20));
+  app.add_option("--grpc-max-threads", flags.grpc_max_threads,
+                 "threads of the gRPC server (each call in progress and each open stream holds "
+                 "one); calls beyond are RESOURCE_EXHAUSTED")
+      ->capture_default_str()
+      ->check(CLI::Range(16, 1 << 16));
+  app.add_option("--max-watch-streams", flags.max_watch_streams,
+                 "open WatchExperiment streams, all clients; more are RESOURCE_EXHAUSTED")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1 << 20));
+  app.add_option("--max-watch-streams-per-client", flags.max_watch_streams_per_client,
+                 "open WatchExperiment streams per client address")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1 << 20));
+  app.add_option("--max-db-readers", flags.max_db_readers,
+                 "read-only SQLite connections of the RPC handlers (a fixed ceiling; calls wait "
+                 "for a free one)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1024));
+  app.add_option("--http-allowed-host", flags.http_allowed_hosts,
+                 "a host name REST's Host and Origin headers may name, besides localhost, "
+                 "127.0.0.1 and ::1 (repeatable; \"*\" allows any)");
+  app.add_option("--http-header-timeout-s", flags.http_header_timeout_s,
+                 "a REST connection must send a whole request header within this (then 408)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.05, 3600.0));
+  app.add_option("--http-idle-timeout-s", flags.http_idle_timeout_s,
+                 "idle REST keep-alive connections close after this")
+      ->capture_default_str()
+      ->check(CLI::Range(0.05, 3600.0));
+  app.add_option("--http-max-connections", flags.http_max_connections,
+                 "REST connections waiting for a request; beyond, the oldest is closed")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1 << 20));
+  app.add_option("--http-threads", flags.http_threads,
+                 "threads serving complete REST requests (each open REST stream holds one)")
+      ->capture_default_str()
+      ->check(CLI::Range(2, 4096));
+  app.add_option("--http-max-streams", flags.http_max_streams,
+                 "open REST streams (watch, traces); more are 429; below --http-threads")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 4095));
+}
 
 // "host:port" -> host ("[::1]:0" -> "[::1]").
 std::string HostOf(const std::string& addr) {
@@ -67,6 +137,7 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
   options.db_path = flags.db;
   options.workers = flags.workers;
   options.max_queued_runs = flags.max_queued_runs;
+  options.max_idle_readers = static_cast<size_t>(flags.max_db_readers);
   absl::StatusOr<std::unique_ptr<dolsim::service::JobManager>> jobs =
       dolsim::service::JobManager::Start(options);
   if (!jobs.ok()) {
@@ -75,7 +146,9 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
     return kExitFailure;
   }
 
-  dolsim::service::ExperimentServiceImpl experiments(**jobs);
+  dolsim::service::ExperimentServiceImpl experiments(
+      **jobs, {.max_streams = flags.max_watch_streams,
+               .max_streams_per_client = flags.max_watch_streams_per_client});
   dolsim::service::TraceServiceImpl traces(**jobs);
   dolsim::analysis_service::AnalysisServiceImpl analysis((*jobs)->readers());
   grpc::EnableDefaultHealthCheckService(true);
@@ -86,6 +159,14 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
   builder.RegisterService(&experiments);
   builder.RegisterService(&traces);
   builder.RegisterService(&analysis);
+  // Bounded before any work: message size (a 4 MB message of 4 M packed enums peaked at 528 MB),
+  // concurrent calls per connection, and threads (the sync server made one per open Watch with
+  // no ceiling).
+  builder.SetMaxReceiveMessageSize(static_cast<int>(flags.max_request_bytes));
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS, flags.grpc_max_concurrent_streams);
+  grpc::ResourceQuota quota("dolsimd");
+  quota.SetMaxThreads(flags.grpc_max_threads);
+  builder.SetResourceQuota(quota);
   std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
   if (server == nullptr || grpc_port == 0) {
     spdlog::critical("event=start_failed grpc_listen=\"{}\" error=\"cannot listen\"",
@@ -98,9 +179,19 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
 #if DOLSIM_HAVE_REST
   std::unique_ptr<dolsim::rest::RestGateway> gateway;
   if (!flags.http_listen.empty()) {
+    dolsim::rest::RestGatewayOptions rest;
+    rest.allowed_hosts = flags.http_allowed_hosts;
+    rest.max_body_bytes = static_cast<size_t>(flags.max_request_bytes);
+    rest.header_timeout = std::chrono::milliseconds(std::llround(flags.http_header_timeout_s * 1e3));
+    rest.idle_timeout = std::chrono::milliseconds(std::llround(flags.http_idle_timeout_s * 1e3));
+    rest.max_waiting_connections = static_cast<size_t>(flags.http_max_connections);
+    rest.threads = flags.http_threads;
+    rest.max_open_streams = flags.http_max_streams;
+    // The gateway's own channel: its calls are not limited per connection like a client's.
+    grpc::ChannelArguments args;
+    args.SetMaxReceiveMessageSize(-1);
     absl::StatusOr<std::unique_ptr<dolsim::rest::RestGateway>> started =
-        dolsim::rest::RestGateway::Start(server->InProcessChannel(grpc::ChannelArguments()),
-                                         flags.http_listen);
+        dolsim::rest::RestGateway::Start(server->InProcessChannel(args), flags.http_listen, rest);
     if (!started.ok()) {
       spdlog::critical("event=start_failed http_listen=\"{}\" error=\"{}\"", flags.http_listen,
                        started.status().ToString());
@@ -207,8 +298,13 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 1000));
   app.add_option("--log-level", flags.log_level, "trace, debug, info, warn, error, critical, off")
       ->capture_default_str();
+  AddLimitFlags(app, flags);
   try {
     app.parse(argc, argv);
+    if (flags.http_max_streams >= flags.http_threads) {
+      throw CLI::ValidationError("--http-max-streams",
+                                 "must be below --http-threads (unary calls need a thread)");
+    }
   } catch (const CLI::ParseError& e) {
     const int code = app.exit(e);
     return code == 0 ? kExitOk : kExitBadUsage;

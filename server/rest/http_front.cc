@@ -381,6 +381,11 @@ FrontServer::FrontServer(const FrontOptions& options) : options_(options) {
 
 FrontServer::~FrontServer() = default;
 
+void FrontServer::RaiseListenBacklog() {
+  const socket_t sock = svr_sock_;
+  if (sock != INVALID_SOCKET) ::listen(sock, SOMAXCONN);  // Linux updates a listening socket's backlog
+}
+
 bool FrontServer::process_and_close_socket(socket_t sock) {
   if (lobby_ == nullptr) {
     CloseSocket(sock);

@@ -36,6 +36,10 @@ class FrontServer : public httplib::Server {
   FrontServer(const FrontServer&) = delete;
   FrontServer& operator=(const FrontServer&) = delete;
 
+  // cpp-httplib listens with a backlog of 5 (compiled into Debian's library): a burst of
+  // connections then waits a second for SYN retransmits. Call after binding.
+  void RaiseListenBacklog();
+
   class Lobby;  // http_front.cc
 
  private:

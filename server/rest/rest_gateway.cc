@@ -307,6 +307,7 @@ absl::Status RestGateway::Impl::Listen(const std::string& listen_addr) {
   } else if (http_.bind_to_port(host, port)) {
     port_ = port;
   }
+  if (port_ != 0) http_.RaiseListenBacklog();
   if (port_ == 0) {
     return absl::UnavailableError(absl::StrCat("cannot listen on ", listen_addr,
                                                " (address in use, or not an address here)"));

@@ -5,8 +5,10 @@
 #include <algorithm>
 #include <chrono>
 #include <condition_variable>
+#include <atomic>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -41,7 +43,12 @@ using Clock = std::chrono::steady_clock;
 constexpr auto kWatchHeartbeat = std::chrono::milliseconds(500);
 // ... and, after a change, not more often than this (changes in between are coalesced).
 constexpr auto kWatchMinInterval = std::chrono::milliseconds(100);
-constexpr auto kWatchTick = std::chrono::milliseconds(50);
+// A waiting stream wakes this often to notice a client that went away (the sync API has no
+// notification for it); 1 000 open streams make 5 000 cheap wake-ups a second.
+constexpr auto kWatchTick = std::chrono::milliseconds(200);
+// The streams of one experiment share its event: rebuilt (one database read) when it changed or
+// is older than this, so 1 000 watches of one experiment read it at most 10 times a second.
+constexpr auto kWatchEventMaxAge = std::chrono::milliseconds(100);
 
 // A stream of chunks pulled from a cursor (PlTraceCursor, TraceCsvCursor), written one at a time
 // on the handler's thread; stops when the client goes away (a write fails). Logs the call.
@@ -69,11 +76,23 @@ grpc::Status StreamCursor(std::string_view method, grpc::ServerContext* context,
   return ToGrpcStatus(status);
 }
 
+// The latest event of one watched experiment, shared by its streams.
+struct WatchedExperiment {
+  std::atomic<uint64_t> generation{0};  // bumped on every committed change
+  std::mutex mu;                        // one rebuild at a time
+  std::optional<dolsim::v1::ExperimentEvent> event ABSL_GUARDED_BY(mu);
+  uint64_t event_generation ABSL_GUARDED_BY(mu) = 0;
+  Clock::time_point built_at ABSL_GUARDED_BY(mu);
+  int streams = 0;  // guarded by the hub's mutex
+};
+
 // One open WatchExperiment stream: its handler thread waits on cv for a change (dirty), the
 // server's shutdown or the next tick.
 struct Watch {
-  explicit Watch(int64_t id) : experiment_id(id) {}
+  Watch(int64_t id, std::string client_key) : experiment_id(id), client(std::move(client_key)) {}
   const int64_t experiment_id;
+  const std::string client;
+  std::shared_ptr<WatchedExperiment> shared;  // set by WatchHub::Add
   std::mutex mu;
   std::condition_variable cv;
   bool dirty ABSL_GUARDED_BY(mu) = true;  // something changed since the last event
@@ -87,7 +106,7 @@ struct Watch {
 // handlers build their events themselves, from a reader connection, never on the writer thread.
 class WatchHub {
  public:
-  explicit WatchHub(JobManager& jobs) : jobs_(jobs) {
+  WatchHub(JobManager& jobs, const WatchLimits& limits) : jobs_(jobs), limits_(limits) {
     listener_ = jobs_.AddListener([this](int64_t id) { Changed(id); });
   }
   ~WatchHub() {
@@ -95,16 +114,53 @@ class WatchHub {
     jobs_.RemoveListener(listener_);
   }
 
-  // False once shut down.
-  bool Add(const std::shared_ptr<Watch>& w) {
+  // Unavailable once shut down; ResourceExhausted over a cap.
+  absl::Status Add(const std::shared_ptr<Watch>& w) {
     std::lock_guard<std::mutex> lock(mu_);
-    if (stopped_) return false;
+    if (stopped_) return absl::UnavailableError("the server is shutting down");
+    if (static_cast<int>(watches_.size()) >= limits_.max_streams) {
+      return absl::ResourceExhaustedError(absl::StrCat(
+          limits_.max_streams, " WatchExperiment streams are open (dolsimd --max-watch-streams)"));
+    }
+    int& mine = per_client_[w->client];
+    if (mine >= limits_.max_streams_per_client) {
+      if (mine == 0) per_client_.erase(w->client);
+      return absl::ResourceExhaustedError(
+          absl::StrCat("this client (", w->client, ") has ", limits_.max_streams_per_client,
+                       " WatchExperiment streams open (dolsimd --max-watch-streams-per-client)"));
+    }
+    ++mine;
+    std::shared_ptr<WatchedExperiment>& shared = experiments_[w->experiment_id];
+    if (shared == nullptr) shared = std::make_shared<WatchedExperiment>();
+    ++shared->streams;
+    w->shared = shared;
     watches_.emplace(w.get(), w);
-    return true;
+    return absl::OkStatus();
   }
   void Remove(Watch* w) {
     std::lock_guard<std::mutex> lock(mu_);
-    watches_.erase(w);
+    if (watches_.erase(w) == 0) return;
+    auto c = per_client_.find(w->client);
+    if (c != per_client_.end() && --c->second <= 0) per_client_.erase(c);
+    auto e = experiments_.find(w->experiment_id);
+    if (e != experiments_.end() && --e->second->streams <= 0) experiments_.erase(e);
+  }
+
+  // The experiment's event now: the shared one while it is fresh, else rebuilt.
+  absl::StatusOr<dolsim::v1::ExperimentEvent> EventFor(const Watch& w) {
+    WatchedExperiment& e = *w.shared;
+    std::lock_guard<std::mutex> lock(e.mu);
+    const uint64_t generation = e.generation.load();
+    const Clock::time_point now = Clock::now();
+    if (e.event && e.event_generation == generation && now - e.built_at < kWatchEventMaxAge) {
+      return *e.event;
+    }
+    absl::StatusOr<dolsim::v1::ExperimentEvent> event = ExperimentEventNow(jobs_, w.experiment_id);
+    if (!event.ok()) return event.status();
+    e.event = *event;
+    e.event_generation = generation;
+    e.built_at = now;
+    return event;
   }
 
   void Shutdown() {
@@ -122,6 +178,9 @@ class WatchHub {
  private:
   void Changed(int64_t experiment_id) {
     std::lock_guard<std::mutex> lock(mu_);
+    auto e = experiments_.find(experiment_id);
+    if (e == experiments_.end()) return;
+    ++e->second->generation;
     for (auto& [ptr, w] : watches_) {
       if (w->experiment_id != experiment_id) continue;
       {
@@ -133,9 +192,12 @@ class WatchHub {
   }
 
   JobManager& jobs_;
+  const WatchLimits limits_;
   int listener_ = 0;
   std::mutex mu_;
   std::map<Watch*, std::shared_ptr<Watch>> watches_ ABSL_GUARDED_BY(mu_);
+  std::map<std::string, int> per_client_ ABSL_GUARDED_BY(mu_);
+  std::map<int64_t, std::shared_ptr<WatchedExperiment>> experiments_ ABSL_GUARDED_BY(mu_);
   bool stopped_ ABSL_GUARDED_BY(mu_) = false;
 };
 
@@ -144,7 +206,7 @@ namespace {
 // The body of a WatchExperiment stream, on its handler's thread: an event at once, then one after
 // a change (not more often than kWatchMinInterval) and at least every kWatchHeartbeat, until the
 // event with a terminal state. Client cancellation is noticed within kWatchTick.
-absl::Status ServeWatch(JobManager& jobs, Watch& w, grpc::ServerContext* context,
+absl::Status ServeWatch(WatchHub& hub, Watch& w, grpc::ServerContext* context,
                         grpc::ServerWriter<dolsim::v1::ExperimentEvent>* writer, int64_t* events) {
   Clock::time_point last_sent{};
   double last_progress = 0;
@@ -162,7 +224,7 @@ absl::Status ServeWatch(JobManager& jobs, Watch& w, grpc::ServerContext* context
       }
       w.dirty = false;
     }
-    absl::StatusOr<dolsim::v1::ExperimentEvent> event = ExperimentEventNow(jobs, w.experiment_id);
+    absl::StatusOr<dolsim::v1::ExperimentEvent> event = hub.EventFor(w);
     if (!event.ok()) return event.status();
     // Progress never goes back within a stream (in-flight progress is read apart from the
     // counts, so a run finishing in between may be counted twice for a moment).
@@ -178,6 +240,48 @@ absl::Status ServeWatch(JobManager& jobs, Watch& w, grpc::ServerContext* context
 }
 
 }  // namespace
+
+namespace {
+
+absl::Status CheckRepeatedFieldsIn(const google::protobuf::Message& m, size_t max_elements,
+                                   const std::string& path, int depth) {
+  if (depth > 32) return absl::InvalidArgumentError("request nested too deeply");
+  const google::protobuf::Reflection& r = *m.GetReflection();
+  std::vector<const google::protobuf::FieldDescriptor*> fields;
+  r.ListFields(m, &fields);
+  for (const google::protobuf::FieldDescriptor* f : fields) {
+    const std::string here = path.empty() ? f->json_name() : absl::StrCat(path, ".", f->json_name());
+    if (f->is_repeated()) {
+      const int n = r.FieldSize(m, f);
+      if (static_cast<size_t>(n) > max_elements) {
+        return absl::InvalidArgumentError(absl::StrCat(here, ": ", n, " elements; at most ",
+                                                       max_elements, " are allowed"));
+      }
+      if (f->cpp_type() == google::protobuf::FieldDescriptor::CPPTYPE_MESSAGE) {
+        for (int i = 0; i < n; ++i) {
+          if (absl::Status s = CheckRepeatedFieldsIn(r.GetRepeatedMessage(m, f, i), max_elements,
+                                                     absl::StrCat(here, "[", i, "]"), depth + 1);
+              !s.ok()) {
+            return s;
+          }
+        }
+      }
+    } else if (f->cpp_type() == google::protobuf::FieldDescriptor::CPPTYPE_MESSAGE) {
+      if (absl::Status s =
+              CheckRepeatedFieldsIn(r.GetMessage(m, f), max_elements, here, depth + 1);
+          !s.ok()) {
+        return s;
+      }
+    }
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::Status CheckRepeatedFieldSizes(const google::protobuf::Message& message, size_t max_elements) {
+  return CheckRepeatedFieldsIn(message, max_elements, "", 0);
+}
 
 grpc::Status ToGrpcStatus(const absl::Status& status) {
   return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
@@ -203,8 +307,8 @@ std::string ClientKey(const grpc::ServerContext& context) {
 
 // --- ExperimentService ---
 
-ExperimentServiceImpl::ExperimentServiceImpl(JobManager& jobs)
-    : jobs_(jobs), hub_(std::make_unique<WatchHub>(jobs)) {}
+ExperimentServiceImpl::ExperimentServiceImpl(JobManager& jobs, const WatchLimits& limits)
+    : jobs_(jobs), hub_(std::make_unique<WatchHub>(jobs, limits)) {}
 
 ExperimentServiceImpl::~ExperimentServiceImpl() = default;
 
@@ -214,7 +318,11 @@ grpc::Status ExperimentServiceImpl::SubmitExperiment(
     grpc::ServerContext* context, const dolsim::v1::SubmitExperimentRequest* request,
     dolsim::v1::Experiment* response) {
   return Respond("SubmitExperiment", context, response,
-                 [&] {
+                 [&]() -> absl::StatusOr<dolsim::v1::Experiment> {
+                   if (absl::Status s = CheckRepeatedFieldSizes(*request, kMaxRepeatedElements);
+                       !s.ok()) {
+                     return s;
+                   }
                    return service::SubmitExperiment(jobs_, *request, ClientKey(*context));
                  });
 }
@@ -257,12 +365,11 @@ grpc::Status ExperimentServiceImpl::WatchExperiment(
     LogRequest("WatchExperiment", context->peer(), status, start);
     return ToGrpcStatus(status);
   }
-  auto watch = std::make_shared<Watch>(request->id());
+  auto watch = std::make_shared<Watch>(request->id(), ClientKey(*context));
   int64_t events = 0;
-  if (!hub_->Add(watch)) {
-    status = absl::UnavailableError("the server is shutting down");
-  } else {
-    status = ServeWatch(jobs_, *watch, context, writer, &events);
+  status = hub_->Add(watch);
+  if (status.ok()) {
+    status = ServeWatch(*hub_, *watch, context, writer, &events);
     hub_->Remove(watch.get());
   }
   LogRequest("WatchExperiment", context->peer(), status, start,

@@ -39,12 +39,30 @@ grpc::Status Respond(std::string_view method, grpc::ServerContext* context, Resp
   return ToGrpcStatus(status);
 }
 
+// InvalidArgument naming the first repeated field (path in JSON names, e.g.
+// `spec.foraging.policies`) that has more than max_elements elements, anywhere in `message`.
+// Called on requests before any work, so that a 1 MB message of 1 M packed enums is refused before
+// it is validated or expanded.
+absl::Status CheckRepeatedFieldSizes(const google::protobuf::Message& message, size_t max_elements);
+
+// Repeated fields of a request longer than this are refused (the REST gateway's JSON arrays have
+// the same limit). A spec's factor lists have tens of elements.
+inline constexpr size_t kMaxRepeatedElements = 4096;
+
+// The caps on open WatchExperiment streams (dolsimd --max-watch-streams, and
+// --max-watch-streams-per-client: a client is the peer's address without its port). Each open
+// stream holds one gRPC thread.
+struct WatchLimits {
+  int max_streams = 2048;
+  int max_streams_per_client = 1024;
+};
+
 class WatchHub;  // the open WatchExperiment streams (grpc_services.cc)
 
 class ExperimentServiceImpl final : public dolsim::v1::ExperimentService::Service {
  public:
   // jobs must outlive this service.
-  explicit ExperimentServiceImpl(JobManager& jobs);
+  explicit ExperimentServiceImpl(JobManager& jobs, const WatchLimits& limits = {});
   ~ExperimentServiceImpl() override;
 
   // Ends every open WatchExperiment stream with UNAVAILABLE and refuses new ones. Call before

@@ -44,8 +44,9 @@ struct JobManagerOptions {
   int worker_nice = 10;
   // SQLite busy timeout of every connection (ms). Default: 5000.
   int busy_timeout_ms = 5000;
-  // Idle read-only connections kept by readers(). Default: 8.
-  size_t max_idle_readers = 8;
+  // The ceiling of readers()' read-only connections (all kept open once opened; a call waits
+  // for one when all are leased). Default: 16.
+  size_t max_idle_readers = 16;
   // Cost ceilings: a spec estimated above one is InvalidArgument naming the estimate and the
   // ceiling, before anything is expanded or stored (spec/cost.h).
   spec::CostLimits cost_limits{};

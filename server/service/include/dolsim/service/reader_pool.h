@@ -1,9 +1,16 @@
-// A small pool of read-only connections for the RPC handlers: each call leases one connection
-// for the duration of its reads, so handlers never share a connection and never touch the
-// writer's. The database is in WAL mode: readers see the last committed state and never wait for
-// the writer.
+// The read-only connections of the RPC handlers: each call leases one connection for the duration
+// of its reads, so handlers never share a connection and never touch the writer's. The database
+// is in WAL mode: readers see the last committed state and never wait for the writer.
+//
+// The pool has a fixed ceiling: at most max_open connections ever exist, opened lazily and then
+// kept (never closed and reopened: SQLite on Unix cannot close a connection's descriptor while
+// another connection of the process holds a POSIX lock on the file, so churning connections under
+// load left hundreds of descriptors open). When all are leased, Acquire waits for one, up to
+// acquire_timeout, then answers Unavailable; 1 000 Watch streams thus share max_open connections.
 #pragma once
 
+#include <chrono>
+#include <condition_variable>
 #include <cstddef>
 #include <memory>
 #include <mutex>
@@ -18,9 +25,9 @@ namespace dolsim::service {
 
 class ReaderPool {
  public:
-  // Connections open lazily (read-only, busy_timeout_ms); at most max_idle are kept between
-  // leases, the rest are closed when returned.
-  ReaderPool(std::string db_path, int busy_timeout_ms, size_t max_idle = 8);
+  // Connections open lazily (read-only, busy_timeout_ms), at most max_open (>= 1) of them.
+  ReaderPool(std::string db_path, int busy_timeout_ms, size_t max_open = 16,
+             std::chrono::milliseconds acquire_timeout = std::chrono::seconds(10));
   ReaderPool(const ReaderPool&) = delete;
   ReaderPool& operator=(const ReaderPool&) = delete;
 
@@ -41,8 +48,13 @@ class ReaderPool {
     std::unique_ptr<storage::Database> db_;
   };
 
-  // An idle connection, or a new one. Thread-safe.
+  // An idle connection, a new one while fewer than max_open exist, or the first one returned
+  // within acquire_timeout (Unavailable after it). Thread-safe.
   absl::StatusOr<Lease> Acquire();
+
+  // Connections open now (leased or idle); never more than max_open.
+  size_t open() const;
+  size_t max_open() const { return max_open_; }
 
  private:
   void Return(std::unique_ptr<storage::Database> db);
@@ -50,10 +62,13 @@ class ReaderPool {
   // Constant after construction.
   const std::string db_path_;
   const int busy_timeout_ms_;
-  const size_t max_idle_;
+  const size_t max_open_;
+  const std::chrono::milliseconds acquire_timeout_;
 
-  std::mutex mu_;
+  mutable std::mutex mu_;
+  std::condition_variable returned_;
   std::vector<std::unique_ptr<storage::Database>> idle_ ABSL_GUARDED_BY(mu_);
+  size_t open_ ABSL_GUARDED_BY(mu_) = 0;  // idle + leased + being opened
 };
 
 }  // namespace dolsim::service
