@@ -1,12 +1,17 @@
 // SANET engine benchmarks (issue 4): events/s of the bare discrete-event kernel, and the wall
-// time / real-time factor of one 3600 s run with 12 robots on one thread.
-//   build/bench/foraging_bench --benchmark_filter='Sanet|EventKernel'
+// time / real-time factor of one 3600 s run with 12 robots on one thread, and the cost of the
+// upper-bound estimate of the social entropy at its defaults (target < 0.3 s for 37 agents).
+//   build/bench/foraging_bench --benchmark_filter='Sanet|EventKernel|EntropyUpperBound'
 // Linked into foraging_bench (bench/CMakeLists.txt globs *_bench.cc; one BENCHMARK_MAIN).
 #include <benchmark/benchmark.h>
+
+#include <array>
+#include <vector>
 
 #include "dolsim/engine/foraging_run.h"
 #include "dolsim/engine/random.h"
 #include "dolsim/engine/sanet_run.h"
+#include "dolsim/engine/social_entropy.h"
 #include "sanet/event_kernel.h"
 
 namespace {
@@ -24,7 +29,7 @@ void BM_EventKernelEventsPerSecond(benchmark::State& state) {
   for (int i = 0; i < timers; ++i) handles[i] = k.ScheduleAt(rng.Next() % 1000000, 0, i);
   uint64_t x = 88172645463325252ull;
   int64_t events = 0;
-  FiredEvent ev;
+  FiredEvent ev{};
   for (auto _ : state) {
     for (int n = 0; n < 100000; ++n) {
       k.PopNext(dolsim::sanet::kNever, &ev);
@@ -68,5 +73,28 @@ void BM_SanetRun3600s12Robots(benchmark::State& state) {
       benchmark::Counter(static_cast<double>(events), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_SanetRun3600s12Robots)->Unit(benchmark::kSecond)->Iterations(3)->UseRealTime();
+
+// Sec. 6.7's upper-bound estimate at the defaults (8 starts x 2000 iterations) for the 12-robot
+// scenario: 25 motes on a grid, 12 robots near the corners, uniform task probabilities.
+void BM_EntropyUpperBound37Agents(benchmark::State& state) {
+  using dolsim::analysis::AgentPoint;
+  std::vector<AgentPoint> agents;
+  const std::array<double, 4> uniform = {0.25, 0.25, 0.25, 0.25};
+  for (int r = 0; r < 5; ++r)
+    for (int c = 0; c < 5; ++c) agents.push_back({uniform, 0.1 + 0.2 * c, 0.1 + 0.2 * r, false});
+  const double corners[4][2] = {{0.004, 0.004}, {0.996, 0.004}, {0.004, 0.996}, {0.996, 0.996}};
+  for (int k = 0; k < 12; ++k) {
+    agents.push_back({uniform, corners[k % 4][0] + 0.004 * (k / 4), corners[k % 4][1], true});
+  }
+  const auto method = state.range(0) == 0 ? dolsim::sanet::EntropyMethod::kSingleLinkage
+                                          : dolsim::sanet::EntropyMethod::kBalchCu;
+  uint64_t seed = 1;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(
+        dolsim::analysis::EstimateEntropyUpperBound(agents, method, 8, 2000, seed++).median);
+  }
+  state.SetLabel(state.range(0) == 0 ? "single linkage" : "Balch Cu");
+}
+BENCHMARK(BM_EntropyUpperBound37Agents)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace

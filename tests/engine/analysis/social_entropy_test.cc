@@ -4,9 +4,7 @@
 
 #include <algorithm>
 #include <array>
-#include <chrono>
 #include <cmath>
-#include <cstdio>
 #include <vector>
 
 #include "dolsim/engine/random.h"
@@ -212,23 +210,20 @@ TEST(SocialEntropyTest, UpperBoundMedianOfLocalMaxima) {
   EXPECT_EQ(u.median, sorted[2]);
 }
 
-TEST(SocialEntropyTest, UpperBoundTimingAtDefaults) {
-  // Sec. 6.7 with 12 robots: 37 agents, the default 8 starts x 2000 iterations (budget 0.3 s).
+TEST(SocialEntropyTest, UpperBoundAtDefaultsIsAboveTheLowerBound) {
+  // Sec. 6.7 with 12 robots: 37 agents, the default 8 starts x 2000 iterations. Its cost is
+  // measured by BM_EntropyUpperBound in bench/sanet_bench.cc, not asserted here.
   const auto agents = GridScenario(12);
-  const auto t0 = std::chrono::steady_clock::now();
-  const auto u = EstimateEntropyUpperBound(agents, kSingle, 8, 2000, 1);
-  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const auto t1 = std::chrono::steady_clock::now();
-  const auto ucu = EstimateEntropyUpperBound(agents, kCu, 8, 2000, 1);
-  const double secs_cu =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
-  std::printf("upper bound (37 agents, 8 x 2000): single linkage %.3f s (median S %.4f, lower %.4f),"
-              " Cu %.3f s (median S %.4f, lower %.4f)\n",
-              secs, u.median, EntropyLowerBound(agents, kSingle), secs_cu, ucu.median,
-              EntropyLowerBound(agents, kCu));
-#ifdef NDEBUG
-  EXPECT_LT(secs, 1.0);  // generous for shared CI machines; target < 0.3 s
-#endif
+  for (auto method : {kSingle, kCu}) {
+    const auto u = EstimateEntropyUpperBound(agents, method, 8, 2000, 1);
+    ASSERT_EQ(u.local_maxima.size(), 8u);
+    const double lower = EntropyLowerBound(agents, method);
+    EXPECT_GT(u.median, lower);
+    for (double m : u.local_maxima) {
+      EXPECT_TRUE(std::isfinite(m));
+      EXPECT_GT(m, lower);
+    }
+  }
 }
 
 }  // namespace
