@@ -77,15 +77,17 @@ void PrintFitBesideThesis(const dolsim::v1::EfficiencyModel& m, const Experiment
 }
 
 void PrintDivisionOfLabour(const dolsim::v1::DivisionOfLabour& d, const ExperimentKind& k) {
-  std::printf("\nclass proportions (Figs. 4.15, 4.16): forager P_l > %.3g, loafer P_l < %.3g\n",
-              d.forager_above(), d.loafer_below());
-  std::printf("%-15s %4s %8s %5s %8s %6s %8s %9s %7s\n", "policy", "G", "D", "runs", "t_s",
-              "robots", "forager", "undecided", "loafer");
+  std::printf("\nclass proportions (Figs. 4.15, 4.16): by P_l (forager P_l > %.3g, loafer P_l < "
+              "%.3g); by T_l for ALLIANCE and LI (forager T_l <= %g s, loafer T_l > %g s)\n",
+              d.forager_above(), d.loafer_below(), d.forager_tl_s(), d.loafer_tl_s());
+  std::printf("%-15s %4s %8s %5s %3s %8s %6s %8s %9s %7s\n", "policy", "G", "D", "runs", "by",
+              "t_s", "robots", "forager", "undecided", "loafer");
   for (const auto& c : d.cells()) {
+    const std::string by = c.classified_by() == "T_L" ? "T_l" : "P_l";
     for (const auto& p : c.proportions()) {
-      std::printf("%-15s %4d %8.4g %5d %8.0f %6d %8.3f %9.3f %7.3f\n", c.policy().c_str(),
-                  c.group_size(), c.density(), c.runs(), p.t_s(), p.n(), p.forager_fraction(),
-                  p.undecided_fraction(), p.loafer_fraction());
+      std::printf("%-15s %4d %8.4g %5d %3s %8.0f %6d %8.3f %9.3f %7.3f\n", c.policy().c_str(),
+                  c.group_size(), c.density(), c.runs(), by.c_str(), p.t_s(), p.n(),
+                  p.forager_fraction(), p.undecided_fraction(), p.loafer_fraction());
     }
   }
   if (k.three_rules || k.dynamic) {
@@ -94,24 +96,28 @@ void PrintDivisionOfLabour(const dolsim::v1::DivisionOfLabour& d, const Experime
     for (const auto& c : d.cells()) {
       std::string bins;
       for (int i = 0; i < c.tl_fractions_size(); ++i) {
-        bins += absl::StrFormat(" [%g,%g):%.2f", i * c.tl_bin_s(), (i + 1) * c.tl_bin_s(),
-                                c.tl_fractions(i));
+        bins += absl::StrFormat(" %s%g,%g]:%.2f", i == 0 ? "[" : "(", i * c.tl_bin_s(),
+                                (i + 1) * c.tl_bin_s(), c.tl_fractions(i));
       }
       std::printf("%-15s G=%-3d D=%-7.4g%s\n", c.policy().c_str(), c.group_size(), c.density(),
                   bins.c_str());
     }
   }
   if (k.dynamic) {
-    std::printf("\nmost active robots over time, %% (Fig. 5.11: T_l in [0, 100] s, ALLIANCE (200, 300] s)\n");
+    std::printf("\nmost active robots over time, %% (Fig. 5.11)\n");
     for (const auto& c : d.cells()) {
+      const std::string range =
+          c.policy() == "ALLIANCE"
+              ? absl::StrFormat("(%g, %g] s", c.most_active_min_s(), c.most_active_max_s())
+              : absl::StrFormat("[%g, %g] s", c.most_active_min_s(), c.most_active_max_s());
       std::string series;
       const int n = c.most_active_size();
       const int stride = std::max(1, n / 12);
       for (int i = 0; i < n; i += stride) {
         series += absl::StrFormat(" %g:%.0f", c.most_active(i).t_s(), 100 * c.most_active(i).fraction());
       }
-      std::printf("%-15s G=%-3d D=%-7.4g%s\n", c.policy().c_str(), c.group_size(), c.density(),
-                  series.c_str());
+      std::printf("%-15s G=%-3d D=%-7.4g T_l %-12s%s\n", c.policy().c_str(), c.group_size(),
+                  c.density(), range.c_str(), series.c_str());
     }
   }
   for (const auto& t : d.forager_tables()) {

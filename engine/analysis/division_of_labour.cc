@@ -6,16 +6,14 @@
 
 namespace dolsim::analysis {
 
-ActivityProportions ClassifyActivity(std::span<const double> p, const ActivityThresholds& t) {
+ActivityProportions CountClasses(std::span<const foraging::RobotClass> classes) {
   ActivityProportions out;
-  out.n = static_cast<int>(p.size());
-  for (double v : p) {
-    if (v > t.forager_above) {
-      ++out.foragers;
-    } else if (v < t.loafer_below) {
-      ++out.loafers;
-    } else {
-      ++out.undecided;
+  out.n = static_cast<int>(classes.size());
+  for (foraging::RobotClass c : classes) {
+    switch (c) {
+      case foraging::RobotClass::kForager: ++out.foragers; break;
+      case foraging::RobotClass::kUndecided: ++out.undecided; break;
+      case foraging::RobotClass::kLoafer: ++out.loafers; break;
     }
   }
   if (out.n > 0) {
@@ -24,18 +22,6 @@ ActivityProportions ClassifyActivity(std::span<const double> p, const ActivityTh
     out.loafer_fraction = static_cast<double>(out.loafers) / out.n;
   }
   return out;
-}
-
-double FractionAbove(std::span<const double> values, double threshold) {
-  if (values.empty()) return 0;
-  const auto k = std::count_if(values.begin(), values.end(), [&](double v) { return v > threshold; });
-  return static_cast<double>(k) / static_cast<double>(values.size());
-}
-
-double FractionBelow(std::span<const double> values, double threshold) {
-  if (values.empty()) return 0;
-  const auto k = std::count_if(values.begin(), values.end(), [&](double v) { return v < threshold; });
-  return static_cast<double>(k) / static_cast<double>(values.size());
 }
 
 ForagerMatrix ForagerCountsByGroupAndRobot(std::span<const ForagerRecord> records) {
@@ -104,7 +90,8 @@ Histogram FixedWidthHistogram(std::span<const double> values, double bin_width, 
       ++h.below;
       continue;
     }
-    const auto bin = static_cast<size_t>(std::floor((v - origin) / bin_width));
+    const double k = std::ceil((v - origin) / bin_width) - 1;
+    const auto bin = k < 0 ? size_t{0} : static_cast<size_t>(k);
     if (bin >= h.counts.size()) h.counts.resize(bin + 1, 0);
     ++h.counts[bin];
   }

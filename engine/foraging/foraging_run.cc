@@ -40,10 +40,23 @@ std::string_view ToString(RobotClass c) {
   return "?";
 }
 
-RobotClass Classify(double pl, const ClassThresholds& t) {
+RobotClass Classify(PolicyKind kind, double pl, double tl_s, const ClassThresholds& t) {
+  if (TimeBased(kind)) {
+    if (tl_s <= t.forager_tl_s) return RobotClass::kForager;
+    if (tl_s > t.loafer_tl_s) return RobotClass::kLoafer;
+    return RobotClass::kUndecided;
+  }
   if (pl > t.forager_pl) return RobotClass::kForager;
   if (pl < t.loafer_pl) return RobotClass::kLoafer;
   return RobotClass::kUndecided;
+}
+
+bool MostActive(PolicyKind kind, double mean_rest_s, const ClassThresholds& t) {
+  if (kind == PolicyKind::kAlliance) {
+    return mean_rest_s > t.alliance_most_active_min_s &&
+           mean_rest_s <= t.alliance_most_active_max_s;
+  }
+  return mean_rest_s >= 0 && mean_rest_s <= t.most_active_max_s;
 }
 
 void CheckOdeRandomInterposed();  // ode_random.cc

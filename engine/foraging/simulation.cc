@@ -405,7 +405,8 @@ RunResult ForagingSimulation::Result() const {
     rr.duty_time_s = static_cast<double>(a.duty_ticks) * cfg_.control_step_s;
     rr.final_pl = a.policy->Pl();
     rr.final_mean_rest_s = a.policy->MeanRestS();
-    rr.final_class = Classify(rr.final_pl, cfg_.thresholds);
+    rr.final_class =
+        Classify(cfg_.policy.kind, rr.final_pl, rr.final_mean_rest_s, cfg_.thresholds);
     r.group_duty_time_s += rr.duty_time_s;
     r.robots.push_back(rr);
   }

@@ -13,7 +13,9 @@
 #include "absl/strings/str_join.h"
 #include "dolsim/engine/division_of_labour.h"
 #include "dolsim/engine/efficiency_model.h"
+#include "dolsim/engine/foraging_run.h"
 #include "dolsim/engine/statistical_tests.h"
+#include "dolsim/spec/foraging_adapter.h"
 #include "server/analysis/experiment_data.h"
 
 namespace dolsim::analysis_service {
@@ -36,6 +38,7 @@ constexpr int kMinPermutations = 100;
 constexpr int kMaxPermutations = 1000000;
 constexpr double kDefaultStepS = 100;   // Fig. 5.11's resolution
 constexpr double kDefaultTlBinS = 100;  // Fig. 5.8
+constexpr double kMaxRestTimeS = 1e5;   // the T_l thresholds' range (spec.proto)
 constexpr int kMaxTimes = 1000;
 constexpr double kMaxGridPoints = 10000;
 
@@ -759,6 +762,15 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
           absl::StrCat(name, ": ", FormatDouble(v), " is out of range; allowed [0, 1] (1/s)"));
     }
   }
+  for (const auto& [has, v, name] :
+       {std::tuple{request.has_forager_tl_s(), request.forager_tl_s(), "forager_tl_s"},
+        std::tuple{request.has_loafer_tl_s(), request.loafer_tl_s(), "loafer_tl_s"}}) {
+    if (has && !(v >= 0 && v <= kMaxRestTimeS)) {
+      return absl::InvalidArgumentError(absl::StrCat(name, ": ", FormatDouble(v),
+                                                     " is out of range; allowed [0, ",
+                                                     FormatDouble(kMaxRestTimeS), "] (s)"));
+    }
+  }
   const double tl_bin = request.has_tl_bin_s() ? request.tl_bin_s() : kDefaultTlBinS;
   if (!(tl_bin > 0) || !std::isfinite(tl_bin)) {
     return absl::InvalidArgumentError(
@@ -773,17 +785,20 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
   const dolsim::v1::ForagingSpec& f = data->spec.foraging();
   const double duration = data->duration_s;
 
-  analysis::ActivityThresholds thresholds;
-  if (f.class_thresholds().has_loafer_pl()) thresholds.loafer_below = f.class_thresholds().loafer_pl();
-  if (f.class_thresholds().has_forager_pl()) {
-    thresholds.forager_above = f.class_thresholds().forager_pl();
-  }
-  if (request.has_loafer_below()) thresholds.loafer_below = request.loafer_below();
-  if (request.has_forager_above()) thresholds.forager_above = request.forager_above();
-  if (thresholds.loafer_below > thresholds.forager_above) {
+  foraging::ClassThresholds thresholds = spec::ToClassThresholds(f.class_thresholds());
+  if (request.has_loafer_below()) thresholds.loafer_pl = request.loafer_below();
+  if (request.has_forager_above()) thresholds.forager_pl = request.forager_above();
+  if (request.has_forager_tl_s()) thresholds.forager_tl_s = request.forager_tl_s();
+  if (request.has_loafer_tl_s()) thresholds.loafer_tl_s = request.loafer_tl_s();
+  if (thresholds.loafer_pl > thresholds.forager_pl) {
     return absl::InvalidArgumentError(absl::StrCat(
-        "loafer_below: ", FormatDouble(thresholds.loafer_below), " is above forager_above ",
-        FormatDouble(thresholds.forager_above), "; allowed loafer_below <= forager_above"));
+        "loafer_below: ", FormatDouble(thresholds.loafer_pl), " is above forager_above ",
+        FormatDouble(thresholds.forager_pl), "; allowed loafer_below <= forager_above"));
+  }
+  if (thresholds.forager_tl_s > thresholds.loafer_tl_s) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "forager_tl_s: ", FormatDouble(thresholds.forager_tl_s), " is above loafer_tl_s ",
+        FormatDouble(thresholds.loafer_tl_s), "; allowed forager_tl_s <= loafer_tl_s"));
   }
   std::vector<double> times(request.times_s().begin(), request.times_s().end());
   for (size_t i = 0; i < times.size(); ++i) {
@@ -809,8 +824,10 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
 
   dolsim::v1::DivisionOfLabour out;
   out.set_experiment_id(data->row.id);
-  out.set_loafer_below(thresholds.loafer_below);
-  out.set_forager_above(thresholds.forager_above);
+  out.set_loafer_below(thresholds.loafer_pl);
+  out.set_forager_above(thresholds.forager_pl);
+  out.set_forager_tl_s(thresholds.forager_tl_s);
+  out.set_loafer_tl_s(thresholds.loafer_tl_s);
 
   // Cells in run order of first appearance.
   std::vector<std::tuple<std::string, int32_t, double>> cell_keys;
@@ -829,13 +846,17 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
     cell->set_group_size(group_size);
     cell->set_density(density);
     cell->set_runs(static_cast<int32_t>(runs.size()));
+    const foraging::PolicyKind kind = spec::ToPolicyKind(policy);
+    cell->set_classified_by(foraging::TimeBased(kind) ? "T_L" : "P_L");
     for (double t : times) {
       absl::StatusOr<std::map<std::pair<int64_t, int32_t>, internal::RobotValue>> v =
           internal::ValuesAt(**reader, *data, runs, t);
       if (!v.ok()) return v.status();
-      std::vector<double> pl;
-      for (const auto& [robot, value] : *v) pl.push_back(value.pl);
-      const analysis::ActivityProportions a = analysis::ClassifyActivity(pl, thresholds);
+      std::vector<foraging::RobotClass> classes;
+      for (const auto& [robot, value] : *v) {
+        classes.push_back(foraging::Classify(kind, value.pl, value.tl_s, thresholds));
+      }
+      const analysis::ActivityProportions a = analysis::CountClasses(classes);
       dolsim::v1::ClassProportions* p = cell->add_proportions();
       p->set_t_s(t);
       p->set_n(a.n);
@@ -847,10 +868,10 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
       p->set_loafer_fraction(a.loafer_fraction);
     }
     // Fig. 5.11 (Sec. 5.8): the ranges of the bottom bands of Fig. 5.10.
-    const bool alliance = policy == "ALLIANCE";
-    const double lo = alliance ? 200 : 0, hi = alliance ? 300 : 100;
-    cell->set_most_active_min_s(lo);
-    cell->set_most_active_max_s(hi);
+    const bool alliance = kind == foraging::PolicyKind::kAlliance;
+    cell->set_most_active_min_s(alliance ? thresholds.alliance_most_active_min_s : 0.0);
+    cell->set_most_active_max_s(alliance ? thresholds.alliance_most_active_max_s
+                                         : thresholds.most_active_max_s);
     for (int k = 0;; ++k) {
       const double t = k * step;
       if (t > duration + 1e-9 * step) break;
@@ -859,10 +880,8 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
       if (!v.ok()) return v.status();
       int n = 0, in = 0;
       for (const auto& [robot, value] : *v) {
-        const double rest = internal::MeanRestS(value.pl, value.tl_s);
         ++n;
-        // [0, 100] for VD and Li; (200, 300] for ALLIANCE.
-        if (rest <= hi && (alliance ? rest > lo : rest >= lo)) ++in;
+        in += foraging::MostActive(kind, internal::MeanRestS(value.pl, value.tl_s), thresholds);
       }
       dolsim::v1::MostActiveShare* m = cell->add_most_active();
       m->set_t_s(t);

@@ -47,6 +47,14 @@ PolicyKind ToPolicyKind(dolsim::v1::RestPolicy policy) {
   return PolicyKind::kVariableDelta;
 }
 
+PolicyKind ToPolicyKind(const std::string& name) {
+  dolsim::v1::RestPolicy p = dolsim::v1::REST_POLICY_UNSPECIFIED;
+  if (!dolsim::v1::RestPolicy_Parse(name, &p) || p == dolsim::v1::REST_POLICY_UNSPECIFIED) {
+    return PolicyKind::kVariableDelta;
+  }
+  return ToPolicyKind(p);
+}
+
 namespace {
 
 void ApplyRobot(const dolsim::v1::RobotOverrides& o, dolsim::foraging::RobotModel& r) {
@@ -141,6 +149,18 @@ void ApplyPolicies(const dolsim::v1::PolicyOverrides& o, dolsim::foraging::Polic
 
 }  // namespace
 
+dolsim::foraging::ClassThresholds ToClassThresholds(const dolsim::v1::ClassThresholds& t) {
+  dolsim::foraging::ClassThresholds out;
+  DOLSIM_APPLY(t, out, forager_pl);
+  DOLSIM_APPLY(t, out, loafer_pl);
+  DOLSIM_APPLY(t, out, forager_tl_s);
+  DOLSIM_APPLY(t, out, loafer_tl_s);
+  DOLSIM_APPLY(t, out, most_active_max_s);
+  DOLSIM_APPLY(t, out, alliance_most_active_min_s);
+  DOLSIM_APPLY(t, out, alliance_most_active_max_s);
+  return out;
+}
+
 dolsim::foraging::ForagingRunConfig ToForagingRunConfig(const dolsim::v1::ExperimentSpec& spec,
                                                         const RunPlan& plan) {
   assert(spec.has_foraging());
@@ -153,8 +173,7 @@ dolsim::foraging::ForagingRunConfig ToForagingRunConfig(const dolsim::v1::Experi
   ApplyArena(f.arena_overrides(), config.arena);
   config.policy.kind = ToPolicyKind(plan.policy);
   ApplyPolicies(f.policy_overrides(), config.policy);
-  DOLSIM_APPLY(f.class_thresholds(), config.thresholds, forager_pl);
-  DOLSIM_APPLY(f.class_thresholds(), config.thresholds, loafer_pl);
+  config.thresholds = ToClassThresholds(f.class_thresholds());
 
   config.group_size = plan.group_size;
   config.speed_factors = plan.speed_factors;

@@ -260,8 +260,14 @@ constexpr FieldRange kArenaRanges[] = {
     {"prey_radius_m", Range::Closed(0.005, 1)},  {"prey_height_m", Range::Closed(0.005, 1)},
     {"prey_mass_kg", Range::Closed(0.001, 100)}, {"prey_friction_mu", kFriction},
     {"wall_friction_mu", kFriction},             {"robot_friction_mu", kFriction}};
+constexpr Range kRestTime = Range::Closed(0, 1e5);
 constexpr FieldRange kClassThresholdRanges[] = {{"forager_pl", kProbability},
-                                                {"loafer_pl", kProbability}};
+                                                {"loafer_pl", kProbability},
+                                                {"forager_tl_s", kRestTime},
+                                                {"loafer_tl_s", kRestTime},
+                                                {"most_active_max_s", kRestTime},
+                                                {"alliance_most_active_min_s", kRestTime},
+                                                {"alliance_most_active_max_s", kRestTime}};
 // Time steps: the control cycle at most 1 s (the rest policies decide once per second of rest,
 // so a second must be a whole number of cycles, checked below), the physics step at least 10 us
 // (2000 times finer than the 20 ms default; the cost ceiling bounds the steps per run).
@@ -567,6 +573,11 @@ void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
     if (errors.size() == before) {
       CheckOrdered(errors, path,
                    {DOLSIM_EFFECTIVE(t, d, loafer_pl), DOLSIM_EFFECTIVE(t, d, forager_pl)});
+      CheckOrdered(errors, path,
+                   {DOLSIM_EFFECTIVE(t, d, forager_tl_s), DOLSIM_EFFECTIVE(t, d, loafer_tl_s)});
+      CheckOrdered(errors, path,
+                   {DOLSIM_EFFECTIVE(t, d, alliance_most_active_min_s),
+                    DOLSIM_EFFECTIVE(t, d, alliance_most_active_max_s)});
     }
   }
   {

@@ -13,6 +13,11 @@
 #include <tuple>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
+#include "dolsim/engine/foraging_run.h"
+#include "dolsim/spec/foraging_adapter.h"
+#include "dolsim/spec/spec_json.h"
+
 namespace dolsim::summary {
 namespace {
 
@@ -26,9 +31,10 @@ double Median(std::vector<double> v) {
 struct Cell {
   dolsim::v1::GroupSummary* row = nullptr;
   std::vector<double> efficiency, performance, relative;
-  int64_t robots = 0, foragers = 0, undecided = 0, loafers = 0;
+  int64_t robots = 0, foragers = 0, undecided = 0, loafers = 0, most_active = 0;
   std::map<double, std::pair<int64_t, int64_t>> by_speed;  // factor -> (robots, foragers)
   bool heterogeneous = false;
+  foraging::PolicyKind kind = foraging::PolicyKind::kVariableDelta;
 };
 
 struct SanetCell {
@@ -133,6 +139,15 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeExperiment(storage::Datab
   if (!runs.ok()) return runs.status();
   if (experiment->kind == "sanet") return SummarizeSanet(db, *experiment, *runs);
 
+  absl::StatusOr<dolsim::v1::ExperimentSpec> spec = spec::ParseSpecJson(experiment->spec_json);
+  if (!spec.ok()) {
+    return absl::InternalError(absl::StrCat("experiment ", experiment_id,
+                                            ": stored spec does not parse: ",
+                                            spec.status().message()));
+  }
+  const foraging::ClassThresholds thresholds =
+      spec::ToClassThresholds(spec->foraging().class_thresholds());
+
   dolsim::v1::ExperimentSummary summary;
   summary.set_experiment_id(experiment_id);
   summary.set_name(experiment->name);
@@ -157,6 +172,8 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeExperiment(storage::Datab
       cell.row->set_robot(run.robot_kind);
       cell.row->set_group_size(run.group_size);
       cell.row->set_density(run.density);
+      cell.kind = spec::ToPolicyKind(run.policy);
+      cell.row->set_classified_by(foraging::TimeBased(cell.kind) ? "T_L" : "P_L");
       order.push_back(&cell);
     }
     cell.efficiency.push_back(result->efficiency);
@@ -171,6 +188,7 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeExperiment(storage::Datab
       cell.foragers += forager;
       cell.undecided += robot.final_class == storage::RobotClass::kUndecided;
       cell.loafers += robot.final_class == storage::RobotClass::kLoafer;
+      cell.most_active += foraging::MostActive(cell.kind, robot.final_mean_rest_s, thresholds);
       auto& [n, f] = cell.by_speed[robot.speed_factor];
       ++n;
       f += forager;
@@ -186,6 +204,7 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeExperiment(storage::Datab
     row.set_forager_fraction(cell->foragers / n);
     row.set_undecided_fraction(cell->undecided / n);
     row.set_loafer_fraction(cell->loafers / n);
+    row.set_most_active_fraction(cell->most_active / n);
     if (cell->heterogeneous) {
       for (const auto& [factor, counts] : cell->by_speed) {
         dolsim::v1::SpeedFactorSummary* s = row.add_by_speed_factor();

@@ -930,7 +930,8 @@ constexpr const char* kGroupKeys[] = {
     "runs",             "median_efficiency",
     "median_performance", "median_relative_performance",
     "forager_fraction", "undecided_fraction",
-    "loafer_fraction"};
+    "loafer_fraction",  "classified_by",
+    "most_active_fraction"};
 
 // Checks one "groups" row's members and their ranges.
 void CheckGroupShape(const Json& g) {
@@ -944,6 +945,11 @@ void CheckGroupShape(const Json& g) {
     EXPECT_LE(f, 1);
   }
   EXPECT_NEAR(forager + undecided + loafer, 1.0, 1e-9);
+  const bool time_based =
+      GetString(g, "policy") == "ALLIANCE" || GetString(g, "policy") == "LI";
+  EXPECT_EQ(GetString(g, "classified_by"), time_based ? "T_L" : "P_L");
+  EXPECT_GE(GetNumber(g, "most_active_fraction"), 0);
+  EXPECT_LE(GetNumber(g, "most_active_fraction"), 1);
   EXPECT_GE(GetNumber(g, "median_efficiency"), 0);
   EXPECT_GE(GetNumber(g, "median_performance"), 0);
   const double rel = GetNumber(g, "median_relative_performance");

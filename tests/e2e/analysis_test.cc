@@ -406,6 +406,93 @@ TEST_F(AnalysisTest, ErrorsNameTheFieldAndMapToCodesAndExitCodes) {
   }
 }
 
+// ALLIANCE and Li are classed by T_l (Sec. 5.7), VD by P_l, with the spec's thresholds; the
+// summary, the stored final classes and GetDivisionOfLabour agree; Fig. 5.11's ranges come from
+// the spec.
+TEST_F(AnalysisTest, TimeBasedRulesAreClassifiedByRestTime) {
+  SpecBuilder spec;
+  spec.name = "e2e-analysis-tl-classes";
+  spec.seed = 5;
+  spec.instances = 2;
+  spec.group_sizes = {3};
+  spec.densities = {0.02};
+  spec.policies = {"VARIABLE_DELTA", "ALLIANCE", "LI"};
+  spec.duration_s = 600;
+  spec.extra_foraging =
+      R"("classThresholds": {"foragerTlS": 80, "loaferTlS": 250, "allianceMostActiveMaxS": 350})";
+  ASSERT_NO_FATAL_FAILURE(Run(spec));
+
+  v1::GetDivisionOfLabourRequest req;
+  req.set_experiment_id(experiment_.id());
+  v1::DivisionOfLabour dol;
+  grpc::Status s = analysis_->GetDivisionOfLabour(Ctx(30).get(), req, &dol);
+  ASSERT_TRUE(s.ok()) << Describe(s);
+  EXPECT_EQ(dol.forager_tl_s(), 80);
+  EXPECT_EQ(dol.loafer_tl_s(), 250);
+  v1::ExperimentSummary summary;
+  ASSERT_TRUE(rpc_.Summary(experiment_.id(), &summary).ok());
+  ASSERT_EQ(dol.cells_size(), 3);
+  ASSERT_EQ(summary.groups_size(), 3);
+  int time_based_robots = 0;
+  for (int i = 0; i < 3; ++i) {
+    const v1::CellDivisionOfLabour& cell = dol.cells(i);
+    const v1::GroupSummary& row = summary.groups(i);
+    SCOPED_TRACE(cell.policy());
+    ASSERT_EQ(row.policy(), cell.policy());
+    const bool by_tl = cell.policy() != "VARIABLE_DELTA";
+    EXPECT_EQ(cell.classified_by(), by_tl ? "T_L" : "P_L");
+    EXPECT_EQ(row.classified_by(), cell.classified_by());
+    int n = 0, foragers = 0, loafers = 0, active = 0;
+    for (const StoredRun& r : runs_) {
+      if (r.run.policy() != cell.policy()) continue;
+      for (const v1::RobotResult& rr : r.result.robots()) {
+        ++n;
+        const double tl = rr.final_mean_rest_s();
+        const bool forager = by_tl ? tl <= 80 : rr.final_pl() > 0.042;
+        const bool loafer = by_tl ? tl > 250 : rr.final_pl() < 0.007;
+        foragers += forager;
+        loafers += loafer;
+        EXPECT_EQ(rr.final_class(), forager ? "FORAGER" : loafer ? "LOAFER" : "UNDECIDED")
+            << "T_l " << tl << " P_l " << rr.final_pl();
+        active += cell.policy() == "ALLIANCE" ? tl > 200 && tl <= 350 : tl >= 0 && tl <= 100;
+      }
+    }
+    if (by_tl) time_based_robots += n;
+    ASSERT_EQ(cell.proportions_size(), 1);
+    EXPECT_EQ(cell.proportions(0).n(), n);
+    EXPECT_EQ(cell.proportions(0).foragers(), foragers);
+    EXPECT_EQ(cell.proportions(0).loafers(), loafers);
+    EXPECT_DOUBLE_EQ(row.forager_fraction(), static_cast<double>(foragers) / n);
+    EXPECT_DOUBLE_EQ(row.loafer_fraction(), static_cast<double>(loafers) / n);
+    EXPECT_DOUBLE_EQ(row.most_active_fraction(), static_cast<double>(active) / n);
+    EXPECT_DOUBLE_EQ(cell.most_active().rbegin()->fraction(), static_cast<double>(active) / n);
+    EXPECT_EQ(cell.most_active_min_s(), cell.policy() == "ALLIANCE" ? 200 : 0);
+    EXPECT_EQ(cell.most_active_max_s(), cell.policy() == "ALLIANCE" ? 350 : 100);
+  }
+  EXPECT_EQ(time_based_robots, 2 * 2 * 3);
+
+  // A request's T_l thresholds override the spec's; P_l thresholds leave T_l rules alone.
+  req.set_forager_tl_s(1e5);
+  req.set_loafer_tl_s(1e5);
+  req.set_forager_above(1);
+  s = analysis_->GetDivisionOfLabour(Ctx(30).get(), req, &dol);
+  ASSERT_TRUE(s.ok()) << Describe(s);
+  for (const v1::CellDivisionOfLabour& cell : dol.cells()) {
+    const bool by_tl = cell.policy() != "VARIABLE_DELTA";
+    EXPECT_EQ(cell.proportions(0).forager_fraction(), by_tl ? 1.0 : 0.0) << cell.policy();
+  }
+  req.set_forager_tl_s(300);
+  req.set_loafer_tl_s(200);
+  s = analysis_->GetDivisionOfLabour(Ctx(30).get(), req, &dol);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(s.error_message(),
+            "forager_tl_s: 300 is above loafer_tl_s 200; allowed forager_tl_s <= loafer_tl_s");
+  req.set_loafer_tl_s(-1);
+  s = analysis_->GetDivisionOfLabour(Ctx(30).get(), req, &dol);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(s.error_message(), "loafer_tl_s: -1 is out of range; allowed [0, 100000] (s)");
+}
+
 TEST_F(AnalysisTest, HeterogeneousGroupsGiveTable46WithItsTests) {
   SpecBuilder spec;
   spec.name = "e2e-analysis-heterogeneous";

@@ -1,8 +1,9 @@
 """Fake dolsimd stubs for the Python client's unit tests: the generated messages, no server.
 
 FakeService holds one foraging experiment (id 1: VD + always-out, G 1/2/4, D 0.01/0.02, a
-density change at 300 s, 2 instances, 600 s) and one SANET experiment (id 2: robots 4/8, help
-densities 12.5e-6/25e-6, 2 instances, 600 s). Every call is recorded in `calls` as
+density change at 300 s, 2 instances, 600 s), one SANET experiment (id 2: robots 4/8, help
+densities 12.5e-6/25e-6, 2 instances, 600 s) and a static partner of experiment 1 for Fig. 4.16
+(id 3: D 0.04, no runs, only GetDivisionOfLabour). Every call is recorded in `calls` as
 (method, request copy, timeout). The AnalysisService calls compute their answers from the fake
 runs (a numpy least-squares fit, echoed comparisons, class shares of the final P_l).
 """
@@ -53,7 +54,7 @@ class _Method:
         return _Future()
 
 
-FORAGING_ID, SANET_ID = 1, 2
+FORAGING_ID, SANET_ID, STATIC_ID = 1, 2, 3
 DURATION_S = 600.0
 
 
@@ -65,6 +66,19 @@ def foraging_spec():
     f.densities.extend([0.01, 0.02])
     f.density_changes.add(at_s=300, density=0.04)
     f.policies.extend([spec_pb2.VARIABLE_DELTA, spec_pb2.ALWAYS_OUT])
+    f.duration_s = DURATION_S
+    return s
+
+
+def static_spec():
+    """Experiment 3: the final density of experiment 1's change (0.04) from the start, VD only,
+    no runs; GetDivisionOfLabour answers every robot a forager at every time."""
+    s = spec_pb2.ExperimentSpec(name="fake-static", seed=3, instances=2)
+    f = s.foraging
+    f.robot = spec_pb2.SBOT
+    f.group_sizes.extend([2, 4])
+    f.densities.extend([0.04])
+    f.policies.extend([spec_pb2.VARIABLE_DELTA])
     f.duration_s = DURATION_S
     return s
 
@@ -88,6 +102,8 @@ class FakeService:
         self.runs_page_size, self.snapshot_page_size = runs_page_size, snapshot_page_size
         self.errors = {}  # method -> FakeRpcError raised by it
         self.watch_script = None  # list of lists of events (one per stream) or exceptions
+        self.robot = spec_pb2.SBOT  # experiment 1's robot and (None: VD, always-out) policies
+        self.policies = None
         rng = np.random.default_rng(7)
         self.runs = []
         self.results = {}
@@ -136,8 +152,14 @@ class FakeService:
     def experiment_msg(self, eid):
         if eid == FORAGING_ID:
             runs, spec = self.runs, foraging_spec()
+            spec.foraging.robot = self.robot
+            if self.policies is not None:
+                del spec.foraging.policies[:]
+                spec.foraging.policies.extend(self.policies)
         elif eid == SANET_ID:
             runs, spec = self.sanet_runs, sanet_spec()
+        elif eid == STATIC_ID:
+            runs, spec = [], static_spec()
         else:
             raise FakeRpcError(grpc.StatusCode.NOT_FOUND, f"experiment {eid} not found")
         return service_pb2.Experiment(id=eid, name=spec.name, state=service_pb2.SUCCEEDED,
@@ -152,7 +174,7 @@ class FakeService:
         return self.experiment_msg(req.id)
 
     def ListRuns(self, req):
-        runs = self.runs if req.experiment_id == FORAGING_ID else self.sanet_runs
+        runs = {FORAGING_ID: self.runs, SANET_ID: self.sanet_runs}.get(req.experiment_id, [])
         start = int(req.page_token or 0)
         end = start + self.runs_page_size
         return service_pb2.ListRunsResponse(runs=runs[start:end],
@@ -213,7 +235,8 @@ class FakeService:
                     row = s.groups.add(policy=policy, robot="SBOT", group_size=g, density=d,
                                        runs=2, median_efficiency=0.01, median_performance=5,
                                        forager_fraction=0.5, undecided_fraction=0.2,
-                                       loafer_fraction=0.3)
+                                       loafer_fraction=0.3, classified_by="P_L",
+                                       most_active_fraction=0.4)
                     if d == 0.02:
                         row.median_relative_performance = 0.5
         return s
@@ -275,7 +298,7 @@ class FakeService:
         if eid == SANET_ID:
             raise FakeRpcError(grpc.StatusCode.FAILED_PRECONDITION,
                                f"experiment {eid} is a SANET experiment")
-        if eid != FORAGING_ID:
+        if eid not in (FORAGING_ID, STATIC_ID):
             raise FakeRpcError(grpc.StatusCode.NOT_FOUND, f"experiment {eid} not found")
 
     def _done(self):
@@ -361,7 +384,14 @@ class FakeService:
         step = req.most_active_step_s if req.HasField("most_active_step_s") else 100.0
         width = req.tl_bin_s if req.HasField("tl_bin_s") else 100.0
         out = apb.DivisionOfLabour(experiment_id=req.experiment_id, loafer_below=0.007,
-                                   forager_above=0.042)
+                                   forager_above=0.042, forager_tl_s=100, loafer_tl_s=300)
+        if req.experiment_id == STATIC_ID:
+            for g in (2, 4):
+                c = out.cells.add(policy="VARIABLE_DELTA", group_size=g, density=0.04, runs=2,
+                                  classified_by="P_L")
+                for t in req.times_s or [DURATION_S]:
+                    c.proportions.add(t_s=t, n=2 * g, foragers=2 * g, forager_fraction=1.0)
+            return out
         cells = {}
         for r in self._done():
             cells.setdefault((r.policy, r.group_size, r.density), []).append(r)
@@ -369,7 +399,8 @@ class FakeService:
             pl = np.array([rob.final_pl for r in runs for rob in self.results[r.id].robots])
             rest = 1.0 / pl
             c = out.cells.add(policy=policy, group_size=g, density=d, runs=len(runs),
-                              most_active_min_s=0, most_active_max_s=100, tl_bin_s=width)
+                              most_active_min_s=0, most_active_max_s=100, tl_bin_s=width,
+                              classified_by="P_L")
             for k, t in enumerate(times):
                 # The end: the final classes; before: everyone undecided but the first robot.
                 n = len(pl)

@@ -9,7 +9,9 @@ import unittest
 import grpc
 
 from dolsim import report
-from fakes import FORAGING_ID, SANET_ID, FakeRpcError, fake_client
+from dolsim import figures as F
+from dolsim.v1 import spec_pb2
+from fakes import FORAGING_ID, SANET_ID, STATIC_ID, FakeRpcError, fake_client
 from pngutil import png_size
 
 
@@ -45,6 +47,45 @@ class ReportTest(unittest.TestCase):
         self.assertIn("thesis α (Table 4.4)", page)
         self.assertIn("0.65 [0.63, 0.66]", page)
         self.assertIn("Crossover (Eq. 4.6)", page)
+
+    def test_static_experiment_gives_the_third_bar_of_fig_4_16(self):
+        out, failed = self.run_report_static(fake_client(), FORAGING_ID, STATIC_ID)
+        self.assertEqual(failed, 0)
+        with open(os.path.join(out, "index.html"), encoding="utf-8") as f:
+            page = f.read()
+        self.assertIn("and experiment 3 at D = 0.04 from the start after 300 s (static)", page)
+        self.assertIn("D: 0.01 → 0.04 at 300 s", page)
+
+    def run_report_static(self, client, eid, static_id):
+        out = tempfile.mkdtemp(prefix="dolsim-report-test-")
+        self.addCleanup(shutil.rmtree, out, ignore_errors=True)
+        return out, report.write_report(client, eid, out, log=io.StringIO(), static_id=static_id)
+
+    def test_a_static_experiment_that_does_not_pair_is_refused(self):
+        with self.assertRaises(report.StaticPairingError) as e:
+            self.run_report_static(fake_client(), FORAGING_ID, SANET_ID)
+        self.assertIn("--static 2: experiment 2 is not a prey-retrieval experiment",
+                      str(e.exception))
+
+    def test_figure_names_follow_the_thesis(self):
+        c = fake_client()
+        stems = [s for s, _, _ in report.planned_figures(F.ExperimentData(c, FORAGING_ID))]
+        self.assertIn("fig4-14-pl-variable_delta", stems)  # s-bots: Fig. 4.14
+        self.assertIn("fig4-7-efficiency", stems)
+        c.fake.robot = spec_pb2.MINDSBOT
+        c.fake.policies = [spec_pb2.VARIABLE_DELTA, spec_pb2.ALLIANCE, spec_pb2.LI]
+        plan = report.planned_figures(F.ExperimentData(c, FORAGING_ID))
+        stems = [s for s, _, _ in plan]
+        # MindS-bots: Fig. 4.13; T_l for the time-based rules; the rules compared: Fig. 5.3/5.4
+        for s in ("fig4-13-pl-variable_delta", "fig4-13-tl-alliance", "fig4-13-tl-li",
+                  "fig5-3-efficiency", "fig5-4-performance", "fig5-7-qq"):
+            self.assertIn(s, stems)
+        self.assertNotIn("fig4-7-efficiency", stems)
+        captions = dict((s, c) for s, c, _ in plan)
+        self.assertIn("ALLIANCE: forager T_l ≤ 100 s, loafer T_l > 300 s",
+                      captions["fig4-15-division-of-labour"])
+        self.assertIn("ALLIANCE (200, 300] s", captions["fig5-11-most-active-d0_01"])
+        self.assertIn("LI [0, 100] s", captions["fig5-11-most-active-d0_01"])
 
     def test_an_unfittable_design_is_a_note_not_a_failure(self):
         c = fake_client()

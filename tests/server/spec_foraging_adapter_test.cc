@@ -217,7 +217,12 @@ const Member<fc::LiParams> kLiMembers[] = {
     {"factor_minus_max", &fc::LiParams::factor_minus_max}};
 const Member<fc::ClassThresholds> kThresholdMembers[] = {
     {"forager_pl", &fc::ClassThresholds::forager_pl},
-    {"loafer_pl", &fc::ClassThresholds::loafer_pl}};
+    {"loafer_pl", &fc::ClassThresholds::loafer_pl},
+    {"forager_tl_s", &fc::ClassThresholds::forager_tl_s},
+    {"loafer_tl_s", &fc::ClassThresholds::loafer_tl_s},
+    {"most_active_max_s", &fc::ClassThresholds::most_active_max_s},
+    {"alliance_most_active_min_s", &fc::ClassThresholds::alliance_most_active_min_s},
+    {"alliance_most_active_max_s", &fc::ClassThresholds::alliance_most_active_max_s}};
 const Member<fc::ForagingRunConfig> kTimingMembers[] = {
     {"control_step_s", &fc::ForagingRunConfig::control_step_s},
     {"physics_step_s", &fc::ForagingRunConfig::physics_step_s}};
@@ -290,7 +295,7 @@ TEST(ForagingAdapterTest, AppliesEveryOverride) {
   ExpectApplied(f.timing(), kTimingMembers, c);
   EXPECT_EQ(c.solver_iterations, 37);
   EXPECT_EQ(c.policy.kind, fc::PolicyKind::kLi);
-  EXPECT_EQ(next, 25 + 10 + 4 + 5 + 7 + 19 + 2 + 2);
+  EXPECT_EQ(next, 25 + 10 + 4 + 5 + 7 + 19 + 7 + 2);
 }
 
 TEST(ForagingAdapterTest, AllianceTaskTime) {

@@ -217,6 +217,11 @@ TEST(ValidateSpecTest, BadOverrideRanges) {
             "foraging.arenaOverrides.preyFrictionMu: -0.1 is out of range; allowed [0, 10]");
   EXPECT_EQ(Refusal(SpecJson(R"("classThresholds": {"foragerPl": 1.1})")),
             "foraging.classThresholds.foragerPl: 1.1 is out of range; allowed [0, 1]");
+  EXPECT_EQ(Refusal(SpecJson(R"("classThresholds": {"loaferTlS": -1})")),
+            "foraging.classThresholds.loaferTlS: -1 is out of range; allowed [0, 100000]");
+  EXPECT_EQ(Refusal(SpecJson(R"("classThresholds": {"allianceMostActiveMaxS": 2e5})")),
+            "foraging.classThresholds.allianceMostActiveMaxS: 200000 is out of range; allowed "
+            "[0, 100000]");
   EXPECT_EQ(Refusal(SpecJson(R"("timing": {"solverIterations": 0})")),
             "foraging.timing.solverIterations: 0 is out of range; allowed [1, 1000]");
   EXPECT_EQ(Refusal(SpecJson(R"("timing": {"physicsStepS": 0})")),
@@ -296,7 +301,7 @@ TEST(ValidateSpecTest, EveryOverrideFieldIsRangeChecked) {
       ++checked;
     }
   }
-  EXPECT_EQ(checked, 4 + 5 + 8 + 19 + 25 + 10 + 2 + 3);
+  EXPECT_EQ(checked, 4 + 5 + 8 + 19 + 25 + 10 + 7 + 3);
 }
 
 TEST(ValidateSpecTest, ProbabilityBoundsMustBeOrdered) {
@@ -370,6 +375,16 @@ TEST(ValidateSpecTest, RobotArenaThresholdAndTimingCrossChecks) {
   EXPECT_EQ(Refusal(SpecJson(R"("classThresholds": {"loaferPl": 0.05})")),
             "foraging.classThresholds: requires loaferPl <= foragerPl; got loaferPl 0.05, "
             "foragerPl 0.042 (default)");
+  EXPECT_EQ(Refusal(SpecJson(R"("classThresholds": {"foragerTlS": 400})")),
+            "foraging.classThresholds: requires foragerTlS <= loaferTlS; got foragerTlS 400, "
+            "loaferTlS 300 (default)");
+  EXPECT_EQ(Refusal(SpecJson(R"("classThresholds": {"allianceMostActiveMinS": 350})")),
+            "foraging.classThresholds: requires allianceMostActiveMinS <= "
+            "allianceMostActiveMaxS; got allianceMostActiveMinS 350, allianceMostActiveMaxS 300 "
+            "(default)");
+  EXPECT_TRUE(ValidateSpec(Parse(SpecJson(
+                  R"("classThresholds": {"foragerTlS": 250, "loaferTlS": 250,
+                                         "mostActiveMaxS": 50})"))).ok());
   EXPECT_EQ(Refusal(SpecJson(R"("timing": {"controlStepS": 0.05, "physicsStepS": 0.02})")),
             "foraging.timing: requires controlStepS to be a whole multiple (>= 1) of "
             "physicsStepS; got controlStepS 0.05, physicsStepS 0.02");

@@ -514,7 +514,9 @@ class Client:
                                  forager_above: float | None = None,
                                  most_active_step_s: float | None = None,
                                  table_forager_above: float | None = None,
-                                 tl_bin_s: float | None = None
+                                 tl_bin_s: float | None = None,
+                                 forager_tl_s: float | None = None,
+                                 loafer_tl_s: float | None = None
                                  ) -> "analysis_service_pb2.DivisionOfLabour":
         """GetDivisionOfLabour as the message (see division_of_labour())."""
         request = analysis_service_pb2.GetDivisionOfLabourRequest(
@@ -523,7 +525,8 @@ class Client:
         for field, value in (("loafer_below", loafer_below), ("forager_above", forager_above),
                              ("most_active_step_s", most_active_step_s),
                              ("table_forager_above", table_forager_above),
-                             ("tl_bin_s", tl_bin_s)):
+                             ("tl_bin_s", tl_bin_s), ("forager_tl_s", forager_tl_s),
+                             ("loafer_tl_s", loafer_tl_s)):
             if value is not None:
                 setattr(request, field, float(value))
         return self._analysis_call("GetDivisionOfLabour", request)
@@ -532,17 +535,21 @@ class Client:
                            loafer_below: float | None = None, forager_above: float | None = None,
                            most_active_step_s: float | None = None,
                            table_forager_above: float | None = None,
-                           tl_bin_s: float | None = None) -> "DivisionOfLabour":
+                           tl_bin_s: float | None = None, forager_tl_s: float | None = None,
+                           loafer_tl_s: float | None = None) -> "DivisionOfLabour":
         """GetDivisionOfLabour: per factor cell, the forager / undecided / loafer proportions at
         times_s (default: each density change and the end; Figs. 4.15, 4.16), the share of most
         active robots on a grid of most_active_step_s (default 100 s; Fig. 5.11), the final T_l
         histogram in tl_bin_s bins (default 100 s; Fig. 5.8) and, for heterogeneous groups,
-        Table 4.6 with its chi-squared and ANOVA. Class thresholds default to the spec's. None:
-        the server's default. Returns a DivisionOfLabour of DataFrames."""
+        Table 4.6 with its chi-squared and ANOVA. Classes: by P_l (loafer_below, forager_above)
+        for the probability rules, by T_l (forager_tl_s, loafer_tl_s) for ALLIANCE and Li; the
+        thresholds default to the spec's. None: the server's default. Returns a
+        DivisionOfLabour of DataFrames."""
         return division_of_labour_result(self.division_of_labour_proto(
             experiment_id, times_s=times_s, loafer_below=loafer_below,
             forager_above=forager_above, most_active_step_s=most_active_step_s,
-            table_forager_above=table_forager_above, tl_bin_s=tl_bin_s))
+            table_forager_above=table_forager_above, tl_bin_s=tl_bin_s,
+            forager_tl_s=forager_tl_s, loafer_tl_s=loafer_tl_s))
 
 
 def _entropy_request(run_id, from_s, to_s):
@@ -647,8 +654,9 @@ def task_snapshots_frame(snaps: Sequence) -> pd.DataFrame:
 
 
 GROUP_COLUMNS = ["policy", "robot", "group_size", "density", "runs", "median_efficiency",
-                 "median_performance", "median_relative_performance", "forager_fraction",
-                 "undecided_fraction", "loafer_fraction"]
+                 "median_performance", "median_relative_performance", "classified_by",
+                 "forager_fraction", "undecided_fraction", "loafer_fraction",
+                 "most_active_fraction"]
 SANET_GROUP_COLUMNS = ["robots", "help_density", "runs", "lower_bound", "upper_bound_estimate",
                        "delivery_ratio", "help_served_ratio"]
 
@@ -668,7 +676,8 @@ def summary_frame(s) -> pd.DataFrame:
     else:
         rows = [[g.policy, g.robot, g.group_size, g.density, g.runs, g.median_efficiency,
                  g.median_performance, _opt(g, "median_relative_performance"),
-                 g.forager_fraction, g.undecided_fraction, g.loafer_fraction] for g in s.groups]
+                 g.classified_by, g.forager_fraction, g.undecided_fraction, g.loafer_fraction,
+                 g.most_active_fraction] for g in s.groups]
         df = pd.DataFrame(rows, columns=GROUP_COLUMNS)
         kind = "foraging" if rows else ""
     df.attrs.update(experiment_id=s.experiment_id, name=s.name, kind=kind, runs=s.runs,
@@ -846,8 +855,9 @@ def comparisons_frame(m) -> pd.DataFrame:
 
 
 _CELL = ["policy", "group_size", "density"]
-PROPORTION_COLUMNS = _CELL + ["runs", "t_s", "n", "foragers", "undecided", "loafers",
-                              "forager_fraction", "undecided_fraction", "loafer_fraction"]
+PROPORTION_COLUMNS = _CELL + ["runs", "classified_by", "t_s", "n", "foragers", "undecided",
+                              "loafers", "forager_fraction", "undecided_fraction",
+                              "loafer_fraction"]
 MOST_ACTIVE_COLUMNS = _CELL + ["t_s", "n", "fraction", "min_s", "max_s"]
 TL_BIN_COLUMNS = _CELL + ["from_s", "to_s", "count", "fraction"]
 
@@ -857,16 +867,20 @@ class DivisionOfLabour:
     """GetDivisionOfLabour's answer as DataFrames, one row per (cell, ...):
 
     proportions (PROPORTION_COLUMNS): forager / undecided / loafer counts and fractions of the
-    cell's robot-runs at each requested time (Figs. 4.15, 4.16). most_active
+    cell's robot-runs at each requested time (Figs. 4.15, 4.16), classified_by "P_L" (thresholds
+    loafer_below, forager_above) or, for ALLIANCE and Li, "T_L" (forager_tl_s, loafer_tl_s). most_active
     (MOST_ACTIVE_COLUMNS): the fraction of robot-runs whose mean rest time is in the policy's
     range [min_s, max_s] ((min_s, max_s] for ALLIANCE) at each grid time (Fig. 5.11). tl
-    (TL_BIN_COLUMNS): final mean rest time (T_l, 1/P_l) per bin [from_s, to_s) (Fig. 5.8).
+    (TL_BIN_COLUMNS): final mean rest time (T_l, 1/P_l) per bin (from_s, to_s], the first
+    [0, to_s] (Fig. 5.8).
     forager_tables: policy -> ForagerTable message (Table 4.6, heterogeneous groups only; see
     forager_table())."""
 
     experiment_id: int
     loafer_below: float
     forager_above: float
+    forager_tl_s: float
+    loafer_tl_s: float
     proportions: pd.DataFrame
     most_active: pd.DataFrame
     tl: pd.DataFrame
@@ -896,7 +910,8 @@ def division_of_labour_result(m) -> DivisionOfLabour:
     props, active, tl = [], [], []
     for c in m.cells:
         key = [c.policy, c.group_size, c.density]
-        props += [key + [c.runs, p.t_s, p.n, p.foragers, p.undecided, p.loafers,
+        props += [key + [c.runs, c.classified_by, p.t_s, p.n, p.foragers, p.undecided,
+                         p.loafers,
                          p.forager_fraction, p.undecided_fraction, p.loafer_fraction]
                   for p in c.proportions]
         active += [key + [a.t_s, a.n, a.fraction, c.most_active_min_s, c.most_active_max_s]
@@ -907,7 +922,7 @@ def division_of_labour_result(m) -> DivisionOfLabour:
                for i, n in enumerate(c.tl_counts)]
     return DivisionOfLabour(
         experiment_id=m.experiment_id, loafer_below=m.loafer_below,
-        forager_above=m.forager_above,
+        forager_above=m.forager_above, forager_tl_s=m.forager_tl_s, loafer_tl_s=m.loafer_tl_s,
         proportions=pd.DataFrame(props, columns=PROPORTION_COLUMNS),
         most_active=pd.DataFrame(active, columns=MOST_ACTIVE_COLUMNS),
         tl=pd.DataFrame(tl, columns=TL_BIN_COLUMNS),

@@ -8,6 +8,7 @@ them with `fig.savefig("x.png")`; the size in pixels is figsize x dpi.
 | function                     | thesis figure      | data                                        |
 |------------------------------|--------------------|---------------------------------------------|
 | efficiency_boxplots          | 4.7 (4.8, 4.9)     | GetRunResult of every run                   |
+| efficiency_comparison        | 5.3 (5.4)          | GetRunResult of every run                   |
 | efficiency_qq                | 4.10               | FitEfficiencyModel (Q-Q points)             |
 | pl_heatmaps                  | 4.13, 4.14         | GetPlDistribution per cell                  |
 | division_of_labour_bars      | 4.15               | GetExperimentSummary                        |
@@ -22,6 +23,7 @@ them with `fig.savefig("x.png")`; the size in pixels is figsize x dpi.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from typing import Iterable, Sequence
@@ -37,12 +39,52 @@ from dolsim.v1 import spec_pb2
 
 #: Policies whose P_l is fixed (not a learning rule): left out of the division-of-labour figures.
 CONTROL_POLICIES = {"ALWAYS_OUT"}
-#: Rules that adapt a rest time T_l rather than P_l; their natural value is MEAN_REST_S.
+#: Rules that adapt a rest time T_l rather than P_l; their natural value is MEAN_REST_S, and their
+#: classes come from T_l (Sec. 5.7).
 TIME_BASED_POLICIES = {"ALLIANCE", "LI"}
-#: Fig. 5.11: "most active" robots have T_l in (lo, hi] (s): 0-100 s for VD and Li, 200-300 s for
-#: ALLIANCE. Other rules use VD's interval.
-MOST_ACTIVE_INTERVAL_S = {"ALLIANCE": (200.0, 300.0)}
-DEFAULT_MOST_ACTIVE_S = (0.0, 100.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class ClassThresholds:
+    """The spec's classThresholds with spec.proto's defaults: classes by P_l for the probability
+    rules (forager P_l > forager_pl, loafer P_l < loafer_pl; Sec. 4.9.2), by T_l for ALLIANCE and
+    Li (forager T_l <= forager_tl_s, loafer T_l > loafer_tl_s; Sec. 5.7), and Fig. 5.11's most
+    active robots: [0, most_active_max_s] s, ALLIANCE (alliance_most_active_min_s,
+    alliance_most_active_max_s] s (Sec. 5.8)."""
+
+    forager_pl: float = 0.042
+    loafer_pl: float = 0.007
+    forager_tl_s: float = 100.0
+    loafer_tl_s: float = 300.0
+    most_active_max_s: float = 100.0
+    alliance_most_active_min_s: float = 200.0
+    alliance_most_active_max_s: float = 300.0
+
+    @classmethod
+    def of(cls, message) -> "ClassThresholds":
+        """From a dolsim.v1.ClassThresholds message (unset fields: the defaults)."""
+        return cls(**{f.name: getattr(message, f.name) for f in dataclasses.fields(cls)
+                      if message.HasField(f.name)})
+
+    def most_active_interval(self, policy: str) -> tuple[float, float]:
+        """(lo, hi): [lo, hi] s, or (lo, hi] for ALLIANCE."""
+        if policy == "ALLIANCE":
+            return self.alliance_most_active_min_s, self.alliance_most_active_max_s
+        return 0.0, self.most_active_max_s
+
+    def describe(self, policy: str) -> str:
+        """The class definition of the policy, e.g. "forager P_l > 0.042, loafer P_l < 0.007"."""
+        if policy in TIME_BASED_POLICIES:
+            return f"forager T_l ≤ {self.forager_tl_s:g} s, loafer T_l > {self.loafer_tl_s:g} s"
+        return f"forager P_l > {self.forager_pl:g}, loafer P_l < {self.loafer_pl:g}"
+
+    def fractions(self, policy: str, pl: Iterable[float], tl_s: Iterable[float]) -> dict:
+        """The class fractions of robots with these P_l and T_l (the policy's variable)."""
+        if policy in TIME_BASED_POLICIES:
+            return class_fractions_tl(tl_s, self.forager_tl_s, self.loafer_tl_s)
+        return class_fractions(pl, self.forager_pl, self.loafer_pl)
+
+
 #: Fig. 6.9's report times (s).
 ENTROPY_TIMES_S = (120, 1200, 2400, 3600)
 TASK_LABELS = {"T1_TEMPERATURE": "T1 temperature", "T2_SOUND": "T2 sound",
@@ -123,15 +165,19 @@ class ExperimentData:
         return "balch_cu" if m.entropy_method == spec_pb2.BALCH_CU else "single_linkage"
 
     @property
-    def class_thresholds(self) -> tuple[float, float]:
-        """(forager_pl, loafer_pl): P_l > forager_pl is a forager, < loafer_pl a loafer."""
-        t = self.spec.foraging.class_thresholds
-        return (t.forager_pl if t.HasField("forager_pl") else 0.042,
-                t.loafer_pl if t.HasField("loafer_pl") else 0.007)
+    def class_thresholds(self) -> ClassThresholds:
+        """The spec's class thresholds (ClassThresholds, with the defaults)."""
+        return ClassThresholds.of(self.spec.foraging.class_thresholds)
+
+    @property
+    def robot(self) -> str:
+        """"SBOT" or "MINDSBOT"."""
+        return spec_pb2.RobotModel.Name(self.spec.foraging.robot)
 
     def pl_at(self, t_s: float) -> pd.DataFrame:
-        """Every robot's P_l at t_s in every SUCCEEDED foraging run (one resampled GetPlTrace
-        per run): run_id, policy, group_size, density, robot, pl."""
+        """Every robot's P_l (and T_l, NaN for probability rules) at t_s in every SUCCEEDED
+        foraging run (one resampled GetPlTrace per run): run_id, policy, group_size, density,
+        robot, pl, tl_s."""
         if t_s not in self._pl_at:
             done = self.runs[self.runs.state == "SUCCEEDED"]
             frames = []
@@ -140,7 +186,7 @@ class ExperimentData:
                 tr = tr[tr.t_s <= t_s + 1e-9].sort_values("t_s").groupby("robot").tail(1)
                 frames.append(tr.assign(run_id=int(run.id), policy=run.policy,
                                         group_size=run.group_size, density=run.density))
-            cols = ["run_id", "policy", "group_size", "density", "robot", "pl"]
+            cols = ["run_id", "policy", "group_size", "density", "robot", "pl", "tl_s"]
             self._pl_at[t_s] = (pd.concat(frames, ignore_index=True)[cols] if frames
                                 else pd.DataFrame(columns=cols))
         return self._pl_at[t_s]
@@ -165,15 +211,17 @@ class ExperimentData:
             raise error
         return fit
 
-    def division_of_labour(self, most_active_step_s: float = 100.0):
-        """Client.division_of_labour() at the default times (each density change and the end),
-        fetched once per grid step; None when the server has no AnalysisService (UNIMPLEMENTED),
-        so that the figures fall back to the traces."""
-        key = float(most_active_step_s)
+    def division_of_labour(self, most_active_step_s: float = 100.0,
+                           times_s: Sequence[float] | None = None):
+        """Client.division_of_labour() at times_s (default: each density change and the end),
+        fetched once per grid step and times; None when the server has no AnalysisService
+        (UNIMPLEMENTED), so that the figures fall back to the traces."""
+        key = (float(most_active_step_s), tuple(times_s) if times_s else None)
         if key not in self._dol:
             try:
-                self._dol[key] = self.client.division_of_labour(self.id,
-                                                                most_active_step_s=key)
+                self._dol[key] = self.client.division_of_labour(
+                    self.id, times_s=list(times_s) if times_s else None,
+                    most_active_step_s=key[0])
             except DolsimError as e:
                 if e.code != grpc.StatusCode.UNIMPLEMENTED:
                     raise
@@ -293,6 +341,44 @@ def _fmt(x: float) -> str:
     return f"{x:g}"
 
 
+def _changes(d: "ExperimentData", density: float) -> list[tuple[float, float, float]]:
+    """(density before, density after, time) of each change, starting from `density`."""
+    out, prev = [], density
+    for t, x in d.density_changes:
+        out.append((prev, x, t))
+        prev = x
+    return out
+
+
+def _change_text(before: float, after: float, at_s: float) -> str:
+    return f"D: {_fmt(before)} → {_fmt(after)} at {_fmt(at_s)} s"
+
+
+def _mark_changes(ax, d: "ExperimentData", density: float, label: bool = True):
+    """A vertical line at each density change, labelled "D: 0.005 → 0.04 at 3600 s"."""
+    for before, after, t in _changes(d, density):
+        ax.axvline(t, color="tab:red", linewidth=1.2, linestyle="--")
+        if label:
+            ax.text(t, 0.98, " " + _change_text(before, after, t), transform=ax.get_xaxis_transform(),
+                    rotation=90, ha="right", va="top", fontsize="x-small", color="tab:red")
+
+
+def _log_axis(ax, axis: str = "y"):
+    """A log axis with readable tick labels: plain numbers ("0.002", "0.005", "0.01") at 1-2-5
+    steps (every 1-9 step when the data spans less than a decade, decades only beyond four),
+    no minor-tick labels."""
+    from matplotlib import ticker
+    getattr(ax, f"set_{axis}scale")("log")
+    lo, hi = ax.get_ylim() if axis == "y" else ax.get_xlim()
+    decades = math.log10(hi / lo) if lo > 0 and hi > lo else 1.0
+    subs = (tuple(range(1, 10)) if decades < 1 else (1.0, 2.0, 5.0) if decades < 4 else (1.0,))
+    a = ax.yaxis if axis == "y" else ax.xaxis
+    a.set_major_locator(ticker.LogLocator(base=10, subs=subs))
+    a.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:.3g}"))
+    a.set_minor_locator(ticker.LogLocator(base=10, subs=tuple(range(1, 10))))
+    a.set_minor_formatter(ticker.NullFormatter())
+
+
 GREYS = ["0.95", "0.75", "0.55", "0.35", "0.2", "0.05"]
 HATCHES = ["", "//", "..", "xx", "\\\\", "oo"]
 
@@ -354,9 +440,9 @@ def efficiency_boxplots(source, experiment_id=None, *, measure: str = "efficienc
         ax.set_xlim(-0.6, len(d.densities) - 0.4)
         ax.set_xlabel("prey density D (1/s)")
         ax.set_title(policy)
-        if log:
-            ax.set_yscale("log")
         ax.grid(axis="y", alpha=0.3)
+    if log:
+        _log_axis(axes[0])  # shared y
     axes[0].set_ylabel({"efficiency": "efficiency ν (1/s)",
                         "prey_retrieved": "retrieved prey",
                         "relative_performance": "retrieved / appeared"}.get(measure, measure))
@@ -368,6 +454,62 @@ def efficiency_boxplots(source, experiment_id=None, *, measure: str = "efficienc
     if 1 in d.group_sizes and sizes != [1]:
         handles.append(axes[0].plot([], [], color="black", label="one robot (median)")[0])
     title = f"Experiment {d.id}: {measure.replace('_', ' ')} by density and group size"
+    if dropped:
+        title += f" ({dropped} run{'s' if dropped != 1 else ''} at 0 not shown)"
+    fig.suptitle(title, fontsize="medium")
+    return _legend_below(fig, handles)
+
+
+# --- Figs. 5.3, 5.4 ----------------------------------------------------------------------------
+
+def efficiency_comparison(source, experiment_id=None, *, measure: str = "efficiency",
+                          log: bool | None = None) -> Figure:
+    """Fig. 5.3 (5.4 with measure="prey_retrieved"): per-run efficiency ν of the rules compared,
+    one panel per group size; at each prey density (x) one box per rule, side by side.
+    log: log y axis (default: all but relative_performance); runs at 0 are then left out and
+    counted in the title."""
+    d = _data(source, experiment_id)
+    rr = d.run_results
+    log = (measure != "relative_performance") if log is None else log
+    pols = d.policies
+    sizes = d.group_sizes
+    fig = _figure(len(sizes), 1, panel_in=(max(3.2, 0.35 * len(pols) * len(d.densities) + 1.2),
+                                           4.0), extra_h_in=1.2)
+    if rr.empty:
+        return _no_data(fig, f"experiment {d.id}: no finished runs")
+    width = 0.8 / max(1, len(pols))
+    axes = fig.subplots(1, len(sizes), sharey=True, squeeze=False)[0]
+    dropped = 0
+    for ax, g in zip(axes, sizes):
+        for i, density in enumerate(d.densities):
+            cell = rr[(rr.group_size == g) & np.isclose(rr.density, density)]
+            for k, policy in enumerate(pols):
+                vals = cell[cell.policy == policy][measure].dropna().to_numpy(float)
+                if log:
+                    dropped += int((vals <= 0).sum())
+                    vals = vals[vals > 0]
+                if not len(vals):
+                    continue
+                bp = ax.boxplot([vals], positions=[i - 0.4 + width * (k + 0.5)],
+                                widths=width * 0.85, patch_artist=True, manage_ticks=False,
+                                flierprops=dict(marker="o", markersize=3, markerfacecolor="none"),
+                                medianprops=dict(color="black"))
+                for box in bp["boxes"]:
+                    box.set_facecolor(GREYS[(2 * k + 1) % len(GREYS)])
+                    box.set_hatch(HATCHES[k % len(HATCHES)])
+        ax.set_xticks(range(len(d.densities)), [_fmt(x) for x in d.densities])
+        ax.set_xlim(-0.6, len(d.densities) - 0.4)
+        ax.set_xlabel("prey density D (1/s)")
+        ax.set_title(f"G = {g}")
+        ax.grid(axis="y", alpha=0.3)
+    if log:
+        _log_axis(axes[0])
+    axes[0].set_ylabel({"efficiency": "efficiency ν (1/s)",
+                        "prey_retrieved": "retrieved prey",
+                        "relative_performance": "retrieved / appeared"}.get(measure, measure))
+    handles = [Patch(facecolor=GREYS[(2 * k + 1) % len(GREYS)], hatch=HATCHES[k % len(HATCHES)],
+                     edgecolor="black", label=p) for k, p in enumerate(pols)]
+    title = f"Experiment {d.id}: {measure.replace('_', ' ')} of the rules by density, per group size"
     if dropped:
         title += f" ({dropped} run{'s' if dropped != 1 else ''} at 0 not shown)"
     fig.suptitle(title, fontsize="medium")
@@ -433,8 +575,7 @@ def _heatmap_grid(d: ExperimentData, cells, row_labels, col_labels, value, time_
                 continue
             meshes.append(ax.pcolormesh(dist.time_edges_s, dist.value_edges, dist.fractions().T,
                                         cmap="Greys", shading="flat"))
-            for at_s, _ in d.density_changes:
-                ax.axvline(at_s, color="tab:red", linewidth=1, linestyle="--")
+            _mark_changes(ax, d, density)
             ax.text(0.02, 0.96, f"{dist.runs} runs", transform=ax.transAxes, fontsize="x-small",
                     va="top", color="tab:blue")
             if r == nr - 1:
@@ -464,9 +605,10 @@ def _value_for(policy: str) -> str:
 def pl_heatmaps(source, experiment_id=None, *, policy: str | None = None,
                 value: str | None = None, time_bin_s: float = 100.0,
                 value_bins: int = 20) -> Figure:
-    """Figs. 4.13/4.14: the distribution of P_l over time, rows = group sizes, columns = prey
-    densities, for one rule (default: the first learning rule of the spec). value: PL (default
-    for VD and fixed delta) or MEAN_REST_S (default for ALLIANCE and Li)."""
+    """Figs. 4.13 (MindS-bots) and 4.14 (s-bots): the distribution of P_l over time, rows = group
+    sizes, columns = prey densities, for one rule (default: the first learning rule of the
+    spec). value: PL (default for VD and fixed delta) or MEAN_REST_S (default for ALLIANCE and
+    Li: T_l). Density changes are marked and labelled."""
     d = _data(source, experiment_id)
     pols = d.adaptive_policies or d.policies
     policy = policy or pols[0]
@@ -481,36 +623,56 @@ def pl_heatmaps(source, experiment_id=None, *, policy: str | None = None,
 def tl_dynamics(source, experiment_id=None, *, density: float | None = None,
                 time_bin_s: float = 100.0, value_bins: int = 14) -> Figure:
     """Fig. 5.10: the distribution of T_l (1/P_l for VD) over time in a dynamic environment, rows
-    = group sizes, columns = learning rules, at one initial density (default: the first). The
-    dashed line marks each density change."""
+    = group sizes, columns = learning rules, at one initial density (default: the first). A
+    dashed line marks each density change, labelled "D: 0.005 → 0.02 at 3600 s"."""
     d = _data(source, experiment_id)
     density = d.densities[0] if density is None else density
     pols = d.adaptive_policies or d.policies
     cells = [[(p, g, density) for p in pols] for g in d.group_sizes]
-    changes = ", ".join(f"{_fmt(x)} from {_fmt(t)} s" for t, x in d.density_changes)
+    changes = "; ".join(_change_text(*c) for c in _changes(d, density))
     return _heatmap_grid(d, cells, [f"G = {g}" for g in d.group_sizes], pols, "MEAN_REST_S",
                          time_bin_s, value_bins,
-                         f"Experiment {d.id}: T_l over time, D = {_fmt(density)}"
-                         + (f", then {changes}" if changes else ""), value_max=700.0)
+                         f"Experiment {d.id}: T_l (1/P_l for P_l rules) over time, D = "
+                         f"{_fmt(density)}" + (f"; {changes}" if changes else ""),
+                         value_max=700.0)
 
 
 # --- Fig. 4.15 ---------------------------------------------------------------------------------
 
+CLASS_COLOURS = {"loafer": "0.15", "undecided": "0.6", "forager": "white"}
+
+
+def _class_legend(fig: Figure) -> Figure:
+    return _legend_below(fig, [Patch(facecolor=CLASS_COLOURS[k], edgecolor="black", label=lab)
+                               for k, lab in [("forager", "foragers"), ("undecided", "undecided"),
+                                              ("loafer", "loafers")]])
+
+
+def _stacked_bar(ax, x, fractions: dict, width):
+    """One bar of Figs. 4.15/4.16: loafers at the bottom, undecided, foragers on top."""
+    bottom = 0.0
+    for k in ("loafer", "undecided", "forager"):
+        ax.bar(x, fractions[k], width, bottom=bottom, color=CLASS_COLOURS[k], edgecolor="black",
+               linewidth=0.6)
+        bottom += fractions[k]
+
+
 def division_of_labour_bars(source, experiment_id=None) -> Figure:
     """Fig. 4.15: proportions of foragers (top), undecided and loafers (bottom) at the end of the
     runs, per prey density (groups of bars) and group size (bars), one panel per learning rule
-    (GetExperimentSummary; classes by final P_l, thresholds of the spec)."""
+    (GetExperimentSummary; classes by final P_l, by final T_l for ALLIANCE and Li, with the
+    spec's thresholds, named in each panel's title)."""
     d = _data(source, experiment_id)
     s = d.summary
     pols = d.adaptive_policies or d.policies
     fig = _figure(len(pols), 1, panel_in=(max(3.5, 0.9 * len(d.densities) * len(d.group_sizes)
-                                              / 2 + 2), 3.4))
+                                              / 2 + 2), 3.6))
     if s.empty:
         return _no_data(fig, f"experiment {d.id}: no summary rows")
     axes = fig.subplots(1, len(pols), sharey=True, squeeze=False)[0]
     n = len(d.group_sizes)
     width = 0.8 / max(1, n)
-    colours = {"loafer_fraction": "0.15", "undecided_fraction": "0.6", "forager_fraction": "white"}
+    t = d.class_thresholds
     for ax, policy in zip(axes, pols):
         for i, density in enumerate(d.densities):
             for j, g in enumerate(d.group_sizes):
@@ -518,24 +680,17 @@ def division_of_labour_bars(source, experiment_id=None) -> Figure:
                 if row.empty:
                     continue
                 x = i - 0.4 + width * (j + 0.5)
-                bottom = 0.0
-                for col in ["loafer_fraction", "undecided_fraction", "forager_fraction"]:
-                    h = float(row[col].iloc[0])
-                    ax.bar(x, h, width * 0.9, bottom=bottom, color=colours[col], edgecolor="black",
-                           linewidth=0.6)
-                    bottom += h
+                _stacked_bar(ax, x, {k: float(row[f"{k}_fraction"].iloc[0])
+                                     for k in CLASS_COLOURS}, width * 0.9)
                 ax.text(x, 1.01, str(g), ha="center", va="bottom", fontsize="x-small")
         ax.set_xticks(range(len(d.densities)), [_fmt(x) for x in d.densities])
         ax.set_xlabel("prey density D (1/s)")
         ax.set_ylim(0, 1.08)
-        ax.set_title(policy, fontsize="medium")
+        ax.set_title(f"{policy}\n{t.describe(policy)}", fontsize="small")
     axes[0].set_ylabel("proportion of robots")
     fig.suptitle(f"Experiment {d.id}: division of labour at {_fmt(d.duration_s)} s "
                  "(numbers: group size)", fontsize="medium")
-    return _legend_below(fig, [Patch(facecolor=colours[c], edgecolor="black", label=lab)
-                               for c, lab in [("forager_fraction", "foragers"),
-                                              ("undecided_fraction", "undecided"),
-                                              ("loafer_fraction", "loafers")]])
+    return _class_legend(fig)
 
 
 # --- Fig. 4.16 ---------------------------------------------------------------------------------
@@ -550,69 +705,133 @@ def class_fractions(pl: Iterable[float], forager_pl: float, loafer_pl: float) ->
             "forager": float((v > forager_pl).mean())}
 
 
-def _class_bars_from_traces(d, rob, policy, g, density, forager_pl, loafer_pl) -> list:
-    """Fig. 4.16's bars without GetDivisionOfLabour: P_l resampled from every run's trace at each
-    change, the runs' final classes at the end."""
+def class_fractions_tl(tl_s: Iterable[float], forager_tl_s: float, loafer_tl_s: float) -> dict:
+    """Fractions of foragers (T_l <= forager_tl_s), undecided and loafers (T_l > loafer_tl_s):
+    the classes of ALLIANCE and Li (Sec. 5.7)."""
+    v = np.asarray(list(tl_s), dtype=float)
+    if not len(v):
+        return {"loafer": 0.0, "undecided": 0.0, "forager": 0.0}
+    return {"loafer": float((v > loafer_tl_s).mean()),
+            "undecided": float(((v > forager_tl_s) & (v <= loafer_tl_s)).mean()),
+            "forager": float((v <= forager_tl_s).mean())}
+
+
+def _class_bars_from_traces(d, policy, g, density, times) -> list:
+    """Fig. 4.16's bars without GetDivisionOfLabour: P_l and T_l resampled from every run's trace
+    at each time, the runs' final classes at the end."""
     bars = []
-    for t, _ in d.density_changes:
+    rob = d.robot_results
+    for t in times:
+        if t >= d.duration_s - 1e-9:
+            cell = rob[(rob.policy == policy) & (rob.group_size == g)
+                       & np.isclose(rob.density, density)]
+            n = max(1, len(cell))
+            bars.append({k: float((cell.final_class == k.upper()).sum()) / n
+                         for k in CLASS_COLOURS})
+            continue
         at = d.pl_at(t)
         cell = at[(at.policy == policy) & (at.group_size == g) & np.isclose(at.density, density)]
-        bars.append(class_fractions(cell.pl, forager_pl, loafer_pl))
-    cell = rob[(rob.policy == policy) & (rob.group_size == g) & np.isclose(rob.density, density)]
-    n = max(1, len(cell))
-    bars.append({"loafer": float((cell.final_class == "LOAFER").sum()) / n,
-                 "undecided": float((cell.final_class == "UNDECIDED").sum()) / n,
-                 "forager": float((cell.final_class == "FORAGER").sum()) / n})
+        bars.append(d.class_thresholds.fractions(policy, cell.pl, cell.tl_s))
     return bars
 
 
+def _class_bars(d, policy, g, density, times) -> list:
+    """The class fractions of one cell at each time: GetDivisionOfLabour at the default times
+    (each change and the end) when they are those, else at `times`; the traces on a server
+    without it."""
+    default = [t for t, _ in d.density_changes] + [d.duration_s]
+    same = len(times) == len(default) and np.allclose(times, default)
+    dol = d.division_of_labour() if same else d.division_of_labour(times_s=tuple(times))
+    if dol is None:
+        return _class_bars_from_traces(d, policy, g, density, times)
+    p = dol.proportions
+    p = p[(p.policy == policy) & (p.group_size == g) & np.isclose(p.density, density)]
+    bars = []
+    for t in times:
+        row = p[np.isclose(p.t_s, t)]
+        bars.append({k: float(row[f"{k}_fraction"].iloc[0]) if len(row) else 0.0
+                     for k in CLASS_COLOURS})
+    return bars
+
+
+def static_time_s(dynamic: "ExperimentData", static: "ExperimentData") -> float:
+    """Fig. 4.16's third bar is measured after as long at the final density as the dynamic
+    group had after its last change (3600 s in Sec. 4.11), or at the static run's end if it is
+    shorter."""
+    at_s = dynamic.density_changes[-1][0] if dynamic.density_changes else 0.0
+    return min(dynamic.duration_s - at_s, static.duration_s)
+
+
+def check_static_pairing(dynamic: "ExperimentData", static: "ExperimentData") -> str | None:
+    """Why `static` cannot give Fig. 4.16's third bar for `dynamic` (None when it can): it must
+    be a prey-retrieval experiment of the same robot without density changes, with the dynamic
+    experiment's final density among its densities."""
+    if static.kind != "foraging":
+        return f"experiment {static.id} is not a prey-retrieval experiment"
+    if static.density_changes:
+        return f"experiment {static.id} changes the density (a static experiment must not)"
+    if not dynamic.density_changes:
+        return f"experiment {dynamic.id} has no density change"
+    if static.robot != dynamic.robot:
+        return (f"experiment {static.id} uses {static.robot}, experiment {dynamic.id} "
+                f"{dynamic.robot}")
+    final = dynamic.density_changes[-1][1]
+    if not np.isclose(static.densities, final).any():
+        return (f"experiment {static.id} has no density {_fmt(final)} (its densities: "
+                f"{', '.join(_fmt(x) for x in static.densities)})")
+    return None
+
+
 def division_of_labour_change(source, experiment_id=None, *, policy: str | None = None,
-                              density: float | None = None) -> Figure:
+                              density: float | None = None,
+                              static: "ExperimentData | None" = None) -> Figure:
     """Fig. 4.16: the division of labour just before each density change and at the end of the
     runs, one panel per group size (bars as in Fig. 4.15), for one learning rule (default: the
-    first) and initial density (default: the first). The classes come from GetDivisionOfLabour
-    (every robot's P_l at the change and at the end); a server without it: P_l resampled from
-    each run's trace, the runs' final classes at the end."""
+    first) and initial density (default: the first). With `static` (an experiment at the final
+    density from the start, check_static_pairing), a third bar: its classes after as long at
+    that density (static_time_s), as in Sec. 4.11. The classes come from GetDivisionOfLabour
+    (every robot's P_l, or T_l for ALLIANCE and Li, at each time); a server without it: the
+    traces resampled at each change, the runs' final classes at the end."""
     d = _data(source, experiment_id)
     pols = d.adaptive_policies
-    fig = _figure(len(d.group_sizes), 1, panel_in=(2.6, 3.4))
+    fig = _figure(len(d.group_sizes), 1, panel_in=(2.8 if static is None else 3.4, 3.6))
     if not d.density_changes or not pols:
         return _no_data(fig, f"experiment {d.id}: no density change or no learning rule")
     policy = policy or pols[0]
     density = d.densities[0] if density is None else density
-    forager_pl, loafer_pl = d.class_thresholds
-    rob = d.robot_results if d.division_of_labour() is None else None
+    if static is not None:
+        why = check_static_pairing(d, static)
+        if why is not None:
+            raise ValueError(f"--static: {why}")
+    times = [t for t, _ in d.density_changes] + [d.duration_s]
+    labels = [f"{_fmt(t)} s\n(before)" for t, _ in d.density_changes] + \
+        [f"{_fmt(d.duration_s)} s\n(end)"]
+    final = d.density_changes[-1][1]
+    t_static = static_time_s(d, static) if static is not None else None
+    if static is not None:
+        labels.append(f"static\n{_fmt(t_static)} s")
     axes = fig.subplots(1, len(d.group_sizes), sharey=True, squeeze=False)[0]
-    colours = {"loafer": "0.15", "undecided": "0.6", "forager": "white"}
-    labels = [f"{_fmt(t)} s" for t, _ in d.density_changes] + [f"end {_fmt(d.duration_s)} s"]
-    dol = d.division_of_labour()  # the classes at each change and the end; None: old server
     for ax, g in zip(axes, d.group_sizes):
-        if dol is not None:
-            p = dol.proportions
-            p = p[(p.policy == policy) & (p.group_size == g) & np.isclose(p.density, density)]
-            bars = []
-            for t in [t for t, _ in d.density_changes] + [d.duration_s]:
-                row = p[np.isclose(p.t_s, t)]
-                bars.append({k: float(row[f"{k}_fraction"].iloc[0]) if len(row) else 0.0
-                             for k in ("loafer", "undecided", "forager")})
-        else:
-            bars = _class_bars_from_traces(d, rob, policy, g, density, forager_pl, loafer_pl)
+        bars = _class_bars(d, policy, g, density, times)
+        if static is not None:
+            if g in static.group_sizes and policy in static.policies:
+                bars += _class_bars(static, policy, g, final, [t_static])
+            else:
+                bars.append({k: 0.0 for k in CLASS_COLOURS})
+                ax.text(len(bars) - 1, 0.5, "not in\nstatic", ha="center", fontsize="x-small")
         for i, b in enumerate(bars):
-            bottom = 0.0
-            for k in ("loafer", "undecided", "forager"):
-                ax.bar(i, b[k], 0.7, bottom=bottom, color=colours[k], edgecolor="black",
-                       linewidth=0.6)
-                bottom += b[k]
+            _stacked_bar(ax, i, b, 0.7)
         ax.set_xticks(range(len(bars)), labels, fontsize="x-small")
         ax.set_ylim(0, 1.05)
         ax.set_title(f"G = {g}", fontsize="medium")
     axes[0].set_ylabel("proportion of robots")
-    changes = ", ".join(f"{_fmt(x)} from {_fmt(t)} s" for t, x in d.density_changes)
-    fig.suptitle(f"Experiment {d.id}: division of labour before the change and at the end\n"
-                 f"{policy}, D = {_fmt(density)}, then {changes}", fontsize="medium")
-    return _legend_below(fig, [Patch(facecolor=colours[k], edgecolor="black", label=lab)
-                               for k, lab in [("forager", "foragers"), ("undecided", "undecided"),
-                                              ("loafer", "loafers")]])
+    changes = "; ".join(_change_text(prev, x, t) for prev, x, t in _changes(d, density))
+    title = (f"Experiment {d.id}: division of labour before the change and at the end, {policy}"
+             f"\n{changes}; {d.class_thresholds.describe(policy)}")
+    if static is not None:
+        title += f"\nstatic: experiment {static.id}, D = {_fmt(final)} from the start"
+    fig.suptitle(title, fontsize="small")
+    return _class_legend(fig)
 
 
 # --- Fig. 5.8 ----------------------------------------------------------------------------------
@@ -676,6 +895,11 @@ def most_active_fraction(dist, lo_s: float, hi_s: float) -> np.ndarray:
                      where=totals > 0)
 
 
+def _interval(policy: str, lo: float, hi: float) -> str:
+    """Fig. 5.11's ranges: (lo, hi] s for ALLIANCE, [lo, hi] s for the others."""
+    return f"{'(' if policy == 'ALLIANCE' else '['}{_fmt(lo)}, {_fmt(hi)}] s"
+
+
 def most_active_percentage(source, experiment_id=None, *, density: float | None = None,
                            time_bin_s: float = 100.0) -> Figure:
     """Fig. 5.11: percentage of the most active robots over time, one panel per group size, one
@@ -693,7 +917,7 @@ def most_active_percentage(source, experiment_id=None, *, density: float | None 
     dol = d.division_of_labour(time_bin_s)
     for ax, g in zip(axes, d.group_sizes):
         for k, policy in enumerate(pols):
-            lo, hi = MOST_ACTIVE_INTERVAL_S.get(policy, DEFAULT_MOST_ACTIVE_S)
+            lo, hi = d.class_thresholds.most_active_interval(policy)
             if dol is not None:  # every robot's mean rest time at each grid time
                 m = dol.most_active
                 m = m[(m.policy == policy) & (m.group_size == g) & np.isclose(m.density, density)]
@@ -701,23 +925,24 @@ def most_active_percentage(source, experiment_id=None, *, density: float | None 
                     lo, hi = float(m.min_s.iloc[0]), float(m.max_s.iloc[0])
                     ax.plot(m.t_s, 100 * m.fraction, color="black",
                             linestyle=styles[k % len(styles)],
-                            label=f"{policy} ({_fmt(lo)}-{_fmt(hi)} s)")
+                            label=f"{policy}: T_l in {_interval(policy, lo, hi)}")
                 continue
             dist = d.pl_distribution(policy, g, density, "MEAN_REST_S", time_bin_s, 7, 0.0, 700.0)
             if dist.counts.size == 0:
                 continue
             ax.plot(dist.time_edges_s[:-1], 100 * most_active_fraction(dist, lo, hi),
                     color="black", linestyle=styles[k % len(styles)],
-                    label=f"{policy} ({_fmt(lo)}-{_fmt(hi)} s)")
-        for at_s, _ in d.density_changes:
-            ax.axvline(at_s, color="tab:red", linewidth=1, linestyle="--")
+                    label=f"{policy}: T_l in {_interval(policy, lo, hi)}")
+        _mark_changes(ax, d, density)
         ax.set_title(f"G = {g}", fontsize="medium")
         ax.set_xlabel("t (s)")
         ax.set_ylim(0, 105)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("most active robots (%)")
     axes[0].legend(fontsize="x-small")
-    fig.suptitle(f"Experiment {d.id}: most active robots, D = {_fmt(density)}", fontsize="medium")
+    changes = "; ".join(_change_text(*c) for c in _changes(d, density))
+    fig.suptitle(f"Experiment {d.id}: most active robots (1/P_l for P_l rules), D = "
+                 f"{_fmt(density)}" + (f"; {changes}" if changes else ""), fontsize="medium")
     fig.tight_layout(rect=(0, 0, 1, 0.93))
     return fig
 

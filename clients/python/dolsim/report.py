@@ -1,13 +1,16 @@
-"""python3 -m dolsim.report ID --server HOST:PORT --out DIR
+"""python3 -m dolsim.report ID --server HOST:PORT --out DIR [--static ID2]
 
 Writes every thesis figure that fits experiment ID as a PNG in DIR, and DIR/index.html showing
 them beside the summary tables:
 
-- prey retrieval: Fig. 4.7 (efficiency), 4.8 (retrieved prey), 4.13/4.14 (P_l over time, one per
-  learning rule), 4.15 (foragers / undecided / loafers), 5.8 (final T_l); with density changes
-  also 4.16 (classes before the change and at the end), 5.10 (T_l over time) and 5.11 (most
-  active robots); heterogeneous groups add the
-  forager share per speed factor table. The fitted efficiency model (Eq. 4.5: <alpha, beta,
+- prey retrieval: Fig. 4.7 (efficiency), 4.8 (retrieved prey) - or, when several learning rules
+  are compared, Fig. 5.3 and 5.4 (one panel per group size, the rules side by side) -, 4.13
+  (MindS-bots) or 4.14 (s-bots) (P_l, or T_l for ALLIANCE and Li, over time, one per learning
+  rule), 4.15 (foragers / undecided / loafers: by P_l, by T_l for ALLIANCE and Li), 5.8 (final
+  T_l); with density changes also 4.16 (classes before the change and at the end, and with
+  `--static ID` a third bar: a group at the final density from the start, Sec. 4.11), 5.10 (T_l
+  over time) and 5.11 (most active robots); heterogeneous groups add the forager share per speed
+  factor table. The fitted efficiency model (Eq. 4.5: <alpha, beta,
   gamma> per policy with intervals, beside the thesis's Table 4.4 or 5.5) and its Q-Q plot
   (Fig. 4.10); a design the server cannot fit (FAILED_PRECONDITION: fewer than 2 densities or
   group sizes) gets a note instead, not a failure.
@@ -15,7 +18,8 @@ them beside the summary tables:
   probabilities) and 6.13-6.15 (task probabilities over time).
 
 Exit status: 0 when every figure was written, 1 when some failed (index.html still lists them
-with the error), 2 for bad arguments or an unknown experiment, 4 when the server is unreachable.
+with the error), 2 for bad arguments, an unknown experiment or a --static experiment that does not
+pair with ID, 4 when the server is unreachable.
 """
 
 from __future__ import annotations
@@ -36,45 +40,85 @@ from dolsim.client import Client, DolsimError
 from dolsim.v1 import service_pb2
 
 
-def planned_figures(d: F.ExperimentData) -> list[tuple[str, str, Callable]]:
-    """(file stem, caption, function returning a Figure) for the experiment's kind and design."""
+def _changes_text(d: F.ExperimentData, density: float) -> str:
+    return "; ".join(F._change_text(*c) for c in F._changes(d, density))
+
+
+def planned_figures(d: F.ExperimentData, static: F.ExperimentData | None = None
+                    ) -> list[tuple[str, str, Callable]]:
+    """(file stem, caption, function returning a Figure) for the experiment's kind and design.
+    static: an experiment at the final density from the start, for Fig. 4.16's third bar."""
     out = []
     if d.kind == "foraging":
-        out.append(("fig4-7-efficiency",
-                    "Fig. 4.7: efficiency ν by prey density and group size (diamonds: always-out "
-                    "median; line: one robot)", lambda: F.efficiency_boxplots(d)))
-        out.append(("fig4-8-performance", "Fig. 4.8: retrieved prey by prey density and group "
-                    "size", lambda: F.efficiency_boxplots(d, measure="prey_retrieved")))
+        t = d.class_thresholds
+        if len(d.adaptive_policies) > 1:  # Chapter 5: the rules compared
+            out.append(("fig5-3-efficiency",
+                        "Fig. 5.3: efficiency ν of the rules by prey density, one panel per group "
+                        "size (boxes: rules side by side)", lambda: F.efficiency_comparison(d)))
+            out.append(("fig5-4-performance",
+                        "Fig. 5.4: retrieved prey of the rules by prey density, one panel per "
+                        "group size", lambda: F.efficiency_comparison(d, measure="prey_retrieved")))
+        else:
+            extras = []
+            if "ALWAYS_OUT" in d.policies and d.adaptive_policies:
+                extras.append("diamonds: always-out median")
+            if 1 in d.group_sizes and len(d.group_sizes) > 1:
+                extras.append("line: one robot's median")
+            more = f" ({'; '.join(extras)})" if extras else ""
+            out.append(("fig4-7-efficiency",
+                        f"Fig. 4.7: efficiency ν by prey density and group size{more}",
+                        lambda: F.efficiency_boxplots(d)))
+            out.append(("fig4-8-performance", f"Fig. 4.8: retrieved prey by prey density and "
+                        f"group size{more}", lambda: F.efficiency_boxplots(d, measure="prey_retrieved")))
         if d.fit_error is None:
-            out.append(("fig4-10-qq", "Fig. 4.10: normal Q-Q plot of the residuals of the "
-                        "efficiency model (Eq. 4.5)", lambda: F.efficiency_qq(d)))
+            out.append(("fig4-10-qq" if len(d.adaptive_policies) <= 1 else "fig5-7-qq",
+                        f"Fig. {'4.10' if len(d.adaptive_policies) <= 1 else '5.7'}: normal Q-Q "
+                        "plot of the residuals of the efficiency model (Eq. 4.5)",
+                        lambda: F.efficiency_qq(d)))
+        # Fig. 4.13 shows the MindS-bots, Fig. 4.14 the s-bots (Sec. 4.9).
+        fig_no, who = ("4.13", "MindS-bots") if d.robot == "MINDSBOT" else ("4.14", "s-bots")
         for p in d.adaptive_policies:
-            out.append((f"fig4-14-pl-{p.lower()}",
-                        f"Figs. 4.13/4.14: distribution of {'T_l' if p in F.TIME_BASED_POLICIES else 'P_l'}"
-                        f" over time, {p} (rows: group size; columns: prey density)",
+            var = "T_l" if p in F.TIME_BASED_POLICIES else "P_l"
+            marks = "; dashed lines: density changes" if d.density_changes else ""
+            out.append((f"fig{fig_no.replace('.', '-')}-{var.lower().replace('_', '')}-{p.lower()}",
+                        f"Fig. {fig_no} ({who}): distribution of {var} over time, {p} (rows: "
+                        f"group size; columns: prey density; darker: more robots{marks})",
                         lambda p=p: F.pl_heatmaps(d, policy=p)))
         if d.adaptive_policies:
+            classes = "; ".join(f"{p}: {t.describe(p)}" for p in d.adaptive_policies)
             out.append(("fig4-15-division-of-labour",
-                        "Fig. 4.15: foragers (top), undecided and loafers (bottom) at the end of "
-                        "the runs", lambda: F.division_of_labour_bars(d)))
+                        f"Fig. 4.15: foragers (top), undecided and loafers (bottom) at "
+                        f"{d.duration_s:g} s, per prey density and group size ({classes})",
+                        lambda: F.division_of_labour_bars(d)))
             out.append(("fig5-8-tl-distribution",
-                        "Fig. 5.8: final T_l (1/P_l for VD) per 100 s interval",
+                        "Fig. 5.8: final T_l (1/P_l for P_l rules) per 100 s interval (0, 100], "
+                        "(100, 200], ..., values above 700 s in the last",
                         lambda: F.tl_distributions(d)))
         if d.density_changes and d.adaptive_policies:
             for dens in d.densities:
                 tag = f"{dens:g}".replace(".", "_")
+                changes = _changes_text(d, dens)
                 for p in d.adaptive_policies:
+                    third = ""
+                    if static is not None:
+                        third = (f", and experiment {static.id} at D = "
+                                 f"{d.density_changes[-1][1]:g} from the start after "
+                                 f"{F.static_time_s(d, static):g} s (static)")
                     out.append((f"fig4-16-change-{p.lower()}-d{tag}",
-                                f"Fig. 4.16: division of labour just before the density change "
-                                f"and at the end, {p} (initial D = {dens:g})",
+                                f"Fig. 4.16: division of labour of {p} just before the density "
+                                f"change and at the end{third} (initial D = {dens:g}; {changes}; "
+                                f"{t.describe(p)})",
                                 lambda p=p, dens=dens: F.division_of_labour_change(
-                                    d, policy=p, density=dens)))
+                                    d, policy=p, density=dens, static=static)))
                 out.append((f"fig5-10-tl-dynamics-d{tag}",
-                            f"Fig. 5.10: T_l over time in the dynamic environment (initial "
-                            f"D = {dens:g}; dashed: density change)",
+                            f"Fig. 5.10: T_l (1/P_l for P_l rules) over time in the dynamic "
+                            f"environment (initial D = {dens:g}; dashed line: {changes})",
                             lambda dens=dens: F.tl_dynamics(d, density=dens)))
+                ranges = ", ".join(f"{p} {F._interval(p, *t.most_active_interval(p))}"
+                                   for p in d.adaptive_policies)
                 out.append((f"fig5-11-most-active-d{tag}",
-                            f"Fig. 5.11: percentage of most active robots (initial D = {dens:g})",
+                            f"Fig. 5.11: percentage of most active robots, T_l in {ranges} "
+                            f"(initial D = {dens:g}; dashed line: {changes})",
                             lambda dens=dens: F.most_active_percentage(d, density=dens)))
     elif d.kind == "sanet":
         out.append(("fig6-9-entropy", "Fig. 6.9: hierarchic social entropy at 120, 1200, 2400 "
@@ -149,18 +193,32 @@ def _table(df, floatfmt="{:.4g}") -> str:
                       float_format=lambda x: floatfmt.format(x))
 
 
-def write_report(client: Client, experiment_id: int, out_dir: str, log=sys.stderr) -> int:
+class StaticPairingError(ValueError):
+    """--static names an experiment that cannot give Fig. 4.16's third bar."""
+
+
+def write_report(client: Client, experiment_id: int, out_dir: str, log=sys.stderr,
+                 static_id: int | None = None) -> int:
     """Writes the figures and index.html into out_dir (created). Returns the number of figures
-    that failed. Raises DolsimError when the experiment cannot be read."""
-    os.makedirs(out_dir, exist_ok=True)
+    that failed. static_id: a static experiment (the dynamic one's final density from the start)
+    for Fig. 4.16's third bar. Raises DolsimError when an experiment cannot be read and
+    StaticPairingError when static_id does not fit."""
     d = F.ExperimentData(client, experiment_id)
     exp = d.experiment  # NOT_FOUND etc. raise here
+    static = None
+    if static_id is not None:
+        static = F.ExperimentData(client, static_id)
+        static.experiment  # noqa: B018  NOT_FOUND raises here
+        why = F.check_static_pairing(d, static)
+        if why is not None:
+            raise StaticPairingError(f"--static {static_id}: {why}")
+    os.makedirs(out_dir, exist_ok=True)
     state = service_pb2.JobState.Name(exp.state)
     if state != "SUCCEEDED":
         print(f"dolsim.report: experiment {experiment_id} is {state}; the report covers its "
               "finished runs", file=log)
     written, failed = [], []
-    for stem, caption, make in planned_figures(d):
+    for stem, caption, make in planned_figures(d, static):
         t0 = time.monotonic()
         try:
             fig = make()
@@ -235,10 +293,16 @@ def main(argv=None) -> int:
                     help="dolsimd gRPC address (default $DOLSIM_SERVER or 127.0.0.1:50051)")
     ap.add_argument("--out", required=True, help="output directory (created)")
     ap.add_argument("--timeout", type=float, default=60.0, help="deadline per call (s)")
+    ap.add_argument("--static", type=int, default=None, metavar="ID",
+                    help="a static experiment (the final density of ID's density change from "
+                         "the start, same robot) for the third bar of Fig. 4.16 (Sec. 4.11)")
     args = ap.parse_args(argv)
     with Client(args.server, timeout=args.timeout) as client:
         try:
-            failed = write_report(client, args.experiment_id, args.out)
+            failed = write_report(client, args.experiment_id, args.out, static_id=args.static)
+        except StaticPairingError as e:
+            print(f"dolsim.report: {e}", file=sys.stderr)
+            return 2
         except DolsimError as e:
             print(f"dolsim.report: {e}", file=sys.stderr)
             if e.code == grpc.StatusCode.UNAVAILABLE:

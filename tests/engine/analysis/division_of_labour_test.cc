@@ -8,25 +8,90 @@
 namespace dolsim::analysis {
 namespace {
 
-TEST(DivisionOfLabourTest, ClassifiesForagersUndecidedLoafers) {
+using foraging::ClassThresholds;
+using foraging::MostActive;
+using foraging::PolicyKind;
+using foraging::RobotClass;
+
+std::vector<RobotClass> ClassesOf(PolicyKind kind, const std::vector<double>& pl,
+                                  const std::vector<double>& tl, const ClassThresholds& t = {}) {
+  std::vector<RobotClass> out;
+  for (size_t i = 0; i < pl.size(); ++i) out.push_back(Classify(kind, pl[i], tl[i], t));
+  return out;
+}
+
+TEST(DivisionOfLabourTest, ProbabilityRulesAreClassifiedByPl) {
   const std::vector<double> pl = {0.001, 0.007, 0.02, 0.042, 0.043, 0.05};
-  const ActivityProportions a = ClassifyActivity(pl);
-  EXPECT_EQ(a.n, 6);
-  EXPECT_EQ(a.loafers, 1);    // < 0.007
-  EXPECT_EQ(a.undecided, 3);  // 0.007, 0.02, 0.042
-  EXPECT_EQ(a.foragers, 2);   // > 0.042
-  EXPECT_NEAR(a.forager_fraction + a.undecided_fraction + a.loafer_fraction, 1.0, 1e-15);
-  EXPECT_EQ(ClassifyActivity(std::vector<double>{}).forager_fraction, 0.0);
-  EXPECT_NEAR(FractionBelow(std::vector<double>{10, 20, 30, 40}, 25), 0.5, 1e-15);
-  EXPECT_NEAR(FractionAbove(std::vector<double>{10, 20, 30, 40}, 30), 0.25, 1e-15);
+  // T_l is ignored for probability rules: these would be foragers by T_l.
+  const std::vector<double> tl(pl.size(), 1.0);
+  for (PolicyKind kind :
+       {PolicyKind::kVariableDelta, PolicyKind::kFixedDelta, PolicyKind::kAlwaysOut}) {
+    const ActivityProportions a = CountClasses(ClassesOf(kind, pl, tl));
+    EXPECT_EQ(a.n, 6);
+    EXPECT_EQ(a.loafers, 1);    // < 0.007
+    EXPECT_EQ(a.undecided, 3);  // 0.007, 0.02, 0.042
+    EXPECT_EQ(a.foragers, 2);   // > 0.042
+    EXPECT_NEAR(a.forager_fraction + a.undecided_fraction + a.loafer_fraction, 1.0, 1e-15);
+  }
+  EXPECT_EQ(CountClasses({}).forager_fraction, 0.0);
+  ClassThresholds t;
+  t.forager_pl = 0.025;  // Sec. 4.10
+  EXPECT_EQ(Classify(PolicyKind::kVariableDelta, 0.03, 33.3, t), RobotClass::kForager);
+  EXPECT_EQ(Classify(PolicyKind::kVariableDelta, 0.03, 33.3, {}), RobotClass::kUndecided);
+}
+
+TEST(DivisionOfLabourTest, TimeBasedRulesAreClassifiedByTl) {
+  // Defaults: forager T_l <= 100 s, loafer T_l > 300 s, whatever P_l = 1 / T_l says.
+  const std::vector<double> tl = {1, 100, 100.5, 228, 300, 300.5, 667};
+  std::vector<double> pl;
+  for (double v : tl) pl.push_back(1 / v);
+  for (PolicyKind kind : {PolicyKind::kAlliance, PolicyKind::kLi}) {
+    const std::vector<RobotClass> c = ClassesOf(kind, pl, tl);
+    EXPECT_EQ(c, (std::vector<RobotClass>{RobotClass::kForager, RobotClass::kForager,
+                                          RobotClass::kUndecided, RobotClass::kUndecided,
+                                          RobotClass::kUndecided, RobotClass::kLoafer,
+                                          RobotClass::kLoafer}));
+  }
+  // The defect this replaces: ALLIANCE's peak at T_l ~ 228 s is P_l ~ 0.0044, a loafer by P_l.
+  EXPECT_EQ(Classify(PolicyKind::kVariableDelta, 1 / 228.0, 228, {}), RobotClass::kLoafer);
+  EXPECT_EQ(Classify(PolicyKind::kAlliance, 1 / 228.0, 228, {}), RobotClass::kUndecided);
+  ClassThresholds t;
+  t.forager_tl_s = 250;
+  t.loafer_tl_s = 250;
+  EXPECT_EQ(Classify(PolicyKind::kAlliance, 0, 228, t), RobotClass::kForager);
+  EXPECT_EQ(Classify(PolicyKind::kLi, 0, 250, t), RobotClass::kForager);
+  EXPECT_EQ(Classify(PolicyKind::kLi, 0, 251, t), RobotClass::kLoafer);
+}
+
+TEST(DivisionOfLabourTest, MostActiveRangesOfFigure511) {
+  // Sec. 5.8: [0, 100] s for VD and Li, (200, 300] s for ALLIANCE.
+  for (PolicyKind kind : {PolicyKind::kVariableDelta, PolicyKind::kLi}) {
+    EXPECT_TRUE(MostActive(kind, 0, {}));
+    EXPECT_TRUE(MostActive(kind, 100, {}));
+    EXPECT_FALSE(MostActive(kind, 100.01, {}));
+    EXPECT_FALSE(MostActive(kind, 250, {}));
+  }
+  EXPECT_FALSE(MostActive(PolicyKind::kAlliance, 100, {}));
+  EXPECT_FALSE(MostActive(PolicyKind::kAlliance, 200, {}));
+  EXPECT_TRUE(MostActive(PolicyKind::kAlliance, 200.5, {}));
+  EXPECT_TRUE(MostActive(PolicyKind::kAlliance, 300, {}));
+  EXPECT_FALSE(MostActive(PolicyKind::kAlliance, 300.5, {}));
+  ClassThresholds t;
+  t.most_active_max_s = 50;
+  t.alliance_most_active_min_s = 100;
+  t.alliance_most_active_max_s = 150;
+  EXPECT_FALSE(MostActive(PolicyKind::kLi, 60, t));
+  EXPECT_TRUE(MostActive(PolicyKind::kAlliance, 120, t));
+  EXPECT_FALSE(MostActive(PolicyKind::kAlliance, 250, t));
 }
 
 TEST(DivisionOfLabourTest, HistogramOf100SecondBins) {
-  const std::vector<double> tl = {-5, 0, 99.9, 100, 250, 999};
+  // Right-closed bins as Fig. 5.8's "(600, 700]"; 0 falls in the first bin, [0, 100].
+  const std::vector<double> tl = {-5, 0, 99.9, 100, 100.1, 250, 999};
   const Histogram h = FixedWidthHistogram(tl);
   EXPECT_EQ(h.below, 1);
   ASSERT_EQ(h.counts.size(), 10u);
-  EXPECT_EQ(h.counts[0], 2);
+  EXPECT_EQ(h.counts[0], 3);
   EXPECT_EQ(h.counts[1], 1);
   EXPECT_EQ(h.counts[2], 1);
   EXPECT_EQ(h.counts[9], 1);

@@ -88,7 +88,7 @@ TEST_P(ControllerTest, PlTraceStartsAtZeroAndChangesOnlyAtSuccessesAndFailures) 
       update_times.insert({t.robot, t.t_s});
     }
   }
-  std::map<int, double> last;
+  std::map<int, double> last, last_tl;
   for (const PlChange& c : sink.pl) {
     if (!last.count(c.robot)) {
       EXPECT_EQ(c.t_s, 0.0) << "the initial value is reported at t = 0";
@@ -97,8 +97,50 @@ TEST_P(ControllerTest, PlTraceStartsAtZeroAndChangesOnlyAtSuccessesAndFailures) 
       EXPECT_NE(c.pl, last[c.robot]) << "only changes are reported";
     }
     last[c.robot] = c.pl;
+    last_tl[c.robot] = c.tl_s;
   }
-  for (const RobotResult& rr : r.robots) EXPECT_EQ(rr.final_pl, last[rr.robot]);
+  const ClassThresholds t;
+  for (const RobotResult& rr : r.robots) {
+    EXPECT_EQ(rr.final_pl, last[rr.robot]);
+    // The final class: by the last P_l, or by the last T_l for ALLIANCE and Li (Sec. 5.7).
+    if (TimeBased(GetParam())) {
+      EXPECT_EQ(rr.final_mean_rest_s, last_tl[rr.robot]);
+      const RobotClass expected = last_tl[rr.robot] <= t.forager_tl_s  ? RobotClass::kForager
+                                  : last_tl[rr.robot] > t.loafer_tl_s ? RobotClass::kLoafer
+                                                                       : RobotClass::kUndecided;
+      EXPECT_EQ(rr.final_class, expected) << "T_l " << last_tl[rr.robot];
+    } else {
+      EXPECT_TRUE(std::isnan(last_tl[rr.robot]));
+      const RobotClass expected = last[rr.robot] > t.forager_pl  ? RobotClass::kForager
+                                  : last[rr.robot] < t.loafer_pl ? RobotClass::kLoafer
+                                                                 : RobotClass::kUndecided;
+      EXPECT_EQ(rr.final_class, expected) << "P_l " << last[rr.robot];
+    }
+  }
+}
+
+// Li starts at T_init = 30 s (P_l = 1/30 ~ 0.033): a forager by T_l (<= 100 s), where P_l would
+// make it undecided; the thresholds come from the config.
+TEST(Controller, TimeBasedRulesAreClassifiedByRestTime) {
+  EngineGlobalInit();
+  EngineThreadInit();
+  ForagingRunConfig c = Config(PolicyKind::kLi);
+  c.duration_s = 5;  // before the first exit: T_l is still T_init
+  RunResult r = RunForaging(c, nullptr);
+  ASSERT_EQ(r.robots.size(), 4u);
+  for (const RobotResult& rr : r.robots) {
+    EXPECT_EQ(rr.final_mean_rest_s, 30.0);
+    EXPECT_EQ(rr.final_class, RobotClass::kForager);
+  }
+  c.thresholds.forager_tl_s = 20;
+  r = RunForaging(c, nullptr);
+  for (const RobotResult& rr : r.robots) EXPECT_EQ(rr.final_class, RobotClass::kUndecided);
+  c.thresholds.loafer_tl_s = 25;
+  r = RunForaging(c, nullptr);
+  for (const RobotResult& rr : r.robots) EXPECT_EQ(rr.final_class, RobotClass::kLoafer);
+  c.policy.kind = PolicyKind::kVariableDelta;  // P_init 0.033: undecided by P_l, thresholds on
+  r = RunForaging(c, nullptr);                 // T_l unused
+  for (const RobotResult& rr : r.robots) EXPECT_EQ(rr.final_class, RobotClass::kUndecided);
 }
 
 INSTANTIATE_TEST_SUITE_P(Policies, ControllerTest,

@@ -1,22 +1,20 @@
 // Division-of-labour measures of Chapters 4-5: forager / undecided / loafer proportions (Sec. 4.9.2,
-// Figs. 4.15-4.16), the share of most-active robots (Fig. 5.11), the Table 4.6 matrix of forager
-// counts per group and robot with its chi-squared and ANOVA tests (Sec. 4.10), and fixed-width
-// histograms of final T_l (Fig. 5.8). Plain functions on spans; no Eigen here.
+// Figs. 4.15-4.16; the classes and Fig. 5.11's most active robots are foraging::Classify and
+// foraging::MostActive), the Table 4.6 matrix of forager counts per group and robot with its
+// chi-squared and ANOVA tests (Sec. 4.10), and fixed-width histograms of final T_l (Fig. 5.8).
+// Plain functions on spans; no Eigen here.
 #pragma once
 
 #include <span>
 #include <vector>
 
+#include "dolsim/engine/foraging_run.h"
 #include "dolsim/engine/statistical_tests.h"
 
 namespace dolsim::analysis {
 
-// Sec. 4.9.2: foragers have P_l > forager_above, loafers P_l < loafer_below, the rest are
-// undecided. The text says 0.042 and Fig. 4.15's caption 0.043; the text's value is the default.
-struct ActivityThresholds {
-  double loafer_below = 0.007;
-  double forager_above = 0.042;
-};
+// Proportions of the forager / undecided / loafer classes (Sec. 4.9.2, Figs. 4.15-4.16) among
+// robots classified by foraging::Classify (by P_l, or by T_l for ALLIANCE and Li).
 struct ActivityProportions {
   int n = 0;
   int foragers = 0;
@@ -26,13 +24,7 @@ struct ActivityProportions {
   double undecided_fraction = 0;
   double loafer_fraction = 0;
 };
-ActivityProportions ClassifyActivity(std::span<const double> leaving_probabilities,
-                                     const ActivityThresholds& thresholds = {});
-
-// Fraction of values strictly above / below a threshold (e.g. Fig. 5.11: robots whose rest time
-// T_l is below a threshold are the most active). 0 for an empty span.
-double FractionAbove(std::span<const double> values, double threshold);
-double FractionBelow(std::span<const double> values, double threshold);
+ActivityProportions CountClasses(std::span<const foraging::RobotClass> classes);
 
 // Table 4.6: one record per (run, robot): the group the run used, the robot, and whether it ended
 // as a forager (Sec. 4.10: P_l > 0.025).
@@ -60,8 +52,9 @@ TestResult ForagerHomogeneityTest(const ForagerMatrix& m);
 // Footnote 13: two-way ANOVA of the forager counts by group and robot (cells with trials > 0).
 TwoWayAnovaResult ForagerCountAnova(const ForagerMatrix& m);
 
-// Fig. 5.8: counts in bins [origin + i w, origin + (i + 1) w); values below origin are counted in
-// `below`; the last bin is the one holding the maximum value.
+// Fig. 5.8: counts in the thesis's right-closed bins (origin + i w, origin + (i + 1) w] ("T_l in
+// (600, 700]"), the first bin closed at origin too ([0, 100]: Fig. 5.11's 0 <= T_l <= 100 s);
+// values below origin are counted in `below`; the last bin is the one holding the maximum value.
 struct Histogram {
   double origin = 0;
   double bin_width = 0;

@@ -144,10 +144,32 @@ struct PolicyParams {
   LiParams li;
 };
 
-// Forager / undecided / loafer by final P_l (Sec. 4.9.2).
+// True for the rules that adapt a rest time T_l (ALLIANCE, Li) rather than a probability P_l.
+constexpr bool TimeBased(PolicyKind kind) {
+  return kind == PolicyKind::kAlliance || kind == PolicyKind::kLi;
+}
+
+// Forager / undecided / loafer classes, and the "most active" robots of Fig. 5.11.
+// - Probability rules (VD, fixed delta, always out) by P_l (Sec. 4.9.2: forager P_l > 0.042,
+//   loafer P_l < 0.007; Sec. 4.10 uses forager P_l > 0.025).
+// - Time-based rules (ALLIANCE, Li) by T_l: the thesis reads them through the distribution of T_l
+//   in 100-s bins (Sec. 5.7, Fig. 5.8), never through 1 / T_l, which would put ALLIANCE's peak
+//   (T_l 200-300 s, P_l 0.003-0.005) among the P_l loafers. The thesis defines no classes for them;
+//   the defaults are chosen from its text (docs/model.md): foragers are Fig. 5.8's first bin,
+//   T_l <= 100 s, which is also Sec. 5.8's "most active" range of Li; loafers have T_l > 300 s,
+//   above ALLIANCE's single peak, where "the majority of the individuals" works (Sec. 5.7.3), so
+//   that ALLIANCE's undifferentiated group reads as undecided, not as loafers.
+// - Most active (Sec. 5.8, Fig. 5.11), by the mean rest time (T_l, or 1 / P_l for probability
+//   rules): [0, most_active_max_s] for every rule but ALLIANCE, and
+//   (alliance_most_active_min_s, alliance_most_active_max_s] for ALLIANCE.
 struct ClassThresholds {
-  double forager_pl = 0.042;  // P_l > this: forager
-  double loafer_pl = 0.007;   // P_l < this: loafer
+  double forager_pl = 0.042;                 // P_l > this: forager (1/s)
+  double loafer_pl = 0.007;                  // P_l < this: loafer (1/s)
+  double forager_tl_s = 100.0;               // T_l <= this: forager (s)
+  double loafer_tl_s = 300.0;                // T_l > this: loafer (s)
+  double most_active_max_s = 100.0;          // VD, Li, ...: 0 <= rest <= this (s)
+  double alliance_most_active_min_s = 200.0; // ALLIANCE: min < T_l <= max (s)
+  double alliance_most_active_max_s = 300.0;
 };
 
 struct DensityChange {

@@ -17,7 +17,12 @@ std::string_view ToString(RobotState state);
 
 enum class RobotClass : uint8_t { kForager = 0, kUndecided = 1, kLoafer = 2 };
 std::string_view ToString(RobotClass c);
-RobotClass Classify(double pl, const ClassThresholds& thresholds);
+// The class of a robot (ClassThresholds): by P_l for probability rules, by T_l (tl_s, the rest
+// time; ignored for probability rules) for ALLIANCE and Li.
+RobotClass Classify(PolicyKind kind, double pl, double tl_s, const ClassThresholds& thresholds);
+// Fig. 5.11: whether a robot whose mean rest time (T_l, or 1 / P_l) is mean_rest_s is among the
+// most active ones of its rule.
+bool MostActive(PolicyKind kind, double mean_rest_s, const ClassThresholds& thresholds);
 
 // A change of a robot's P_l (and T_l for time-based rules; NaN otherwise). The initial value is
 // reported at t = 0.

@@ -2,6 +2,8 @@
 // protobuf.
 #pragma once
 
+#include <string>
+
 #include "dolsim/engine/foraging_config.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/v1/spec.pb.h"
@@ -14,9 +16,16 @@ namespace dolsim::spec {
 dolsim::foraging::ForagingRunConfig ToForagingRunConfig(const dolsim::v1::ExperimentSpec& spec,
                                                         const RunPlan& plan);
 
+// The spec's class thresholds over the engine's defaults (the classes and the most active robots
+// of the engine's result, the summary and the analysis service). REQUIRES: validated.
+dolsim::foraging::ClassThresholds ToClassThresholds(const dolsim::v1::ClassThresholds& thresholds);
+
 // Enum mappings (REQUIRES: a valid, specified value; PHYSICS_UNSPECIFIED maps to kPlanar).
 dolsim::foraging::RobotKind ToRobotKind(dolsim::v1::RobotModel robot);
 dolsim::foraging::Fidelity ToFidelity(dolsim::v1::Physics physics);
 dolsim::foraging::PolicyKind ToPolicyKind(dolsim::v1::RestPolicy policy);
+// The kind of a policy by its RestPolicy name, as storage holds it ("ALLIANCE"); an unknown name
+// (never stored from a valid spec) maps to kVariableDelta.
+dolsim::foraging::PolicyKind ToPolicyKind(const std::string& name);
 
 }  // namespace dolsim::spec
