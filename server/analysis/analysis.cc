@@ -38,7 +38,7 @@ constexpr int kMinPermutations = 100;
 constexpr int kMaxPermutations = 1000000;
 constexpr double kDefaultStepS = 100;   // Fig. 5.11's resolution
 constexpr double kDefaultTlBinS = 100;  // Fig. 5.8
-constexpr double kMaxRestTimeS = 1e5;   // the T_l thresholds' range (spec.proto)
+constexpr double kMaxRestTimeS = 1e5;   // the T_l thresholds' range (spec.proto), [0, 100000]
 constexpr int kMaxTimes = 1000;
 constexpr double kMaxGridPoints = 10000;
 
@@ -767,8 +767,7 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
         std::tuple{request.has_loafer_tl_s(), request.loafer_tl_s(), "loafer_tl_s"}}) {
     if (has && !(v >= 0 && v <= kMaxRestTimeS)) {
       return absl::InvalidArgumentError(absl::StrCat(name, ": ", FormatDouble(v),
-                                                     " is out of range; allowed [0, ",
-                                                     FormatDouble(kMaxRestTimeS), "] (s)"));
+                                                     " is out of range; allowed [0, 100000] (s)"));
     }
   }
   const double tl_bin = request.has_tl_bin_s() ? request.tl_bin_s() : kDefaultTlBinS;
