@@ -138,8 +138,8 @@ class FigureContentTest(unittest.TestCase):
         d = F.ExperimentData(fake_client(), FORAGING_ID)
         for fig in (F.pl_heatmaps(d), F.tl_dynamics(d, density=0.02),
                     F.most_active_percentage(d, density=0.02)):
-            self.assertIn(" D: 0.02 → 0.04 at 300 s", texts(fig))
-        self.assertIn(" D: 0.01 → 0.04 at 300 s", texts(F.pl_heatmaps(d)))
+            self.assertIn("D: 0.02 → 0.04 at 300 s", texts(fig))
+        self.assertIn("D: 0.01 → 0.04 at 300 s", texts(F.pl_heatmaps(d)))
         title = F.division_of_labour_change(d, density=0.01)._suptitle.get_text()
         self.assertIn("D: 0.01 → 0.04 at 300 s", title)
         self.assertIn("forager P_l > 0.042, loafer P_l < 0.007", title)

@@ -309,13 +309,15 @@ def _data(source, experiment_id) -> ExperimentData:
     return ExperimentData(source, experiment_id)
 
 
-def _figure(ncols: int, nrows: int, panel_in=(3.2, 2.6), extra_w_in=0.0, extra_h_in=0.8):
+def _figure(ncols: int, nrows: int, panel_in=(3.2, 2.6), extra_w_in=0.0, extra_h_in=0.8,
+            layout=None):
     """A Figure sized from its panel grid (inches, rounded up to 1/4 in), at DPI."""
     def quarter(x):  # multiples of 1/4 in are exact in binary: pixels = size x dpi exactly
         return math.ceil(x * 4) / 4
 
     return Figure(figsize=(quarter(max(6.0, ncols * panel_in[0] + extra_w_in)),
-                           quarter(max(4.5, nrows * panel_in[1] + extra_h_in))), dpi=DPI)
+                           quarter(max(4.5, nrows * panel_in[1] + extra_h_in))), dpi=DPI,
+                  layout=layout)
 
 
 def _legend_below(fig: Figure, handles) -> Figure:
@@ -324,9 +326,7 @@ def _legend_below(fig: Figure, handles) -> Figure:
     fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize="small", frameon=False)
     rows = -(-len(handles) // ncol)
     bottom = (0.15 + 0.25 * rows) / fig.get_figheight()  # the legend's rows
-    title = fig._suptitle.get_text() if fig._suptitle is not None else ""
-    top = (0.05 + 0.2 * (title.count("\n") + 1)) / fig.get_figheight() if title else 0.0
-    fig.tight_layout(rect=(0, bottom, 1, 1 - top))
+    fig.tight_layout(rect=(0, bottom, 1, 1))  # tight_layout leaves room for the suptitle itself
     return fig
 
 
@@ -359,8 +359,9 @@ def _mark_changes(ax, d: "ExperimentData", density: float, label: bool = True):
     for before, after, t in _changes(d, density):
         ax.axvline(t, color="tab:red", linewidth=1.2, linestyle="--")
         if label:
-            ax.text(t, 0.98, " " + _change_text(before, after, t), transform=ax.get_xaxis_transform(),
-                    rotation=90, ha="right", va="top", fontsize="x-small", color="tab:red")
+            ax.text(t, 0.97, _change_text(before, after, t), transform=ax.get_xaxis_transform(),
+                    rotation=90, ha="right", va="top", fontsize="x-small", color="tab:red",
+                    bbox=dict(facecolor="white", alpha=0.8, edgecolor="none", pad=1.0))
 
 
 def _log_axis(ax, axis: str = "y"):
@@ -371,7 +372,13 @@ def _log_axis(ax, axis: str = "y"):
     getattr(ax, f"set_{axis}scale")("log")
     lo, hi = ax.get_ylim() if axis == "y" else ax.get_xlim()
     decades = math.log10(hi / lo) if lo > 0 and hi > lo else 1.0
-    subs = (tuple(range(1, 10)) if decades < 1 else (1.0, 2.0, 5.0) if decades < 4 else (1.0,))
+    subs = ((1.0, 2.0, 3.0, 5.0, 7.0) if decades < 1 else (1.0, 2.0, 5.0) if decades < 4
+            else (1.0,))
+    if decades < 1:  # fewer than two of those in range: every 1-9 step
+        ticks = [m * 10.0 ** e for e in range(math.floor(math.log10(lo)),
+                                               math.ceil(math.log10(hi)) + 1) for m in subs]
+        if sum(lo <= t <= hi for t in ticks) < 2:
+            subs = tuple(float(m) for m in range(1, 10))
     a = ax.yaxis if axis == "y" else ax.xaxis
     a.set_major_locator(ticker.LogLocator(base=10, subs=subs))
     a.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:.3g}"))
@@ -381,6 +388,8 @@ def _log_axis(ax, axis: str = "y"):
 
 GREYS = ["0.95", "0.75", "0.55", "0.35", "0.2", "0.05"]
 HATCHES = ["", "//", "..", "xx", "\\\\", "oo"]
+#: One light-enough grey per rule, so that the hatches stay visible (Figs. 5.3, 5.4).
+RULE_GREYS = ["0.9", "0.65", "0.45", "0.8", "0.55"]
 
 
 # --- Fig. 4.7 ----------------------------------------------------------------------------------
@@ -495,7 +504,7 @@ def efficiency_comparison(source, experiment_id=None, *, measure: str = "efficie
                                 flierprops=dict(marker="o", markersize=3, markerfacecolor="none"),
                                 medianprops=dict(color="black"))
                 for box in bp["boxes"]:
-                    box.set_facecolor(GREYS[(2 * k + 1) % len(GREYS)])
+                    box.set_facecolor(RULE_GREYS[k % len(RULE_GREYS)])
                     box.set_hatch(HATCHES[k % len(HATCHES)])
         ax.set_xticks(range(len(d.densities)), [_fmt(x) for x in d.densities])
         ax.set_xlim(-0.6, len(d.densities) - 0.4)
@@ -507,7 +516,7 @@ def efficiency_comparison(source, experiment_id=None, *, measure: str = "efficie
     axes[0].set_ylabel({"efficiency": "efficiency ν (1/s)",
                         "prey_retrieved": "retrieved prey",
                         "relative_performance": "retrieved / appeared"}.get(measure, measure))
-    handles = [Patch(facecolor=GREYS[(2 * k + 1) % len(GREYS)], hatch=HATCHES[k % len(HATCHES)],
+    handles = [Patch(facecolor=RULE_GREYS[k % len(RULE_GREYS)], hatch=HATCHES[k % len(HATCHES)],
                      edgecolor="black", label=p) for k, p in enumerate(pols)]
     title = f"Experiment {d.id}: {measure.replace('_', ' ')} of the rules by density, per group size"
     if dropped:
@@ -547,7 +556,7 @@ def efficiency_qq(source, experiment_id=None, *, policies: Sequence[str] | None 
     axes[0].set_ylabel("studentised residuals of ln ν")
     fig.suptitle(f"Experiment {d.id}: normal Q-Q plot of the efficiency model's residuals",
                  fontsize="medium")
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    fig.tight_layout()  # room for the suptitle included
     return fig
 
 
@@ -558,7 +567,7 @@ def _heatmap_grid(d: ExperimentData, cells, row_labels, col_labels, value, time_
     """cells[r][c] = (policy, group_size, density) or None. Each panel: the fraction of the
     cell's robot observations per time bin (columns sum to 1), darker = more."""
     nr, nc = len(row_labels), len(col_labels)
-    fig = _figure(nc, nr, panel_in=(3.0, 2.2), extra_w_in=1.2)
+    fig = _figure(nc, nr, panel_in=(3.0, 2.2), extra_w_in=1.2, layout="constrained")
     axes = fig.subplots(nr, nc, sharex=True, sharey=True, squeeze=False)
     meshes = []
     for r in range(nr):
@@ -614,7 +623,7 @@ def pl_heatmaps(source, experiment_id=None, *, policy: str | None = None,
     policy = policy or pols[0]
     value = value or _value_for(policy)
     cells = [[(policy, g, dens) for dens in d.densities] for g in d.group_sizes]
-    name = "P_l" if value == "PL" else "T_l (1/P_l for P_l rules)"
+    name = "P_l" if value == "PL" else _rest_name(policy)
     return _heatmap_grid(d, cells, [f"G = {g}" for g in d.group_sizes],
                          [f"D = {_fmt(x)}" for x in d.densities], value, time_bin_s, value_bins,
                          f"Experiment {d.id}: distribution of {name} over time, {policy}")
@@ -633,7 +642,7 @@ def tl_dynamics(source, experiment_id=None, *, density: float | None = None,
     return _heatmap_grid(d, cells, [f"G = {g}" for g in d.group_sizes], pols, "MEAN_REST_S",
                          time_bin_s, value_bins,
                          f"Experiment {d.id}: T_l (1/P_l for P_l rules) over time, D = "
-                         f"{_fmt(density)}" + (f"; {changes}" if changes else ""),
+                         f"{_fmt(density)}" + (f"\n{changes}" if changes else ""),
                          value_max=700.0)
 
 
@@ -869,17 +878,18 @@ def tl_distributions(source, experiment_id=None, *, bin_s: float = 100.0,
                            & np.isclose(rob.density, density)]
                 ax.bar(centres - 0.4 + width * (k + 0.5), tl_histogram(cell.final_mean_rest_s,
                                                                       bin_s, bins),
-                       width * 0.9, color=GREYS[(2 * k + 1) % len(GREYS)], edgecolor="black",
+                       width * 0.9, color=RULE_GREYS[k % len(RULE_GREYS)], edgecolor="black",
                        hatch=HATCHES[k % len(HATCHES)], linewidth=0.5, label=policy)
-            ax.set_xticks(centres, [f"{int(bin_s * (i + 1))}" for i in range(bins)],
-                          fontsize="x-small")
+            ax.set_xticks(centres, [f"{_fmt(bin_s * i)}-{_fmt(bin_s * (i + 1))}"
+                                    for i in range(bins)], fontsize="x-small")
             if r == nr - 1:
-                ax.set_xlabel(f"T_l ≤ (s)\nD = {_fmt(density)}")
+                ax.set_xlabel(f"T_l interval (s), right-closed\nD = {_fmt(density)}")
             if c == 0:
                 ax.set_ylabel(f"G = {g}\nratio of robots")
     axes[0][0].legend(fontsize="x-small")
-    fig.suptitle(f"Experiment {d.id}: final T_l per 100 s interval", fontsize="medium")
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    fig.suptitle(f"Experiment {d.id}: final T_l (1/P_l for P_l rules)\nper {_fmt(bin_s)} s "
+                 f"interval; the last holds all above", fontsize="medium")
+    fig.tight_layout()  # room for the suptitle included
     return fig
 
 
@@ -893,6 +903,11 @@ def most_active_fraction(dist, lo_s: float, hi_s: float) -> np.ndarray:
     totals = dist.counts.sum(axis=1)
     return np.divide(dist.counts[:, sel].sum(axis=1), totals, out=np.zeros(len(totals)),
                      where=totals > 0)
+
+
+def _rest_name(policy: str) -> str:
+    """The mean rest time's name: T_l, or 1/P_l for the probability rules."""
+    return "T_l" if policy in TIME_BASED_POLICIES else "1/P_l"
 
 
 def _interval(policy: str, lo: float, hi: float) -> str:
@@ -925,26 +940,25 @@ def most_active_percentage(source, experiment_id=None, *, density: float | None 
                     lo, hi = float(m.min_s.iloc[0]), float(m.max_s.iloc[0])
                     ax.plot(m.t_s, 100 * m.fraction, color="black",
                             linestyle=styles[k % len(styles)],
-                            label=f"{policy}: T_l in {_interval(policy, lo, hi)}")
+                            label=f"{policy}: {_rest_name(policy)} in {_interval(policy, lo, hi)}")
                 continue
             dist = d.pl_distribution(policy, g, density, "MEAN_REST_S", time_bin_s, 7, 0.0, 700.0)
             if dist.counts.size == 0:
                 continue
             ax.plot(dist.time_edges_s[:-1], 100 * most_active_fraction(dist, lo, hi),
                     color="black", linestyle=styles[k % len(styles)],
-                    label=f"{policy}: T_l in {_interval(policy, lo, hi)}")
+                    label=f"{policy}: {_rest_name(policy)} in {_interval(policy, lo, hi)}")
         _mark_changes(ax, d, density)
         ax.set_title(f"G = {g}", fontsize="medium")
         ax.set_xlabel("t (s)")
         ax.set_ylim(0, 105)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("most active robots (%)")
-    axes[0].legend(fontsize="x-small")
     changes = "; ".join(_change_text(*c) for c in _changes(d, density))
-    fig.suptitle(f"Experiment {d.id}: most active robots (1/P_l for P_l rules), D = "
-                 f"{_fmt(density)}" + (f"; {changes}" if changes else ""), fontsize="medium")
-    fig.tight_layout(rect=(0, 0, 1, 0.93))
-    return fig
+    fig.suptitle(f"Experiment {d.id}: most active robots, D = {_fmt(density)}"
+                 + (f"\n{changes}" if changes else ""), fontsize="medium")
+    handles, _ = axes[0].get_legend_handles_labels()
+    return _legend_below(fig, handles) if handles else fig
 
 
 # --- Fig. 6.9 ----------------------------------------------------------------------------------
@@ -1041,7 +1055,7 @@ def task_final_distributions(source, experiment_id=None, *, robots: int | None =
                 ax.set_xlabel("P(task)")
     fig.suptitle(f"Experiment {d.id}: final task probabilities, {robots} robots "
                  f"({agents.lower()} agents, t = {_fmt(d.duration_s)} s)", fontsize="medium")
-    fig.tight_layout(rect=(0, 0, 1, 0.94))
+    fig.tight_layout()  # room for the suptitle included
     return fig
 
 
@@ -1056,7 +1070,7 @@ def task_dynamics(source, experiment_id=None, *, robots: int | None = None, agen
         p = d.snapshot_period_s
         time_bin_s = max(1, round(d.duration_s / 30 / p)) * p
     hds = d.help_densities
-    fig = _figure(4, len(hds), panel_in=(2.8, 2.0), extra_w_in=1.0)
+    fig = _figure(4, len(hds), panel_in=(2.8, 2.0), extra_w_in=1.0, layout="constrained")
     axes = fig.subplots(len(hds), 4, sharex=True, sharey=True, squeeze=False)
     meshes = []
     for r, hd in enumerate(hds):
