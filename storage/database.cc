@@ -1,12 +1,17 @@
 #include "dolsim/storage/database.h"
 
+#include <fcntl.h>
 #include <sqlite3.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cctype>
 #include <charconv>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
 #include <limits>
 #include <system_error>
 #include <utility>
@@ -80,7 +85,7 @@ absl::StatusOr<std::vector<double>> ParseSpeedFactors(std::string_view json) {
 // ---------------------------------------------------------------------------------------------
 
 #define DOLSIM_EXPERIMENT_COLUMNS \
-  "id, name, kind, spec_json, seed, request_id, state, created_at_ms, finished_at_ms"
+  "id, name, kind, spec_json, seed, request_id, state, created_at_ms, finished_at_ms, client"
 #define DOLSIM_RUN_COLUMNS                                                                  \
   "id, experiment_id, run_index, state, policy, robot_kind, fidelity, group_size, density, " \
   "instance, speed_factors, run_seed, instance_seed, started_at_ms, finished_at_ms, "       \
@@ -270,10 +275,44 @@ constexpr char kResamplePageSql[] =
     "  WHERE p.run_id = ?1 AND p.robot = ?5 AND p.t_s <= g.t "
     "  ORDER BY p.t_s DESC, p.seq DESC LIMIT 1) "
     "LIMIT ?7";
-// The job queue. The head of the queue: a scan of the partial index runs_queued.
+// The job queue, served fairly (schema version 5; an experiment's owner is its client, version
+// 4). The experiment to claim from next:
+//   owners: the owners of unfinished experiments, by a loose index scan of experiments_active;
+//   cand:   per owner, its unfinished experiment with a queued run whose latest claim is oldest
+//           (never claimed first, then the smallest id): a scan of experiments_active in order
+//           that stops at the first with a queued run (one seek each; only experiments whose
+//           runs are all in flight are skipped);
+//   then the owner whose latest claim over all its experiments is oldest (experiments_by_owner,
+//   one seek; never claimed first), ties by the candidate's id.
+constexpr char kNextClaimSql[] =
+    "WITH RECURSIVE owners(owner) AS ("
+    "  SELECT min(client) FROM experiments INDEXED BY experiments_active "
+    "  WHERE state IN ('QUEUED', 'RUNNING') "
+    "  UNION ALL "
+    "  SELECT (SELECT min(e.client) FROM experiments AS e INDEXED BY experiments_active "
+    "          WHERE e.state IN ('QUEUED', 'RUNNING') AND e.client > owners.owner) "
+    "  FROM owners WHERE owners.owner IS NOT NULL), "
+    "cand(owner, id) AS ("
+    "  SELECT o.owner, (SELECT e.id FROM experiments AS e INDEXED BY experiments_active "
+    "    WHERE e.state IN ('QUEUED', 'RUNNING') AND e.client = o.owner AND EXISTS ("
+    "      SELECT 1 FROM runs AS r WHERE r.experiment_id = e.id AND r.state = 'QUEUED') "
+    "    ORDER BY e.last_claim_seq, e.id LIMIT 1) "
+    "  FROM owners AS o WHERE o.owner IS NOT NULL) "
+    "SELECT c.id FROM cand AS c WHERE c.id IS NOT NULL "
+    "ORDER BY (SELECT coalesce(max(x.last_claim_seq), -1) FROM experiments AS x "
+    "          INDEXED BY experiments_by_owner WHERE x.client = c.owner), c.id "
+    "LIMIT 1";
+// The latest claim of all (experiments_by_claim: one seek); new claims go after it.
+constexpr char kLastClaimSeqSql[] =
+    "SELECT coalesce(max(last_claim_seq), 0) FROM experiments";
+// The head of one experiment's queue: one seek of the partial index runs_queued.
 constexpr char kQueueHeadSql[] =
-    "SELECT " DOLSIM_RUN_COLUMNS " FROM runs WHERE state = 'QUEUED' "
-    "ORDER BY experiment_id, run_index LIMIT ?1";
+    "SELECT " DOLSIM_RUN_COLUMNS " FROM runs WHERE experiment_id = ?1 AND state = 'QUEUED' "
+    "ORDER BY run_index LIMIT 1";
+constexpr char kSetClaimSeqSql[] = "UPDATE experiments SET last_claim_seq = ?2 WHERE id = ?1";
+constexpr char kProbeSql[] =
+    "INSERT INTO storage_probe (id, at_ms) VALUES (1, ?1) "
+    "ON CONFLICT (id) DO UPDATE SET at_ms = excluded.at_ms";
 constexpr char kClaimRunSql[] =
     "UPDATE runs SET state = 'RUNNING', started_at_ms = ?2, finished_at_ms = NULL, error = NULL "
     "WHERE id = ?1 AND state = 'QUEUED'";
@@ -318,6 +357,7 @@ absl::StatusOr<ExperimentRow> ReadExperiment(const Statement& s) {
   ASSIGN_OR_RETURN(e.state, ParseRunState(s.ColumnTextView(6)));
   e.created_at_ms = s.ColumnInt64(7);
   e.finished_at_ms = s.ColumnOptionalInt64(8);
+  e.client = s.ColumnText(9);
   return e;
 }
 
@@ -386,7 +426,11 @@ struct Database::Impl {
   CachedStatement transitions_all{kTransitionsAllSql, {}};
   CachedStatement transitions_one{kTransitionsOneSql, {}};
   CachedStatement resample_page{kResamplePageSql, {}};
+  CachedStatement next_claim{kNextClaimSql, {}};
+  CachedStatement last_claim_seq{kLastClaimSeqSql, {}};
   CachedStatement queue_head{kQueueHeadSql, {}};
+  CachedStatement set_claim_seq{kSetClaimSeqSql, {}};
+  CachedStatement probe{kProbeSql, {}};
   CachedStatement claim_run{kClaimRunSql, {}};
   CachedStatement start_experiment{kStartExperimentSql, {}};
   CachedStatement running_runs{kRunningRunsSql, {}};
@@ -530,6 +574,102 @@ absl::Status Database::Migrate() {
     }
   }
   return Annotate(ApplyMigrations(impl_->db, SchemaMigrations()), "Migrate");
+}
+
+absl::Status Database::QuickCheck() {
+  ASSIGN_OR_RETURN(Statement s, Statement::Prepare(impl_->db, "PRAGMA quick_check(5)"));
+  std::vector<std::string> findings;
+  for (;;) {
+    ASSIGN_OR_RETURN(bool row, s.Step("PRAGMA quick_check"));
+    if (!row) break;
+    findings.push_back(s.ColumnText(0));
+  }
+  if (findings.size() == 1 && findings[0] == "ok") return absl::OkStatus();
+  std::string joined;
+  for (const std::string& f : findings) joined += (joined.empty() ? "" : "; ") + f;
+  return absl::DataLossError(Cat("database file is corrupt: PRAGMA quick_check: ",
+                                 joined.empty() ? std::string("no answer") : joined));
+}
+
+absl::Status Database::BackupTo(const std::string& dest_path) {
+  if (dest_path.empty()) return absl::InvalidArgumentError("backup: empty destination path");
+  const char* own = sqlite3_db_filename(impl_->db, "main");
+  if (own != nullptr && *own != '\0') {
+    std::error_code ec;
+    if (std::filesystem::equivalent(own, dest_path, ec)) {
+      return absl::InvalidArgumentError(
+          Cat("backup: destination '", dest_path, "' is the database itself"));
+    }
+  }
+  const std::string tmp = dest_path + ".tmp";
+  std::error_code ec;
+  std::filesystem::remove(tmp, ec);
+  sqlite3* dest = nullptr;
+  int rc = sqlite3_open_v2(tmp.c_str(), &dest, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE,
+                           nullptr);
+  const auto fail = [&](absl::Status st) {
+    sqlite3_close_v2(dest);
+    std::error_code ignored;
+    std::filesystem::remove(tmp, ignored);
+    return st;
+  };
+  if (rc != SQLITE_OK) return fail(SqliteStatus(rc, dest, Cat("backup: open ", tmp)));
+  sqlite3_backup* backup = sqlite3_backup_init(dest, "main", impl_->db, "main");
+  if (backup == nullptr) return fail(SqliteStatus(sqlite3_errcode(dest), dest, "backup: init"));
+  // -1: every page in one step, so the source's read transaction spans the whole copy.
+  rc = sqlite3_backup_step(backup, -1);
+  const int finish = sqlite3_backup_finish(backup);
+  if (rc != SQLITE_DONE) {
+    return fail(SqliteStatus(rc == SQLITE_OK ? SQLITE_INTERNAL : rc, dest, "backup: copy"));
+  }
+  if (finish != SQLITE_OK) return fail(SqliteStatus(finish, dest, "backup: finish"));
+  {
+    absl::StatusOr<Statement> check = Statement::Prepare(dest, "PRAGMA quick_check(5)");
+    if (!check.ok()) return fail(check.status());
+    absl::StatusOr<bool> row = check->Step("backup: quick_check of the copy");
+    if (!row.ok()) {
+      *check = Statement();
+      return fail(row.status());
+    }
+    if (!*row || check->ColumnTextView(0) != "ok") {
+      const std::string what = *row ? check->ColumnText(0) : std::string("no answer");
+      *check = Statement();
+      return fail(absl::DataLossError(Cat("backup: the copy fails quick_check: ", what)));
+    }
+  }
+  rc = sqlite3_close_v2(dest);
+  dest = nullptr;
+  if (rc != SQLITE_OK) return fail(SqliteStatus(rc, nullptr, "backup: close the copy"));
+  // Durable before it is visible under its name: fsync the copy, rename, fsync the directory.
+  const int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0 || ::fsync(fd) != 0) {
+    const int err = errno;
+    if (fd >= 0) ::close(fd);
+    return fail(absl::UnavailableError(Cat("backup: fsync ", tmp, ": ", std::strerror(err))));
+  }
+  ::close(fd);
+  if (std::rename(tmp.c_str(), dest_path.c_str()) != 0) {
+    return fail(absl::UnavailableError(
+        Cat("backup: rename ", tmp, " to ", dest_path, ": ", std::strerror(errno))));
+  }
+  const std::filesystem::path dir = std::filesystem::absolute(dest_path).parent_path();
+  if (const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC); dfd >= 0) {
+    ::fsync(dfd);
+    ::close(dfd);
+  }
+  return absl::OkStatus();
+}
+
+absl::Status Database::ProbeWrite() {
+  RETURN_IF_ERROR(impl_->RequireWritable("ProbeWrite"));
+  ASSIGN_OR_RETURN(Statement * s, impl_->Prepared(impl_->probe));
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(impl_->db, Transaction::Mode::kWrite));
+  {
+    ScopedReset reset(*s);
+    s->BindInt64(1, NowMs());
+    RETURN_IF_ERROR(s->Run("ProbeWrite"));
+  }
+  return Annotate(txn.Commit(), "ProbeWrite");
 }
 
 absl::StatusOr<int> Database::SchemaVersion() {
@@ -1412,40 +1552,62 @@ absl::StatusOr<ClaimedRuns> Database::ClaimQueuedRuns(int limit) {
   RETURN_IF_ERROR(impl_->RequireWritable("ClaimQueuedRuns"));
   if (limit < 0) return absl::InvalidArgumentError("ClaimQueuedRuns: negative limit");
   Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * next, m.Prepared(m.next_claim));
+  ASSIGN_OR_RETURN(Statement * last_seq, m.Prepared(m.last_claim_seq));
   ASSIGN_OR_RETURN(Statement * head, m.Prepared(m.queue_head));
   ASSIGN_OR_RETURN(Statement * claim, m.Prepared(m.claim_run));
   ASSIGN_OR_RETURN(Statement * start, m.Prepared(m.start_experiment));
+  ASSIGN_OR_RETURN(Statement * set_seq, m.Prepared(m.set_claim_seq));
   ClaimedRuns out;
   if (limit == 0) return out;
   ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kWrite));
+  int64_t seq = 0;
   {
-    ScopedReset reset(*head);
-    head->BindInt64(1, limit);
-    for (;;) {
-      ASSIGN_OR_RETURN(bool row, head->Step("ClaimQueuedRuns: queue head"));
-      if (!row) break;
-      ASSIGN_OR_RETURN(RunRow r, ReadRun(*head));
-      out.runs.push_back(std::move(r));
-    }
+    ScopedReset reset(*last_seq);
+    ASSIGN_OR_RETURN(bool row, last_seq->Step("ClaimQueuedRuns: last claim"));
+    if (row) seq = last_seq->ColumnInt64(0);
   }
   const int64_t now = NowMs();
-  for (RunRow& r : out.runs) {
+  // One run at a time, so that a batch is served round-robin too.
+  for (int i = 0; i < limit; ++i) {
+    int64_t experiment_id = 0;
+    {
+      ScopedReset reset(*next);
+      ASSIGN_OR_RETURN(bool row, next->Step("ClaimQueuedRuns: next experiment"));
+      if (!row) break;  // the queue is empty
+      experiment_id = next->ColumnInt64(0);
+    }
+    RunRow r;
+    {
+      ScopedReset reset(*head);
+      head->BindInt64(1, experiment_id);
+      ASSIGN_OR_RETURN(bool row, head->Step("ClaimQueuedRuns: queue head"));
+      if (!row) return absl::InternalError("ClaimQueuedRuns: experiment without a queued run");
+      ASSIGN_OR_RETURN(r, ReadRun(*head));
+    }
     {
       ScopedReset reset(*claim);
       claim->BindInt64(1, r.id);
       claim->BindInt64(2, now);
       RETURN_IF_ERROR(m.RunUpdate(*claim, r.id, "ClaimQueuedRuns: run"));
     }
+    {
+      ScopedReset reset(*start);
+      start->BindInt64(1, experiment_id);
+      RETURN_IF_ERROR(start->Run("ClaimQueuedRuns: experiment"));
+      if (sqlite3_changes(m.db) > 0) out.started_experiments.push_back(experiment_id);
+    }
+    {
+      ScopedReset reset(*set_seq);
+      set_seq->BindInt64(1, experiment_id);
+      set_seq->BindInt64(2, ++seq);
+      RETURN_IF_ERROR(m.RunUpdate(*set_seq, experiment_id, "ClaimQueuedRuns: claim order"));
+    }
     r.state = RunState::kRunning;
     r.started_at_ms = now;
     r.finished_at_ms.reset();
     r.error.clear();
-    if (out.started_experiments.empty() || out.started_experiments.back() != r.experiment_id) {
-      ScopedReset reset(*start);
-      start->BindInt64(1, r.experiment_id);
-      RETURN_IF_ERROR(start->Run("ClaimQueuedRuns: experiment"));
-      if (sqlite3_changes(m.db) > 0) out.started_experiments.push_back(r.experiment_id);
-    }
+    out.runs.push_back(std::move(r));
   }
   RETURN_IF_ERROR(Annotate(txn.Commit(), "ClaimQueuedRuns"));
   return out;

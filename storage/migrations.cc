@@ -258,11 +258,41 @@ CREATE INDEX experiments_active_by_client ON experiments (client)
   WHERE state IN ('QUEUED', 'RUNNING');
 )sql";
 
+// ---------------------------------------------------------------------------------------------
+// Version 5: fair queueing and storage health (issue 10).
+// ---------------------------------------------------------------------------------------------
+constexpr char kMigration5[] = R"sql(
+-- Fair queueing. The owner of an experiment is experiments.client (version 4: who submitted it;
+-- '' for local runs). last_claim_seq: the position of the experiment's latest claim in the claim
+-- order (a counter that grows by one per claimed run); NULL before its first claim.
+-- ClaimQueuedRuns serves the owner whose latest claim is oldest, then that owner's experiment
+-- whose latest claim is oldest, so that no experiment can keep the others waiting.
+ALTER TABLE experiments ADD COLUMN last_claim_seq INTEGER;
+
+-- The unfinished experiments, by owner, each owner's in claim order: the candidates of every
+-- claim (a loose index scan finds the owners, then one seek per owner its next experiment; a
+-- partial index, so finished experiments cost nothing).
+CREATE INDEX experiments_active ON experiments (client, last_claim_seq, id)
+  WHERE state IN ('QUEUED', 'RUNNING');
+-- An owner's latest claim over all its experiments, finished ones too (one seek per owner).
+CREATE INDEX experiments_by_owner ON experiments (client, last_claim_seq);
+-- The latest claim of all (one seek): the next claim's position.
+CREATE INDEX experiments_by_claim ON experiments (last_claim_seq);
+
+-- One row, rewritten by the writer's health probe: a commit that must reach the file, to learn
+-- whether storage accepts writes again after a failure (disk full, I/O error).
+CREATE TABLE storage_probe (
+  id    INTEGER PRIMARY KEY CHECK (id = 1),
+  at_ms INTEGER NOT NULL  -- wall-clock time of the last successful probe
+) STRICT;
+)sql";
+
 constexpr Migration kMigrations[] = {
     {1, kMigration1},
     {2, kMigration2},
     {3, kMigration3},
     {4, kMigration4},
+    {5, kMigration5},
 };
 
 absl::StatusOr<int> UserVersion(sqlite3* db) {

@@ -30,17 +30,22 @@ absl::Status SqliteStatus(int code, sqlite3* db, std::string_view context) {
   switch (code & 0xff) {
     case SQLITE_CONSTRAINT:  // CHECK, NOT NULL, DATATYPE (STRICT tables)
       return absl::InvalidArgumentError(message);
+    // Transient storage faults are Unavailable: the caller may retry the same call later
+    // (dolsimd keeps the work pending and retries with backoff; REST answers 503).
     case SQLITE_BUSY:
     case SQLITE_LOCKED:
       return absl::UnavailableError(message);
+    case SQLITE_FULL:
+      return absl::UnavailableError(Cat("database disk is full: ", message));
+    case SQLITE_IOERR:
+      return absl::UnavailableError(Cat("database I/O error: ", message));
     case SQLITE_READONLY:
       return absl::FailedPreconditionError(message);
     case SQLITE_NOMEM:
-    case SQLITE_FULL:
       return absl::ResourceExhaustedError(message);
     case SQLITE_CORRUPT:
     case SQLITE_NOTADB:
-      return absl::DataLossError(message);
+      return absl::DataLossError(Cat("database file is corrupt: ", message));
     case SQLITE_CANTOPEN:
       return absl::NotFoundError(message);
     case SQLITE_PERM:

@@ -1,4 +1,4 @@
-// Tests the job-queue calls of storage/database.cc (schema version 2): claiming in queue order,
+// Tests the job-queue calls of storage/database.cc (schema version 2): claiming in fair order,
 // crash recovery, cancellation, counting, listing unfinished experiments, the query plans of the
 // queue, and ResamplePlPage against ResamplePl.
 #include <gtest/gtest.h>
@@ -31,19 +31,21 @@ class DatabaseQueueTest : public ::testing::Test {
   std::unique_ptr<Database> db_;
 };
 
-TEST_F(DatabaseQueueTest, ClaimsInExperimentThenRunIndexOrderAndStartsExperiments) {
+TEST_F(DatabaseQueueTest, ClaimsRoundRobinOverExperimentsInRunIndexOrderAndStartsExperiments) {
   const int64_t a = Create(3);
   const int64_t b = Create(2);
   EXPECT_EQ(*db_->CountQueuedRuns(), 5);
   auto first = db_->ClaimQueuedRuns(2);
   ASSERT_TRUE(first.ok()) << first.status();
   ASSERT_EQ(first->runs.size(), 2u);
+  // One owner (client ''): its experiments take turns, each in run_index order.
   EXPECT_EQ(first->runs[0].experiment_id, a);
   EXPECT_EQ(first->runs[0].run_index, 0);
-  EXPECT_EQ(first->runs[1].run_index, 1);
+  EXPECT_EQ(first->runs[1].experiment_id, b);
+  EXPECT_EQ(first->runs[1].run_index, 0);
   EXPECT_EQ(first->runs[0].state, RunState::kRunning);
   EXPECT_TRUE(first->runs[0].started_at_ms.has_value());
-  EXPECT_EQ(first->started_experiments, std::vector<int64_t>{a});
+  EXPECT_EQ(first->started_experiments, (std::vector<int64_t>{a, b}));
   EXPECT_EQ(db_->GetExperiment(a)->state, RunState::kRunning);
   EXPECT_EQ(db_->GetRun(first->runs[1].id)->state, RunState::kRunning);
 
@@ -51,9 +53,12 @@ TEST_F(DatabaseQueueTest, ClaimsInExperimentThenRunIndexOrderAndStartsExperiment
   ASSERT_TRUE(second.ok());
   ASSERT_EQ(second->runs.size(), 3u);
   EXPECT_EQ(second->runs[0].experiment_id, a);
-  EXPECT_EQ(second->runs[0].run_index, 2);
+  EXPECT_EQ(second->runs[0].run_index, 1);
   EXPECT_EQ(second->runs[1].experiment_id, b);
-  EXPECT_EQ(second->started_experiments, std::vector<int64_t>{b});  // a was RUNNING already
+  EXPECT_EQ(second->runs[1].run_index, 1);
+  EXPECT_EQ(second->runs[2].experiment_id, a);
+  EXPECT_EQ(second->runs[2].run_index, 2);
+  EXPECT_TRUE(second->started_experiments.empty());  // both were RUNNING already
   EXPECT_EQ(*db_->CountQueuedRuns(), 0);
   EXPECT_TRUE(db_->ClaimQueuedRuns(4)->runs.empty());
   EXPECT_TRUE(db_->ClaimQueuedRuns(0)->runs.empty());
@@ -95,8 +100,8 @@ TEST_F(DatabaseQueueTest, RequeueRunningRunsDeletesTheirRowsAndKeepsFinishedOnes
 
 TEST_F(DatabaseQueueTest, CancelExperimentCancelsQueuedAndRunningRunsOnly) {
   const int64_t id = Create(4);
-  const int64_t other = Create(1, "other");
   auto claimed = db_->ClaimQueuedRuns(2);
+  const int64_t other = Create(1, "other");
   ASSERT_TRUE(db_->StoreRunOutput(claimed->runs[0].id, MakeOutput(1, 2, 10, 5)).ok());
   auto before = db_->CancelExperiment(id);
   ASSERT_TRUE(before.ok()) << before.status();
@@ -140,8 +145,9 @@ TEST_F(DatabaseQueueTest, QueueQueriesUseTheirIndexes) {
     for (const auto& row : *rows) text += row.back() + "\n";
     return text;
   };
-  const std::string head =
-      plan("SELECT id FROM runs WHERE state = 'QUEUED' ORDER BY experiment_id, run_index LIMIT 4");
+  const std::string head = plan(
+      "SELECT id FROM runs WHERE experiment_id = 1 AND state = 'QUEUED' ORDER BY run_index "
+      "LIMIT 1");
   EXPECT_NE(head.find("runs_queued"), std::string::npos) << head;
   EXPECT_EQ(head.find("TEMP B-TREE"), std::string::npos) << head;
   const std::string count =
@@ -207,8 +213,7 @@ TEST_F(DatabaseQueueTest, VersionOneFilesMigrateWithTheirData) {
     const auto migrations = SchemaMigrations();
     ASSERT_TRUE(DatabaseTestPeer::ApplyMigrations(**db, migrations.first(1)).ok());
     ASSERT_TRUE(DatabaseTestPeer::Exec(**db, "PRAGMA journal_mode = WAL").ok());
-    std::vector<RunRow> runs = MakeRuns({"VARIABLE_DELTA"}, {2}, {0.01}, 3);
-    ASSERT_TRUE((*db)->CreateExperiment(MakeExperiment(), runs).ok());
+    ASSERT_EQ(testing::InsertLegacyExperiment<DatabaseTestPeer>(**db, 3).size(), 3u);
     ASSERT_EQ(*(*db)->SchemaVersion(), 1);
   }
   auto db = OpenMigrated(path.path());

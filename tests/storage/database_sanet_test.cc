@@ -303,9 +303,10 @@ TEST(DatabaseSanetMigrationTest, VersionTwoFilesMigrateWithTheirData) {
     const auto migrations = SchemaMigrations();
     ASSERT_TRUE(DatabaseTestPeer::ApplyMigrations(**db, migrations.first(2)).ok());
     ASSERT_TRUE(DatabaseTestPeer::Exec(**db, "PRAGMA journal_mode = WAL").ok());
-    std::vector<RunRow> runs = MakeRuns({"VARIABLE_DELTA"}, {2}, {0.01}, 2);
-    ASSERT_TRUE((*db)->CreateExperiment(MakeExperiment(), runs).ok());
-    foraging_run = runs[0].id;
+    const std::vector<int64_t> run_ids =
+        testing::InsertLegacyExperiment<DatabaseTestPeer>(**db, 2);
+    ASSERT_EQ(run_ids.size(), 2u);
+    foraging_run = run_ids[0];
     // A finished run, written the way version 2 wrote it (no simulated_s column yet).
     ASSERT_TRUE(DatabaseTestPeer::Exec(
                     **db, "INSERT INTO run_results VALUES (" + std::to_string(foraging_run) +

@@ -59,7 +59,8 @@ TEST(MigrationsTest, ExpectedTablesAndPragmas) {
   EXPECT_EQ(tables, (std::vector<std::string>{"experiments", "pl_changes", "robot_results",
                                               "run_results", "runs", "sanet_entropy",
                                               "sanet_help", "sanet_packets", "sanet_run_results",
-                                              "sanet_task_snapshots", "state_transitions"}));
+                                              "sanet_task_snapshots", "state_transitions",
+                                              "storage_probe"}));
   EXPECT_EQ(Query(*db, "PRAGMA journal_mode")[0][0], "wal");
   EXPECT_EQ(Query(*db, "PRAGMA foreign_keys")[0][0], "1");
   EXPECT_EQ(Query(*db, "PRAGMA synchronous")[0][0], "1");  // NORMAL

@@ -145,3 +145,36 @@ inline RunOutput MakeOutput(uint64_t seed, int group_size, int changes, int tran
 }
 
 }  // namespace dolsim::storage::testing
+
+namespace dolsim::storage::testing {
+
+// An experiment with `runs` QUEUED runs written by raw SQL, as every schema version since 1 can
+// hold it (for migration tests: CreateExperiment writes the latest schema's columns). Returns the
+// run ids in run_index order, or an empty vector after a failure (reported).
+template <typename Peer>
+std::vector<int64_t> InsertLegacyExperiment(Database& db, int runs) {
+  std::string sql =
+      "INSERT INTO experiments (name, kind, spec_json, seed, state, created_at_ms) "
+      "VALUES ('legacy', 'foraging', '{}', 42, 'QUEUED', 0);";
+  for (int i = 0; i < runs; ++i) {
+    sql += "INSERT INTO runs (experiment_id, run_index, state, policy, robot_kind, fidelity, "
+           "group_size, density, instance, speed_factors, run_seed, instance_seed) VALUES "
+           "((SELECT max(id) FROM experiments), " + std::to_string(i) +
+           ", 'QUEUED', 'VARIABLE_DELTA', 'SBOT', 'PLANAR', 2, 0.01, " + std::to_string(i) +
+           ", '[]', " + std::to_string(1000 + i) + ", " + std::to_string(2000 + i) + ");";
+  }
+  const absl::Status st = Peer::Exec(db, sql);
+  EXPECT_TRUE(st.ok()) << st;
+  if (!st.ok()) return {};
+  auto rows = Peer::Query(db,
+                          "SELECT id FROM runs WHERE experiment_id = (SELECT max(id) FROM "
+                          "experiments) ORDER BY run_index");
+  EXPECT_TRUE(rows.ok()) << rows.status();
+  std::vector<int64_t> ids;
+  if (rows.ok()) {
+    for (const auto& row : *rows) ids.push_back(std::stoll(row[0]));
+  }
+  return ids;
+}
+
+}  // namespace dolsim::storage::testing

@@ -56,6 +56,26 @@ class Database {
   // PRAGMA user_version: 0 for a fresh file.
   absl::StatusOr<int> SchemaVersion();
 
+  // --- Health and maintenance (issue 10) ---
+
+  // PRAGMA quick_check (O(file size); the b-trees and their pages, not index contents against
+  // tables). OK for a sound file; DataLoss "database file is corrupt: ..." with up to 5 of
+  // SQLite's findings otherwise (also when the file is not a database at all).
+  absl::Status QuickCheck();
+
+  // An online backup into dest_path with SQLite's backup API: all pages copied in one step,
+  // under one read transaction of this connection, so the copy is one committed state even while
+  // another connection or process writes (WAL readers never block writers). Writes
+  // dest_path + ".tmp" first, quick_checks it, fsyncs it and renames it over dest_path; on error
+  // dest_path is untouched. Works on a read-only connection. InvalidArgument for an empty path or
+  // the database's own file.
+  absl::Status BackupTo(const std::string& dest_path);
+
+  // Commits one small write (the storage_probe row): OK when storage accepts writes, else the
+  // storage error (Unavailable "database disk is full: ...", "database I/O error: ...").
+  // REQUIRES: read-write connection, schema version >= 5.
+  absl::Status ProbeWrite();
+
   // --- Writes (each one transaction) ---
 
   // Stores the experiment (state QUEUED, created_at_ms now) and its whole run expansion, all or
@@ -164,11 +184,18 @@ class Database {
 
   // --- The job queue (dolsimd: a writer thread owns the read-write connection) ---
   //
-  // The queue is the QUEUED runs in (experiment_id, run_index) order (partial index runs_queued).
+  // The queue is the QUEUED runs (partial index runs_queued), served in ClaimQueuedRuns' fair order.
 
   // Takes up to `limit` runs off the queue in one transaction: each becomes RUNNING (stamping
   // started_at_ms), and each of their experiments that was QUEUED becomes RUNNING. Empty when the
   // queue is. REQUIRES: limit >= 0.
+  //
+  // Fair order (schema version 5; the owner is NewExperiment::client, '' for local runs), one
+  // run at a time: the owner whose latest claim is oldest
+  // (owners never served first, ties by their smallest experiment id), then that owner's
+  // experiment whose latest claim is oldest (same ties), then that experiment's smallest queued
+  // run_index. So owners are served round-robin, and each owner's experiments round-robin; the
+  // order never changes a run's result (runs carry their seeds).
   absl::StatusOr<ClaimedRuns> ClaimQueuedRuns(int limit);
 
   // Crash recovery, in one transaction: every RUNNING run goes back to QUEUED, and every row of

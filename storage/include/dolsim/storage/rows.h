@@ -50,6 +50,7 @@ struct ExperimentRow {
   RunState state = RunState::kQueued;
   int64_t created_at_ms = 0;
   std::optional<int64_t> finished_at_ms{};  // set when state became terminal
+  std::string client{};                     // who submitted (version 4; '' before): the queue's owner
 };
 
 // One run of an experiment: one point of the factorial design times one instance.
