@@ -45,7 +45,8 @@ endif()
 file(GLOB SERVICE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/service/*_test.cc)
 if(SERVICE_TEST_SOURCES AND TARGET dolsim_service)
   dolsim_add_gtest(service_tests SOURCES ${SERVICE_TEST_SOURCES}
-                   LIBS dolsim_service dolsim_runner dolsim_summary dolsim_storage LABELS service)
+                   LIBS dolsim_service dolsim_runner dolsim_summary dolsim_storage SQLite::SQLite3
+                   LABELS service)
 endif()
 file(GLOB REST_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/rest/*_test.cc)
 if(REST_TEST_SOURCES AND TARGET dolsim_rest)

@@ -43,6 +43,7 @@ add_executable(dolsim
   # local runs
   sim_command.cc
   calibrate_command.cc
+  admin_command.cc
   # dolsimd clients
   submit_command.cc
   watch_command.cc

@@ -22,6 +22,9 @@ using Command = std::pair<CLI::App*, std::function<int()>>;
 Command AddSimCommand(CLI::App& app);
 Command AddCalibrateCommand(CLI::App& app);
 
+// Maintenance of a database file (admin backup).
+Command AddAdminCommand(CLI::App& app);
+
 // Clients of dolsimd (gRPC, --server ADDR).
 Command AddSubmitCommand(CLI::App& app);
 Command AddWatchCommand(CLI::App& app);

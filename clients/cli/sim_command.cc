@@ -10,6 +10,7 @@
 #include "dolsim/spec/spec_json.h"
 #include "dolsim/spec/validate.h"
 #include "dolsim/storage/database.h"
+#include "dolsim/storage/file_lock.h"
 #include "dolsim/summary/experiment_summary.h"
 #include "progress.h"
 #include "read_file.h"
@@ -43,7 +44,14 @@ int RunSim(const SimOptions& o) {
                  std::string(valid.message()).c_str());
     return kExitBadInput;
   }
-  // Only now touch the database: a bad spec leaves it as it was.
+  // Only now touch the database: a bad spec leaves it as it was. A database that a dolsimd (or
+  // another `dolsim sim`) holds is refused before it is opened: one writer per file.
+  absl::StatusOr<std::unique_ptr<storage::DatabaseLock>> lock =
+      storage::DatabaseLock::Acquire(o.db_path, "dolsim sim");
+  if (!lock.ok()) {
+    std::fprintf(stderr, "dolsim sim: %s\n", std::string(lock.status().message()).c_str());
+    return kExitFailure;
+  }
   absl::StatusOr<std::unique_ptr<storage::Database>> db = storage::Database::Open(o.db_path);
   absl::Status migrated = db.ok() ? (*db)->Migrate() : db.status();
   if (!migrated.ok()) {

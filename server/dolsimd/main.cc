@@ -70,6 +70,8 @@ struct Flags {
   int http_max_connections = 1024;
   int http_threads = 64;
   int http_max_streams = 48;
+  // Storage (issue 10).
+  bool skip_integrity_check = false;
 };
 
 // The limit flags: one block, apart from the others.
@@ -138,11 +140,14 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
   options.workers = flags.workers;
   options.max_queued_runs = flags.max_queued_runs;
   options.max_idle_readers = static_cast<size_t>(flags.max_db_readers);
+  options.check_integrity = !flags.skip_integrity_check;
   absl::StatusOr<std::unique_ptr<dolsim::service::JobManager>> jobs =
       dolsim::service::JobManager::Start(options);
   if (!jobs.ok()) {
     spdlog::critical("event=start_failed db=\"{}\" error=\"{}\"", flags.db,
                      jobs.status().ToString());
+    // Also plainly, for a person at the terminal: "dolsimd: database 'x.db' is in use by ...".
+    std::fprintf(stderr, "dolsimd: %s\n", std::string(jobs.status().message()).c_str());
     return kExitFailure;
   }
 
@@ -209,6 +214,13 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
                  flags.http_listen);
   }
 #endif
+  // Storage health drives gRPC health (and so /healthz): NOT_SERVING while the database refuses
+  // writes (disk full, I/O errors), SERVING again once pending writes and a probe succeed.
+  if (grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService()) {
+    (*jobs)->SetStorageHealthListener([health](bool healthy) {
+      health->SetServingStatus(healthy);
+    });
+  }
   const std::string grpc = HostOf(flags.grpc_listen) + ":" + std::to_string(grpc_port);
   std::printf("dolsimd listening grpc=%s http=%s\n", grpc.c_str(), http.c_str());
   std::fflush(stdout);
@@ -218,6 +230,7 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
   int signal_number = 0;
   sigwait(&stop_signals, &signal_number);
   spdlog::info("event=stopping signal={}", signal_number);
+  (*jobs)->SetStorageHealthListener(nullptr);
   if (grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService()) {
     health->SetServingStatus(false);
   }
@@ -299,6 +312,10 @@ int main(int argc, char** argv) {
   app.add_option("--log-level", flags.log_level, "trace, debug, info, warn, error, critical, off")
       ->capture_default_str();
   AddLimitFlags(app, flags);
+  // Storage (issue 10).
+  app.add_flag("--skip-integrity-check", flags.skip_integrity_check,
+               "start without PRAGMA quick_check of the database (a corrupt file is refused "
+               "otherwise)");
   try {
     app.parse(argc, argv);
     if (flags.http_max_streams >= flags.http_threads) {

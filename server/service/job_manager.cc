@@ -14,6 +14,7 @@
 #include <future>
 #include <map>
 #include <mutex>
+#include <set>
 #include <string>
 #include <thread>
 #include <utility>
@@ -30,6 +31,7 @@
 #include "dolsim/spec/spec_json.h"
 #include "dolsim/spec/validate.h"
 #include "dolsim/storage/database.h"
+#include "dolsim/storage/file_lock.h"
 
 namespace dolsim::service {
 namespace {
@@ -40,6 +42,24 @@ using storage::RunState;
 constexpr size_t kMaxRequestIdBytes = 256;
 
 std::string_view Name(RunState s) { return storage::ToString(s); }
+
+// Storage faults: errors of the storage rather than of the run or the request (disk full, I/O
+// error, lock timeout: Unavailable; corruption: DataLoss; and the unexpected). The write is kept
+// and retried; it never turns a run FAILED. The other codes (InvalidArgument, AlreadyExists,
+// NotFound, FailedPrecondition) are answers about the data itself.
+bool IsStorageFault(const absl::Status& s) {
+  switch (s.code()) {
+    case absl::StatusCode::kUnavailable:
+    case absl::StatusCode::kDataLoss:
+    case absl::StatusCode::kResourceExhausted:
+    case absl::StatusCode::kInternal:
+    case absl::StatusCode::kUnknown:
+    case absl::StatusCode::kAborted:
+      return true;
+    default:
+      return false;
+  }
+}
 
 // Job state changes, one structured line each (ids are enough to find everything else).
 void LogRunState(int64_t experiment_id, int64_t run_id, RunState from, RunState to,
@@ -133,11 +153,22 @@ struct JobManager::State {
   const JobManagerOptions& options;
 
   // --- Owned by the writer thread (and by Start() before the threads exist) ---
+  std::unique_ptr<storage::DatabaseLock> db_lock;  // held from Start() to Shutdown()
   std::unique_ptr<storage::Database> db;  // the only read-write connection
   std::map<int64_t, std::shared_ptr<const dolsim::v1::ExperimentSpec>> specs;  // active ones
   int idle_workers = 0;
   bool stop_applied = false;
   bool retry_dispatch = false;  // a claim failed: try again after a pause
+
+  // Storage faults: writes kept for a retry, and the backoff.
+  std::deque<RunDone> pending_done;  // finished runs whose storing failed on a fault
+  std::set<int64_t> pending_finish;  // experiments whose end could not be checked or stored
+  bool storage_failing = false;
+  int storage_failures = 0;  // consecutive failed attempts (the backoff's exponent)
+  Clock::time_point next_storage_retry;
+  std::atomic<bool> storage_ok{true};
+  std::mutex health_mu;
+  std::function<void(bool)> health_listener ABSL_GUARDED_BY(health_mu);
 
   std::atomic<int64_t> queued{0};  // QUEUED runs; written by the writer, read by Submit
 
@@ -194,7 +225,9 @@ struct JobManager::State {
       {
         std::unique_lock<std::mutex> lock(inbox_mu);
         const auto ready = [&] { return !inbox.empty() || (stop_requested && !stop_applied); };
-        if (retry_dispatch) {
+        if (storage_failing) {
+          inbox_cv.wait_until(lock, next_storage_retry, ready);
+        } else if (retry_dispatch) {
           inbox_cv.wait_for(lock, std::chrono::seconds(1), ready);
         } else {
           inbox_cv.wait(lock, ready);
@@ -211,7 +244,8 @@ struct JobManager::State {
       for (Message& m : batch) {
         std::visit([&](auto& msg) { Handle(msg); }, m);
       }
-      if (!stopping) {
+      if (storage_failing && Clock::now() >= next_storage_retry) RetryStorage();
+      if (!stopping && !storage_failing) {
         retry_dispatch = false;
         Dispatch();
       }
@@ -225,6 +259,69 @@ struct JobManager::State {
         if (idle && inbox.empty()) break;
       }
     }
+    if (!pending_done.empty()) {
+      // One last attempt; what still fails stays RUNNING in the file, and the next start
+      // requeues and reruns it (deterministic: the same result). Nothing accepted is lost.
+      RetryStorage();
+      for (const RunDone& d : pending_done) {
+        spdlog::error("event=result_not_stored experiment={} run={} note=\"left RUNNING; the "
+                      "next start requeues it\"",
+                      d.job->run.experiment_id, d.job->run.id);
+      }
+    }
+  }
+
+  // --- Storage faults ---
+
+  void SetHealth(bool healthy) {
+    storage_ok.store(healthy);
+    std::lock_guard<std::mutex> lock(health_mu);
+    if (health_listener) health_listener(healthy);
+  }
+
+  // A write failed on a storage fault: not serving, and the next attempt after the backoff.
+  void StorageFault(const absl::Status& s, std::string_view what) {
+    ++storage_failures;
+    const int shift = std::min(storage_failures - 1, 16);
+    const int64_t delay_ms =
+        std::min<int64_t>(static_cast<int64_t>(options.storage_retry_initial_ms) << shift,
+                          options.storage_retry_max_ms);
+    next_storage_retry = Clock::now() + std::chrono::milliseconds(std::max<int64_t>(1, delay_ms));
+    if (!storage_failing) {
+      storage_failing = true;
+      spdlog::error("event=storage_failing during=\"{}\" error=\"{}\"", what, s.ToString());
+      SetHealth(false);
+    } else {
+      spdlog::warn("event=storage_retry_failed during=\"{}\" attempt={} next_in_ms={} "
+                   "error=\"{}\"",
+                   what, storage_failures, delay_ms, s.ToString());
+    }
+  }
+
+  // Retries the pending writes in order, then probes; recovers when everything succeeded.
+  void RetryStorage() {
+    while (!pending_done.empty()) {
+      if (!Apply(pending_done.front())) return;  // StorageFault() set the next attempt
+      pending_done.pop_front();
+    }
+    for (auto it = pending_finish.begin(); it != pending_finish.end();) {
+      if (!MaybeFinishExperiment(*it)) return;
+      it = pending_finish.erase(it);
+    }
+    if (absl::Status s = db->ProbeWrite(); !s.ok()) {
+      StorageFault(s, "probe write");
+      return;
+    }
+    absl::StatusOr<int64_t> n = db->CountQueuedRuns();
+    if (!n.ok()) {
+      StorageFault(n.status(), "count queued runs");
+      return;
+    }
+    queued.store(*n);
+    spdlog::info("event=storage_recovered attempts={} queued_runs={}", storage_failures, *n);
+    storage_failing = false;
+    storage_failures = 0;
+    SetHealth(true);
   }
 
   void Handle(SubmitCmd& cmd) {
@@ -243,6 +340,7 @@ struct JobManager::State {
         return;
       }
       if (existing.status().code() != absl::StatusCode::kNotFound) {
+        if (IsStorageFault(existing.status())) StorageFault(existing.status(), "submit");
         cmd.reply.set_value(existing.status());
         return;
       }
@@ -271,6 +369,7 @@ struct JobManager::State {
     }
     absl::StatusOr<int64_t> id = db->CreateExperiment(e, cmd.rows);
     if (!id.ok()) {
+      if (IsStorageFault(id.status())) StorageFault(id.status(), "submit");
       cmd.reply.set_value(id.status());
       return;
     }
@@ -286,6 +385,7 @@ struct JobManager::State {
     const int64_t id = cmd.experiment_id;
     absl::StatusOr<storage::ExperimentRow> before = db->GetExperiment(id);
     if (!before.ok()) {
+      if (IsStorageFault(before.status())) StorageFault(before.status(), "cancel");
       cmd.reply.set_value(before.status());
       return;
     }
@@ -295,10 +395,15 @@ struct JobManager::State {
     }
     absl::StatusOr<storage::RunCounts> counts = db->CancelExperiment(id);
     if (!counts.ok()) {
+      if (IsStorageFault(counts.status())) StorageFault(counts.status(), "cancel");
       cmd.reply.set_value(counts.status());
       return;
     }
     queued.fetch_sub(counts->queued);
+    // Runs finished but not yet stored (a storage fault) are CANCELLED now: drop their output.
+    for (RunDone& d : pending_done) {
+      if (d.job->run.experiment_id == id) d.job->cancelled_by_user = true;
+    }
     {
       std::lock_guard<std::mutex> lock(flight_mu);
       for (auto& [run_id, job] : in_flight) {
@@ -328,66 +433,108 @@ struct JobManager::State {
   }
 
   void Handle(RunDone& done) {
-    Job& job = *done.job;
-    const int64_t run_id = job.run.id;
-    const int64_t experiment_id = job.run.experiment_id;
     ++idle_workers;
     {
       std::lock_guard<std::mutex> lock(flight_mu);
-      in_flight.erase(run_id);
+      in_flight.erase(done.job->run.id);
     }
+    // Behind earlier pending results (order kept), or kept for a retry on a storage fault.
+    if (!pending_done.empty() || !Apply(done)) pending_done.push_back(std::move(done));
+  }
+
+  // Stores what a worker handed back. False on a storage fault (nothing changed; retry later).
+  bool Apply(RunDone& done) {
+    Job& job = *done.job;
+    const int64_t run_id = job.run.id;
+    const int64_t experiment_id = job.run.experiment_id;
     if (job.cancelled_by_user) {
       // Already CANCELLED in the database, with the simulated time it had reached when it was
       // cancelled (Handle(CancelCmd)); the partial output is dropped.
       Notify(experiment_id);
-      return;
+      return true;
     }
     if (!done.error.empty()) {
-      FailRun(job.run, done.error);
+      if (absl::Status s = FailRun(job.run, done.error); !s.ok()) {
+        StorageFault(s, "fail run");
+        return false;
+      }
     } else if (done.executed.cancelled) {
       // Only Shutdown() cancels a run that the user did not: back to the queue, nothing stored.
       if (absl::Status s = db->SetRunState(run_id, RunState::kQueued); !s.ok()) {
-        spdlog::error("event=store_failed experiment={} run={} error=\"{}\"", experiment_id, run_id,
-                      s.ToString());
+        if (IsStorageFault(s)) {
+          StorageFault(s, "requeue run");
+          return false;
+        }
+        spdlog::error("event=store_failed experiment={} run={} error=\"{}\"", experiment_id,
+                      run_id, s.ToString());
       } else {
         queued.fetch_add(1);
         LogRunState(experiment_id, run_id, RunState::kRunning, RunState::kQueued, "shutdown");
       }
     } else if (absl::Status s = runner::StoreExecutedRun(*db, run_id, done.executed); !s.ok()) {
-      FailRun(job.run, absl::StrCat("storing the output failed: ", s.ToString()));
+      if (IsStorageFault(s)) {
+        StorageFault(s, "store run output");
+        return false;
+      }
+      // The output itself is refused (a value the schema forbids): the run failed.
+      if (absl::Status f = FailRun(job.run, absl::StrCat("storing the output failed: ",
+                                                         s.ToString()));
+          !f.ok()) {
+        StorageFault(f, "fail run");
+        return false;
+      }
     } else {
       LogRunState(experiment_id, run_id, RunState::kRunning, RunState::kSucceeded);
     }
-    MaybeFinishExperiment(experiment_id);
+    if (!MaybeFinishExperiment(experiment_id)) pending_finish.insert(experiment_id);
     Notify(experiment_id);
+    return true;
   }
 
-  void FailRun(const storage::RunRow& run, const std::string& error) {
+  // Marks a run FAILED. A storage fault is returned (the caller retries); any other error only
+  // logged.
+  absl::Status FailRun(const storage::RunRow& run, const std::string& error) {
     if (absl::Status s = db->SetRunState(run.id, RunState::kFailed, error); !s.ok()) {
+      if (IsStorageFault(s)) return s;
       spdlog::error("event=store_failed experiment={} run={} error=\"{}\"", run.experiment_id,
                     run.id, s.ToString());
-      return;
+      return absl::OkStatus();
     }
     LogRunState(run.experiment_id, run.id, run.state, RunState::kFailed, error);
+    return absl::OkStatus();
   }
 
-  // Ends the experiment when none of its runs is QUEUED or RUNNING any more.
-  void MaybeFinishExperiment(int64_t experiment_id) {
+  // Ends the experiment when none of its runs is QUEUED or RUNNING any more. False on a storage
+  // fault (StorageFault() called; the caller keeps the experiment for a retry).
+  bool MaybeFinishExperiment(int64_t experiment_id) {
     absl::StatusOr<storage::RunCounts> counts = db->CountRuns(experiment_id);
-    if (!counts.ok() || counts->queued + counts->running > 0) return;
+    if (!counts.ok()) return Fault(counts.status(), "finish experiment");
+    if (counts->queued + counts->running > 0) return true;
     absl::StatusOr<storage::ExperimentRow> e = db->GetExperiment(experiment_id);
-    if (!e.ok() || storage::IsTerminal(e->state)) return;
+    if (!e.ok()) return Fault(e.status(), "finish experiment");
+    if (storage::IsTerminal(e->state)) return true;
     const RunState state = counts->failed > 0      ? RunState::kFailed
                            : counts->cancelled > 0 ? RunState::kCancelled
                                                    : RunState::kSucceeded;
     if (absl::Status s = db->SetExperimentState(experiment_id, state); !s.ok()) {
-      spdlog::error("event=store_failed experiment={} error=\"{}\"", experiment_id, s.ToString());
-      return;
+      return Fault(s, "finish experiment");
     }
     LogExperimentState(experiment_id, Name(e->state), state);
     specs.erase(experiment_id);
     std::lock_guard<std::mutex> lock(flight_mu);
     anchors.erase(experiment_id);
+    return true;
+  }
+
+  // A failed storage call: a storage fault is reported (false: retry); another error is logged
+  // and given up (true).
+  bool Fault(const absl::Status& s, std::string_view what) {
+    if (IsStorageFault(s)) {
+      StorageFault(s, what);
+      return false;
+    }
+    spdlog::error("event=store_failed during=\"{}\" error=\"{}\"", what, s.ToString());
+    return true;
   }
 
   absl::StatusOr<std::shared_ptr<const dolsim::v1::ExperimentSpec>> SpecOf(int64_t experiment_id) {
@@ -408,11 +555,15 @@ struct JobManager::State {
 
   // Hands queued runs to idle workers, claiming them in the database first.
   void Dispatch() {
-    while (idle_workers > 0 && queued.load() > 0) {
+    while (idle_workers > 0 && queued.load() > 0 && !storage_failing) {
       absl::StatusOr<storage::ClaimedRuns> claimed = db->ClaimQueuedRuns(idle_workers);
       if (!claimed.ok()) {
-        spdlog::error("event=claim_failed error=\"{}\"", claimed.status().ToString());
-        retry_dispatch = true;
+        if (IsStorageFault(claimed.status())) {
+          StorageFault(claimed.status(), "claim runs");
+        } else {
+          spdlog::error("event=claim_failed error=\"{}\"", claimed.status().ToString());
+          retry_dispatch = true;
+        }
         return;
       }
       if (claimed->runs.empty()) {  // the count drifted: recount
@@ -437,8 +588,13 @@ struct JobManager::State {
             spec.ok() ? runner::RunPlanFromRow(run, **spec)
                       : absl::StatusOr<spec::RunPlan>(spec.status());
         if (!plan.ok()) {
-          FailRun(run, plan.status().ToString());
-          MaybeFinishExperiment(run.experiment_id);
+          // The run cannot run (its stored spec or row is refused): FAILED, through Apply so
+          // that a storage fault keeps it for a retry like a finished run.
+          RunDone failed;
+          failed.job = std::make_shared<Job>();
+          failed.job->run = run;
+          failed.error = plan.status().ToString();
+          if (!pending_done.empty() || !Apply(failed)) pending_done.push_back(std::move(failed));
           continue;
         }
         auto job = std::make_shared<Job>();
@@ -515,10 +671,26 @@ absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Start(const JobManagerOp
   }
   std::unique_ptr<JobManager> jm(new JobManager(options));
   State& st = *jm->state_;
+  // One writer per file: a second dolsimd's recovery would requeue this one's runs in flight.
+  absl::StatusOr<std::unique_ptr<storage::DatabaseLock>> lock =
+      storage::DatabaseLock::Acquire(options.db_path, options.lock_holder);
+  if (!lock.ok()) return lock.status();
+  st.db_lock = *std::move(lock);
   absl::StatusOr<std::unique_ptr<storage::Database>> db =
       storage::Database::Open(options.db_path, {.busy_timeout_ms = options.busy_timeout_ms});
   if (!db.ok()) return db.status();
   st.db = *std::move(db);
+  if (options.check_integrity) {
+    const auto t0 = Clock::now();
+    if (absl::Status s = st.db->QuickCheck(); !s.ok()) {
+      return absl::Status(
+          s.code(), absl::StrCat(s.message(), "; refusing to start on '", options.db_path,
+                                 "': restore a backup (dolsim admin backup), or start with "
+                                 "--skip-integrity-check to serve it anyway"));
+    }
+    spdlog::info("event=integrity_check db=\"{}\" result=ok duration_ms={}", options.db_path,
+                 std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - t0).count());
+  }
   if (absl::Status s = st.db->Migrate(); !s.ok()) return s;
 
   // Recovery: runs a crash left RUNNING never stored their output; queue them again, unless this
@@ -538,7 +710,9 @@ absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Start(const JobManagerOp
   absl::StatusOr<std::vector<storage::ExperimentRow>> unfinished =
       st.db->ListUnfinishedExperiments();
   if (!unfinished.ok()) return unfinished.status();
-  for (const storage::ExperimentRow& e : *unfinished) st.MaybeFinishExperiment(e.id);
+  for (const storage::ExperimentRow& e : *unfinished) {
+    if (!st.MaybeFinishExperiment(e.id)) st.pending_finish.insert(e.id);
+  }
   absl::StatusOr<int64_t> queued = st.db->CountQueuedRuns();
   if (!queued.ok()) return queued.status();
   st.queued.store(*queued);
@@ -570,6 +744,7 @@ void JobManager::Shutdown() {
   for (std::thread& t : st.workers) t.join();
   st.workers.clear();
   st.db.reset();
+  st.db_lock.reset();  // after the connection is closed
   if (started) spdlog::info("event=jobs_stopped queued_runs={}", st.queued.load());
 }
 
@@ -648,5 +823,13 @@ void JobManager::RemoveListener(int handle) {
 }
 
 int64_t JobManager::queued_runs() const { return state_->queued.load(); }
+
+bool JobManager::storage_healthy() const { return state_->storage_ok.load(); }
+
+void JobManager::SetStorageHealthListener(std::function<void(bool)> listener) {
+  std::lock_guard<std::mutex> lock(state_->health_mu);
+  state_->health_listener = std::move(listener);
+  if (state_->health_listener) state_->health_listener(state_->storage_ok.load());
+}
 
 }  // namespace dolsim::service

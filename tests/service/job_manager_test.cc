@@ -358,7 +358,9 @@ TEST(JobManagerTest, KillDuringAnExperimentThenRestartGivesTheUninterruptedResul
   ExpectSameSummary(*served, id, *local->db, local->experiment_id);
 }
 
-TEST(JobManagerTest, QueueServesExperimentsInSubmissionOrderAndReportsProgress) {
+// Claims alternate between the two experiments (fair queueing, issue 10; the order itself is
+// tested in job_manager_storage_test.cc): each one's progress never goes back.
+TEST(JobManagerTest, QueueServesExperimentsAndReportsProgress) {
   TempDbPath path;
   auto jobs = StartJobs(path.path(), 1);
   ASSERT_NE(jobs, nullptr);
@@ -367,10 +369,8 @@ TEST(JobManagerTest, QueueServesExperimentsInSubmissionOrderAndReportsProgress) 
   ASSERT_TRUE(first.ok() && second.ok());
   std::vector<int> events;
   const int handle = jobs->AddListener([&](int64_t) { events.push_back(1); });
-  // While the first has runs left, the second does not start.
   ASSERT_TRUE(WaitFor([&] { return jobs->Progress(first->experiment_id).runs == 1; }));
   double last = 0;
-  bool second_started_early = false;
   while (ReadExperiment(*jobs, first->experiment_id).state != RunState::kSucceeded) {
     const storage::RunCounts c = ReadCounts(*jobs, first->experiment_id);
     const double p =
@@ -378,12 +378,8 @@ TEST(JobManagerTest, QueueServesExperimentsInSubmissionOrderAndReportsProgress) 
         static_cast<double>(c.total());
     EXPECT_GE(p + 0.26, last);  // may double-count one finishing run for a moment
     last = std::max(last, p);
-    if (c.queued > 0 && ReadExperiment(*jobs, second->experiment_id).state != RunState::kQueued) {
-      second_started_early = true;
-    }
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
-  EXPECT_FALSE(second_started_early);
   EXPECT_EQ(WaitForEnd(*jobs, second->experiment_id), RunState::kSucceeded);
   jobs->RemoveListener(handle);
   EXPECT_GE(events.size(), 2u * 4);  // at least one per run ended

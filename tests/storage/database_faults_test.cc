@@ -1,7 +1,7 @@
 // Storage faults and maintenance (issue 10): a full disk is Unavailable with a clear message and
 // leaves the data as it was; a corrupt file fails QuickCheck; the database lock refuses a second
 // holder and names it; an online backup taken while a writer commits is one committed state;
-// the claim order is fair across owners and across experiments; version 3 files migrate.
+// the claim order is fair across owners (clients) and across experiments; version 4 files migrate.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
@@ -309,15 +309,15 @@ TEST(DatabaseFairQueueTest, ClaimQueriesUseTheirIndexes) {
   };
   const std::string next = plan(
       "SELECT e.id FROM experiments AS e INDEXED BY experiments_active "
-      "WHERE e.state IN ('QUEUED', 'RUNNING') AND e.owner = 'a' AND EXISTS (SELECT 1 FROM runs "
+      "WHERE e.state IN ('QUEUED', 'RUNNING') AND e.client = 'a' AND EXISTS (SELECT 1 FROM runs "
       "AS r WHERE r.experiment_id = e.id AND r.state = 'QUEUED') "
       "ORDER BY e.last_claim_seq, e.id LIMIT 1");
-  EXPECT_NE(next.find("SEARCH e USING INDEX experiments_active (owner=?)"), std::string::npos)
+  EXPECT_NE(next.find("SEARCH e USING INDEX experiments_active (client=?)"), std::string::npos)
       << next;
   EXPECT_EQ(next.find("TEMP B-TREE"), std::string::npos) << next;
   EXPECT_EQ(next.find("SCAN r"), std::string::npos) << next;
   const std::string owner_max =
-      plan("SELECT max(last_claim_seq) FROM experiments WHERE owner = 'a'");
+      plan("SELECT max(last_claim_seq) FROM experiments WHERE client = 'a'");
   EXPECT_NE(owner_max.find("experiments_by_owner"), std::string::npos) << owner_max;
   const std::string last = plan("SELECT max(last_claim_seq) FROM experiments");
   EXPECT_NE(last.find("experiments_by_claim"), std::string::npos) << last;
@@ -339,13 +339,13 @@ TEST(DatabaseFairQueueTest, TimingClaimWithManyQueuedExperiments) {
 
 // --- Migration ---
 
-TEST(DatabaseFaultsMigrationTest, VersionThreeFilesMigrateWithTheirData) {
+TEST(DatabaseFaultsMigrationTest, VersionFourFilesMigrateWithTheirData) {
   TempDbPath path;
   std::vector<int64_t> runs;
   {
     auto db = Database::Open(path.path());
     ASSERT_TRUE(db.ok());
-    ASSERT_TRUE(DatabaseTestPeer::ApplyMigrations(**db, SchemaMigrations().first(3)).ok());
+    ASSERT_TRUE(DatabaseTestPeer::ApplyMigrations(**db, SchemaMigrations().first(4)).ok());
     ASSERT_TRUE(DatabaseTestPeer::Exec(**db, "PRAGMA journal_mode = WAL").ok());
     runs = testing::InsertLegacyExperiment<DatabaseTestPeer>(**db, 3);
     ASSERT_EQ(runs.size(), 3u);

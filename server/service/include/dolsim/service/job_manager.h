@@ -60,6 +60,18 @@ struct JobManagerOptions {
   // A run found RUNNING at this many start-ups (the process died while it ran, each time) is
   // FAILED as quarantined instead of queued again; <= 0: always requeued. Default: 2.
   int quarantine_after_crashes = 2;
+
+  // --- Storage faults (issue 10) ---
+  // PRAGMA quick_check before anything else is read or written; a corrupt file refuses to
+  // start (DataLoss). dolsimd --skip-integrity-check sets false. Default: true.
+  bool check_integrity = true;
+  // Names this process in the database lock file (the refusal of a second writer quotes it).
+  std::string lock_holder = "dolsimd";
+  // Backoff between retries of writes that failed on a storage fault (disk full, I/O error,
+  // lock timeout): the first retry after storage_retry_initial_ms, doubling up to
+  // storage_retry_max_ms. Defaults: 100 ms, 2000 ms.
+  int storage_retry_initial_ms = 100;
+  int storage_retry_max_ms = 2000;
 };
 
 struct SubmitResult {
@@ -76,9 +88,16 @@ struct InFlightProgress {
 
 class JobManager {
  public:
-  // Opens (creates, migrates) the database, puts runs left RUNNING by a crash back to QUEUED
-  // (deleting any partial output), finishes experiments whose runs have all ended, calls
-  // foraging::EngineGlobalInit(), and starts the writer and the workers.
+  // Takes the database's exclusive lock (storage::DatabaseLock: FailedPrecondition naming the
+  // pid of a process that holds it), checks its integrity (DataLoss for a corrupt file, unless
+  // check_integrity is false), opens (creates, migrates) it, puts runs left RUNNING by a crash
+  // back to QUEUED (deleting any partial output), finishes experiments whose runs have all ended,
+  // calls foraging::EngineGlobalInit(), and starts the writer and the workers.
+  //
+  // Storage faults after the start (Unavailable or DataLoss from storage: disk full, I/O error,
+  // lock timeout) never fail a run: a finished run's output stays in memory and is stored again
+  // with backoff, claims pause, and storage_healthy() is false until the pending writes and a
+  // probe write succeed. Submit and Cancel answer the storage error (Unavailable: HTTP 503).
   static absl::StatusOr<std::unique_ptr<JobManager>> Start(const JobManagerOptions& options);
   ~JobManager();  // Shutdown()
   JobManager(const JobManager&) = delete;
@@ -93,7 +112,8 @@ class JobManager {
   // `client` keys the per-client queue quota and is stored with the experiment: the principal
   // once authentication exists, until then the gRPC peer's host ("peer:127.0.0.1"; see
   // server/service/README.md). InvalidArgument when the spec's cost estimate is above a ceiling;
-  // ResourceExhausted when the client's quota would be exceeded.
+  // ResourceExhausted when the client's quota would be exceeded. The client is also the owner of
+  // fair queueing: claims take turns across clients, then across each client's experiments.
   absl::StatusOr<SubmitResult> Submit(const dolsim::v1::ExperimentSpec& spec,
                                       const std::string& request_id,
                                       const std::string& client = "");
@@ -128,6 +148,15 @@ class JobManager {
 
   // QUEUED runs over all experiments, as the writer last counted them. Thread-safe.
   int64_t queued_runs() const;
+
+  // False while storage is failing: a write failed on a storage fault and the writes pending
+  // since (finished runs' outputs, state changes) or a probe write have not yet succeeded.
+  // Thread-safe.
+  bool storage_healthy() const;
+  // listener(healthy) is called at once with the current state, then on the writer thread at
+  // every change (dolsimd sets gRPC health and /healthz from it). One listener; a new one
+  // replaces the old. Thread-safe; it must be quick.
+  void SetStorageHealthListener(std::function<void(bool healthy)> listener);
 
   const JobManagerOptions& options() const { return options_; }
 
