@@ -76,9 +76,11 @@ TEST_F(DatabaseRecoveryTest, CountsQueuedRunsPerClient) {
   EXPECT_EQ(*db_->CountQueuedRunsOfClient("peer:127.0.0.1"), 7);
   EXPECT_EQ(*db_->CountQueuedRunsOfClient("peer:10.0.0.2"), 2);
   EXPECT_EQ(*db_->CountQueuedRunsOfClient("nobody"), 0);
-  ASSERT_EQ(db_->ClaimQueuedRuns(4)->runs.size(), 4u);  // the first experiment's 3, one of b's
-  EXPECT_EQ(*db_->CountQueuedRunsOfClient("peer:127.0.0.1"), 4);
-  EXPECT_EQ(*db_->CountQueuedRunsOfClient("peer:10.0.0.2"), 1);
+  // Fair order (clients take turns, then their experiments): the first experiment's run 0, b's
+  // run 0, the third experiment's run 0, b's run 1.
+  ASSERT_EQ(db_->ClaimQueuedRuns(4)->runs.size(), 4u);
+  EXPECT_EQ(*db_->CountQueuedRunsOfClient("peer:127.0.0.1"), 5);
+  EXPECT_EQ(*db_->CountQueuedRunsOfClient("peer:10.0.0.2"), 0);
   ASSERT_TRUE(db_->CancelExperiment(b).ok());
   EXPECT_EQ(*db_->CountQueuedRunsOfClient("peer:10.0.0.2"), 0);
 }
