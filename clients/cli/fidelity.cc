@@ -50,6 +50,23 @@ const PolicyEfficiencyFit* FindFit(const EfficiencyModel& m, std::string_view po
   return nullptr;
 }
 
+// The three Table 5.5 fits of ch5-comparison, or why a row cannot be evaluated.
+struct Ch5Fits {
+  const PolicyEfficiencyFit* vd = nullptr;
+  const PolicyEfficiencyFit* alliance = nullptr;
+  const PolicyEfficiencyFit* li = nullptr;
+};
+std::optional<RowOutcome> FindCh5Fits(const FidelityInputs& in, Ch5Fits* out) {
+  const ForagingData* e = Experiment(in, "ch5-comparison");
+  if (e == nullptr) return NotEvaluated("ch5-comparison not run");
+  if (!e->model) return NotEvaluated("not fitted: " + e->model_note);
+  out->vd = FindFit(*e->model, "VARIABLE_DELTA");
+  out->alliance = FindFit(*e->model, "ALLIANCE");
+  out->li = FindFit(*e->model, "LI");
+  if (!out->vd || !out->alliance || !out->li) return NotEvaluated("missing fits");
+  return std::nullopt;
+}
+
 bool SameDensity(double a, double b) { return std::abs(a - b) <= 1e-9 * std::max(1.0, b); }
 
 const CellDivisionOfLabour* FindCell(const DivisionOfLabour& d, std::string_view policy, int g,
@@ -703,13 +720,9 @@ std::vector<FidelityRow> BuildRows() {
        "not different (two-sided p >= 0.05)",
        "differences of the fitted alphas over their standard errors (ch5-comparison)",
        [](const FidelityInputs& in) {
-         const ForagingData* e = Experiment(in, "ch5-comparison");
-         if (e == nullptr) return NotEvaluated("ch5-comparison not run");
-         if (!e->model) return NotEvaluated("not fitted: " + e->model_note);
-         const auto* vd = FindFit(*e->model, "VARIABLE_DELTA");
-         const auto* al = FindFit(*e->model, "ALLIANCE");
-         const auto* li = FindFit(*e->model, "LI");
-         if (!vd || !al || !li) return NotEvaluated("missing fits");
+         Ch5Fits f;
+         if (auto missing = FindCh5Fits(in, &f)) return *missing;
+         const auto *vd = f.vd, *al = f.alliance, *li = f.li;
          const double p_vd = NormalUpperTail(DifferenceZ(vd->alpha(), al->alpha()));
          const double p_li = NormalUpperTail(DifferenceZ(li->alpha(), al->alpha()));
          const double p_eq = 2 * NormalUpperTail(std::abs(DifferenceZ(vd->alpha(), li->alpha())));
@@ -728,13 +741,9 @@ std::vector<FidelityRow> BuildRows() {
        "z tests on the fitted betas: no pair differs (two-sided p >= 0.05)",
        "differences of the fitted betas over their standard errors (ch5-comparison)",
        [](const FidelityInputs& in) {
-         const ForagingData* e = Experiment(in, "ch5-comparison");
-         if (e == nullptr) return NotEvaluated("ch5-comparison not run");
-         if (!e->model) return NotEvaluated("not fitted: " + e->model_note);
-         const auto* vd = FindFit(*e->model, "VARIABLE_DELTA");
-         const auto* al = FindFit(*e->model, "ALLIANCE");
-         const auto* li = FindFit(*e->model, "LI");
-         if (!vd || !al || !li) return NotEvaluated("missing fits");
+         Ch5Fits f;
+         if (auto missing = FindCh5Fits(in, &f)) return *missing;
+         const auto *vd = f.vd, *al = f.alliance, *li = f.li;
          auto p = [](const PolicyEfficiencyFit* a, const PolicyEfficiencyFit* b) {
            return 2 * NormalUpperTail(std::abs(DifferenceZ(a->beta(), b->beta())));
          };
