@@ -41,7 +41,7 @@ struct HttpRequest {
   std::string content_type = "application/json";
   bool content_length = true;  // false: send no Content-Length (and no body)
   std::string host = "127.0.0.1";                           // "" sends no Host header
-  std::vector<std::pair<std::string, std::string>> headers;  // extra header lines
+  std::vector<std::pair<std::string, std::string>> headers = {};  // extra header lines
 };
 
 namespace internal {
