@@ -831,7 +831,12 @@ TEST_P(BadInputTest, RefusedAndAnExistingDatabaseIsUntouched) {
   ASSERT_GT(counts_before["pl_changes"], 0);
   ASSERT_GT(counts_before["state_transitions"], 0);
   const std::map<std::string, std::string> before = DirContents(dir.path());
-  ASSERT_EQ(before.size(), 1u) << ListNames(before);  // the checkpointed database alone
+  // The checkpointed database and the lock file the good run left (storage/file_lock.h: it
+  // names the last holder's pid, and a refused run must not take the lock or rewrite it).
+  const std::string db_name = fs::path(db).filename().string();
+  ASSERT_EQ(before.size(), 2u) << ListNames(before);
+  ASSERT_EQ(before.count(db_name), 1u) << ListNames(before);
+  ASSERT_EQ(before.count(db_name + "-lock"), 1u) << ListNames(before);
 
   const ProcessResult r = RunCase(dir, db);
   ExpectRefusal(r);
