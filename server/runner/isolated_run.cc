@@ -225,12 +225,22 @@ void MaybeInjectFault(const spec::RunPlan& plan) {
   dBodySetMass(body, &mass);  // "ODE INTERNAL ERROR ... invalid mass parameters": abort()
 }
 
+// Keeps only stdin, stdout, stderr and the output memfd. Everything else the server had open
+// would otherwise live as long as this run: the database lock (storage/file_lock.h: an flock
+// lasts until every copy of its descriptor is closed, so a run outliving a killed server would
+// refuse the restart), SQLite's files and gRPC's sockets.
+void CloseInheritedDescriptors(int keep) {
+  if (keep > 3) close_range(3, static_cast<unsigned>(keep) - 1, 0);
+  close_range(static_cast<unsigned>(std::max(keep, 2)) + 1, ~0U, 0);
+}
+
 [[noreturn]] void ChildMain(const PreparedRun& prepared, const spec::RunPlan& plan,
                             SharedControl* shared, pid_t parent, int out_fd, int err_fd) {
   // Die with the supervising thread: a killed server leaves no run simulating on its own.
   prctl(PR_SET_PDEATHSIG, SIGKILL);
   if (getppid() != parent) _exit(kExitOrphan);
   dup2(err_fd, STDERR_FILENO);
+  CloseInheritedDescriptors(out_fd);
   MaybeInjectFault(plan);
   try {
     const RunControl control{&shared->cancel, &shared->progress_s};
