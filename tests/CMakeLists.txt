@@ -26,6 +26,8 @@ endif()
 file(GLOB SERVER_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/*_test.cc)
 if(SERVER_TEST_SOURCES)
   dolsim_add_gtest(spec_tests SOURCES ${SERVER_TEST_SOURCES} LIBS dolsim_spec LABELS unit)
+  # spec_example_hashes_test.cc reads examples/ and tests/data/ (and may rewrite the latter).
+  target_compile_definitions(spec_tests PRIVATE DOLSIM_SOURCE_DIR_PATH="${PROJECT_SOURCE_DIR}")
 endif()
 
 file(GLOB CLIENT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/clients/*_test.cc)
