@@ -47,25 +47,25 @@ TEST_F(FilterSimTest, RoutedThenRejectedUpdatesQAndTau) {
   c.filter.gamma1_per_s = 1e-9;  // alpha_2 ~ 0: the second packet is rejected
   SanetSimulation sim(c, Line(2));  // M0 -> M1 -> base
   const int base = sim.base();
-  sim.SendProbe(0, base, 0);
+  sim.SendProbe(0, base, Task::kTemperature);
   sim.RunUntil(2.0);
   // At M1, first T1 packet for the base: P = Q_init = 1, routed: Q = min(1 + 0.02, 1) = 1 and
   // tau_T1 = 3 - 0.5 = 2.5 (Eq. 6.3 for each packet routed).
   ASSERT_EQ(sim.delivered_from(0), 1);
-  EXPECT_DOUBLE_EQ(sim.filter_q(1, 0, base), 1.0);
-  EXPECT_DOUBLE_EQ(sim.tau(1, 0), 2.5);
-  EXPECT_DOUBLE_EQ(sim.tau(0, 0), 3.0);
-  sim.SendProbe(0, base, 0);
+  EXPECT_DOUBLE_EQ(sim.filter_q(1, Task::kTemperature, base), 1.0);
+  EXPECT_DOUBLE_EQ(sim.tau(1, Task::kTemperature), 2.5);
+  EXPECT_DOUBLE_EQ(sim.tau(0, Task::kTemperature), 3.0);
+  sim.SendProbe(0, base, Task::kTemperature);
   sim.RunUntil(4.0);
   // Rejected: Q = 1 - 0.02 = 0.98, M1's tau_T1 = 2.5 + 0.5 = 3 (Eq. 6.2), RouteFailure to M0,
   // whose tau_T1 = 3 - 0.5 = 2.5 (Eq. 6.3).
   EXPECT_EQ(sim.delivered_from(0), 1);
   EXPECT_EQ(sim.counters(PacketType::kTemperature).filtered, 1);
-  EXPECT_DOUBLE_EQ(sim.filter_q(1, 0, base), 0.98);
-  EXPECT_DOUBLE_EQ(sim.tau(1, 0), 3.0);
-  EXPECT_DOUBLE_EQ(sim.tau(0, 0), 2.5);
+  EXPECT_DOUBLE_EQ(sim.filter_q(1, Task::kTemperature, base), 0.98);
+  EXPECT_DOUBLE_EQ(sim.tau(1, Task::kTemperature), 3.0);
+  EXPECT_DOUBLE_EQ(sim.tau(0, Task::kTemperature), 2.5);
   // A filtered packet does not break the route.
-  EXPECT_TRUE(sim.HasRoute(0, 0, base));
+  EXPECT_TRUE(sim.HasRoute(0, Task::kTemperature, base));
 }
 
 TEST_F(FilterSimTest, ExemptionsAreNotFiltered) {
@@ -78,18 +78,18 @@ TEST_F(FilterSimTest, ExemptionsAreNotFiltered) {
   SanetSimulation sim(c, Line(3));
   const int base = sim.base();
   for (int i = 0; i < 3; ++i) {
-    sim.SendProbe(0, base, 0);
+    sim.SendProbe(0, base, Task::kTemperature);
     sim.RunUntil(2.0 * (i + 1));
   }
   // M1 (1 hop from M0) routes the first and rejects the others; M2 never filters (h = 2 > D).
   EXPECT_EQ(sim.delivered_from(0), 1);
   EXPECT_EQ(sim.counters(PacketType::kTemperature).filtered, 2);
-  EXPECT_DOUBLE_EQ(sim.filter_q(2, 0, base), c.filter.q_init);
-  EXPECT_DOUBLE_EQ(sim.tau(2, 0), c.app.tau_init);
+  EXPECT_DOUBLE_EQ(sim.filter_q(2, Task::kTemperature, base), c.filter.q_init);
+  EXPECT_DOUBLE_EQ(sim.tau(2, Task::kTemperature), c.app.tau_init);
   // T4 messages are exempt, and so are stream chunks after the first.
   c.filter.hop_threshold = 2;
   SanetSimulation sim2(c, Line(2));
-  sim2.StartTask(0, 2);  // a video stream: 400 chunks, the first one is the only candidate
+  sim2.StartTask(0, Task::kVideo);  // a video stream: 400 chunks, the first one is the only candidate
   sim2.RunUntil(30.0);
   EXPECT_EQ(sim2.counters(PacketType::kVideo).filtered, 0);
   EXPECT_EQ(sim2.counters(PacketType::kVideo).originated, 400);
@@ -108,22 +108,22 @@ TEST_F(FilterSimTest, RememberEveryPacketCountsExemptPacketsForDt) {
     c.filter.remember_every_packet = every;
     SanetSimulation sim(c, Line(3));
     const int base = sim.base();
-    sim.SendProbe(1, base, 0);  // candidate at M2, first of its class: routed, remembered
+    sim.SendProbe(1, base, Task::kTemperature);  // candidate at M2, first of its class: routed, remembered
     sim.RunUntil(1.0);
-    const double first = sim.filter_last_seen_s(2, 0, base);
+    const double first = sim.filter_last_seen_s(2, Task::kTemperature, base);
     ASSERT_GE(first, 0.0);
     ASSERT_LT(first, 1.0);
     sim.RunUntil(100.0);
-    sim.SendProbe(0, base, 0);  // exempt at M2 (h = 2 > D)
+    sim.SendProbe(0, base, Task::kTemperature);  // exempt at M2 (h = 2 > D)
     sim.RunUntil(101.0);
     ASSERT_EQ(sim.delivered_from(0), 1);
     if (every) {
-      EXPECT_GE(sim.filter_last_seen_s(2, 0, base), 100.0);
+      EXPECT_GE(sim.filter_last_seen_s(2, Task::kTemperature, base), 100.0);
     } else {
-      EXPECT_EQ(sim.filter_last_seen_s(2, 0, base), first);
+      EXPECT_EQ(sim.filter_last_seen_s(2, Task::kTemperature, base), first);
     }
     // Exempt packets never change Q or M2's tau.
-    EXPECT_DOUBLE_EQ(sim.filter_q(2, 0, base), 1.0);
+    EXPECT_DOUBLE_EQ(sim.filter_q(2, Task::kTemperature, base), 1.0);
   }
 }
 

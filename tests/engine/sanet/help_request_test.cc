@@ -33,7 +33,7 @@ class HelpRequestTest : public ::testing::Test {
     for (int i = 0; i < sim->nodes(); ++i) sim->SendHelloNow(i);
     sim->RunUntil(1.0);
     sim->RaiseHelp(kMote);
-    sim->StartTask(kMote, 3);  // the mote broadcasts its request
+    sim->StartTask(kMote, Task::kHelp);  // the mote broadcasts its request
     sim->RunUntil(4.0);
     return sim;
   }
@@ -44,11 +44,11 @@ TEST_F(HelpRequestTest, NormalCaseRobotTravelsHopByHopAndServes) {
   auto sim = Make(1);
   const int robot = 3;
   EXPECT_EQ(sim->mote_help_state(kMote), MoteHelpState::kRequestSent);
-  EXPECT_DOUBLE_EQ(sim->tau(kMote, 3), 3.5);  // Eq. 6.2: a request to broadcast
+  EXPECT_DOUBLE_EQ(sim->tau(kMote, Task::kHelp), 3.5);  // Eq. 6.2: a request to broadcast
   EXPECT_EQ(sim->help_msgs_received(robot, HelpMsg::kRequest), 1);
-  EXPECT_DOUBLE_EQ(sim->tau(robot, 3), 3.5);  // Eq. 6.2 per incoming request
+  EXPECT_DOUBLE_EQ(sim->tau(robot, Task::kHelp), 3.5);  // Eq. 6.2 per incoming request
   EXPECT_EQ(sim->help_msgs_received(kMote, HelpMsg::kProbe), 1);
-  sim->StartTask(robot, 3);
+  sim->StartTask(robot, Task::kHelp);
   sim->RunUntil(6.0);
   EXPECT_EQ(sim->mote_help_state(kMote), MoteHelpState::kWaitingForRobot);
   EXPECT_EQ(sim->robot_help_state(robot), RobotHelpState::kGoToNextHop);
@@ -62,7 +62,7 @@ TEST_F(HelpRequestTest, NormalCaseRobotTravelsHopByHopAndServes) {
   EXPECT_EQ(sim->mote_help_state(kMote), MoteHelpState::kIdle);
   EXPECT_EQ(sim->robot_help_state(robot), RobotHelpState::kIdle);
   EXPECT_EQ(sim->help_msgs_received(kMote, HelpMsg::kArrived), 1);
-  EXPECT_DOUBLE_EQ(sim->tau(robot, 3), 4.0);  // and Eq. 6.2 on arrival
+  EXPECT_DOUBLE_EQ(sim->tau(robot, Task::kHelp), 4.0);  // and Eq. 6.2 on arrival
   const Vec2 p = sim->position(robot);
   EXPECT_LT(std::hypot(p.x, p.y), cfg_.app.rd_reach_m + 0.5);
   EXPECT_GT(sim->physics_steps(), 0u);
@@ -73,13 +73,13 @@ TEST_F(HelpRequestTest, NormalCaseRobotTravelsHopByHopAndServes) {
 TEST_F(HelpRequestTest, SecondRobotAskingIsRefused) {  // Fig. 6.4, middle
   auto sim = Make(2);
   const int r1 = 3, r2 = 4;
-  sim->StartTask(r1, 3);
+  sim->StartTask(r1, Task::kHelp);
   sim->RunUntil(5.0);
   ASSERT_EQ(sim->mote_help_state(kMote), MoteHelpState::kWaitingForRobot);
-  sim->StartTask(r2, 3);
+  sim->StartTask(r2, Task::kHelp);
   sim->RunUntil(8.0);
   EXPECT_EQ(sim->robot_help_state(r2), RobotHelpState::kIdle);
-  EXPECT_DOUBLE_EQ(sim->tau(r2, 3), 3.0);  // 3 + 0.5 (request heard) - 0.5 (failure)
+  EXPECT_DOUBLE_EQ(sim->tau(r2, Task::kHelp), 3.0);  // 3 + 0.5 (request heard) - 0.5 (failure)
   EXPECT_NE(sim->robot_help_state(r1), RobotHelpState::kIdle);
   EXPECT_EQ(sim->mote_help_state(kMote), MoteHelpState::kWaitingForRobot);
   sim->RunUntil(600.0);
@@ -90,13 +90,13 @@ TEST_F(HelpRequestTest, RobotGivesUpAndMoteBroadcastsAgain) {  // Fig. 6.4, bott
   cfg_.app.rt_trav_s = 20;  // 100 m to the first hop cannot be driven in 20 s
   auto sim = Make(1);
   const int robot = 3;
-  sim->StartTask(robot, 3);
+  sim->StartTask(robot, Task::kHelp);
   sim->RunUntil(30.0);
   EXPECT_EQ(sim->help_msgs_received(kMote, HelpMsg::kGiveUp), 1);
   EXPECT_EQ(sim->robot_help_state(robot), RobotHelpState::kIdle);
   EXPECT_EQ(sim->mote_help_state(kMote), MoteHelpState::kRequestSent);
   EXPECT_EQ(sim->help_msgs_received(robot, HelpMsg::kRequest), 2);  // broadcast again
-  EXPECT_DOUBLE_EQ(sim->tau(robot, 3), 3.5);  // 3 + 0.5 - 0.5 + 0.5
+  EXPECT_DOUBLE_EQ(sim->tau(robot, Task::kHelp), 3.5);  // 3 + 0.5 - 0.5 + 0.5
   EXPECT_TRUE(std::isnan(sim->help()[0].served_s));
 }
 
@@ -105,7 +105,7 @@ TEST_F(HelpRequestTest, MoteDropsASilentRobotAndTellsIt) {  // Fig. 6.4, top
   cfg_.app.rt_trav_s = 150;
   auto sim = Make(1);
   const int robot = 3;
-  sim->StartTask(robot, 3);
+  sim->StartTask(robot, Task::kHelp);
   sim->RunUntil(6.0);
   ASSERT_EQ(sim->robot_help_state(robot), RobotHelpState::kGoToNextHop);
   sim->SetNodeEnabled(robot, false);  // its messages (RD_appr at the first hop) get lost
@@ -125,26 +125,26 @@ TEST_F(HelpRequestTest, UnansweredAskFailsAfterRRetr) {
   auto sim = Make(1);
   const int robot = 3;
   sim->SetNodeEnabled(kMote, false);
-  sim->StartTask(robot, 3);
+  sim->StartTask(robot, Task::kHelp);
   sim->RunUntil(4.0 + cfg_.app.rt_req_s * cfg_.app.r_retr + 5.0);
   EXPECT_NE(sim->robot_help_state(robot), RobotHelpState::kIdle);
   sim->RunUntil(4.0 + cfg_.app.rt_req_s * (cfg_.app.r_retr + 1) + 5.0);
   EXPECT_EQ(sim->robot_help_state(robot), RobotHelpState::kIdle);
-  EXPECT_DOUBLE_EQ(sim->tau(robot, 3), 3.0);
+  EXPECT_DOUBLE_EQ(sim->tau(robot, Task::kHelp), 3.0);
 }
 
 TEST_F(HelpRequestTest, MoteWithoutPendingHelpFailsT4AndMoteGivesUpAfterMRetr) {
   auto sim = Make(0);
   // M1 has no help need: Eq. 6.3 at once.
-  sim->StartTask(1, 3);
-  EXPECT_DOUBLE_EQ(sim->tau(1, 3), 2.5);
-  EXPECT_EQ(sim->current_task(1), -1);
+  sim->StartTask(1, Task::kHelp);
+  EXPECT_DOUBLE_EQ(sim->tau(1, Task::kHelp), 2.5);
+  EXPECT_EQ(sim->current_task(1), Task::kNone);
   // No robot answers M0: it broadcasts 1 + M_retr times, MT_req apart, then gives up without
   // changing tau (and the request stays pending).
   sim->RunUntil(4.0 + cfg_.app.mt_req_s * (cfg_.app.m_retr + 1) + 1.0);
   EXPECT_EQ(sim->mote_help_state(kMote), MoteHelpState::kIdle);
   EXPECT_EQ(sim->help_msgs_received(1, HelpMsg::kRequest), 1 + cfg_.app.m_retr);
-  EXPECT_DOUBLE_EQ(sim->tau(kMote, 3), 3.5);
+  EXPECT_DOUBLE_EQ(sim->tau(kMote, Task::kHelp), 3.5);
 }
 
 }  // namespace
