@@ -31,6 +31,7 @@
 #include "http_status.h"
 #include "request_binder.h"
 #include "route_table.h"
+#include "static_assets.h"
 
 namespace dolsim::rest {
 namespace {
@@ -417,6 +418,7 @@ void RestGateway::Impl::Handle(const httplib::Request& req, httplib::Response& r
     }
     return;
   }
+  if (ServeDashboard(req, path, res)) return;  // "/", "/ui/..." (static_assets.h)
   RouteMatch match;
   std::string allowed;
   switch (routes_.Match(req.method, path, &match, &allowed)) {
