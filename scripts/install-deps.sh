@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
 # Installs the Debian packages dolsim builds and tests with, skipping those already present.
+# libjs-chart.js: Chart.js, embedded into dolsimd with the dashboard (server/rest/CMakeLists.txt).
+# chromium, chromium-driver, python3-selenium: the dashboard's browser test (tests/browser/).
 set -euo pipefail
 pkgs=(build-essential cmake pkg-config
       libode-dev libeigen3-dev libsqlite3-dev sqlite3
@@ -8,6 +10,8 @@ pkgs=(build-essential cmake pkg-config
       libcli11-dev libspdlog-dev libfmt-dev libcpp-httplib-dev libboost-dev libabsl-dev
       rapidjson-dev
       python3 python3-grpcio python3-protobuf python3-pandas python3-matplotlib
+      libjs-chart.js
+      chromium chromium-driver python3-selenium
       git time)
 missing=()
 for p in "${pkgs[@]}"; do

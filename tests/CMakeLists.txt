@@ -93,3 +93,13 @@ if(REPRODUCE_VALIDATION_SOURCES AND TARGET dolsimd)
   add_test(NAME ReproduceValidation.ScaleOneTenth COMMAND reproduce_validation_tests)
   set_tests_properties(ReproduceValidation.ScaleOneTenth PROPERTIES LABELS validation TIMEOUT 3000)
 endif()
+
+# The dashboard in a real browser (issue 13): Debian's chromium, chromium-driver and
+# python3-selenium (scripts/install-deps.sh) drive the page dolsimd serves. Labels e2e and browser
+# (`ctest -L browser`); about a minute. Screenshots in BUILD/test-artefacts/dashboard/.
+if(TARGET dolsimd AND DOLSIM_PYTHON)
+  add_test(NAME dashboard_browser COMMAND ${DOLSIM_PYTHON} -m unittest -v test_dashboard
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/browser)
+  set_tests_properties(dashboard_browser PROPERTIES LABELS "e2e;browser" TIMEOUT 300
+    ENVIRONMENT "DOLSIM_DOLSIMD=$<TARGET_FILE:dolsimd>;DOLSIM_ARTEFACTS=${CMAKE_BINARY_DIR}/test-artefacts/dashboard;PYTHONPYCACHEPREFIX=${CMAKE_BINARY_DIR}/python-pycache")
+endif()

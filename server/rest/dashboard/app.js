@@ -120,17 +120,30 @@ function h(tag, attrs = {}, ...children) {
     else if (k === 'style') el.style.cssText = v;  // CSSOM: allowed by the page's CSP
     else el.setAttribute(k, v === true ? '' : v);
   }
-  for (const c of children.flat()) {
+  for (const c of children.flat(Infinity)) {
     if (c == null || c === false) continue;
     el.append(c instanceof Node ? c : document.createTextNode(String(c)));
   }
   return el;
 }
 const $ = (sel, root = document) => root.querySelector(sel);
+// Replaces el's children, flattening arrays and skipping null and false as h() does.
+function fill(el, ...children) {
+  el.replaceChildren(...children.flat(Infinity).filter((c) => c != null && c !== false));
+}
 const stateBadge = (s) => h('span', { class: `state state-${s}`, 'data-state': s }, s);
+// A cancelled experiment's progress is what had finished, not the server's 1.0.
+function shownProgress(e) {
+  if (e.state !== 'CANCELLED' || !e.runsTotal) return e.progress || 0;
+  return (e.runsSucceeded + e.runsFailed) / e.runsTotal;
+}
+function progressText(e) {
+  if (e.state === 'CANCELLED') return `cancelled after ${e.runsSucceeded + e.runsFailed} of ${e.runsTotal} runs`;
+  return `${(100 * (e.progress || 0)).toFixed(1)} %`;
+}
 function progressBar(p, state) {
   const pct = Math.max(0, Math.min(100, 100 * (p || 0)));
-  return h('span', { class: `progress${state === 'SUCCEEDED' ? ' done' : ''}` },
+  return h('span', { class: `progress${state === 'SUCCEEDED' ? ' done' : state === 'CANCELLED' ? ' cancelled' : ''}` },
            h('span', { style: `width:${pct.toFixed(1)}%` }));
 }
 function fmtDuration(s) {
@@ -173,11 +186,11 @@ function route() {
   const params = new URLSearchParams(query || '');
   const p = newPage();
   const main = $('#main');
-  main.replaceChildren();
+  fill(main);
   document.querySelectorAll('header nav a').forEach((a) => a.classList.remove('active'));
   let m;
   if ((m = path.match(/^\/experiments\/(\d+)$/))) return experimentPage(p, main, m[1]);
-  if ((m = path.match(/^\/runs\/(\d+)$/))) return runPage(p, main, m[1]);
+  if ((m = path.match(/^\/runs\/(\d+)$/))) return runPage(p, main, m[1], params.get('experiment'));
   if (path === '/submit') { $('#nav-submit').classList.add('active'); return submitPage(p, main); }
   $('#nav-list').classList.add('active');
   return listPage(p, main, params);
@@ -185,7 +198,11 @@ function route() {
 
 function showError(where, e) {
   if (e && e.name === 'AbortError') return;
-  where.replaceChildren(h('p', { class: 'error' }, e instanceof ApiError ? `${e.code || e.status}: ${e.message}` : String(e)));
+  if (e instanceof ApiError && e.code === 'FAILED_PRECONDITION') {  // e.g. no finished runs yet
+    fill(where, h('span', { class: 'muted' }, e.message));
+    return;
+  }
+  fill(where, h('p', { class: 'error' }, e instanceof ApiError ? `${e.code || e.status}: ${e.message}` : String(e)));
 }
 
 // ---- experiments list ------------------------------------------------------------------------
@@ -231,15 +248,15 @@ function listPage(p, main, params) {
       if (key === last) return;
       last = key;
       count.textContent = `${shown.length} of ${exps.length}`;
-      body.replaceChildren(...shown.map((e) => {
+      fill(body, ...shown.map((e) => {
         const eta = etas.get(e.id);
         const done = e.runsSucceeded + e.runsFailed + e.runsCancelled;
         return h('tr', { 'data-id': e.id, 'data-state': e.state, 'data-progress': e.progress },
           h('td', { class: 'num' }, e.id),
           h('td', {}, h('a', { href: `#/experiments/${e.id}` }, e.name || '(unnamed)')),
           h('td', {}, stateBadge(e.state)),
-          h('td', {}, progressBar(e.progress, e.state), ' ',
-            h('span', { class: 'pct' }, `${(100 * e.progress).toFixed(1)} %`),
+          h('td', {}, progressBar(shownProgress(e), e.state), ' ',
+            h('span', { class: 'pct' }, progressText(e)),
             eta != null ? h('span', { class: 'muted eta' }, ` · eta ${fmtDuration(eta)}`) : null),
           h('td', {}, fmtDate(e.createdAtMs)),
           h('td', { class: 'num', title: `${e.runsSucceeded} succeeded, ${e.runsFailed} failed, ${e.runsCancelled} cancelled, ${e.runsRunning} running` },
@@ -289,41 +306,50 @@ function experimentPage(p, main, id) {
   }).catch((e) => showError(header, e));
 }
 
+// The header is built once and then updated in place, so that the cancel button keeps its state
+// (and focus) across the Watch events.
 function renderHeader(ctx, header) {
   const e = ctx.exp;
+  if (!ctx.hdr) {
+    const cancel = h('button', { id: 'cancel', class: 'danger' }, 'Cancel experiment');
+    const msg = h('span', { class: 'error' });
+    let armed = null;
+    const disarm = () => { armed = null; cancel.classList.remove('armed'); cancel.textContent = 'Cancel experiment'; };
+    cancel.addEventListener('click', async () => {
+      if (!armed) {  // two clicks: the first arms the button for a few seconds
+        cancel.classList.add('armed');
+        cancel.textContent = 'Click again to cancel';
+        armed = setTimeout(disarm, 4000);
+        return;
+      }
+      clearTimeout(armed);
+      disarm();
+      cancel.disabled = true;
+      try {
+        ctx.exp = await api(`/v1/experiments/${ctx.id}:cancel`, { method: 'POST', body: {} });
+        renderHeader(ctx, header);
+      } catch (err) { cancel.disabled = false; showError(msg, err); }
+    });
+    ctx.hdr = { title: h('h1'), bar: h('span'), pct: h('span', { id: 'exp-progress' }), runs: h('span', { class: 'muted' }),
+                eta: h('span', { id: 'exp-eta' }), kv: h('dl', { class: 'kv' }), cancel, msg };
+    const H = ctx.hdr;
+    fill(header, H.title, h('div', { class: 'toolbar' }, H.bar, H.pct, H.runs, H.eta, cancel, msg), H.kv);
+  }
+  const H = ctx.hdr;
   const done = e.runsSucceeded + e.runsFailed + e.runsCancelled;
-  const cancel = h('button', { id: 'cancel', class: 'danger', disabled: TERMINAL.has(e.state) }, 'Cancel experiment');
-  let armed = null;
-  cancel.addEventListener('click', async () => {
-    if (!armed) {  // two clicks: the first arms the button for a few seconds
-      cancel.classList.add('armed');
-      cancel.textContent = 'Click again to cancel';
-      armed = setTimeout(() => { armed = null; cancel.classList.remove('armed'); cancel.textContent = 'Cancel experiment'; }, 4000);
-      return;
-    }
-    clearTimeout(armed);
-    cancel.disabled = true;
-    try {
-      const x = await api(`/v1/experiments/${ctx.id}:cancel`, { method: 'POST', body: {} });
-      ctx.exp = x;
-      renderHeader(ctx, header);
-    } catch (err) { showError(msg, err); }
-  });
-  const msg = h('span', { class: 'error' });
+  fill(H.title, `${e.name || '(unnamed)'} `, h('span', { class: 'muted' }, `#${e.id}`), ' ', stateBadge(e.state));
+  fill(H.bar, progressBar(shownProgress(e), e.state));
+  H.pct.textContent = progressText(e);
+  H.pct.dataset.progress = e.progress;
+  H.runs.textContent = `${done} / ${e.runsTotal} runs done (${e.runsSucceeded} succeeded, ${e.runsFailed} failed, ${e.runsCancelled} cancelled, ${e.runsRunning} running)`;
+  H.eta.textContent = e.state === 'RUNNING' && ctx.eta > 0 ? `eta ${fmtDuration(ctx.eta)}` : '';
+  if (TERMINAL.has(e.state)) H.cancel.disabled = true;
   const kind = e.spec && e.spec.sanet ? 'SANET' : 'prey retrieval';
-  header.replaceChildren(
-    h('h1', {}, `${e.name || '(unnamed)'} `, h('span', { class: 'muted' }, `#${e.id}`), ' ', stateBadge(e.state)),
-    h('div', { class: 'toolbar' },
-      progressBar(e.progress, e.state),
-      h('span', { id: 'exp-progress', 'data-progress': e.progress }, `${(100 * e.progress).toFixed(1)} %`),
-      h('span', { class: 'muted' }, `${done} / ${e.runsTotal} runs done (${e.runsSucceeded} succeeded, ${e.runsFailed} failed, ${e.runsCancelled} cancelled, ${e.runsRunning} running)`),
-      e.state === 'RUNNING' && ctx.eta > 0 ? h('span', { id: 'exp-eta' }, `eta ${fmtDuration(ctx.eta)}`) : null,
-      cancel, msg),
-    h('dl', { class: 'kv' },
-      h('dt', {}, 'kind'), h('dd', {}, kind),
-      h('dt', {}, 'created'), h('dd', {}, fmtDate(e.createdAtMs)),
-      Number(e.finishedAtMs) ? [h('dt', {}, 'finished'), h('dd', {}, fmtDate(e.finishedAtMs))] : null,
-      e.requestId ? [h('dt', {}, 'request id'), h('dd', {}, e.requestId)] : null));
+  fill(H.kv, ...[
+    h('dt', {}, 'kind'), h('dd', {}, kind),
+    h('dt', {}, 'created'), h('dd', {}, fmtDate(e.createdAtMs)),
+    Number(e.finishedAtMs) ? [h('dt', {}, 'finished'), h('dd', {}, fmtDate(e.finishedAtMs))] : null,
+    e.requestId ? [h('dt', {}, 'request id'), h('dd', {}, e.requestId)] : null].flat().filter(Boolean));
 }
 
 function buildSections(ctx, root) {
@@ -398,7 +424,7 @@ function renderSummary(ctx, s) {
   if (!ctx.sanet) {
     const rows = s.groups || [];
     if (!rows.length) return;
-    el.replaceChildren(h('table', { id: 'summary-table' },
+    fill(el, h('table', { id: 'summary-table' },
       h('thead', {}, h('tr', {}, ['policy', 'robot', 'G', 'D (1/s)', 'runs', 'median ν', 'median retrieved', 'median retrieved / appeared', 'foragers', 'undecided', 'loafers', 'classes by', 'most active']
         .map((t, i) => h('th', { class: i >= 2 && i !== 11 ? 'num' : '' }, t)))),
       h('tbody', {}, rows.map((g) => h('tr', {},
@@ -412,7 +438,7 @@ function renderSummary(ctx, s) {
     const rows = s.sanetGroups || [];
     if (!rows.length) return;
     const times = [...new Set(rows.flatMap((g) => Object.keys(g.medianEntropy || {}).map(Number)))].sort((a, b) => a - b);
-    el.replaceChildren(h('table', { id: 'summary-table' },
+    fill(el, h('table', { id: 'summary-table' },
       h('thead', {}, h('tr', {}, ['robots', 'help density (1/s)', 'runs', ...times.map((t) => `S(${t} s)`), 'lower bound', 'upper bound est.', 'delivery ratio', 'help served']
         .map((t) => h('th', { class: 'num' }, t)))),
       h('tbody', {}, rows.map((g) => h('tr', {},
@@ -433,7 +459,7 @@ function renderRuns(ctx) {
     const from = ctx.runPage * RUNS_PER_PAGE;
     const shown = runs.slice(from, from + RUNS_PER_PAGE);
     const foraging = !ctx.sanet;
-    el.replaceChildren(
+    fill(el, 
       h('div', { class: 'pager' },
         h('button', { disabled: ctx.runPage === 0, onclick: () => { ctx.runPage--; draw(); } }, '‹ previous'),
         h('span', { class: 'muted' }, `runs ${runs.length ? from + 1 : 0}–${from + shown.length} of ${runs.length}`),
@@ -442,7 +468,7 @@ function renderRuns(ctx) {
         h('thead', {}, h('tr', {}, ['run', 'index', 'state', ...(foraging ? ['policy', 'G', 'D'] : ['robots', 'help density']), 'instance', 'simulated s', 'wall s', 'error']
           .map((t) => h('th', {}, t)))),
         h('tbody', {}, shown.map((r) => h('tr', { 'data-run': r.id },
-          h('td', {}, h('a', { href: `#/runs/${r.id}` }, r.id)), h('td', { class: 'num' }, r.runIndex), h('td', {}, stateBadge(r.state)),
+          h('td', {}, h('a', { href: `#/runs/${r.id}?experiment=${r.experimentId}` }, r.id)), h('td', { class: 'num' }, r.runIndex), h('td', {}, stateBadge(r.state)),
           foraging ? [h('td', {}, r.policy), h('td', { class: 'num' }, r.groupSize), h('td', { class: 'num' }, r.density)]
                    : [h('td', { class: 'num' }, r.robots), h('td', { class: 'num' }, fmt(r.helpDensity))],
           h('td', { class: 'num' }, r.instance), h('td', { class: 'num' }, fmt(r.simulatedS)), h('td', { class: 'num' }, fmt(r.wallSeconds)),
@@ -618,7 +644,7 @@ async function loadFit(ctx) {
     const thesis = THESIS_FITS[tableName];
     const ci = (e) => (e ? `${fmt(e.value)} [${fmt(e.lower)}, ${fmt(e.upper)}]` : '–');
     const tci = (v) => (v ? `${v[0]} [${v[1]}, ${v[2]}]` : '–');
-    el.replaceChildren(
+    fill(el, 
       h('table', { id: 'fit-table' },
         h('thead', {},
           h('tr', {}, h('th', { rowspan: 2 }, 'policy'), h('th', { colspan: 3 }, `this experiment (${Math.round(100 * (m.confidence || 0.95))} % intervals)`),
@@ -633,7 +659,7 @@ async function loadFit(ctx) {
       m.crossover ? h('p', {}, m.crossover.description) : null,
       h('p', { class: 'caption' }, `ln ν = α ln D − β ln G + ln γ, by least squares over the runs (${m.outlierRule || 'outliers removed'}).`));
   } catch (e) {
-    if (alive(ctx.p)) el.replaceChildren(h('p', { class: 'muted', id: 'fit-error' }, `No fit: ${e.message}`));
+    if (alive(ctx.p)) fill(el, h('p', { class: 'muted', id: 'fit-error' }, `No fit: ${e.message}`));
   }
 }
 
@@ -714,7 +740,12 @@ function buildTaskCard(ctx, card) {
 async function loadTasks(ctx) {
   const T = ctx.tasks;
   const c = T.cells[Number(T.cellSel.value)];
-  const q = new URLSearchParams({ robots: c.robots, helpDensity: c.helpDensity, agents: T.agentSel.value });
+  // About a dozen time bins, each a whole number of snapshot periods.
+  const { duration } = sanetLevels(ctx);
+  const m = (ctx.exp.spec.sanet || {}).measurement || {};
+  const period = m.snapshotPeriodS || 60;
+  const timeBinS = period * Math.max(1, Math.round(duration / 12 / period));
+  const q = new URLSearchParams({ robots: c.robots, helpDensity: c.helpDensity, agents: T.agentSel.value, timeBinS });
   try {
     const d = await api(`/v1/experiments/${ctx.id}/task-distribution?${q}`, { signal: ctx.p.abort.signal });
     if (!alive(ctx.p)) return;
@@ -748,7 +779,7 @@ function drawTaskSelection(ctx) {
 
 // ---- run page --------------------------------------------------------------------------------
 
-async function runPage(p, main, runId) {
+async function runPage(p, main, runId, experimentId) {
   const head = h('div', { class: 'card', id: 'run-header' }, 'Loading…');
   main.append(head);
   const sig = p.abort.signal;
@@ -756,8 +787,24 @@ async function runPage(p, main, runId) {
     const result = await api(`/v1/runs/${runId}/result`, { signal: sig }).catch((e) => (e.status === 404 || e.status === 400 || e.status === 409 ? { error: e } : Promise.reject(e)));
     if (!alive(p)) return;
     const sanet = result && result.sanet && result.sanet.motes > 0;
-    head.replaceChildren(h('h1', {}, `Run ${runId}`));
-    // The run's factors: from its experiment's run list (the result does not carry them).
+    fill(head, h('h1', {}, `Run ${runId}`));
+    // The run's factors come from its experiment's run list (the result does not carry them).
+    if (experimentId) {
+      allPages(`/v1/experiments/${experimentId}/runs`, 'runs', 10000, sig).then((runs) => {
+        const r = runs.find((x) => String(x.id) === String(runId));
+        if (!r || !alive(p)) return;
+        const factors = r.kind === 'sanet'
+          ? [['robots', r.robots], ['help density (1/s)', fmt(r.helpDensity)]]
+          : [['policy', r.policy], ['robot', r.robot], ['physics', r.physics], ['group size', r.groupSize], ['density (1/s)', r.density],
+             ['speed factors', (r.speedFactors || []).join(', ') || '1']];
+        fill(head, 
+          h('h1', {}, `Run ${runId} `, stateBadge(r.state)),
+          h('dl', { class: 'kv', id: 'run-factors' },
+            [['experiment', h('a', { href: `#/experiments/${experimentId}` }, `#${experimentId}`)], ['run index', r.runIndex], ...factors,
+             ['instance', r.instance], ['simulated (s)', fmt(r.simulatedS)], ['wall (s)', fmt(r.wallSeconds)], r.error ? ['error', r.error] : null]
+              .filter(Boolean).map(([k, v]) => [h('dt', {}, k), h('dd', {}, v)])));
+      }).catch(() => {});
+    }
     main.append(h('h2', {}, 'Result'), h('div', { class: 'card', id: 'run-result' }));
     renderRunResult($('#run-result'), result);
     if (!sanet) {
@@ -788,12 +835,12 @@ async function runPage(p, main, runId) {
 
 function renderRunResult(el, r) {
   if (!r || r.error) {
-    el.replaceChildren(h('p', { class: 'muted' }, r && r.error ? `No result: ${r.error.message}` : 'No result.'));
+    fill(el, h('p', { class: 'muted' }, r && r.error ? `No result: ${r.error.message}` : 'No result.'));
     return;
   }
   if (r.sanet && r.sanet.motes > 0) {
     const s = r.sanet;
-    el.replaceChildren(h('dl', { class: 'kv', id: 'result-kv' },
+    fill(el, h('dl', { class: 'kv', id: 'result-kv' },
       [['motes', s.motes], ['robots', s.robots], ['events', s.events], ['entropy method', s.entropyMethod],
       ['lower bound', fmt(s.lowerBound)], ['upper-bound estimate', fmt(s.upperBoundEstimate)], ['final entropy', fmt(s.finalEntropy)],
       ['delivery ratio', fmt(s.deliveryRatio)], ['help raised / served', `${s.helpRaised} / ${s.helpServed}`],
@@ -801,7 +848,7 @@ function renderRunResult(el, r) {
       .map(([k, v]) => [h('dt', {}, k), h('dd', {}, String(v))])));
     return;
   }
-  el.replaceChildren(
+  fill(el, 
     h('dl', { class: 'kv', id: 'result-kv' }, [['prey appeared', r.preyAppeared], ['prey retrieved', r.preyRetrieved],
       ['group duty time (s)', fmt(r.groupDutyTimeS)], ['efficiency ν (1/s)', fmt(r.efficiency)], ['simulated (s)', fmt(r.simulatedS)]]
       .map(([k, v]) => [h('dt', {}, k), h('dd', {}, String(v))])),
@@ -929,7 +976,7 @@ function submitPage(p, main) {
   const renderOutline = (errors = []) => {
     let spec;
     try { spec = JSON.parse(text.value); } catch (e) {
-      outline.replaceChildren(h('p', { class: 'field-error', 'data-field': '' }, `Not JSON: ${e.message}`));
+      fill(outline, h('p', { class: 'field-error', 'data-field': '' }, `Not JSON: ${e.message}`));
       return;
     }
     const rows = leaves(spec);
@@ -942,19 +989,19 @@ function submitPage(p, main) {
       if (!row) { row = { path: e.path, value: '(not set)' }; rows.push(row); byPath.set(e.path, row); }
       (row.errors = row.errors || []).push(e.message);
     }
-    outline.replaceChildren(
+    fill(outline, 
       unplaced.map((e) => h('p', { class: 'field-error', 'data-field': '' }, e.message)),
       h('table', { class: 'outline' }, h('thead', {}, h('tr', {}, h('th', {}, 'field'), h('th', {}, 'value'), h('th', {}, ''))),
         h('tbody', {}, rows.map((r) => h('tr', { 'data-path': r.path, class: r.errors ? 'has-error' : '' },
           h('td', { class: 'path' }, r.path), h('td', {}, r.value),
-          h('td', {}, r.errors ? h('span', { class: 'field-error', 'data-field': r.path }, r.errors.join('; ')) : ''))))));
+          h('td', { class: 'err' }, r.errors ? h('span', { class: 'field-error', 'data-field': r.path }, r.errors.join('; ')) : ''))))));
     const first = outline.querySelector('.field-error');
     if (first && errors.length) first.scrollIntoView({ block: 'nearest' });
   };
   text.addEventListener('input', () => renderOutline());
   submit.addEventListener('click', async () => {
     submit.disabled = true;
-    status.replaceChildren(h('span', { class: 'muted' }, 'Submitting…'));
+    fill(status, h('span', { class: 'muted' }, 'Submitting…'));
     try {
       // The text as typed: the server's strict JSON checks apply, and its line numbers are ours.
       const body = `{"spec": ${text.value}${reqId.value ? `, "requestId": ${JSON.stringify(reqId.value)}` : ''}}`;
@@ -964,7 +1011,7 @@ function submitPage(p, main) {
       submit.disabled = false;
       if (!(e instanceof ApiError)) { showError(status, e); return; }
       const errors = parseErrors(e.message);
-      status.replaceChildren(h('p', { class: 'error', id: 'submit-error' }, `${e.code || e.status}: ${errors.length} problem${errors.length > 1 ? 's' : ''}; see beside the fields below.`));
+      fill(status, h('p', { class: 'error', id: 'submit-error' }, `${e.code || e.status}: ${errors.length} problem${errors.length > 1 ? 's' : ''}; see beside the fields below.`));
       renderOutline(errors);
     }
   });
@@ -973,7 +1020,7 @@ function submitPage(p, main) {
     h('p', { class: 'muted' }, 'An ExperimentSpec in protobuf\'s JSON mapping (proto/dolsim/v1/spec.proto; examples/ has the thesis\'s). Paste it or load a file.'),
     h('div', { class: 'toolbar' }, file, h('label', { for: 'request-id' }, 'Request id'), reqId, submit),
     status,
-    h('div', { class: 'split' }, h('div', {}, text), h('div', {}, h('h2', { style: 'margin-top:0' }, 'Fields'), outline)));
+    h('div', { class: 'split even' }, h('div', {}, text), h('div', {}, h('h2', { style: 'margin-top:0' }, 'Fields'), outline)));
   renderOutline();
 }
 
