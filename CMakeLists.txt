@@ -26,6 +26,18 @@ find_package(Boost 1.74 REQUIRED)
 
 option(DOLSIM_BUILD_TESTS "Build the tests" ON)
 option(DOLSIM_BUILD_BENCH "Build the benchmarks" ON)
+# The libFuzzer targets (fuzz/README.md): a clang build of its own (scripts/fuzz.sh makes it in
+# build-fuzz/), with only the libraries they need, instrumented for coverage, ASan and UBSan.
+option(DOLSIM_FUZZ "Build only the libFuzzer targets (clang; its own build directory)" OFF)
+if(DOLSIM_FUZZ)
+  include(fuzz/sanitize.cmake)
+  set(DOLSIM_BUILD_TESTS OFF)
+  set(DOLSIM_BUILD_BENCH OFF)
+  foreach(dir proto engine server/spec fuzz)
+    add_subdirectory(${dir})
+  endforeach()
+  return()
+endif()
 # Before the subdirectories: clients/python registers its tests where it is.
 if(DOLSIM_BUILD_TESTS)
   enable_testing()
@@ -38,6 +50,8 @@ endforeach()
 if(DOLSIM_BUILD_TESTS)
   find_package(GTest REQUIRED)
   add_subdirectory(tests)
+  # The fuzzers' CI smoke (label fuzz): 60 s per target, from the clang build next to this one.
+  include(fuzz/smoke.cmake)
 endif()
 if(DOLSIM_BUILD_BENCH)
   find_package(benchmark REQUIRED)

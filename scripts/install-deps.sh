@@ -9,6 +9,7 @@ pkgs=(build-essential cmake pkg-config
       libgtest-dev libgmock-dev libbenchmark-dev
       libcli11-dev libspdlog-dev libfmt-dev libcpp-httplib-dev libboost-dev libabsl-dev
       rapidjson-dev
+      clang-14 libclang-rt-14-dev libfuzzer-14-dev
       python3 python3-grpcio python3-protobuf python3-pandas python3-matplotlib
       libjs-chart.js
       chromium chromium-driver python3-selenium

@@ -6,6 +6,7 @@ add_library(dolsim_service STATIC
   grpc_services.cc
   job_manager.cc
   logging.cc
+  page_token.cc
   reader_pool.cc
   service_util.cc
   traces.cc)

@@ -13,47 +13,6 @@
 
 namespace dolsim::service::internal {
 
-std::string EncodePageToken(std::string_view kind, const std::vector<std::string>& fields) {
-  std::string text(kind);
-  for (const std::string& f : fields) absl::StrAppend(&text, "|", f);
-  return absl::WebSafeBase64Escape(text);
-}
-
-absl::StatusOr<std::vector<std::string>> DecodePageToken(std::string_view token,
-                                                         std::string_view kind, size_t fields) {
-  std::string text;
-  const auto bad = [&] {
-    return absl::InvalidArgumentError(
-        absl::StrCat("page_token: '", ToAbsl(token.substr(0, 64)),
-                     "' is not a page token of this call (use next_page_token as returned)"));
-  };
-  if (!absl::WebSafeBase64Unescape(ToAbsl(token), &text)) return bad();
-  std::vector<std::string> parts = absl::StrSplit(text, '|');
-  if (parts.size() != fields + 1 || parts[0] != kind) return bad();
-  parts.erase(parts.begin());
-  return parts;
-}
-
-absl::StatusOr<int64_t> ParseInt64Field(std::string_view text) {
-  int64_t v = 0;
-  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
-  if (ec != std::errc() || end != text.data() + text.size() || text.empty()) {
-    return absl::InvalidArgumentError("page_token: malformed");
-  }
-  return v;
-}
-
-absl::StatusOr<double> ParseDoubleField(std::string_view text) {
-  if (text == "inf") return INFINITY;
-  if (text == "-inf") return -INFINITY;
-  double v = 0;
-  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
-  if (ec != std::errc() || end != text.data() + text.size() || text.empty()) {
-    return absl::InvalidArgumentError("page_token: malformed");
-  }
-  return v;
-}
-
 std::string FormatDouble(double v) {
   if (std::isnan(v)) return "nan";
   if (std::isinf(v)) return v > 0 ? "inf" : "-inf";

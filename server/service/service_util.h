@@ -13,6 +13,7 @@
 #include "dolsim/service/job_manager.h"
 #include "dolsim/storage/database.h"
 #include "dolsim/v1/service.pb.h"
+#include "server/service/page_token.h"
 
 namespace dolsim::service::internal {
 
@@ -20,15 +21,6 @@ namespace dolsim::service::internal {
 inline absl::string_view ToAbsl(std::string_view s) {
   return absl::string_view(s.data(), s.size());
 }
-
-// Opaque page tokens (AIP-158): web-safe base64 of "kind|field|field|...". Fields must not hold
-// '|'. Decode checks the kind and the field count; anything else is InvalidArgument naming
-// page_token.
-std::string EncodePageToken(std::string_view kind, const std::vector<std::string>& fields);
-absl::StatusOr<std::vector<std::string>> DecodePageToken(std::string_view token,
-                                                         std::string_view kind, size_t fields);
-absl::StatusOr<int64_t> ParseInt64Field(std::string_view text);
-absl::StatusOr<double> ParseDoubleField(std::string_view text);
 
 // Shortest text that reads back as the same double ("nan", "inf", "-inf" for the rest).
 std::string FormatDouble(double v);
