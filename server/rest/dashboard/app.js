@@ -153,7 +153,8 @@ function fmtDuration(s) {
   if (s < 3600) return `${Math.floor(s / 60)} min ${s % 60} s`;
   return `${Math.floor(s / 3600)} h ${Math.floor((s % 3600) / 60)} min`;
 }
-const fmtDate = (ms) => (Number(ms) ? new Date(Number(ms)).toLocaleString() : '');
+const DATE_FORMAT = new Intl.DateTimeFormat(undefined, { dateStyle: 'medium', timeStyle: 'medium' });
+const fmtDate = (ms) => (Number(ms) ? DATE_FORMAT.format(new Date(Number(ms))) : '');
 const pct = (x) => (Number.isFinite(x) ? `${(100 * x).toFixed(1)} %` : '–');
 function canvasBox(id, cls = '') {
   return h('div', { class: `chart ${cls}` }, h('canvas', { id }));
@@ -268,7 +269,7 @@ function listPage(p, main, params) {
     }
   };
   refresh();
-  p.timers.push(setInterval(refresh, 1000));
+  p.timers.push(setInterval(refresh, 1500));
 }
 
 // ---- experiment page -------------------------------------------------------------------------
@@ -363,7 +364,7 @@ function buildSections(ctx, root) {
     root.append(
       h('h2', {}, 'Efficiency and performance by cell (Figs. 4.7, 5.3)'),
       h('p', { class: 'caption', id: 'results-status' }),
-      h('div', { class: 'grid2' },
+      h('div', { class: 'grid2', id: 'box-grid' },
         h('div', { class: 'card' }, canvasBox('chart-efficiency'), h('p', { class: 'caption' }, 'Efficiency ν = prey retrieved / group duty time (Eq. 4.4), one value per run; box: quartiles and median, whiskers: 1.5 IQR.')),
         h('div', { class: 'card' }, canvasBox('chart-performance'), h('p', { class: 'caption' }, 'Performance: prey retrieved per run.'))),
       h('h2', {}, 'Distribution over time (Figs. 4.13, 4.14, 5.10)'),
@@ -389,8 +390,10 @@ function buildSections(ctx, root) {
 function refreshData(ctx) {
   const now = Date.now();
   if (ctx.refreshing) { ctx.again = true; return; }
-  if (!TERMINAL.has(ctx.exp.state) && ctx.lastRefresh && now - ctx.lastRefresh < 2000) {
-    if (!ctx.again) { ctx.again = true; setTimeout(() => { ctx.again = false; refreshData(ctx); }, 2000); }
+  // Every 2 s while running, longer for big experiments (a summary reads every run): 10 s at 2,000.
+  const every = Math.max(2000, 5 * (ctx.exp.runsTotal || 0));
+  if (!TERMINAL.has(ctx.exp.state) && ctx.lastRefresh && now - ctx.lastRefresh < every) {
+    if (!ctx.again) { ctx.again = true; setTimeout(() => { ctx.again = false; refreshData(ctx); }, every - (now - ctx.lastRefresh)); }
     return;
   }
   ctx.lastRefresh = now;
@@ -424,7 +427,7 @@ function renderSummary(ctx, s) {
   if (!ctx.sanet) {
     const rows = s.groups || [];
     if (!rows.length) return;
-    fill(el, h('table', { id: 'summary-table' },
+    fill(el, h('div', { class: 'scroll' }, h('table', { id: 'summary-table' },
       h('thead', {}, h('tr', {}, ['policy', 'robot', 'G', 'D (1/s)', 'runs', 'median ν', 'median retrieved', 'median retrieved / appeared', 'foragers', 'undecided', 'loafers', 'classes by', 'most active']
         .map((t, i) => h('th', { class: i >= 2 && i !== 11 ? 'num' : '' }, t)))),
       h('tbody', {}, rows.map((g) => h('tr', {},
@@ -432,20 +435,20 @@ function renderSummary(ctx, s) {
         h('td', { class: 'num' }, g.runs), h('td', { class: 'num' }, fmt(g.medianEfficiency)), h('td', { class: 'num' }, fmt(g.medianPerformance)),
         h('td', { class: 'num' }, g.medianRelativePerformance != null ? fmt(g.medianRelativePerformance) : '–'),
         h('td', { class: 'num' }, pct(g.foragerFraction)), h('td', { class: 'num' }, pct(g.undecidedFraction)), h('td', { class: 'num' }, pct(g.loaferFraction)),
-        h('td', {}, g.classifiedBy), h('td', { class: 'num' }, pct(g.mostActiveFraction)))))),
+        h('td', {}, g.classifiedBy), h('td', { class: 'num' }, pct(g.mostActiveFraction))))))),
       h('p', { class: 'caption' }, `${s.runs} finished runs, ${fmt(s.simulatedSeconds)} simulated s in ${fmt(s.wallSeconds)} s of run time.`));
   } else {
     const rows = s.sanetGroups || [];
     if (!rows.length) return;
     const times = [...new Set(rows.flatMap((g) => Object.keys(g.medianEntropy || {}).map(Number)))].sort((a, b) => a - b);
-    fill(el, h('table', { id: 'summary-table' },
+    fill(el, h('div', { class: 'scroll' }, h('table', { id: 'summary-table' },
       h('thead', {}, h('tr', {}, ['robots', 'help density (1/s)', 'runs', ...times.map((t) => `S(${t} s)`), 'lower bound', 'upper bound est.', 'delivery ratio', 'help served']
         .map((t) => h('th', { class: 'num' }, t)))),
       h('tbody', {}, rows.map((g) => h('tr', {},
         h('td', { class: 'num' }, g.robots), h('td', { class: 'num' }, fmt(g.helpDensity)), h('td', { class: 'num' }, g.runs),
         times.map((t) => h('td', { class: 'num' }, fmt((g.medianEntropy || {})[String(t)]))),
         h('td', { class: 'num' }, fmt(g.lowerBound)), h('td', { class: 'num' }, fmt(g.upperBoundEstimate)),
-        h('td', { class: 'num' }, fmt(g.deliveryRatio)), h('td', { class: 'num' }, g.helpServedRatio != null ? fmt(g.helpServedRatio) : '–'))))));
+        h('td', { class: 'num' }, fmt(g.deliveryRatio)), h('td', { class: 'num' }, g.helpServedRatio != null ? fmt(g.helpServedRatio) : '–')))))));
   }
 }
 
@@ -490,11 +493,18 @@ function foragingCells(ctx) {
 }
 const cellKey = (c) => `${c.policy}|${c.groupSize}|${c.density}`;
 
-// Requests redraw of the per-run charts, at most every 400 ms.
+// Requests a redraw of the per-run charts, at most once a second while data streams in.
 function scheduleDraw(ctx, draw) {
   if (ctx.drawPending) return;
   ctx.drawPending = true;
-  setTimeout(() => { ctx.drawPending = false; if (alive(ctx.p)) draw(ctx); }, 400);
+  setTimeout(() => { ctx.drawPending = false; if (alive(ctx.p)) draw(ctx); }, 1000);
+}
+
+// Many categories: the chart gets wider than the page and scrolls sideways (14 px a category).
+function widen(canvas, categories) {
+  const box = canvas.parentElement;
+  box.style.width = categories > 40 ? `${categories * 14 + 80}px` : '';
+  box.parentElement.classList.toggle('hscroll', categories > 40);
 }
 
 // Run results of SUCCEEDED runs (kept: a finished run's result never changes), 6 at a time.
@@ -502,11 +512,12 @@ async function loadResults(ctx) {
   const todo = ctx.runs.filter((r) => r.state === 'SUCCEEDED' && !ctx.results.has(r.id));
   if (!todo.length) { drawBoxes(ctx); return; }
   const status = $('#results-status');
+  const succeeded = ctx.runs.filter((x) => x.state === 'SUCCEEDED').length;
   await pool(todo, 6, async (r) => {
     try {
       ctx.results.set(r.id, await api(`/v1/runs/${r.id}/result`, { signal: ctx.p.abort.signal }));
     } catch (e) { if (e.name === 'AbortError') return; }
-    if (status) status.textContent = `run results loaded: ${ctx.results.size} of ${ctx.runs.filter((x) => x.state === 'SUCCEEDED').length} succeeded runs`;
+    if (status) status.textContent = `run results loaded: ${ctx.results.size} of ${succeeded} succeeded runs`;
     scheduleDraw(ctx, drawBoxes);
   }, ctx.p.abort.signal);
   scheduleDraw(ctx, drawBoxes);
@@ -525,6 +536,9 @@ function drawBoxes(ctx) {
   }
   const labels = cells.map(cellLabel);
   const colorIndex = cells.map((c) => policies.indexOf(c.policy));
+  widen($('#chart-efficiency'), labels.length);
+  widen($('#chart-performance'), labels.length);
+  $('#box-grid').classList.toggle('wide', labels.length > 40);
   DolCharts.boxPlot($('#chart-efficiency'), { labels, groups: cells.map((c) => groups.get(cellKey(c)).eff), colorIndex, yTitle: 'efficiency ν (prey / s)' });
   DolCharts.boxPlot($('#chart-performance'), { labels, groups: cells.map((c) => groups.get(cellKey(c)).perf), colorIndex, yTitle: 'prey retrieved' });
 }
@@ -602,7 +616,10 @@ function drawHeatSlice(ctx) {
 
 async function loadDivisionOfLabour(ctx) {
   try {
-    const d = await api(`/v1/experiments/${ctx.id}/division-of-labour`, { signal: ctx.p.abort.signal });
+    // The server's default grid step (100 s) is refused for runs shorter than that.
+    const duration = (ctx.exp.spec.foraging || {}).durationS || 0;
+    const step = duration > 0 && duration < 100 ? `?mostActiveStepS=${duration}` : '';
+    const d = await api(`/v1/experiments/${ctx.id}/division-of-labour${step}`, { signal: ctx.p.abort.signal });
     if (!alive(ctx.p)) return;
     const cells = (d.cells || []).filter((c) => c.runs > 0);
     const labels = [];
@@ -616,6 +633,7 @@ async function loadDivisionOfLabour(ctx) {
       }
     }
     const canvas = $('#chart-dol');
+    widen(canvas, labels.length);
     const old = Chart.getChart(canvas);
     if (old) old.destroy();
     new Chart(canvas, {
