@@ -342,7 +342,8 @@ function renderHeader(ctx, header) {
   fill(H.bar, progressBar(shownProgress(e), e.state));
   H.pct.textContent = progressText(e);
   H.pct.dataset.progress = e.progress;
-  H.runs.textContent = `${done} / ${e.runsTotal} runs done (${e.runsSucceeded} succeeded, ${e.runsFailed} failed, ${e.runsCancelled} cancelled, ${e.runsRunning} running)`;
+  const queued = Math.max(0, e.runsTotal - done - e.runsRunning);
+  H.runs.textContent = `${e.runsTotal} runs: ${e.runsSucceeded} succeeded, ${e.runsFailed} failed, ${e.runsCancelled} cancelled, ${e.runsRunning} running, ${queued} queued`;
   H.eta.textContent = e.state === 'RUNNING' && ctx.eta > 0 ? `eta ${fmtDuration(ctx.eta)}` : '';
   if (TERMINAL.has(e.state)) H.cancel.disabled = true;
   const kind = e.spec && e.spec.sanet ? 'SANET' : 'prey retrieval';
