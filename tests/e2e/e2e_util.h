@@ -875,4 +875,14 @@ class DolsimdTest : public ::testing::Test {
   double shutdown_seconds_ = 0;
 };
 
+// A dolsimd with one worker: runs execute one at a time, in claim order.
+class OneWorkerDolsimdTest : public DolsimdTest {
+ protected:
+  ServerOptions Options() override {
+    ServerOptions o = DolsimdTest::Options();
+    o.workers = 1;
+    return o;
+  }
+};
+
 }  // namespace dolsim::e2e

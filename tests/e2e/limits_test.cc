@@ -5,28 +5,12 @@
 #include <gmock/gmock.h>
 
 #include "tests/e2e/e2e_util.h"
+#include "tests/rest/raw_http_client.h"
 
 namespace dolsim::e2e {
 namespace {
 
 using ::testing::HasSubstr;
-
-// A loopback TCP connection to `port` (-1 on failure), with a receive timeout.
-int ConnectTo(int port, int timeout_s = 5) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return -1;
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<uint16_t>(port));
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
-    close(fd);
-    return -1;
-  }
-  timeval tv{timeout_s, 0};
-  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  return fd;
-}
 
 bool SendText(int fd, const std::string& s) {
   return send(fd, s.data(), s.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(s.size());
@@ -88,7 +72,7 @@ TEST_F(LimitsTest, SlowlorisDoesNotStarveHealthz) {
   const int port = server_.http_port();
   std::vector<int> slow;
   for (int i = 0; i < 140; ++i) {
-    const int fd = ConnectTo(port);
+    const int fd = rest::test_http::ConnectLoopback(port, 5);
     ASSERT_GE(fd, 0) << "connection " << i;
     ASSERT_TRUE(SendText(fd, "GET /v1/experiments HTTP/1.1\r\nHost: 127.0.0.1\r\n"));
     slow.push_back(fd);

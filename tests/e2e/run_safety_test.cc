@@ -211,14 +211,7 @@ std::string HeavySpec() {
   return ForagingSpec(R"("timing": {"controlStepS": 1, "physicsStepS": 1e-5})", 1, "[4]", 400);
 }
 
-class OneWorkerTest : public DolsimdTest {
- protected:
-  ServerOptions Options() override {
-    ServerOptions o = DolsimdTest::Options();
-    o.workers = 1;
-    return o;
-  }
-};
+using OneWorkerTest = OneWorkerDolsimdTest;
 
 TEST_F(OneWorkerTest, CancelFreesTheWorkerAtOnceWhateverTheStepSizes) {
   v1::ExperimentSpec heavy, next;

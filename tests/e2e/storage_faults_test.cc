@@ -327,14 +327,7 @@ TEST_F(BackupTest, BackupsWhileTheServerWritesAreConsistentAndServable) {
 
 // --- Fair queueing ---
 
-class FairQueueTest : public DolsimdTest {
- protected:
-  ServerOptions Options() override {
-    ServerOptions o = DolsimdTest::Options();
-    o.workers = 1;
-    return o;
-  }
-};
+using FairQueueTest = OneWorkerDolsimdTest;
 
 // One huge experiment first, then a small one: with FIFO the small one waited for all 200 runs;
 // now claims alternate, so it ends after a few of the huge one's runs.

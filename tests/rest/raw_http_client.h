@@ -65,23 +65,30 @@ inline bool DecodeChunked(const std::string& raw, std::string* out) {
 
 }  // namespace internal
 
-// nullopt if the connection fails or no status line arrives. `on_data` (optional) sees the raw
-// bytes as they arrive; returning false stops reading.
-inline std::optional<HttpResponse> Fetch(
-    int port, const HttpRequest& request,
-    const std::function<bool(const std::string&)>& on_data = nullptr) {
+// A TCP connection to 127.0.0.1:port with a receive timeout; -1 on failure.
+inline int ConnectLoopback(int port, int receive_timeout_s) {
   const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return std::nullopt;
-  timeval timeout{10, 0};
-  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
+  if (fd < 0) return -1;
   sockaddr_in addr{};
   addr.sin_family = AF_INET;
   addr.sin_port = htons(static_cast<uint16_t>(port));
   addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
   if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
     close(fd);
-    return std::nullopt;
+    return -1;
   }
+  timeval timeout{receive_timeout_s, 0};
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
+  return fd;
+}
+
+// nullopt if the connection fails or no status line arrives. `on_data` (optional) sees the raw
+// bytes as they arrive; returning false stops reading.
+inline std::optional<HttpResponse> Fetch(
+    int port, const HttpRequest& request,
+    const std::function<bool(const std::string&)>& on_data = nullptr) {
+  const int fd = ConnectLoopback(port, 10);
+  if (fd < 0) return std::nullopt;
   std::string wire = request.method + " " + request.target + " HTTP/1.1\r\n";
   if (!request.host.empty()) wire += "Host: " + request.host + "\r\n";
   wire += "Connection: close\r\n";

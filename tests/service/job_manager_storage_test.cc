@@ -149,16 +149,7 @@ TEST(JobManagerStorageTest, ACorruptFileRefusesToStartUnlessTheCheckIsSkipped) {
     ASSERT_TRUE(jobs.ok());
     for (int i = 0; i < 30; ++i) ASSERT_TRUE((*jobs)->Submit(SmallSpec(25, 60), "").ok());
   }  // closed: the WAL is checkpointed into the file
-  const auto size = std::filesystem::file_size(path.path());
-  ASSERT_GT(size, 64u * 1024);
-  {
-    const int fd = ::open(path.path().c_str(), O_WRONLY);
-    ASSERT_GE(fd, 0);
-    const std::string garbage(8192, '\x5a');
-    ASSERT_EQ(::pwrite(fd, garbage.data(), garbage.size(), static_cast<off_t>(size / 2)),
-              static_cast<ssize_t>(garbage.size()));
-    ::close(fd);
-  }
+  ASSERT_NO_FATAL_FAILURE(storage::testing::CorruptMiddleOfFile(path.path()));
   auto refused = JobManager::Start(Options(path.path(), 0));
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), absl::StatusCode::kDataLoss);

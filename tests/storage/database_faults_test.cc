@@ -104,16 +104,7 @@ TEST(DatabaseFaultsTest, QuickCheckFindsBytesOverwrittenMidFile) {
     for (int i = 0; i < 4; ++i) CreateRuns(*db, 500);
     ASSERT_TRUE(db->QuickCheck().ok());
   }  // the last connection closes: WAL checkpointed into the file
-  const auto size = std::filesystem::file_size(path.path());
-  ASSERT_GT(size, 64u * 1024);
-  {
-    const int fd = ::open(path.path().c_str(), O_WRONLY);
-    ASSERT_GE(fd, 0);
-    const std::string garbage(8192, '\x5a');
-    ASSERT_EQ(::pwrite(fd, garbage.data(), garbage.size(), static_cast<off_t>(size / 2)),
-              static_cast<ssize_t>(garbage.size()));
-    ::close(fd);
-  }
+  ASSERT_NO_FATAL_FAILURE(testing::CorruptMiddleOfFile(path.path()));
   auto db = Database::Open(path.path());
   ASSERT_TRUE(db.ok());
   const absl::Status check = (*db)->QuickCheck();
@@ -298,15 +289,7 @@ TEST(DatabaseFairQueueTest, ClaimQueriesUseTheirIndexes) {
   TempDbPath path;
   auto db = OpenMigrated(path.path());
   ASSERT_NE(db, nullptr);
-  const auto plan = [&](const std::string& sql) {
-    auto rows = DatabaseTestPeer::Query(*db, "EXPLAIN QUERY PLAN " + sql);
-    EXPECT_TRUE(rows.ok()) << rows.status();
-    std::string text;
-    if (rows.ok()) {
-      for (const auto& row : *rows) text += row.back() + "\n";
-    }
-    return text;
-  };
+  const auto plan = [&](std::string_view sql) { return testing::QueryPlan(*db, sql); };
   const std::string next = plan(
       "SELECT e.id FROM experiments AS e INDEXED BY experiments_active "
       "WHERE e.state IN ('QUEUED', 'RUNNING') AND e.client = 'a' AND EXISTS (SELECT 1 FROM runs "

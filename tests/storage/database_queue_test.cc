@@ -137,14 +137,7 @@ TEST_F(DatabaseQueueTest, ListUnfinishedExperiments) {
 }
 
 TEST_F(DatabaseQueueTest, QueueQueriesUseTheirIndexes) {
-  const auto plan = [&](std::string_view sql) {
-    auto rows =
-        DatabaseTestPeer::Query(*db_, std::string("EXPLAIN QUERY PLAN ") + std::string(sql));
-    EXPECT_TRUE(rows.ok()) << rows.status();
-    std::string text;
-    for (const auto& row : *rows) text += row.back() + "\n";
-    return text;
-  };
+  const auto plan = [&](std::string_view sql) { return testing::QueryPlan(*db_, sql); };
   const std::string head = plan(
       "SELECT id FROM runs WHERE experiment_id = 1 AND state = 'QUEUED' ORDER BY run_index "
       "LIMIT 1");

@@ -604,14 +604,7 @@ TEST_F(DatabaseTest, PlAtTimeAcrossTheRunsOfACell) {
 
 TEST_F(DatabaseTest, QueriesUseTheKeys) {
   // The plans of the hot reads: seeks and range scans on the primary keys, no table scans.
-  const auto plan = [&](std::string_view sql) {
-    auto rows =
-        DatabaseTestPeer::Query(*db_, std::string("EXPLAIN QUERY PLAN ") + std::string(sql));
-    EXPECT_TRUE(rows.ok()) << rows.status();
-    std::string text;
-    for (const auto& row : *rows) text += row.back() + "\n";
-    return text;
-  };
+  const auto plan = [&](std::string_view sql) { return testing::QueryPlan(*db_, sql); };
   const std::string range = plan(
       "SELECT t_s, seq, pl, tl_s FROM pl_changes WHERE run_id = 1 AND robot = 2 "
       "AND (t_s, seq) > (5.0, 3) AND t_s <= 10.0 ORDER BY t_s, seq LIMIT 10");

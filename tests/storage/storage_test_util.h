@@ -2,6 +2,7 @@
 // and synthetic run outputs.
 #pragma once
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -13,9 +14,11 @@
 #include <limits>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "dolsim/storage/database.h"
+#include "storage/database_test_peer.h"
 
 namespace dolsim::storage::testing {
 
@@ -53,6 +56,31 @@ inline std::unique_ptr<Database> OpenMigrated(const std::string& path) {
   const absl::Status st = (*db)->Migrate();
   EXPECT_TRUE(st.ok()) << st;
   return *std::move(db);
+}
+
+// The text of SQLite's EXPLAIN QUERY PLAN for sql, one line a plan row (its detail column).
+inline std::string QueryPlan(Database& db, std::string_view sql) {
+  auto rows = DatabaseTestPeer::Query(db, std::string("EXPLAIN QUERY PLAN ") + std::string(sql));
+  EXPECT_TRUE(rows.ok()) << rows.status();
+  std::string text;
+  if (rows.ok()) {
+    for (const auto& row : *rows) text += row.back() + "\n";
+  }
+  return text;
+}
+
+// Overwrites 8 KiB in the middle of a closed database file with garbage, so that
+// PRAGMA quick_check fails. The file must be larger than 64 KiB.
+inline void CorruptMiddleOfFile(const std::string& path) {
+  const auto size = std::filesystem::file_size(path);
+  ASSERT_GT(size, 64u * 1024);
+  const int fd = ::open(path.c_str(), O_WRONLY);
+  ASSERT_GE(fd, 0);
+  const std::string garbage(8192, '\x5a');
+  const ssize_t written =
+      ::pwrite(fd, garbage.data(), garbage.size(), static_cast<off_t>(size / 2));
+  ::close(fd);
+  ASSERT_EQ(written, static_cast<ssize_t>(garbage.size()));
 }
 
 inline NewExperiment MakeExperiment(std::string name = "test", uint64_t seed = 42) {
