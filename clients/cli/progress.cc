@@ -32,9 +32,14 @@ void ProgressReporter::Update(double fraction, double elapsed_s, const char* lab
 
 void ProgressReporter::Update(double fraction, double elapsed_s, double eta_s, const char* label) {
   fraction = std::clamp(fraction, 0.0, 1.0);
-  const double eta = eta_s >= 0      ? eta_s
-                     : fraction > 0 ? elapsed_s * (1 - fraction) / fraction
-                                    : NAN;
+  if (first_fraction_ < 0) {
+    first_fraction_ = fraction;
+    first_elapsed_s_ = elapsed_s;
+  }
+  const double gained = fraction - first_fraction_;
+  const double eta = eta_s >= 0     ? eta_s
+                     : gained > 0 ? (elapsed_s - first_elapsed_s_) * (1 - fraction) / gained
+                                  : NAN;
   char elapsed[32], remaining[32];
   FormatDuration(elapsed_s, elapsed, sizeof elapsed);
   FormatDuration(eta, remaining, sizeof remaining);
