@@ -24,6 +24,13 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 
+# AddressSanitizer + UBSan for every target of the build (scripts/asan.sh: the engine's tests).
+option(DOLSIM_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+if(DOLSIM_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 option(DOLSIM_BUILD_TESTS "Build the tests" ON)
 option(DOLSIM_BUILD_BENCH "Build the benchmarks" ON)
 # The libFuzzer targets (fuzz/README.md): a clang build of its own (scripts/fuzz.sh makes it in

@@ -8,3 +8,5 @@ here=$(cd "$(dirname "$0")/.." && pwd)
 build=${BUILD_DIR:-$here/build}
 "$here/scripts/fuzz.sh" --build-only --build-dir "$build-fuzz"
 ctest --test-dir "$build" --output-on-failure -j"$(nproc)" --timeout 1500
+# The engine's unit tests and the SANET stress run under ASan + UBSan (own build in BUILD_DIR-asan).
+ASAN_BUILD_DIR="$build-asan" "$here/scripts/asan.sh"
