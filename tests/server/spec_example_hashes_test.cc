@@ -9,6 +9,10 @@
 // (3600 s for ch6-sanet: help requests are rare, and the help protocol is what a shorter run would
 // miss). About 10 s on one core.
 //
+// The values hold for one platform: they were recorded on x86-64 with FMA and AVX2, Debian 12,
+// GCC 12.2, glibc 2.36 (glibc picks its exp / log / pow variants by CPU). On another platform,
+// record them on a commit known to be good before refactoring.
+//
 // A change that is meant to change results (a new default, a fixed model bug) updates the file:
 //   DOLSIM_UPDATE_EXAMPLE_HASHES=1 build/tests/spec_tests --gtest_filter='ExampleHashes*'
 // and says so in its commit message. A refactor must never need that.
