@@ -15,7 +15,9 @@ void HelpProtocol::Init(AntHocNet* net, TaskAllocation* tasks) {
   net_ = net;
   tasks_ = tasks;
   world_ = std::make_unique<RobotWorld>(ctx_.cfg.robot, ctx_.cfg.run_seed, ctx_.robots);
-  for (int r = 0; r < ctx_.robots; ++r) world_->Place(r, ctx_.pos[ctx_.motes + r].x, ctx_.pos[ctx_.motes + r].y);
+  for (int r = 0; r < ctx_.robots; ++r) {
+    world_->Place(r, ctx_.pos[ctx_.motes + r].x, ctx_.pos[ctx_.motes + r].y);
+  }
   physics_dt_ = FromSeconds(ctx_.cfg.robot.physics_step_s);
   control_dt_ = FromSeconds(ctx_.cfg.robot.control_period_s);
   motes_.resize(static_cast<size_t>(ctx_.motes));

@@ -43,7 +43,8 @@ bool RadioMac::InRange(int a, int b) const {
 
 // Log-distance with the configured exponent.
 double RadioMac::LinkMarginDb(int a, int b) const {
-  const double d = std::max(1.0, std::hypot(ctx_.pos[a].x - ctx_.pos[b].x, ctx_.pos[a].y - ctx_.pos[b].y));
+  const Vec2 pa = ctx_.pos[a], pb = ctx_.pos[b];
+  const double d = std::max(1.0, std::hypot(pa.x - pb.x, pa.y - pb.y));
   return 10.0 * ctx_.cfg.radio.path_loss_exponent * std::log10(range_eff_m_ / d);
 }
 
