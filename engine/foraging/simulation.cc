@@ -41,18 +41,59 @@ ForagingSimulation::ForagingSimulation(const ForagingRunConfig& config,
   ticks_per_second_ = std::llround(1.0 / cfg_.control_step_s);
   substeps_ = std::max(1, static_cast<int>(std::lround(cfg_.control_step_s / cfg_.physics_step_s)));
   agents_.resize(static_cast<size_t>(cfg_.group_size));
-  const double ring = 0.6 * cfg_.arena.nest_radius_m;
+  const std::vector<Pose2> start = StartPoses();
   for (int i = 0; i < cfg_.group_size; ++i) {
     Agent& a = agents_[i];
     a.policy = MakeRestPolicy(cfg_.policy, cfg_.robot.search_timeout_s);
     a.rng = Rng::Stream(cfg_.run_seed, kRobotStreamBase + static_cast<uint64_t>(i));
     a.speed_factor = cfg_.speed_factors[static_cast<size_t>(i)];
-    // Robots start resting in the nest, evenly around the lamp, facing outward (Fig. 4.2).
-    const double ang = kTwoPi * i / cfg_.group_size;
-    world_.PlaceRobot(i, ring * std::cos(ang), ring * std::sin(ang), ang);
-    world_.SetRobotEnabled(i, false);
+    world_.PlaceRobot(i, start[i].x, start[i].y, start[i].heading);
+    Park(i);
     a.policy->OnEnterRest();
     RecordPl(i);
+  }
+}
+
+// Robots start resting in the nest, around the lamp, facing outward (Fig. 4.2). Out of the
+// world they share one ring at 0.6 N_T. As bodies they must not overlap: rings 0.6 N_T, then
+// alternately further in and out by one robot width, each holding what fits on it.
+std::vector<Pose2> ForagingSimulation::StartPoses() const {
+  const int g = cfg_.group_size;
+  const double ring = 0.6 * cfg_.arena.nest_radius_m;
+  std::vector<Pose2> poses;
+  poses.reserve(static_cast<size_t>(g));
+  if (!cfg_.arena.resting_robots_in_world) {
+    for (int i = 0; i < g; ++i) {
+      const double ang = kTwoPi * i / g;
+      poses.push_back(Pose2{ring * std::cos(ang), ring * std::sin(ang), ang});
+    }
+    return poses;
+  }
+  const double radius = cfg_.robot.kind == RobotKind::kMindSBot
+                           ? std::hypot(cfg_.robot.body_radius_m, 0.8 * cfg_.robot.body_radius_m)
+                           : cfg_.robot.body_radius_m;  // the MindS-bot is a box
+  const double pitch = 2.2 * radius;  // centre to centre, 10 % clearance
+  for (int k = 0; static_cast<int>(poses.size()) < g; ++k) {
+    // k = 0, 1, 2, 3, ...: offsets 0, -1, +1, -2, +2, ... pitches from the first ring.
+    const int step = (k + 1) / 2 * (k % 2 == 1 ? -1 : 1);
+    const double r = ring + step * pitch;
+    if (r < pitch / 2) continue;  // too close to the lamp for a ring (the next one is outward)
+    const int fits = static_cast<int>(std::floor(kTwoPi * r / pitch));
+    const int n = std::min(fits, g - static_cast<int>(poses.size()));
+    for (int j = 0; j < n; ++j) {
+      const double ang = kTwoPi * j / n + (k % 2) * kPi / std::max(1, n);
+      poses.push_back(Pose2{r * std::cos(ang), r * std::sin(ang), ang});
+    }
+  }
+  return poses;
+}
+
+// A robot starting its rest: out of the world, or braked where it stands.
+void ForagingSimulation::Park(int i) {
+  if (cfg_.arena.resting_robots_in_world) {
+    world_.SetWheelSpeeds(i, 0, 0);
+  } else {
+    world_.SetRobotEnabled(i, false);
   }
 }
 
@@ -84,7 +125,7 @@ void ForagingSimulation::Transition(int i, RobotState to) {
   a.man = Manoeuvre::kNone;
   a.man_ticks = 0;
   if (to == RobotState::kRest) {
-    world_.SetRobotEnabled(i, false);
+    Park(i);
     a.rest_ticks = 0;
     a.policy->OnEnterRest();
   } else if (to == RobotState::kSearch) {

@@ -93,6 +93,8 @@ class ForagingSimulation {
   void ControlAndCount(int i);
   void Transition(int i, RobotState to);
   void RecordPl(int i);
+  std::vector<Pose2> StartPoses() const;
+  void Park(int i);
   void Drive(int i, double v, double w);  // forward speed (m/s), turn rate (rad/s), noisy
   void TurnTowards(int i, double bearing_error, double forward);
   void StartAvoid(int i, const Percept& p);

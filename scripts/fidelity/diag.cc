@@ -7,7 +7,7 @@
 // Keys: robot=MINDSBOT|SBOT fidelity=PLANAR|WHEELED policies=VD,AL,LI,AO,FD groups=2,4,6
 //   densities=0.005,0.01,0.02 instances=8 inst0=0 duration=3600 seed=777 w0=1000 w1=(end)
 //   change_at=S change_to=D (one density change); robot/arena/policy overrides: speed range scan
-//   grip_angle sense_angle timeout deposit nest prey_min_r prey_max_r tmax al_task=search|trip.
+//   grip_angle sense_angle timeout deposit nest rest_in_world=0|1 prey_min_r prey_max_r tmax al_task=search|trip.
 //   mode=lone trials=N: a lone robot's find-time distribution (MeasureLoneFindTime).
 #include <cmath>
 #include <cstdio>
@@ -134,6 +134,7 @@ int main(int argc, char** argv) {
           if (kv.count("timeout")) c.robot.search_timeout_s = std::atof(kv["timeout"].c_str());
           if (kv.count("deposit")) c.robot.deposit_time_s = std::atof(kv["deposit"].c_str());
           if (kv.count("nest")) c.arena.nest_radius_m = std::atof(kv["nest"].c_str());
+          if (kv.count("rest_in_world")) c.arena.resting_robots_in_world = kv["rest_in_world"] == "1";
           if (kv.count("prey_min_r")) c.arena.prey_min_r_m = std::atof(kv["prey_min_r"].c_str());
           if (kv.count("prey_max_r")) c.arena.prey_max_r_m = std::atof(kv["prey_max_r"].c_str());
           if (kv.count("tmax")) c.policy.alliance.t_max_s = std::atof(kv["tmax"].c_str());

@@ -97,6 +97,7 @@ void ApplyArena(const dolsim::v1::ArenaOverrides& o, dolsim::foraging::ArenaPara
   DOLSIM_APPLY(o, a, prey_friction_mu);
   DOLSIM_APPLY(o, a, wall_friction_mu);
   DOLSIM_APPLY(o, a, robot_friction_mu);
+  DOLSIM_APPLY(o, a, resting_robots_in_world);
 }
 
 void ApplyPolicies(const dolsim::v1::PolicyOverrides& o, dolsim::foraging::PolicyParams& p) {

@@ -271,6 +271,7 @@ TEST(ForagingAdapterTest, AppliesEveryOverride) {
   int next = 0;
   SetEveryDouble(*f.mutable_robot_overrides(), next);
   f.mutable_robot_overrides()->set_obstacles_by_contact(true);
+  f.mutable_arena_overrides()->set_resting_robots_in_world(true);
   SetEveryDouble(*f.mutable_arena_overrides(), next);
   SetEveryDouble(*f.mutable_policy_overrides()->mutable_variable_delta(), next);
   SetEveryDouble(*f.mutable_policy_overrides()->mutable_fixed_delta(), next);
@@ -284,6 +285,7 @@ TEST(ForagingAdapterTest, AppliesEveryOverride) {
   const fc::ForagingRunConfig c = ToForagingRunConfig(spec, plan);
   ExpectApplied(f.robot_overrides(), kRobotMembers, c.robot);
   EXPECT_TRUE(c.robot.obstacles_by_contact);
+  EXPECT_TRUE(c.arena.resting_robots_in_world);
   EXPECT_EQ(c.robot.kind, fc::RobotKind::kSBot);
   ExpectApplied(f.arena_overrides(), kArenaMembers, c.arena);
   ExpectApplied(f.policy_overrides().variable_delta(), kVariableDeltaMembers,

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <map>
 #include <set>
+#include <tuple>
 
 #include "dolsim/engine/foraging_run.h"
 
@@ -171,6 +172,75 @@ TEST(Controller, AlwaysOutRobotsLeaveAfterOneSecondOfRest) {
   ForagingSimulation sim(c, {});
   for (int i = 0; i < 10; ++i) sim.Step();
   for (int i = 0; i < c.group_size; ++i) EXPECT_EQ(sim.state(i), RobotState::kSearch);
+}
+
+// arena.resting_robots_in_world: resting robots stay bodies in the nest. They start without
+// overlapping (several rings when one does not hold the group), stay enabled and braked, and
+// bodies never interpenetrate by more than the contact softness allows.
+class RestingInWorldTest : public ::testing::TestWithParam<std::tuple<RobotKind, Fidelity>> {
+ protected:
+  void SetUp() override {
+    EngineGlobalInit();
+    EngineThreadInit();
+  }
+};
+
+TEST_P(RestingInWorldTest, RestingRobotsAreBodiesThatDoNotOverlap) {
+  const auto [robot, fidelity] = GetParam();
+  ForagingRunConfig c = Config(PolicyKind::kVariableDelta, robot);
+  c.fidelity = fidelity;
+  c.group_size = 20;
+  c.arena.resting_robots_in_world = true;
+  c = ResolveDefaults(c);
+  ForagingSimulation sim(c, {});
+  const double min_gap = 2 * c.robot.body_radius_m;
+  auto min_distance = [&] {
+    double d = 1e9;
+    for (int i = 0; i < c.group_size; ++i) {
+      for (int j = i + 1; j < c.group_size; ++j) {
+        const Pose2 a = sim.world().RobotPose(i), b = sim.world().RobotPose(j);
+        d = std::min(d, std::hypot(a.x - b.x, a.y - b.y));
+      }
+    }
+    return d;
+  };
+  EXPECT_GE(min_distance(), min_gap) << "start poses overlap";
+  for (int i = 0; i < c.group_size; ++i) {
+    EXPECT_TRUE(sim.world().RobotEnabled(i)) << "robot " << i << " left the world";
+  }
+  // Half the group goes out at once and comes back through the others.
+  for (int i = 0; i < c.group_size; i += 2) sim.StartSearch(i);
+  double worst = 1e9;
+  for (int t = 0; t < 600; ++t) {
+    sim.Step();
+    worst = std::min(worst, min_distance());
+  }
+  // Discs touch at 2 R; the MindS-bot's box (R x 0.8 R, WHEELED) side by side at 1.6 R.
+  const double touching =
+      robot == RobotKind::kMindSBot && fidelity == Fidelity::kWheeled ? 0.8 * min_gap : min_gap;
+  EXPECT_GT(worst, 0.95 * touching) << "bodies interpenetrate";
+  int resting = 0;
+  for (int i = 0; i < c.group_size; ++i) {
+    if (sim.state(i) != RobotState::kRest) continue;
+    ++resting;
+    EXPECT_TRUE(sim.world().RobotEnabled(i));
+  }
+  EXPECT_GT(resting, 0);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Kinds, RestingInWorldTest,
+    ::testing::Combine(::testing::Values(RobotKind::kSBot, RobotKind::kMindSBot),
+                       ::testing::Values(Fidelity::kPlanar, Fidelity::kWheeled)));
+
+TEST(Controller, RestingRobotsLeaveTheWorldByDefault) {
+  EngineGlobalInit();
+  EngineThreadInit();
+  ForagingRunConfig c = ResolveDefaults(Config(PolicyKind::kVariableDelta));
+  ForagingSimulation sim(c, {});
+  for (int i = 0; i < c.group_size; ++i) EXPECT_FALSE(sim.world().RobotEnabled(i));
+  sim.StartSearch(0);
+  EXPECT_TRUE(sim.world().RobotEnabled(0));
 }
 
 }  // namespace

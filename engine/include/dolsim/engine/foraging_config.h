@@ -84,6 +84,10 @@ struct ArenaParams {
   double prey_friction_mu = 0.4;     // Coulomb friction against the floor
   double wall_friction_mu = 0.3;
   double robot_friction_mu = 0.5;    // robot-robot and robot-prey contacts
+  // Whether a resting robot stays a body in the physics world, braked where it stopped in the
+  // nest, as the thesis's robots do ("there would not have been room enough in the nest",
+  // Sec. 4.9.3). Off: it leaves the world while it rests (cheaper; no interference in the nest).
+  bool resting_robots_in_world = false;
 };
 
 // Alg. 2 (Variable Delta).
