@@ -414,6 +414,27 @@ TEST(FidelityRows, EntropyTiming) {
   EXPECT_FALSE(Evaluate("fig6.9/max-at-1200", in).holds);
 }
 
+// "Keeps its maximum till 2400 s" tolerates a fall of up to 5 %, not more.
+TEST(FidelityRows, EntropyKeptWithinFivePercent) {
+  FidelityInputs in;
+  in.sanet.emplace();
+  for (int i = 0; i < 40; ++i) {
+    SanetRunEntropy r;
+    r.robots = 4;
+    r.s = {{1200, 1.8 + 0.01 * (i % 7)}, {2400, 0}};
+    in.sanet->runs.push_back(r);
+  }
+  auto fall = [&](double f) {
+    for (auto& r : in.sanet->runs) r.s[2400] = (1 - f) * r.s[1200];
+    return Evaluate("fig6.9/kept-to-2400", in);
+  };
+  EXPECT_TRUE(fall(0.02).holds);  // significant as a fall, but within 5 %
+  const RowOutcome far = fall(0.10);
+  EXPECT_FALSE(far.holds);
+  EXPECT_NE(far.note.find("0.95 S(1200)"), std::string::npos) << far.note;
+  EXPECT_NE(far.ours.find("S(1200) 1.8"), std::string::npos) << far.ours;  // S(1200) itself
+}
+
 TEST(FidelityStatistics, Multimodality) {
   EXPECT_TRUE(IsMultimodal({30, 5, 2, 4, 40, 10, 0, 0, 0, 0}));
   EXPECT_FALSE(IsMultimodal({1, 5, 10, 20, 10, 5, 1, 0, 0, 0}));
