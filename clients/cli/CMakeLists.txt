@@ -53,6 +53,7 @@ add_executable(dolsim
   summary_command.cc
   runs_command.cc
   trace_command.cc
+  export_command.cc
   # analysis (AnalysisService)
   fit_command.cc
   compare_command.cc
@@ -63,6 +64,7 @@ add_executable(dolsim
   progress.cc
   read_file.cc
   rpc.cc
+  run_metrics.cc
   summary_table.cc
   watch.cc)
 target_link_libraries(dolsim PRIVATE dolsim_reproduce dolsim_runner dolsim_summary dolsim_spec dolsim_storage

@@ -34,6 +34,7 @@ Command AddCancelCommand(CLI::App& app);
 Command AddSummaryCommand(CLI::App& app);
 Command AddRunsCommand(CLI::App& app);
 Command AddTraceCommand(CLI::App& app);
+Command AddExportCommand(CLI::App& app);
 
 // Analysis (AnalysisService, --server ADDR).
 Command AddFitCommand(CLI::App& app);

@@ -11,7 +11,8 @@ int main(int argc, char** argv) {
       AddWatchCommand(app),  AddStatusCommand(app),    AddListCommand(app),
       AddCancelCommand(app), AddSummaryCommand(app),   AddRunsCommand(app),
       AddTraceCommand(app),  AddFitCommand(app),       AddCompareCommand(app),
-      AddReportCommand(app),    AddReproduceCommand(app), AddAdminCommand(app)};
+      AddReportCommand(app),    AddReproduceCommand(app), AddAdminCommand(app),
+      AddExportCommand(app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,69 +1,116 @@
-// dolsim runs ID [--server ADDR]: an experiment's runs, one line each (all pages). SANET runs show
-// policy "SANET", G = robots and D = help density (1/s per mote).
+// dolsim runs ID [--format table|csv|json] [--server ADDR]: an experiment's runs (all pages) with
+// each SUCCEEDED run's metrics (GetRunResult): efficiency, performance, group duty time, final
+// classes; SANET runs: final entropy, bounds, delivery ratio, help requests.
+// table: one line a run (SANET runs show policy "SANET", G = robots, D = help density);
+// csv: every column of run_metrics.h with a header line (`dolsim export` writes the same as
+// runs.csv and names the units in its README); json: one array of objects, numbers unquoted,
+// null where a column does not apply.
 #include <cstdio>
 #include <memory>
 #include <string>
 
 #include "commands.h"
-#include "dolsim/v1/service.grpc.pb.h"
+#include "run_metrics.h"
 #include "rpc.h"
 
 namespace dolsim::cli {
 namespace {
 
-constexpr int kPageSize = 10000;  // the server's cap
-
 struct RunsOptions {
   int64_t id = 0;
+  std::string format = "table";
   std::string server;
 };
 
-std::string SpeedFactors(const dolsim::v1::Run& r) {
-  std::string out;
-  for (double f : r.speed_factors()) {
-    char buf[16];
-    std::snprintf(buf, sizeof buf, "%s%.2f", out.empty() ? "" : ",", f);
-    out += buf;
+std::string JsonString(const std::string& s) {
+  std::string out = "\"";
+  for (unsigned char c : s) {
+    switch (c) {
+      case '"': out += "\\\""; break;
+      case '\\': out += "\\\\"; break;
+      case '\n': out += "\\n"; break;
+      case '\r': out += "\\r"; break;
+      case '\t': out += "\\t"; break;
+      default:
+        if (c < 0x20) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04x", c);
+          out += buf;
+        } else {
+          out += static_cast<char>(c);
+        }
+    }
   }
-  return out.empty() ? "-" : out;
+  return out + "\"";
+}
+
+void PrintTable(const std::vector<RunRow>& rows) {
+  std::printf("%8s %5s  %-9s  %-15s %3s %8s %4s %9s %8s  %9s %5s %8s %9s\n", "id", "index",
+              "state", "policy", "G", "D", "inst", "simulated", "wall_s", "nu", "ret", "duty_s",
+              "F/U/L");
+  for (const RunRow& r : rows) {
+    const dolsim::v1::Run& run = r.run;
+    const bool sanet = run.kind() == "sanet";
+    std::printf("%8lld %5d  %-9s  %-15s %3d %8.4g %4d %9.1f %8.2f", static_cast<long long>(run.id()),
+                run.run_index(), dolsim::v1::JobState_Name(run.state()).c_str(),
+                sanet ? "SANET" : run.policy().c_str(), sanet ? run.robots() : run.group_size(),
+                sanet ? run.help_density() : run.density(), run.instance(), run.simulated_s(),
+                run.wall_seconds());
+    if (r.result && !sanet) {
+      int f = 0, u = 0, l = 0;
+      for (const dolsim::v1::RobotResult& b : r.result->robots()) {
+        f += b.final_class() == "FORAGER";
+        u += b.final_class() == "UNDECIDED";
+        l += b.final_class() == "LOAFER";
+      }
+      std::printf("  %9.4g %5d %8.1f %9s", r.result->efficiency(), r.result->prey_retrieved(),
+                  r.result->group_duty_time_s(),
+                  (std::to_string(f) + "/" + std::to_string(u) + "/" + std::to_string(l)).c_str());
+    } else if (r.result) {
+      std::printf("  S=%.3f delivery=%.3f help %d/%d", r.result->sanet().final_entropy(),
+                  r.result->sanet().delivery_ratio(), r.result->sanet().help_served(),
+                  r.result->sanet().help_raised());
+    }
+    std::printf("\n");
+    if (!run.error().empty()) std::printf("    error: %s\n", run.error().c_str());
+  }
 }
 
 int RunRuns(const RunsOptions& o) {
   const std::shared_ptr<grpc::Channel> channel = Connect(o.server);
-  auto stub = dolsim::v1::ExperimentService::NewStub(channel);
-  dolsim::v1::ListRunsRequest request;
-  request.set_experiment_id(o.id);
-  request.set_page_size(kPageSize);
-  bool header = false;
-  do {
-    dolsim::v1::ListRunsResponse page;
-    const std::unique_ptr<grpc::ClientContext> ctx = NewContext();
-    const grpc::Status status = stub->ListRuns(ctx.get(), request, &page);
-    if (!status.ok()) return ReportRpcError("runs", o.server, status, *channel);
-    if (!header) {
-      std::printf("%8s %5s  %-9s  %-15s %-9s %-8s %3s %8s %4s %11s %8s  %s\n", "id", "index",
-                  "state", "policy", "robot", "physics", "G", "D", "inst", "simulated_s",
-                  "wall_s", "speed_factors");
-      header = true;
-    }
-    for (const dolsim::v1::Run& r : page.runs()) {
-      if (r.kind() == "sanet") {  // robots and help density instead of the foraging factors
-        std::printf("%8lld %5d  %-9s  %-15s %-9s %-8s %3d %8.2g %4d %11.1f %8.2f  %s\n",
-                    static_cast<long long>(r.id()), r.run_index(),
-                    dolsim::v1::JobState_Name(r.state()).c_str(), "SANET", "-", "-", r.robots(),
-                    r.help_density(), r.instance(), r.simulated_s(), r.wall_seconds(), "-");
-        if (!r.error().empty()) std::printf("    error: %s\n", r.error().c_str());
-        continue;
+  std::vector<RunRow> rows;
+  if (const grpc::Status s = FetchRunRows(*channel, o.id, &rows); !s.ok()) {
+    return ReportRpcError("runs", o.server, s, *channel);
+  }
+  if (o.format == "table") {
+    PrintTable(rows);
+    return kExitOk;
+  }
+  const std::vector<MetricColumn>& columns = RunColumns();
+  if (o.format == "csv") {
+    std::vector<std::string> names;
+    for (const MetricColumn& c : columns) names.push_back(c.name);
+    std::fputs(CsvLine(names).c_str(), stdout);
+    for (const RunRow& r : rows) std::fputs(CsvLine(RunValues(r)).c_str(), stdout);
+    return kExitOk;
+  }
+  std::string out = "[";
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const std::vector<std::string> values = RunValues(rows[i]);
+    out += i ? ",\n {" : "\n {";
+    for (size_t c = 0; c < columns.size(); ++c) {
+      if (c) out += ", ";
+      out += JsonString(columns[c].name) + ": ";
+      if (RunColumnIsNumber(c)) {
+        out += values[c].empty() ? "null" : values[c];
+      } else {
+        out += JsonString(values[c]);
       }
-      std::printf("%8lld %5d  %-9s  %-15s %-9s %-8s %3d %8.4f %4d %11.1f %8.2f  %s\n",
-                  static_cast<long long>(r.id()), r.run_index(),
-                  dolsim::v1::JobState_Name(r.state()).c_str(), r.policy().c_str(),
-                  r.robot().c_str(), r.physics().c_str(), r.group_size(), r.density(),
-                  r.instance(), r.simulated_s(), r.wall_seconds(), SpeedFactors(r).c_str());
-      if (!r.error().empty()) std::printf("    error: %s\n", r.error().c_str());
     }
-    request.set_page_token(page.next_page_token());
-  } while (!request.page_token().empty());
+    out += "}";
+  }
+  out += rows.empty() ? "]\n" : "\n]\n";
+  std::fputs(out.c_str(), stdout);
   return kExitOk;
 }
 
@@ -71,8 +118,10 @@ int RunRuns(const RunsOptions& o) {
 
 Command AddRunsCommand(CLI::App& app) {
   auto o = std::make_shared<RunsOptions>();
-  CLI::App* sub = app.add_subcommand("runs", "List an experiment's runs");
+  CLI::App* sub = app.add_subcommand("runs", "List an experiment's runs with their metrics");
   AddIdArgument(sub, "id", "experiment id", &o->id);
+  sub->add_option("--format", o->format, "table (default), csv or json")
+      ->check(CLI::IsMember({"table", "csv", "json"}));
   AddServerOption(sub, &o->server);
   return {sub, [o] { return RunRuns(*o); }};
 }
