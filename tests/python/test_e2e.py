@@ -18,6 +18,7 @@ import time
 import unittest
 
 import grpc
+import pandas as pd
 
 from dolsim import Client, DolsimError
 from dolsim import figures as F
@@ -119,6 +120,34 @@ class EndToEndTest(unittest.TestCase):
         summary = c.summary(eid)
         self.assertEqual(len(summary), 8)
         self.assertEqual(summary.attrs["runs"], 16)
+
+        # Client.export: the files of `dolsim export`, runs.csv equal to results(), pl.csv the
+        # runs' ExportTrace with run_id, every column named in the README.
+        out = os.path.join(self.tmp, "export")
+        paths = c.export(eid, out)
+        self.assertEqual(sorted(os.path.basename(p) for p in paths),
+                         ["README.md", "experiment.json", "pl.csv", "robots.csv", "runs.csv",
+                          "spec.json", "summary.json", "transitions.csv"])
+        with self.assertRaises(FileExistsError):
+            c.export(eid, out)
+        exported = pd.read_csv(os.path.join(out, "runs.csv"), float_precision="round_trip")
+        per_run, per_robot = c.results(eid)
+        self.assertEqual(list(exported.run_id), list(per_run.run_id))
+        self.assertEqual(list(exported.efficiency), list(per_run.efficiency))
+        self.assertEqual(list(exported.prey_retrieved), list(per_run.prey_retrieved))
+        self.assertEqual(list(exported.foragers + exported.undecided + exported.loafers),
+                         list(exported.group_size))
+        self.assertEqual(len(pd.read_csv(os.path.join(out, "robots.csv"))), len(per_robot))
+        with open(os.path.join(out, "pl.csv")) as f:
+            pl_lines = f.read().splitlines()
+        want = sum(len(c.export_trace(int(r)).splitlines()) - 1 for r in runs.id)
+        self.assertEqual(len(pl_lines), 1 + want)
+        with open(os.path.join(out, "README.md")) as f:
+            readme = f.read()
+        for name in ("runs.csv", "robots.csv", "pl.csv", "transitions.csv"):
+            for col in pd.read_csv(os.path.join(out, name), nrows=0).columns:
+                self.assertIn(f"| {col} |", readme, f"{name}: {col}")
+        self.assertEqual(c.submit(os.path.join(out, "spec.json"), request_id="python-e2e-1"), eid)
 
         # The analysis service: the fit (Eq. 4.5), comparisons, the division of labour.
         fit = c.fit(eid)

@@ -373,6 +373,14 @@ class Client:
             run_id=run_id, kind=_enum_value(service_pb2.ExportTraceRequest.Kind, kind, "kind"))
         return b"".join(c.csv for c in self._stream(self._traces, "ExportTrace", request)).decode()
 
+    def export(self, experiment_id: int, out_dir: str, force: bool = False) -> list[str]:
+        """Writes the experiment's spec, experiment, summary, runs.csv, robots.csv, the traces of
+        its SUCCEEDED runs and a README naming every column with its unit into out_dir, as
+        `dolsim export` does (dolsim.export); returns the paths. A non-empty out_dir raises
+        FileExistsError unless force."""
+        from . import export as _export
+        return _export.export(self, experiment_id, out_dir, force)
+
     # --- SANET (Ch. 6) ------------------------------------------------------------------------
 
     def entropy(self, run_id: int, from_s: float | None = None,
