@@ -27,6 +27,8 @@ struct SimOptions {
   bool json = false;
   spec::CostLimits limits;             // the same defaults as dolsimd's
   std::string isolation = "process";  // runner::RunIsolation
+  int64_t memory_limit_mb = runner::RunLimits{}.max_memory_bytes >> 20;
+  int64_t cpu_limit_s = runner::RunLimits{}.max_cpu_seconds;
 };
 
 int RunSim(const SimOptions& o) {
@@ -63,6 +65,8 @@ int RunSim(const SimOptions& o) {
   runner::LocalRunOptions options;
   options.threads = o.threads;
   if (!runner::ParseRunIsolation(o.isolation, &options.isolation)) return kExitBadInput;
+  options.limits.max_memory_bytes = o.memory_limit_mb << 20;
+  options.limits.max_cpu_seconds = o.cpu_limit_s;
   options.on_progress = [&](const runner::Progress& p) {
     char label[64];
     std::snprintf(label, sizeof label, "%lld/%lld runs", static_cast<long long>(p.runs_done),
@@ -133,6 +137,14 @@ Command AddSimCommand(CLI::App& app) {
                   "process: each run in a supervised child process (an engine fault fails that "
                   "run alone); thread: in the worker thread")
       ->check(CLI::IsMember({"process", "thread"}))
+      ->capture_default_str();
+  sub->add_option("--run-memory-limit-mb", o->memory_limit_mb,
+                  "memory each run's process may add to this one's (RLIMIT_AS); 0: no limit")
+      ->check(CLI::Range(int64_t{0}, int64_t{1} << 30))
+      ->capture_default_str();
+  sub->add_option("--run-cpu-limit-s", o->cpu_limit_s,
+                  "CPU seconds each run's process may use (RLIMIT_CPU); 0: no limit")
+      ->check(CLI::Range(int64_t{0}, int64_t{1} << 40))
       ->capture_default_str();
   return {sub, [o] { return RunSim(*o); }};
 }

@@ -32,6 +32,7 @@
 #include "dolsim/analysis_service/analysis.h"
 #include "dolsim/service/grpc_services.h"
 #include "dolsim/service/job_manager.h"
+#include "dolsim/service/request_parse_errors.h"
 
 #if __has_include("dolsim/rest/rest_gateway.h")
 #include "dolsim/rest/rest_gateway.h"
@@ -55,6 +56,7 @@ struct Flags {
   // Run safety (issue 10; server/service/README.md).
   dolsim::service::JobManagerOptions run_safety;
   std::string run_isolation = "process";
+  int64_t run_memory_limit_mb = dolsim::runner::RunLimits{}.max_memory_bytes >> 20;
   std::string log_level = "info";
 
   // Request, connection and stream limits (issue 10, "Bounded resources").
@@ -136,6 +138,7 @@ std::string HostOf(const std::string& addr) {
 int Serve(const Flags& flags, const sigset_t& stop_signals) {
   dolsim::service::JobManagerOptions options = flags.run_safety;
   dolsim::runner::ParseRunIsolation(flags.run_isolation, &options.isolation);  // checked by CLI11
+  options.run_limits.max_memory_bytes = flags.run_memory_limit_mb << 20;
   options.db_path = flags.db;
   options.workers = flags.workers;
   options.max_queued_runs = flags.max_queued_runs;
@@ -169,6 +172,11 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
   // no ceiling).
   builder.SetMaxReceiveMessageSize(static_cast<int>(flags.max_request_bytes));
   builder.AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS, flags.grpc_max_concurrent_streams);
+  // A request that does not parse (invalid UTF-8 in a string field) is INVALID_ARGUMENT naming
+  // the field, not gRPC's INTERNAL with no message (request_parse_errors.h).
+  std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> interceptors;
+  interceptors.push_back(std::make_unique<dolsim::service::RequestParseErrorInterceptorFactory>());
+  builder.experimental().SetInterceptorCreators(std::move(interceptors));
   grpc::ResourceQuota quota("dolsimd");
   quota.SetMaxThreads(flags.grpc_max_threads);
   builder.SetResourceQuota(quota);
@@ -304,6 +312,16 @@ int main(int argc, char** argv) {
                  "alone; thread: in the worker thread (an engine fault kills the server)")
       ->capture_default_str()
       ->check(CLI::IsMember({"process", "thread"}));
+  app.add_option("--run-memory-limit-mb", flags.run_memory_limit_mb,
+                 "memory each run's process may add to the server's (RLIMIT_AS); a run beyond "
+                 "it is FAILED; 0: no limit")
+      ->capture_default_str()
+      ->check(CLI::Range(int64_t{0}, int64_t{1} << 30));
+  app.add_option("--run-cpu-limit-s", flags.run_safety.run_limits.max_cpu_seconds,
+                 "CPU seconds each run's process may use (RLIMIT_CPU); a run beyond it is "
+                 "FAILED; 0: no limit")
+      ->capture_default_str()
+      ->check(CLI::Range(int64_t{0}, int64_t{1} << 40));
   app.add_option("--quarantine-after-crashes", flags.run_safety.quarantine_after_crashes,
                  "a run found RUNNING at this many start-ups is FAILED instead of requeued; 0: "
                  "never")

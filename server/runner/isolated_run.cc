@@ -6,6 +6,7 @@
 #include <signal.h>
 #include <sys/mman.h>
 #include <sys/prctl.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/syscall.h>
 #include <sys/wait.h>
@@ -234,13 +235,42 @@ void CloseInheritedDescriptors(int keep) {
   close_range(static_cast<unsigned>(std::max(keep, 2)) + 1, ~0U, 0);
 }
 
+// The address space this process has mapped (/proc/self/statm's first field), or 0.
+int64_t AddressSpaceBytes() {
+  std::FILE* f = std::fopen("/proc/self/statm", "r");
+  if (f == nullptr) return 0;
+  long long pages = 0;
+  const bool ok = std::fscanf(f, "%lld", &pages) == 1;
+  std::fclose(f);
+  return ok ? pages * sysconf(_SC_PAGESIZE) : 0;
+}
+
+// The child's limits: RLIMIT_AS at the inherited size (measured by the parent before the fork)
+// plus the run's allowance, RLIMIT_CPU with one second between SIGXCPU and SIGKILL, no core files.
+void ApplyLimits(const RunLimits& limits, int64_t inherited_bytes) {
+  const rlimit no_core{0, 0};
+  setrlimit(RLIMIT_CORE, &no_core);
+  if (limits.max_memory_bytes > 0) {
+    const auto as = static_cast<rlim_t>(inherited_bytes + limits.max_memory_bytes);
+    const rlimit r{as, as};
+    setrlimit(RLIMIT_AS, &r);
+  }
+  if (limits.max_cpu_seconds > 0) {
+    const auto cpu = static_cast<rlim_t>(limits.max_cpu_seconds);
+    const rlimit r{cpu, cpu + 1};
+    setrlimit(RLIMIT_CPU, &r);
+  }
+}
+
 [[noreturn]] void ChildMain(const PreparedRun& prepared, const spec::RunPlan& plan,
-                            SharedControl* shared, pid_t parent, int out_fd, int err_fd) {
+                            SharedControl* shared, pid_t parent, int out_fd, int err_fd,
+                            const RunLimits& limits, int64_t inherited_bytes) {
   // Die with the supervising thread: a killed server leaves no run simulating on its own.
   prctl(PR_SET_PDEATHSIG, SIGKILL);
   if (getppid() != parent) _exit(kExitOrphan);
   dup2(err_fd, STDERR_FILENO);
   CloseInheritedDescriptors(out_fd);
+  ApplyLimits(limits, inherited_bytes);
   MaybeInjectFault(plan);
   try {
     const RunControl control{&shared->cancel, &shared->progress_s};
@@ -278,7 +308,7 @@ ExecutedRun CancelledRun(const PreparedRun& prepared, double simulated_s) {
 
 absl::StatusOr<ExecutedRun> ExecuteInProcess(const PreparedRun& prepared,
                                              const spec::RunPlan& plan,
-                                             const RunControl& control) {
+                                             const RunControl& control, const RunLimits& limits) {
   void* page = mmap(nullptr, sizeof(SharedControl), PROT_READ | PROT_WRITE,
                     MAP_SHARED | MAP_ANONYMOUS, -1, 0);
   if (page == MAP_FAILED) {
@@ -296,17 +326,21 @@ absl::StatusOr<ExecutedRun> ExecuteInProcess(const PreparedRun& prepared,
         absl::StrCat("run isolation: memfd_create failed: ", std::strerror(errno)));
   }
   const pid_t parent = getpid();
+  const int64_t inherited_bytes = limits.max_memory_bytes > 0 ? AddressSpaceBytes() : 0;
   const pid_t pid = fork();
   if (pid < 0) {
     return absl::InternalError(absl::StrCat("run isolation: fork failed: ", std::strerror(errno)));
   }
-  if (pid == 0) ChildMain(prepared, plan, shared, parent, out.fd, err.fd);
+  if (pid == 0) {
+    ChildMain(prepared, plan, shared, parent, out.fd, err.fd, limits, inherited_bytes);
+  }
 
   Fd pidfd{static_cast<int>(syscall(SYS_pidfd_open, pid, 0))};
   bool killed = false;
   int status = 0;
+  rusage usage{};  // the child's, once it has ended
   for (;;) {
-    const pid_t r = waitpid(pid, &status, WNOHANG);
+    const pid_t r = wait4(pid, &status, WNOHANG, &usage);
     if (r == pid) break;
     if (r < 0 && errno != EINTR) {
       return absl::InternalError(
@@ -352,7 +386,14 @@ absl::StatusOr<ExecutedRun> ExecuteInProcess(const PreparedRun& prepared,
   }
   const std::string tail = StderrTail(err.fd);
   std::string what;
-  if (WIFSIGNALED(status)) {
+  const double cpu_s = static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
+                       1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
+  if (WIFSIGNALED(status) && limits.max_cpu_seconds > 0 &&
+      (WTERMSIG(status) == SIGXCPU ||
+       (WTERMSIG(status) == SIGKILL && cpu_s >= static_cast<double>(limits.max_cpu_seconds)))) {
+    what = absl::StrCat("the simulation process used its CPU limit of ", limits.max_cpu_seconds,
+                        " s (--run-cpu-limit-s) and was killed by signal ", WTERMSIG(status));
+  } else if (WIFSIGNALED(status)) {
     const int sig = WTERMSIG(status);
     const char* name = sigdescr_np(sig);
     what = absl::StrCat("the simulation process was killed by signal ", sig, " (",
@@ -360,8 +401,15 @@ absl::StatusOr<ExecutedRun> ExecuteInProcess(const PreparedRun& prepared,
   } else {
     what = absl::StrCat("the simulation process exited with status ", WEXITSTATUS(status));
   }
+  // A run over its memory limit fails wherever its allocation failed (an exception, ODE's
+  // abort, a signal): name the limit with any failure.
+  const std::string memory =
+      limits.max_memory_bytes > 0
+          ? absl::StrCat(" (its memory is limited to ", limits.max_memory_bytes >> 20,
+                         " MiB beyond the server's: --run-memory-limit-mb)")
+          : std::string();
   return absl::InternalError(absl::StrCat(
-      what, " at simulated time ", reached, " s",
+      what, " at simulated time ", reached, " s", memory,
       tail.empty() ? std::string() : absl::StrCat("; its last output: ", tail)));
 }
 
@@ -381,9 +429,10 @@ bool ParseRunIsolation(const std::string& text, RunIsolation* out) {
 
 absl::StatusOr<ExecutedRun> ExecuteRunIsolated(const dolsim::v1::ExperimentSpec& spec,
                                                const spec::RunPlan& plan,
-                                               const RunControl& control, RunIsolation isolation) {
+                                               const RunControl& control, RunIsolation isolation,
+                                               const RunLimits& limits) {
   const PreparedRun prepared = PrepareRun(spec, plan);
-  if (isolation == RunIsolation::kProcess) return ExecuteInProcess(prepared, plan, control);
+  if (isolation == RunIsolation::kProcess) return ExecuteInProcess(prepared, plan, control, limits);
   try {
     return ExecutePrepared(prepared, control);
   } catch (const std::exception& e) {

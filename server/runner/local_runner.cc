@@ -59,7 +59,7 @@ absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::Experiment
         Finished f;
         f.plan = i;
         foraging::RunControl control{options.cancel, &in_flight[static_cast<size_t>(w)]};
-        f.run = ExecuteRunIsolated(spec, plans[i], control, options.isolation);
+        f.run = ExecuteRunIsolated(spec, plans[i], control, options.isolation, options.limits);
         in_flight[static_cast<size_t>(w)].store(0);
         {
           std::lock_guard<std::mutex> lock(mu);

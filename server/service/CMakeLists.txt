@@ -8,6 +8,7 @@ add_library(dolsim_service STATIC
   logging.cc
   page_token.cc
   reader_pool.cc
+  request_parse_errors.cc
   service_util.cc
   traces.cc)
 target_include_directories(dolsim_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include

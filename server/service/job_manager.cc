@@ -646,7 +646,8 @@ struct JobManager::State {
       done.job = job;
       const foraging::RunControl control{&job->cancel, &job->progress_s};
       absl::StatusOr<runner::ExecutedRun> executed =
-          runner::ExecuteRunIsolated(*job->spec, job->plan, control, options.isolation);
+          runner::ExecuteRunIsolated(*job->spec, job->plan, control, options.isolation,
+                                     options.run_limits);
       if (executed.ok()) {
         done.executed = *std::move(executed);
       } else {

@@ -153,6 +153,42 @@ TEST_F(LimitsTest, InvalidUtf8InAQueryParameterIs400NamingIt) {
   EXPECT_TRUE(ParseObject(r->body).has_value()) << "not JSON: " << r->body;
 }
 
+// Issue: the same invalid UTF-8 sent directly over gRPC gave INTERNAL with no message (the
+// generated code refuses the request before any handler runs; request_parse_errors.h).
+TEST_F(LimitsTest, InvalidUtf8OverGrpcIsInvalidArgumentNamingTheField) {
+  v1::ListExperimentsRequest list;
+  list.set_page_token("\xff\xfe");  // proto3 serializes it (and logs); the server must refuse it
+  v1::ListExperimentsResponse listed;
+  grpc::Status s = rpc_.experiments->ListExperiments(Ctx().get(), list, &listed);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << Describe(s);
+  EXPECT_THAT(s.error_message(),
+              HasSubstr("field dolsim.v1.ListExperimentsRequest.page_token is not valid UTF-8"));
+  // Nested, in a submission: nothing is stored.
+  v1::SubmitExperimentRequest submit;
+  *submit.mutable_spec() = SpecBuilder().Proto();
+  submit.mutable_spec()->set_name("bad \xc3\x28 name");
+  v1::Experiment e;
+  s = rpc_.experiments->SubmitExperiment(Ctx().get(), submit, &e);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << Describe(s);
+  EXPECT_THAT(s.error_message(), HasSubstr("field dolsim.v1.ExperimentSpec.name is not valid UTF-8"));
+  EXPECT_EQ(ExperimentCount(), 0);
+  // A streaming method too, and valid calls are unchanged afterwards.
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(15));
+  v1::GetPlTraceRequest pl;
+  pl.set_run_id(1);
+  pl.set_page_token("\x80");
+  std::unique_ptr<grpc::ClientReader<v1::PlTraceChunk>> reader = rpc_.traces->GetPlTrace(&ctx, pl);
+  v1::PlTraceChunk chunk;
+  EXPECT_FALSE(reader->Read(&chunk));
+  s = reader->Finish();
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << Describe(s);
+  EXPECT_THAT(s.error_message(), HasSubstr("page_token is not valid UTF-8"));
+  list.set_page_token("");
+  s = rpc_.experiments->ListExperiments(Ctx().get(), list, &listed);
+  EXPECT_TRUE(s.ok()) << Describe(s);
+}
+
 // Issue: trailing commas, single quotes, unquoted and duplicate keys were accepted and stored.
 TEST_F(LimitsTest, LenientJsonIsRefusedAndNothingIsStored) {
   const std::string spec = SpecBuilder().Json();
@@ -341,6 +377,47 @@ TEST_F(ManyWatchesTest, ReadConnectionsStayUnderTheCeiling) {
   // The writer's files (db, WAL, shm) plus at most 8 readers with their db and WAL descriptors.
   EXPECT_LE(during, before + 2 * 8 + 2);
   EXPECT_LE(after, before + 2 * 8 + 2);
+}
+
+}  // namespace
+}  // namespace dolsim::e2e
+
+namespace dolsim::e2e {
+namespace {
+
+// --grpc-max-concurrent-streams: calls beyond it on one connection wait for a free stream (HTTP/2
+// SETTINGS_MAX_CONCURRENT_STREAMS), while another connection is served.
+class ConcurrentStreamsTest : public LimitsTest {
+ protected:
+  std::vector<std::string> ExtraArgs() override { return {"--grpc-max-concurrent-streams", "2"}; }
+};
+
+TEST_F(ConcurrentStreamsTest, CallsBeyondTheCapWaitForAStreamOfTheirConnection) {
+  const int64_t id = SubmitQueued();
+  OpenWatch a = StartWatch(*rpc_.experiments, id);
+  OpenWatch b = StartWatch(*rpc_.experiments, id);
+  ASSERT_TRUE(a.got_first);
+  ASSERT_TRUE(b.got_first);
+  // Both streams of this connection are held: a third call cannot start within its deadline.
+  v1::Experiment e;
+  v1::GetExperimentRequest get;
+  get.set_id(id);
+  grpc::Status s = rpc_.experiments->GetExperiment(Ctx(1.5).get(), get, &e);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << Describe(s);
+  // Another connection (its own subchannel) is served at once.
+  grpc::ChannelArguments args;
+  args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
+  auto other = v1::ExperimentService::NewStub(
+      grpc::CreateCustomChannel(address(), grpc::InsecureChannelCredentials(), args));
+  s = other->GetExperiment(Ctx().get(), get, &e);
+  EXPECT_TRUE(s.ok()) << Describe(s);
+  // Closing one stream lets this connection's calls through again.
+  a.ctx->TryCancel();
+  (void)a.reader->Finish();
+  s = rpc_.experiments->GetExperiment(Ctx().get(), get, &e);
+  EXPECT_TRUE(s.ok()) << Describe(s);
+  b.ctx->TryCancel();
+  (void)b.reader->Finish();
 }
 
 }  // namespace

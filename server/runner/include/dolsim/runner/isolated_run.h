@@ -26,12 +26,28 @@ enum class RunIsolation { kProcess, kThread };
 // Parses "process" or "thread".
 bool ParseRunIsolation(const std::string& text, RunIsolation* out);
 
-// ExecutePrepared(PrepareRun(spec, plan), control), in a child process with kProcess. Internal
-// when the run failed: "the simulation process was killed by signal 6 (Aborted); its last output:
-// ODE INTERNAL ERROR 1: ..." or the exception's message. A cancelled run (control.cancel) is
+// Resource limits of a run's child process (kProcess only; setrlimit in the child), so that a
+// runaway run fails alone instead of exhausting the machine. dolsimd and `dolsim sim` take them
+// as --run-memory-limit-mb and --run-cpu-limit-s. 0: no limit.
+struct RunLimits {
+  // Address space the run may add to what it inherits from the server (RLIMIT_AS = the server's
+  // size at the fork + this): beyond it allocations fail and the run is FAILED. Default 4 GiB,
+  // about 100 times the largest run measured (a SANET run, 37 MB).
+  int64_t max_memory_bytes = int64_t{4} << 30;
+  // CPU seconds of the run (RLIMIT_CPU: SIGXCPU at the limit, SIGKILL a second later). Default
+  // 6 h, above the longest run the cost ceilings allow (5e7 physics steps of 20 WHEELED robots,
+  // estimated at under 2 h of one core).
+  int64_t max_cpu_seconds = 6 * 3600;
+};
+
+// ExecutePrepared(PrepareRun(spec, plan), control), in a child process with kProcess (within
+// `limits`). Internal when the run failed: "the simulation process was killed by signal 6
+// (Aborted); its last output: ODE INTERNAL ERROR 1: ..." or the exception's message; a run over a
+// limit says which ("... used its CPU limit of 60 s (--run-cpu-limit-s)"). A cancelled run (control.cancel) is
 // returned as ExecutedRun::cancelled with the simulated time reached. REQUIRES: as ExecuteRun.
 absl::StatusOr<ExecutedRun> ExecuteRunIsolated(const dolsim::v1::ExperimentSpec& spec,
                                                const spec::RunPlan& plan,
-                                               const RunControl& control, RunIsolation isolation);
+                                               const RunControl& control, RunIsolation isolation,
+                                               const RunLimits& limits = {});
 
 }  // namespace dolsim::runner

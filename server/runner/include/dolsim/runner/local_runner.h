@@ -31,6 +31,7 @@ struct LocalRunOptions {
   double progress_interval_s = 0.25;
   const std::atomic<bool>* cancel = nullptr;         // stops the runs (within 20 ms: isolated_run.h)
   RunIsolation isolation = RunIsolation::kProcess;   // each run in a child process (isolated_run.h)
+  RunLimits limits;                                  // that process's memory and CPU limits
 };
 
 struct LocalRunReport {

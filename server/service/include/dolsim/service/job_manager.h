@@ -57,6 +57,9 @@ struct JobManagerOptions {
   // How runs execute: each in a supervised child process (an engine fault fails that run alone)
   // or in the worker thread (runner/isolated_run.h). Default: process.
   runner::RunIsolation isolation = runner::RunIsolation::kProcess;
+  // The memory and CPU limits of each run's process (runner::RunLimits; dolsimd's
+  // --run-memory-limit-mb and --run-cpu-limit-s). Default: 4 GiB, 6 h.
+  runner::RunLimits run_limits;
   // A run found RUNNING at this many start-ups (the process died while it ran, each time) is
   // FAILED as quarantined instead of queued again; <= 0: always requeued. Default: 2.
   int quarantine_after_crashes = 2;

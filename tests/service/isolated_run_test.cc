@@ -1,0 +1,81 @@
+// Tests server/runner/isolated_run.cc's resource limits (RunLimits: dolsimd's and `dolsim sim`'s
+// --run-memory-limit-mb and --run-cpu-limit-s): a run over its CPU or memory limit fails alone,
+// with an error naming the limit, and a run within the default limits is unchanged.
+#include "dolsim/runner/isolated_run.h"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "dolsim/engine/foraging_run.h"
+#include "dolsim/spec/run_plan.h"
+#include "dolsim/spec/spec_json.h"
+#include "dolsim/spec/validate.h"
+
+namespace dolsim::runner {
+namespace {
+
+dolsim::v1::ExperimentSpec Spec(const std::string& json) {
+  absl::StatusOr<dolsim::v1::ExperimentSpec> spec = spec::ParseSpecJson(json);
+  EXPECT_TRUE(spec.ok()) << spec.status();
+  EXPECT_TRUE(spec::ValidateSpec(*spec).ok());
+  return *spec;
+}
+
+class IsolatedRunLimitsTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    foraging::EngineGlobalInit();
+    foraging::EngineThreadInit();
+  }
+};
+
+// 20 WHEELED s-bots always out for 20 000 s: tens of CPU seconds, stopped after one.
+TEST_F(IsolatedRunLimitsTest, RunOverItsCpuLimitFailsNamingTheLimit) {
+  const dolsim::v1::ExperimentSpec spec = Spec(R"({"instances": 1, "foraging": {"robot": "SBOT",
+      "physics": "WHEELED", "groupSizes": [20], "densities": [0.05], "policies": ["ALWAYS_OUT"],
+      "durationS": 20000}})");
+  RunLimits limits;
+  limits.max_cpu_seconds = 1;
+  absl::StatusOr<ExecutedRun> run = ExecuteRunIsolated(spec, spec::ExpandRuns(spec).at(0), {},
+                                                       RunIsolation::kProcess, limits);
+  ASSERT_FALSE(run.ok());
+  EXPECT_EQ(run.status().code(), absl::StatusCode::kInternal);
+  EXPECT_NE(run.status().message().find("used its CPU limit of 1 s (--run-cpu-limit-s)"),
+            std::string::npos)
+      << run.status();
+}
+
+// One MiB beyond the parent's address space: a SANET run of 12 robots (its network, event queue
+// and traces: tens of MB) cannot get its memory.
+TEST_F(IsolatedRunLimitsTest, RunOverItsMemoryLimitFailsNamingTheLimit) {
+  const dolsim::v1::ExperimentSpec spec = Spec(R"({"instances": 1, "sanet": {"robots": [12],
+      "helpDensities": [5e-5], "durationS": 3600}})");
+  RunLimits limits;
+  limits.max_memory_bytes = 1 << 20;
+  absl::StatusOr<ExecutedRun> run = ExecuteRunIsolated(spec, spec::ExpandRuns(spec).at(0), {},
+                                                       RunIsolation::kProcess, limits);
+  ASSERT_FALSE(run.ok());
+  EXPECT_NE(run.status().message().find("limited to 1 MiB beyond the server's: "
+                                        "--run-memory-limit-mb"),
+            std::string::npos)
+      << run.status();
+}
+
+// The defaults change nothing: the same result in the child as in the thread.
+TEST_F(IsolatedRunLimitsTest, DefaultLimitsLeaveTheRunAsInAThread) {
+  const dolsim::v1::ExperimentSpec spec = Spec(R"({"instances": 1, "foraging": {"robot": "SBOT",
+      "groupSizes": [4], "densities": [0.01], "policies": ["VARIABLE_DELTA"],
+      "durationS": 300}})");
+  const spec::RunPlan plan = spec::ExpandRuns(spec).at(0);
+  absl::StatusOr<ExecutedRun> child = ExecuteRunIsolated(spec, plan, {}, RunIsolation::kProcess);
+  absl::StatusOr<ExecutedRun> thread = ExecuteRunIsolated(spec, plan, {}, RunIsolation::kThread);
+  ASSERT_TRUE(child.ok()) << child.status();
+  ASSERT_TRUE(thread.ok()) << thread.status();
+  EXPECT_EQ(child->output.result.prey_retrieved, thread->output.result.prey_retrieved);
+  EXPECT_EQ(child->output.result.efficiency, thread->output.result.efficiency);
+  EXPECT_EQ(child->output.pl_changes.size(), thread->output.pl_changes.size());
+}
+
+}  // namespace
+}  // namespace dolsim::runner
