@@ -18,6 +18,8 @@
 // and consistent (one result per robot, retrieved <= appeared, ratios in [0, 1]).
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -44,6 +46,10 @@ constexpr double kMaxFuzzPhysicsSteps = 2000;
 constexpr double kMaxFuzzEvents = 2e5;
 
 constexpr double kTimeSlackS = 1.0;  // a control step at most (validated <= 1 s)
+
+// Inputs that reached the engine, printed at exit (most inputs are refused before it).
+int64_t foraging_runs = 0;
+int64_t sanet_runs = 0;
 
 std::string Num(double v) { return std::to_string(v); }
 
@@ -104,6 +110,7 @@ void RunForagingPlan(const dolsim::v1::ExperimentSpec& spec, dolsim::spec::RunPl
   // One control cycle is the least a run simulates: at 1 s over 10 us, 1e5 physics steps.
   if (c.control_step_s / physics_step > kMaxFuzzPhysicsSteps * 10) return;
   CheckingSink sink(c.duration_s, c.group_size);
+  ++foraging_runs;
   const dolsim::foraging::RunResult r = dolsim::foraging::RunForaging(c, &sink);
   FUZZ_CHECK(!r.cancelled, "cancelled");
   FUZZ_CHECK(r.simulated_s >= c.duration_s - kTimeSlackS && r.simulated_s <= c.duration_s + kTimeSlackS,
@@ -131,6 +138,7 @@ void RunSanetPlan(const dolsim::v1::ExperimentSpec& spec, dolsim::spec::RunPlan 
   c.measurement.upper_bound_starts = std::min(c.measurement.upper_bound_starts, 2);
   c.measurement.upper_bound_iterations = std::min(c.measurement.upper_bound_iterations, 200);
   CheckingSanetSink sink(c.duration_s);
+  ++sanet_runs;
   const dolsim::sanet::SanetRunResult r = dolsim::sanet::RunSanet(c, &sink);
   FUZZ_CHECK(!r.cancelled, "cancelled");
   FUZZ_CHECK(r.simulated_s <= c.duration_s + kTimeSlackS, Num(r.simulated_s));
@@ -147,6 +155,10 @@ void RunSanetPlan(const dolsim::v1::ExperimentSpec& spec, dolsim::spec::RunPlan 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
   dolsim::foraging::EngineGlobalInit();
   dolsim::foraging::EngineThreadInit();
+  std::atexit([] {
+    std::fprintf(stderr, "engine runs: %lld foraging, %lld SANET\n",
+                 static_cast<long long>(foraging_runs), static_cast<long long>(sanet_runs));
+  });
   return 0;
 }
 

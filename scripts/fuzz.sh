@@ -96,6 +96,7 @@ for t in "${targets[@]}"; do
   fi
   printf '%s\t%s\t%s\t%s\t%s\t%s\n' "$(date -u +%FT%TZ)" "$t" "${execs:-0}" "$seconds" "${rate:-0}" \
     "$result" >>"$dir/fuzz-stats.tsv"
-  echo "fuzz_$t: ${execs:-0} executions in ${seconds} s (${rate:-0} exec/s), $result; corpus $(ls "$corpus" | wc -l) inputs"
+  reached=$(sed -n 's/^engine runs: //p' "$log" | tail -1)
+  echo "fuzz_$t: ${execs:-0} executions in ${seconds} s (${rate:-0} exec/s), $result; corpus $(ls "$corpus" | wc -l) inputs${reached:+; engine runs: $reached}"
 done
 exit $status
