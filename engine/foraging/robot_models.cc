@@ -46,7 +46,7 @@ RobotModel DefaultRobotModel(RobotKind kind) {
   return m;
 }
 
-double DefaultPhysicsStepS(Fidelity /*fidelity*/) { return 0.02; }
+double DefaultPhysicsStepS(Fidelity fidelity) { return fidelity == Fidelity::kPlanar ? 0.1 / 3 : 0.02; }
 
 double DefaultAllianceMinDelayS(RobotKind kind) {
   // Medians of 50 trials of `dolsim calibrate` (PLANAR); docs/calibration.md.

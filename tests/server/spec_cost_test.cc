@@ -46,7 +46,7 @@ TEST(CostTest, RunsAreCountedWithoutExpanding) {
 }
 
 TEST(CostTest, PhysicsStepsAreDurationOverStep) {
-  EXPECT_DOUBLE_EQ(EstimateCost(Parse(Foraging(""))).physics_steps_per_run, 10000 / 0.02);
+  EXPECT_DOUBLE_EQ(EstimateCost(Parse(Foraging(""))).physics_steps_per_run, 10000 / (0.1 / 3));
   EXPECT_DOUBLE_EQ(
       EstimateCost(Parse(Foraging(R"("timing": {"physicsStepS": 0.001})"))).physics_steps_per_run,
       1e7);
@@ -119,7 +119,8 @@ TEST(CostTest, EachCeilingNamesTheEstimateAndTheCeiling) {
             "(--max-physics-steps-per-run)");
   const absl::Status default_step = CheckCost(Parse(Foraging("")), {.max_physics_steps_per_run = 1e5});
   EXPECT_THAT(default_step.message(),
-              HasSubstr("foraging.timing.physicsStepS: 0.02 (default) gives 500000 physics"));
+              HasSubstr("foraging.timing.physicsStepS: 0.0333 (default) gives 300000 physics"))
+      << default_step.message();
   const absl::Status sanet_steps = CheckCost(
       Parse(R"({"instances": 1, "sanet": {"durationS": 1e6, "robot": {"physicsStepS": 1e-4}}})"),
       CostLimits{});

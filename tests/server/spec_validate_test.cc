@@ -390,8 +390,8 @@ TEST(ValidateSpecTest, RobotArenaThresholdAndTimingCrossChecks) {
             "physicsStepS; got controlStepS 0.05, physicsStepS 0.02");
   EXPECT_EQ(Refusal(SpecJson(R"("timing": {"controlStepS": 0.01})")),
             "foraging.timing: requires controlStepS to be a whole multiple (>= 1) of "
-            "physicsStepS; got controlStepS 0.01, physicsStepS 0.02 (default)");
-  // WHEELED's default physics step is also 0.02 s.
+            "physicsStepS; got controlStepS 0.01, physicsStepS 0.03333333333333333 (default)");
+  // WHEELED's default physics step is 0.02 s (PLANAR's 1/30 s).
   EXPECT_EQ(Refusal(SpecJson(R"("physics": "WHEELED", "timing": {"controlStepS": 0.01})")),
             "foraging.timing: requires controlStepS to be a whole multiple (>= 1) of "
             "physicsStepS; got controlStepS 0.01, physicsStepS 0.02 (default)");

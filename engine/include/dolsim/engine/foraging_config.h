@@ -64,8 +64,10 @@ struct RobotModel {
 };
 RobotModel DefaultRobotModel(RobotKind kind);
 
-// The physics sub-step used when ForagingRunConfig::physics_step_s is 0: 20 ms for both levels
-// (the wheeled model gives the same retrieval counts at 10 ms and 20 ms, at half the cost).
+// The physics sub-step used when ForagingRunConfig::physics_step_s is 0: 1/30 s for PLANAR (three
+// sub-steps per 100 ms control cycle), 20 ms for WHEELED (at 25 ms and more a wheeled s-bot no longer
+// drives straight at the commanded speed; at 10 ms the retrieval counts were those of 20 ms).
+// PLANAR at 50 ms lets pushed robots interpenetrate by more than 5 % (docs/performance.md).
 double DefaultPhysicsStepS(Fidelity fidelity);
 
 // ALLIANCE's min_delay measured as Sec. 5.4.1 says (a prey just outside the nest, in front of the
