@@ -22,6 +22,7 @@ find_package(gRPC CONFIG REQUIRED)
 find_package(absl CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(Threads REQUIRED)
+find_package(OpenSSL REQUIRED)  # bearer-token hashes, TLS (server/auth, the HTTPS front)
 find_package(Boost 1.74 REQUIRED)
 
 # AddressSanitizer + UBSan for every target of the build (scripts/asan.sh: the engine's tests).

@@ -8,7 +8,7 @@ pkgs=(build-essential cmake pkg-config
       libprotobuf-dev protobuf-compiler libgrpc++-dev protobuf-compiler-grpc
       libgtest-dev libgmock-dev libbenchmark-dev
       libcli11-dev libspdlog-dev libfmt-dev libcpp-httplib-dev libboost-dev libabsl-dev
-      rapidjson-dev
+      rapidjson-dev libssl-dev openssl
       clang-14 libclang-rt-14-dev libfuzzer-14-dev
       python3 python3-grpcio python3-protobuf python3-pandas python3-matplotlib
       libjs-chart.js

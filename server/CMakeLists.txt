@@ -1,3 +1,4 @@
+# auth/     bearer tokens (the --auth-tokens file, hashes, roles) and TLS files (OpenSSL)
 # spec/     spec loading, validation, expansion into runs, adapter to engine config structs
 # summary/  per-cell experiment summaries computed from storage (shared by CLI and service)
 # runner/   executes runs (execute_run.h, shared by `dolsim sim` and dolsimd); the local runner
@@ -10,7 +11,7 @@ if(NOT TARGET spdlog::spdlog)
   find_package(spdlog CONFIG REQUIRED GLOBAL)
 endif()
 
-foreach(dir spec summary runner service analysis rest dolsimd)
+foreach(dir auth spec summary runner service analysis rest dolsimd)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

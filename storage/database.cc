@@ -85,7 +85,8 @@ absl::StatusOr<std::vector<double>> ParseSpeedFactors(std::string_view json) {
 // ---------------------------------------------------------------------------------------------
 
 #define DOLSIM_EXPERIMENT_COLUMNS \
-  "id, name, kind, spec_json, seed, request_id, state, created_at_ms, finished_at_ms, client"
+  "id, name, kind, spec_json, seed, request_id, state, created_at_ms, finished_at_ms, client, " \
+  "owner"
 #define DOLSIM_RUN_COLUMNS                                                                  \
   "id, experiment_id, run_index, state, policy, robot_kind, fidelity, group_size, density, " \
   "instance, speed_factors, run_seed, instance_seed, started_at_ms, finished_at_ms, "       \
@@ -97,6 +98,7 @@ constexpr char kInsertExperimentSql[] =
 // Separate from the insert (only when set), so that files at older schema versions still take
 // experiments in the migration tests.
 constexpr char kSetExperimentClientSql[] = "UPDATE experiments SET client = ?2 WHERE id = ?1";
+constexpr char kSetExperimentOwnerSql[] = "UPDATE experiments SET owner = ?2 WHERE id = ?1";
 constexpr char kInsertRunSql[] =
     "INSERT INTO runs (experiment_id, run_index, state, policy, robot_kind, fidelity, group_size, "
     "density, instance, speed_factors, run_seed, instance_seed) "
@@ -358,6 +360,7 @@ absl::StatusOr<ExperimentRow> ReadExperiment(const Statement& s) {
   e.created_at_ms = s.ColumnInt64(7);
   e.finished_at_ms = s.ColumnOptionalInt64(8);
   e.client = s.ColumnText(9);
+  e.owner = s.ColumnText(10);
   return e;
 }
 
@@ -439,6 +442,7 @@ struct Database::Impl {
   CachedStatement quarantine_run{kQuarantineRunSql, {}};
   CachedStatement count_queued_of_client{kCountQueuedOfClientSql, {}};
   CachedStatement set_experiment_client{kSetExperimentClientSql, {}};
+  CachedStatement set_experiment_owner{kSetExperimentOwnerSql, {}};
   CachedStatement cancel_runs{kCancelRunsSql, {}};
   CachedStatement cancel_experiment{kCancelExperimentSql, {}};
   CachedStatement count_queued{kCountQueuedSql, {}};
@@ -709,6 +713,13 @@ absl::StatusOr<int64_t> Database::CreateExperiment(const NewExperiment& experime
     set_client->BindInt64(1, experiment_id);
     set_client->BindText(2, experiment.client);
     RETURN_IF_ERROR(set_client->Run("CreateExperiment: client"));
+  }
+  if (!experiment.owner.empty()) {
+    ASSIGN_OR_RETURN(Statement * set_owner, impl_->Prepared(impl_->set_experiment_owner));
+    ScopedReset reset(*set_owner);
+    set_owner->BindInt64(1, experiment_id);
+    set_owner->BindText(2, experiment.owner);
+    RETURN_IF_ERROR(set_owner->Run("CreateExperiment: owner"));
   }
   std::vector<int64_t> run_ids(runs.size());
   for (size_t i = 0; i < runs.size(); ++i) {

@@ -287,12 +287,25 @@ CREATE TABLE storage_probe (
 ) STRICT;
 )sql";
 
+// ---------------------------------------------------------------------------------------------
+// Version 6: owners (issue 10, "Authentication, authorization, TLS").
+// ---------------------------------------------------------------------------------------------
+constexpr char kMigration6[] = R"sql(
+-- The authenticated principal that submitted the experiment (dolsimd --auth-tokens): only it or
+-- an admin may cancel it. '' when it was submitted without authentication (dolsimd's open mode,
+-- local runs) and for rows older than version 6; with authentication on, only admins may cancel
+-- those. Apart from experiments.client, which keys the queue quota and fair queueing (the
+-- principal with authentication on, else the peer's host).
+ALTER TABLE experiments ADD COLUMN owner TEXT NOT NULL DEFAULT '';
+)sql";
+
 constexpr Migration kMigrations[] = {
     {1, kMigration1},
     {2, kMigration2},
     {3, kMigration3},
     {4, kMigration4},
     {5, kMigration5},
+    {6, kMigration6},
 };
 
 absl::StatusOr<int> UserVersion(sqlite3* db) {

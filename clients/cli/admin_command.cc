@@ -9,11 +9,16 @@
 // backup belongs); a remote client would need the server to stream the file, which this does not
 // do. Restore: stop dolsimd, copy the backup over the database file (remove its -wal and -shm),
 // start dolsimd.
+//
+// dolsim admin hash-token [TOKEN] [--principal NAME --role ROLE] [--generate]: the line of a
+// dolsimd --auth-tokens file for a token (the file holds its SHA-256, never the token).
 #include <cstdio>
 #include <filesystem>
+#include <iostream>
 #include <string>
 
 #include "commands.h"
+#include "dolsim/auth/tokens.h"
 #include "dolsim/storage/database.h"
 
 namespace dolsim::cli {
@@ -52,6 +57,76 @@ int RunBackup(const BackupOptions& o) {
   return kExitOk;
 }
 
+struct HashTokenOptions {
+  std::string token;
+  std::string principal;
+  std::string role;
+  bool generate = false;
+};
+
+// Tokens shorter than this are refused: the file's hash of a short token is easy to invert.
+constexpr size_t kMinTokenChars = 16;
+
+int RunHashToken(HashTokenOptions o) {
+  if (o.principal.empty() != o.role.empty()) {
+    std::fprintf(stderr, "dolsim admin hash-token: --principal and --role go together\n");
+    return kExitBadInput;
+  }
+  if (!o.principal.empty()) {
+    if (absl::Status s = auth::CheckPrincipalName(o.principal); !s.ok()) {
+      std::fprintf(stderr, "dolsim admin hash-token: --principal: %s\n",
+                   std::string(s.message()).c_str());
+      return kExitBadInput;
+    }
+    if (!auth::ParseRole(o.role)) {
+      std::fprintf(stderr,
+                   "dolsim admin hash-token: --role '%s' is not one of reader, submitter, admin\n",
+                   o.role.c_str());
+      return kExitBadInput;
+    }
+  }
+  if (o.generate) {
+    if (!o.token.empty()) {
+      std::fprintf(stderr, "dolsim admin hash-token: --generate takes no TOKEN\n");
+      return kExitBadInput;
+    }
+    absl::StatusOr<std::string> token = auth::GenerateToken();
+    if (!token.ok()) {
+      std::fprintf(stderr, "dolsim admin hash-token: %s\n",
+                   std::string(token.status().message()).c_str());
+      return kExitFailure;
+    }
+    o.token = *token;
+    std::printf("%s\n", o.token.c_str());  // first line: the token, for the client
+  } else if (o.token.empty()) {
+    // From stdin, so that the token stays out of the shell history and the process list.
+    std::getline(std::cin, o.token);
+    if (!o.token.empty() && o.token.back() == '\r') o.token.pop_back();
+  }
+  if (o.token.size() < kMinTokenChars) {
+    std::fprintf(stderr,
+                 "dolsim admin hash-token: the token has %zu characters; at least %zu are required "
+                 "(--generate makes a random one)\n",
+                 o.token.size(), kMinTokenChars);
+    return kExitBadInput;
+  }
+  for (char c : o.token) {
+    if (static_cast<unsigned char>(c) < 0x21 || static_cast<unsigned char>(c) > 0x7e) {
+      std::fprintf(stderr,
+                   "dolsim admin hash-token: the token holds a space or a non-printable byte; "
+                   "tokens are printable ASCII (HTTP and gRPC headers carry them)\n");
+      return kExitBadInput;
+    }
+  }
+  const std::string hash = auth::HashToken(o.token);
+  if (o.principal.empty()) {
+    std::printf("%s\n", hash.c_str());
+  } else {
+    std::printf("%s %s %s\n", hash.c_str(), o.principal.c_str(), o.role.c_str());
+  }
+  return kExitOk;
+}
+
 }  // namespace
 
 Command AddAdminCommand(CLI::App& app) {
@@ -64,7 +139,21 @@ Command AddAdminCommand(CLI::App& app) {
   backup->add_option("--db", o->db_path, "the database file to back up")->required();
   backup->add_option("--out", o->out_path, "the backup file to write (replaced atomically)")
       ->required();
-  return {admin, [o, backup] { return backup->parsed() ? RunBackup(*o) : kExitBadInput; }};
+  auto h = std::make_shared<HashTokenOptions>();
+  CLI::App* hash = admin->add_subcommand(
+      "hash-token",
+      "Print the SHA-256 of a bearer token, the form dolsimd --auth-tokens files hold (one line "
+      "'<hash> <principal> <role>' per token)");
+  hash->add_option("token", h->token, "the token (default: one line read from stdin)");
+  hash->add_option("--principal", h->principal, "print the whole file line, for this principal");
+  hash->add_option("--role", h->role, "reader, submitter or admin (with --principal)");
+  hash->add_flag("--generate", h->generate,
+                 "make a random token (32 bytes, base64url) and print it first, then its line");
+  return {admin, [o, backup, h, hash] {
+            if (backup->parsed()) return RunBackup(*o);
+            if (hash->parsed()) return RunHashToken(*h);
+            return kExitBadInput;
+          }};
 }
 
 }  // namespace dolsim::cli

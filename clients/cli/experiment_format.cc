@@ -36,6 +36,7 @@ void PrintExperimentStatus(const dolsim::v1::Experiment& e) {
               e.runs_total(), e.runs_succeeded(), e.runs_failed(), e.runs_cancelled(),
               e.runs_running(), queued);
   if (!e.request_id().empty()) std::printf("  request_id %s\n", e.request_id().c_str());
+  if (!e.owner().empty()) std::printf("  owner      %s\n", e.owner().c_str());
   std::printf("  created    %s\n", FormatTimestamp(e.created_at_ms()).c_str());
   std::printf("  finished   %s\n", FormatTimestamp(e.finished_at_ms()).c_str());
 }

@@ -106,4 +106,9 @@ if(DOLSIM_BUILD_TESTS)
            WORKING_DIRECTORY ${test_dir})
   set_tests_properties(python_client_e2e PROPERTIES LABELS python TIMEOUT 180
                                                     ENVIRONMENT "${test_env}")
+  # Tokens and TLS against the real dolsimd (no workers; a few seconds).
+  add_test(NAME python_client_auth COMMAND ${DOLSIM_PYTHON} -m unittest -v test_auth
+           WORKING_DIRECTORY ${test_dir})
+  set_tests_properties(python_client_auth PROPERTIES LABELS python TIMEOUT 120
+                                                     ENVIRONMENT "${test_env}")
 endif()

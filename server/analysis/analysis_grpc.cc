@@ -3,12 +3,13 @@
 #include "dolsim/service/grpc_services.h"
 
 namespace dolsim::analysis_service {
-using service::Respond;
+using service::RespondAs;
 
 grpc::Status AnalysisServiceImpl::FitEfficiencyModel(
     grpc::ServerContext* context, const dolsim::v1::FitEfficiencyModelRequest* request,
     dolsim::v1::EfficiencyModel* response) {
-  return Respond("FitEfficiencyModel", context, response, [&] {
+  return RespondAs("FitEfficiencyModel", auth_, auth::Role::kReader, context, response,
+                   [&](const service::Caller&) {
     return analysis_service::FitEfficiencyModel(readers_, *request);
   });
 }
@@ -16,14 +17,15 @@ grpc::Status AnalysisServiceImpl::FitEfficiencyModel(
 grpc::Status AnalysisServiceImpl::CompareGroups(grpc::ServerContext* context,
                                                 const dolsim::v1::CompareGroupsRequest* request,
                                                 dolsim::v1::GroupComparisons* response) {
-  return Respond("CompareGroups", context, response,
-                 [&] { return analysis_service::CompareGroups(readers_, *request); });
+  return RespondAs("CompareGroups", auth_, auth::Role::kReader, context, response,
+                   [&](const service::Caller&) { return analysis_service::CompareGroups(readers_, *request); });
 }
 
 grpc::Status AnalysisServiceImpl::GetDivisionOfLabour(
     grpc::ServerContext* context, const dolsim::v1::GetDivisionOfLabourRequest* request,
     dolsim::v1::DivisionOfLabour* response) {
-  return Respond("GetDivisionOfLabour", context, response, [&] {
+  return RespondAs("GetDivisionOfLabour", auth_, auth::Role::kReader, context, response,
+                   [&](const service::Caller&) {
     return analysis_service::GetDivisionOfLabour(readers_, *request);
   });
 }

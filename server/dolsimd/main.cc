@@ -12,6 +12,7 @@
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 #include <grpcpp/resource_quota.h>
+#include <arpa/inet.h>
 #include <malloc.h>
 #include <pthread.h>
 #include <signal.h>
@@ -30,6 +31,9 @@
 #include <vector>
 
 #include "dolsim/analysis_service/analysis.h"
+#include "dolsim/auth/tls.h"
+#include "dolsim/auth/tokens.h"
+#include "dolsim/service/auth.h"
 #include "dolsim/service/grpc_services.h"
 #include "dolsim/service/job_manager.h"
 #include "dolsim/service/request_parse_errors.h"
@@ -74,6 +78,11 @@ struct Flags {
   int http_max_streams = 48;
   // Storage (issue 10).
   bool skip_integrity_check = false;
+  // Authentication (issue 10).
+  std::string auth_tokens;
+  bool insecure_open = false;
+  // TLS (issue 10): gRPC and HTTPS with the same certificate.
+  dolsim::auth::TlsServerFiles tls;
 };
 
 // The limit flags: one block, apart from the others.
@@ -96,7 +105,7 @@ void AddLimitFlags(CLI::App& app, Flags& flags) {
       ->capture_default_str()
       ->check(CLI::Range(0, 1 << 20));
   app.add_option("--max-watch-streams-per-client", flags.max_watch_streams_per_client,
-                 "open WatchExperiment streams per client address")
+                 "open WatchExperiment streams per client (principal, else address)")
       ->capture_default_str()
       ->check(CLI::Range(0, 1 << 20));
   app.add_option("--max-db-readers", flags.max_db_readers,
@@ -135,7 +144,90 @@ std::string HostOf(const std::string& addr) {
   return colon == std::string::npos ? addr : addr.substr(0, colon);
 }
 
+// Whether a listen address can only be reached from this machine: a loopback IP (127.0.0.0/8,
+// ::1, ::ffff:127.x), "localhost", or a Unix socket. "0.0.0.0", "[::]", an empty host and every
+// other name are not.
+bool IsLoopbackListen(const std::string& addr) {
+  if (addr.rfind("unix:", 0) == 0 || addr.rfind("unix-abstract:", 0) == 0) return true;
+  std::string host = HostOf(addr);
+  if (host.size() >= 2 && host.front() == '[' && host.back() == ']') {
+    host = host.substr(1, host.size() - 2);
+  }
+  if (host == "localhost") return true;
+  in_addr v4{};
+  if (inet_pton(AF_INET, host.c_str(), &v4) == 1) return (ntohl(v4.s_addr) >> 24) == 127;
+  in6_addr v6{};
+  if (inet_pton(AF_INET6, host.c_str(), &v6) == 1) {
+    if (IN6_IS_ADDR_LOOPBACK(&v6)) return true;
+    return IN6_IS_ADDR_V4MAPPED(&v6) && v6.s6_addr[12] == 127;
+  }
+  return false;
+}
+
+// The token table, or open mode. Open mode serves loopback addresses only, unless
+// --insecure-open: anyone who can reach the port could read every spec and cancel everything.
+// Returns the exit code on refusal.
+int SetUpAuth(const Flags& flags, std::unique_ptr<dolsim::service::Authenticator>* out) {
+  if (!flags.auth_tokens.empty()) {
+    absl::StatusOr<dolsim::auth::TokenTable> tokens =
+        dolsim::auth::TokenTable::Load(flags.auth_tokens);
+    if (!tokens.ok()) {
+      std::fprintf(stderr, "dolsimd: --auth-tokens: %s\n",
+                   std::string(tokens.status().message()).c_str());
+      return kExitBadUsage;
+    }
+    spdlog::info("event=auth mode=tokens file=\"{}\" tokens={}", flags.auth_tokens, tokens->size());
+    *out = std::make_unique<dolsim::service::Authenticator>(*std::move(tokens));
+    return kExitOk;
+  }
+  for (const auto& [flag, addr] : {std::pair<std::string, std::string>{"--grpc-listen", flags.grpc_listen},
+                                   {"--http-listen", flags.http_listen}}) {
+    if (addr.empty() || IsLoopbackListen(addr)) continue;
+    if (flags.insecure_open) {
+      spdlog::warn("event=insecure_open {}=\"{}\" note=\"no authentication on a non-loopback "
+                   "address: anyone who reaches it may read, submit and cancel\"",
+                   flag.substr(2), addr);
+      continue;
+    }
+    std::fprintf(stderr,
+                 "dolsimd: %s '%s' is not a loopback address, and without --auth-tokens the "
+                 "server is open to anyone who reaches it; give --auth-tokens FILE, listen on "
+                 "127.0.0.1, or pass --insecure-open to serve it open anyway\n",
+                 flag.c_str(), addr.c_str());
+    return kExitBadUsage;
+  }
+  *out = std::make_unique<dolsim::service::Authenticator>();
+  return kExitOk;
+}
+
 int Serve(const Flags& flags, const sigset_t& stop_signals) {
+  std::unique_ptr<dolsim::service::Authenticator> authenticator;
+  if (const int code = SetUpAuth(flags, &authenticator); code != kExitOk) return code;
+  // TLS material, checked before anything starts (a wrong file is exit code 2 naming it).
+  const bool tls = !flags.tls.cert_path.empty() || !flags.tls.key_path.empty() ||
+                   !flags.tls.client_ca_path.empty();
+  std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();
+  if (tls) {
+    absl::StatusOr<dolsim::auth::TlsServerMaterial> material =
+        dolsim::auth::LoadServerTls(flags.tls);
+    if (!material.ok()) {
+      std::fprintf(stderr, "dolsimd: %s\n", std::string(material.status().message()).c_str());
+      return kExitBadUsage;
+    }
+    grpc::SslServerCredentialsOptions ssl(
+        material->client_ca_pem.empty()
+            ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
+            : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+    ssl.pem_root_certs = material->client_ca_pem;
+    ssl.pem_key_cert_pairs.push_back({material->key_pem, material->cert_pem});
+    credentials = grpc::SslServerCredentials(ssl);
+    spdlog::info("event=tls cert=\"{}\" client_ca=\"{}\"", flags.tls.cert_path,
+                 flags.tls.client_ca_path);
+  } else if (authenticator->enabled() && !IsLoopbackListen(flags.grpc_listen)) {
+    spdlog::warn("event=plaintext_tokens grpc_listen=\"{}\" note=\"bearer tokens cross the "
+                 "network in clear text; give --tls-cert and --tls-key\"",
+                 flags.grpc_listen);
+  }
   dolsim::service::JobManagerOptions options = flags.run_safety;
   dolsim::runner::ParseRunIsolation(flags.run_isolation, &options.isolation);  // checked by CLI11
   options.run_limits.max_memory_bytes = flags.run_memory_limit_mb << 20;
@@ -155,15 +247,17 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
   }
 
   dolsim::service::ExperimentServiceImpl experiments(
-      **jobs, {.max_streams = flags.max_watch_streams,
-               .max_streams_per_client = flags.max_watch_streams_per_client});
-  dolsim::service::TraceServiceImpl traces(**jobs);
-  dolsim::analysis_service::AnalysisServiceImpl analysis((*jobs)->readers());
+      **jobs,
+      {.max_streams = flags.max_watch_streams,
+       .max_streams_per_client = flags.max_watch_streams_per_client},
+      authenticator.get());
+  dolsim::service::TraceServiceImpl traces(**jobs, authenticator.get());
+  dolsim::analysis_service::AnalysisServiceImpl analysis((*jobs)->readers(), authenticator.get());
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   int grpc_port = 0;
-  builder.AddListeningPort(flags.grpc_listen, grpc::InsecureServerCredentials(), &grpc_port);
+  builder.AddListeningPort(flags.grpc_listen, credentials, &grpc_port);
   builder.RegisterService(&experiments);
   builder.RegisterService(&traces);
   builder.RegisterService(&analysis);
@@ -200,6 +294,7 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
     rest.max_waiting_connections = static_cast<size_t>(flags.http_max_connections);
     rest.threads = flags.http_threads;
     rest.max_open_streams = flags.http_max_streams;
+    if (tls) rest.tls = flags.tls;  // HTTPS with the same certificate
     // The gateway's own channel: its calls are not limited per connection like a client's.
     grpc::ChannelArguments args;
     args.SetMaxReceiveMessageSize(-1);
@@ -288,7 +383,8 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   app.add_option("--max-queued-runs-per-client", flags.run_safety.max_queued_runs_per_client,
-                 "at most this many queued runs per client (gRPC peer host); more is "
+                 "at most this many queued runs per client (the principal with --auth-tokens, else the "
+                 "gRPC peer host); more is "
                  "RESOURCE_EXHAUSTED; 0: no per-client quota")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
@@ -334,6 +430,18 @@ int main(int argc, char** argv) {
   app.add_flag("--skip-integrity-check", flags.skip_integrity_check,
                "start without PRAGMA quick_check of the database (a corrupt file is refused "
                "otherwise)");
+  // Authentication (issue 10; README "Authentication and TLS").
+  app.add_option("--auth-tokens", flags.auth_tokens,
+                 "bearer tokens: a file of '<sha256 hex of the token> <principal> "
+                 "<reader|submitter|admin>' lines (dolsim admin hash-token prints the hash); "
+                 "every call then needs 'authorization: Bearer <token>'");
+  app.add_flag("--insecure-open", flags.insecure_open,
+               "without --auth-tokens, serve a non-loopback address anyway (refused otherwise)");
+  app.add_option("--tls-cert", flags.tls.cert_path,
+                 "TLS for gRPC and REST (HTTPS): the server's certificate chain, PEM");
+  app.add_option("--tls-key", flags.tls.key_path, "the private key of --tls-cert, PEM");
+  app.add_option("--tls-client-ca", flags.tls.client_ca_path,
+                 "mutual TLS: clients must present a certificate signed by a CA in this PEM file");
   try {
     app.parse(argc, argv);
     if (flags.http_max_streams >= flags.http_threads) {

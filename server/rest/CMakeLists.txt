@@ -48,5 +48,5 @@ add_library(dolsim_rest STATIC
 target_include_directories(dolsim_rest PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                        PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dolsim_rest
-  PUBLIC gRPC::grpc++ absl::statusor
-  PRIVATE dolsim_grpc_proto dolsim_spec PkgConfig::HTTPLIB absl::status absl::strings dolsim_warnings)
+  PUBLIC gRPC::grpc++ absl::statusor dolsim_auth
+  PRIVATE dolsim_grpc_proto dolsim_spec PkgConfig::HTTPLIB OpenSSL::SSL absl::status absl::strings dolsim_warnings)

@@ -1,6 +1,9 @@
 #include "http_front.h"
 
+#include <fcntl.h>
 #include <netdb.h>
+#include <openssl/err.h>
+#include <openssl/ssl.h>
 #include <poll.h>
 #include <sys/epoll.h>
 #include <sys/eventfd.h>
@@ -20,6 +23,21 @@
 #include <vector>
 
 namespace dolsim::rest {
+
+// One HTTPS connection: its SSL object (on the connection's fd, which is non-blocking) and the
+// decrypted bytes the lobby read ahead and no request consumed yet. Used by one thread at a
+// time: the lobby while the connection waits, then the worker serving its request.
+struct TlsSession {
+  explicit TlsSession(SSL* s) : ssl(s) {}
+  ~TlsSession() { SSL_free(ssl); }  // the fd is not the BIO's to close (SSL_set_fd: BIO_NOCLOSE)
+  TlsSession(const TlsSession&) = delete;
+  TlsSession& operator=(const TlsSession&) = delete;
+  bool Buffered() const { return !pending.empty() || SSL_pending(ssl) > 0; }
+  SSL* const ssl;
+  bool handshaken = false;
+  std::string pending;
+};
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -33,10 +51,21 @@ void CloseSocket(int fd) {
   close(fd);
 }
 
-// A last word before closing (best effort, never blocks).
-void SendAndClose(int fd, std::string_view response) {
-  (void)send(fd, response.data(), response.size(), MSG_DONTWAIT | MSG_NOSIGNAL);
+// Closes a connection: TLS's close_notify first (best effort, the fd is non-blocking), then the
+// socket. The session is freed by its last owner.
+void CloseConnection(int fd, TlsSession* tls) {
+  if (tls != nullptr && tls->handshaken) (void)SSL_shutdown(tls->ssl);
   CloseSocket(fd);
+}
+
+// A last word before closing (best effort, never blocks).
+void SendAndClose(int fd, std::string_view response, TlsSession* tls) {
+  if (tls == nullptr) {
+    (void)send(fd, response.data(), response.size(), MSG_DONTWAIT | MSG_NOSIGNAL);
+  } else if (tls->handshaken) {
+    (void)SSL_write(tls->ssl, response.data(), static_cast<int>(response.size()));
+  }
+  CloseConnection(fd, tls);
 }
 
 constexpr std::string_view k408 =
@@ -105,11 +134,13 @@ Framing ParseFraming(std::string_view head) {
 class RequestStream final : public httplib::Stream {
  public:
   RequestStream(int fd, size_t limit, Clock::time_point deadline, std::chrono::microseconds read_timeout,
-                std::chrono::microseconds write_timeout)
+                std::chrono::microseconds write_timeout, TlsSession* tls)
       : fd_(fd), limit_(limit), deadline_(deadline), read_timeout_(read_timeout),
-        write_timeout_(write_timeout) {}
+        write_timeout_(write_timeout), tls_(tls) {}
 
-  bool is_readable() const override { return begin_ < end_ || WaitFor(POLLIN, ReadWait()); }
+  bool is_readable() const override {
+    return begin_ < end_ || (tls_ != nullptr && tls_->Buffered()) || WaitFor(POLLIN, ReadWait());
+  }
   bool is_writable() const override { return WaitFor(POLLOUT, write_timeout_); }
 
   ssize_t read(char* ptr, size_t size) override {
@@ -130,6 +161,7 @@ class RequestStream final : public httplib::Stream {
   }
 
   ssize_t write(const char* ptr, size_t size) override {
+    if (tls_ != nullptr) return TlsWrite(ptr, size);
     for (int attempt = 0; attempt < 2; ++attempt) {
       const ssize_t n = send(fd_, ptr, size, MSG_DONTWAIT | MSG_NOSIGNAL);
       if (n >= 0) return n;
@@ -165,6 +197,7 @@ class RequestStream final : public httplib::Stream {
     return r > 0 && (p.revents & (events | POLLHUP | POLLERR)) != 0;
   }
   ssize_t Recv(char* into, size_t want) {
+    if (tls_ != nullptr) return TlsRecv(into, want);
     for (;;) {
       const ssize_t n = recv(fd_, into, want, MSG_DONTWAIT);
       if (n >= 0) return n;
@@ -173,6 +206,40 @@ class RequestStream final : public httplib::Stream {
       if (Clock::now() >= deadline_ || !WaitFor(POLLIN, ReadWait())) return -1;
     }
   }
+  // TLS: the lobby's read-ahead first, then SSL_read, waiting for the socket until the deadline.
+  ssize_t TlsRecv(char* into, size_t want) {
+    if (!tls_->pending.empty()) {
+      const size_t n = std::min(want, tls_->pending.size());
+      std::memcpy(into, tls_->pending.data(), n);
+      tls_->pending.erase(0, n);
+      return static_cast<ssize_t>(n);
+    }
+    for (;;) {
+      ERR_clear_error();
+      const int n = SSL_read(tls_->ssl, into, static_cast<int>(std::min<size_t>(want, 1 << 30)));
+      if (n > 0) return n;
+      const int e = SSL_get_error(tls_->ssl, n);
+      if (e == SSL_ERROR_ZERO_RETURN) return 0;
+      short wait = 0;
+      if (e == SSL_ERROR_WANT_READ) wait = POLLIN;
+      if (e == SSL_ERROR_WANT_WRITE) wait = POLLOUT;
+      if (wait == 0 || Clock::now() >= deadline_ || !WaitFor(wait, ReadWait())) return -1;
+    }
+  }
+  ssize_t TlsWrite(const char* ptr, size_t size) {
+    for (int attempt = 0; attempt < 3; ++attempt) {
+      ERR_clear_error();
+      const int n = SSL_write(tls_->ssl, ptr, static_cast<int>(std::min<size_t>(size, 1 << 30)));
+      if (n > 0) return n;
+      const int e = SSL_get_error(tls_->ssl, n);
+      short wait = 0;
+      if (e == SSL_ERROR_WANT_WRITE) wait = POLLOUT;
+      if (e == SSL_ERROR_WANT_READ) wait = POLLIN;
+      if (wait == 0 || !WaitFor(wait, write_timeout_)) break;
+    }
+    return -1;
+  }
+
   using NameFn = int (*)(int, sockaddr*, socklen_t*);
   void Address(NameFn fn, std::string& ip, int& port) const {
     sockaddr_storage addr{};
@@ -192,6 +259,7 @@ class RequestStream final : public httplib::Stream {
   const Clock::time_point deadline_;
   const std::chrono::microseconds read_timeout_;
   const std::chrono::microseconds write_timeout_;
+  TlsSession* const tls_;
   char buf_[4096];
   size_t begin_ = 0, end_ = 0;
   size_t consumed_ = 0;
@@ -219,10 +287,10 @@ class FrontServer::Lobby {
   }
 
   // A connection that waits for its next request: fresh (accepted) or idle (after a request).
-  void Add(int fd, int served, bool idle) {
+  void Add(int fd, int served, bool idle, std::shared_ptr<TlsSession> tls) {
     std::lock_guard<std::mutex> lock(mu_);
     if (stopped_) {
-      CloseSocket(fd);
+      CloseConnection(fd, tls.get());
       return;
     }
     if (conns_.size() >= server_->options_.max_waiting) {
@@ -237,14 +305,19 @@ class FrontServer::Lobby {
     c.deadline = now + (idle ? server_->options_.idle_timeout : server_->options_.header_timeout);
     c.served = served;
     c.idle = idle;
+    c.tls = tls;
     conns_.emplace(fd, c);
     epoll_event ev{};
-    ev.events = EPOLLIN | EPOLLRDHUP | EPOLLET;
+    // TLS: also writable, for a handshake that had to wait to write.
+    ev.events = EPOLLIN | EPOLLRDHUP | EPOLLET | (tls != nullptr ? EPOLLOUT : 0u);
     ev.data.fd = fd;
     if (epoll_ctl(epfd_, EPOLL_CTL_ADD, fd, &ev) != 0) {
       conns_.erase(fd);
-      CloseSocket(fd);
+      CloseConnection(fd, tls.get());
+      return;
     }
+    // Bytes OpenSSL already decrypted raise no epoll event: look at them now.
+    if (tls != nullptr && tls->Buffered()) Check(fd);
   }
 
   void Stop() {
@@ -257,7 +330,7 @@ class FrontServer::Lobby {
     (void)!::write(wake_, &one, sizeof one);
     if (thread_.joinable()) thread_.join();
     std::lock_guard<std::mutex> lock(mu_);
-    for (const auto& [fd, c] : conns_) CloseSocket(fd);
+    for (const auto& [fd, c] : conns_) CloseConnection(fd, c.tls.get());
     conns_.clear();
   }
 
@@ -267,17 +340,51 @@ class FrontServer::Lobby {
     Clock::time_point deadline;
     int served = 0;
     bool idle = false;  // no byte of the next request yet
+    std::shared_ptr<TlsSession> tls;  // HTTPS
   };
 
   // GUARDED_BY(mu_)
   void Drop(int fd, std::string_view last_word) {
     epoll_ctl(epfd_, EPOLL_CTL_DEL, fd, nullptr);
+    std::shared_ptr<TlsSession> tls;
+    if (auto it = conns_.find(fd); it != conns_.end()) tls = std::move(it->second.tls);
     conns_.erase(fd);
     if (last_word.empty()) {
-      CloseSocket(fd);
+      CloseConnection(fd, tls.get());
     } else {
-      SendAndClose(fd, last_word);
+      SendAndClose(fd, last_word, tls.get());
     }
+  }
+
+  // GUARDED_BY(mu_). TLS: the handshake, then every decrypted byte available (up to the peek
+  // size) into the session's buffer. False when the connection was dropped.
+  bool TlsProgress(int fd, TlsSession& t) {
+    if (!t.handshaken) {
+      ERR_clear_error();
+      const int r = SSL_accept(t.ssl);
+      if (r != 1) {
+        const int e = SSL_get_error(t.ssl, r);
+        if (e == SSL_ERROR_WANT_READ || e == SSL_ERROR_WANT_WRITE) return true;
+        Drop(fd, "");  // no certificate with mTLS, not TLS at all, ...
+        return false;
+      }
+      t.handshaken = true;
+    }
+    while (t.pending.size() < kPeekBytes) {
+      char buf[16 * 1024];
+      const int want = static_cast<int>(std::min(sizeof buf, kPeekBytes - t.pending.size()));
+      ERR_clear_error();
+      const int n = SSL_read(t.ssl, buf, want);
+      if (n > 0) {
+        t.pending.append(buf, static_cast<size_t>(n));
+        continue;
+      }
+      const int e = SSL_get_error(t.ssl, n);
+      if (e == SSL_ERROR_WANT_READ || e == SSL_ERROR_WANT_WRITE) break;
+      Drop(fd, "");  // closed by the client, or a TLS error
+      return false;
+    }
+    return true;
   }
 
   void Loop() {
@@ -307,23 +414,39 @@ class FrontServer::Lobby {
     auto it = conns_.find(fd);
     if (it == conns_.end()) return;
     Conn& c = it->second;
-    ssize_t n;
-    do {
-      n = recv(fd, peek_.data(), peek_.size(), MSG_PEEK | MSG_DONTWAIT);
-    } while (n < 0 && errno == EINTR);
-    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) return;
-    if (n <= 0) {  // closed by the client, or an error
-      Drop(fd, "");
-      return;
+    std::string_view bytes;
+    if (c.tls != nullptr) {
+      TlsSession& t = *c.tls;
+      const bool was_handshaken = t.handshaken;
+      if (!TlsProgress(fd, t)) return;
+      if (t.pending.empty()) {
+        // A finished handshake starts the wait for the request (an idle connection's clock).
+        if (!was_handshaken && t.handshaken) {
+          c.deadline = Clock::now() + server_->options_.header_timeout;
+        }
+        return;
+      }
+      bytes = t.pending;
+    } else {
+      ssize_t n;
+      do {
+        n = recv(fd, peek_.data(), peek_.size(), MSG_PEEK | MSG_DONTWAIT);
+      } while (n < 0 && errno == EINTR);
+      if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) return;
+      if (n <= 0) {  // closed by the client, or an error
+        Drop(fd, "");
+        return;
+      }
+      bytes = std::string_view(peek_.data(), static_cast<size_t>(n));
     }
+    const size_t n = bytes.size();
     if (c.idle) {
       c.idle = false;
       c.deadline = Clock::now() + server_->options_.header_timeout;
     }
-    const std::string_view bytes(peek_.data(), static_cast<size_t>(n));
     const size_t head_end = bytes.find("\r\n\r\n");
     if (head_end == std::string_view::npos) {
-      if (static_cast<size_t>(n) >= peek_.size()) Drop(fd, k431);
+      if (n >= peek_.size()) Drop(fd, k431);
       return;
     }
     const size_t header_bytes = head_end + 4;
@@ -332,13 +455,16 @@ class FrontServer::Lobby {
     if (framing.known) {
       request_bytes = header_bytes + framing.content_length;
       // A body that fits the peek is waited for here, so that a slow body holds no thread.
-      if (request_bytes <= peek_.size() && static_cast<size_t>(n) < request_bytes) return;
+      if (request_bytes <= peek_.size() && n < request_bytes) return;
     }
     const int served = c.served;
+    std::shared_ptr<TlsSession> tls = std::move(c.tls);
     epoll_ctl(epfd_, EPOLL_CTL_DEL, fd, nullptr);
     conns_.erase(it);
     FrontServer* server = server_;
-    pool_->enqueue([server, fd, served, request_bytes] { server->ServeOne(fd, served, request_bytes); });
+    pool_->enqueue([server, fd, served, request_bytes, tls] {
+      server->ServeOne(fd, served, request_bytes, tls);
+    });
   }
 
   FrontServer* const server_;
@@ -391,27 +517,43 @@ bool FrontServer::process_and_close_socket(socket_t sock) {
     CloseSocket(sock);
     return false;
   }
-  lobby_->Add(sock, 0, /*idle=*/false);
+  std::shared_ptr<TlsSession> tls;
+  if (options_.ssl_ctx != nullptr) {
+    SSL* ssl = SSL_new(options_.ssl_ctx.get());
+    const int flags = fcntl(sock, F_GETFL);
+    if (ssl == nullptr || flags < 0 || fcntl(sock, F_SETFL, flags | O_NONBLOCK) != 0 ||
+        SSL_set_fd(ssl, sock) != 1) {
+      SSL_free(ssl);
+      CloseSocket(sock);
+      return false;
+    }
+    SSL_set_mode(ssl, SSL_MODE_ENABLE_PARTIAL_WRITE | SSL_MODE_ACCEPT_MOVING_WRITE_BUFFER);
+    SSL_set_accept_state(ssl);
+    tls = std::make_shared<TlsSession>(ssl);
+  }
+  lobby_->Add(sock, 0, /*idle=*/false, std::move(tls));
   return true;
 }
 
-void FrontServer::ServeOne(int fd, int served, size_t request_bytes) {
+void FrontServer::ServeOne(int fd, int served, size_t request_bytes,
+                           std::shared_ptr<TlsSession> tls) {
   const auto read_timeout = std::chrono::seconds(read_timeout_sec_) +
                             std::chrono::microseconds(read_timeout_usec_);
   const auto write_timeout = std::chrono::seconds(write_timeout_sec_) +
                              std::chrono::microseconds(write_timeout_usec_);
   const bool known = request_bytes != 0;
   RequestStream stream(fd, known ? request_bytes : std::numeric_limits<size_t>::max(),
-                       Clock::now() + options_.header_timeout, read_timeout, write_timeout);
+                       Clock::now() + options_.header_timeout, read_timeout, write_timeout,
+                       tls.get());
   const bool last = !known || served + 1 >= options_.max_requests_per_connection ||
                     svr_sock_ == INVALID_SOCKET;
   bool connection_closed = false;
   const bool ok = process_request(stream, last, connection_closed, nullptr);
   Lobby* lobby = lobby_;
   if (ok && !last && !connection_closed && stream.consumed_all() && lobby != nullptr) {
-    lobby->Add(fd, served + 1, /*idle=*/true);
+    lobby->Add(fd, served + 1, /*idle=*/true, std::move(tls));
   } else {
-    CloseSocket(fd);
+    CloseConnection(fd, tls.get());
   }
 }
 

@@ -11,6 +11,12 @@
 //   an idle keep-alive connection is closed after idle_timeout; a header over 64 kB is 431. A
 //   body that did not fit the peek must arrive within header_timeout once a worker reads it.
 // - At most max_waiting connections wait; a new one beyond that closes the oldest waiting one.
+// - HTTPS (FrontOptions::ssl_ctx): the lobby terminates TLS itself, because peeking at
+//   encrypted bytes tells nothing. A connection's handshake and its request bytes are read in the
+//   lobby with non-blocking OpenSSL calls into the connection's own buffer (at most 64 kB, as the
+//   peek), so a slow TLS client holds no thread either; the worker then reads the rest of the
+//   request and writes the answer through the same SSL object. cpp-httplib's own SSLServer is not
+//   used: it gives each connection a thread for its whole life, which is what the lobby avoids.
 #pragma once
 
 #include <httplib.h>
@@ -19,7 +25,11 @@
 #include <cstddef>
 #include <memory>
 
+struct ssl_ctx_st;  // OpenSSL's SSL_CTX
+
 namespace dolsim::rest {
+
+struct TlsSession;  // http_front.cc: one connection's SSL object and the bytes read ahead
 
 struct FrontOptions {
   std::chrono::milliseconds header_timeout{10'000};
@@ -27,6 +37,7 @@ struct FrontOptions {
   size_t max_waiting = 1024;
   int threads = 64;
   int max_requests_per_connection = 1000;
+  std::shared_ptr<ssl_ctx_st> ssl_ctx;  // HTTPS when set (auth/tls.h: NewServerSslContext)
 };
 
 class FrontServer : public httplib::Server {
@@ -50,7 +61,7 @@ class FrontServer : public httplib::Server {
   bool process_and_close_socket(socket_t sock) override;
   // On a worker: one request of `fd`, whose first `request_bytes` bytes are the request (0: not
   // known, the connection closes after it); then back to the lobby or closed.
-  void ServeOne(int fd, int served, size_t request_bytes);
+  void ServeOne(int fd, int served, size_t request_bytes, std::shared_ptr<TlsSession> tls);
 
   const FrontOptions options_;
   Lobby* lobby_ = nullptr;  // owned by the Queue of the running listen loop

@@ -6,6 +6,7 @@
 #include <httplib.h>
 #include <sys/socket.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <mutex>
@@ -55,6 +56,8 @@ std::string GrpcMethodPath(const MethodDescriptor& m) {
 
 void SetError(httplib::Response& res, grpc::StatusCode code, std::string_view message) {
   res.status = HttpStatusFor(code);
+  // RFC 6750: a 401 names the scheme the server wants.
+  if (code == grpc::StatusCode::UNAUTHENTICATED) res.set_header("WWW-Authenticate", "Bearer");
   res.set_content(ErrorJson(code, message), kJsonType);
 }
 
@@ -145,14 +148,16 @@ bool IsJsonContentType(std::string_view value) {
 
 class RestGateway::Impl {
  public:
-  Impl(std::shared_ptr<grpc::Channel> channel, RouteTable routes, const RestGatewayOptions& options)
+  Impl(std::shared_ptr<grpc::Channel> channel, RouteTable routes, const RestGatewayOptions& options,
+       std::shared_ptr<ssl_ctx_st> ssl_ctx)
       : options_(options),
         stub_(std::move(channel)),
         routes_(std::move(routes)),
         http_(FrontOptions{.header_timeout = options.header_timeout,
                            .idle_timeout = options.idle_timeout,
                            .max_waiting = options.max_waiting_connections,
-                           .threads = options.threads}) {
+                           .threads = options.threads,
+                           .ssl_ctx = std::move(ssl_ctx)}) {
     allowed_hosts_ = {"localhost", "127.0.0.1", "::1"};
     for (const std::string& h : options.allowed_hosts) allowed_hosts_.insert(HostName(h));
   }
@@ -230,6 +235,15 @@ std::unique_ptr<RestGateway::Impl::TrackedContext> RestGateway::Impl::NewContext
   auto ctx = std::make_unique<grpc::ClientContext>();
   ctx->set_deadline(std::chrono::system_clock::now() + deadline);
   ctx->AddMetadata("x-forwarded-for", req.remote_addr);
+  // The bearer token, for the services' check (dolsimd --auth-tokens). gRPC metadata values are
+  // printable ASCII: anything else is passed as a value the check refuses (401), never dropped.
+  if (req.has_header("Authorization")) {
+    const std::string value = req.get_header_value("Authorization");
+    const bool printable = std::all_of(value.begin(), value.end(), [](char c) {
+      return static_cast<unsigned char>(c) >= 0x20 && static_cast<unsigned char>(c) < 0x7f;
+    });
+    ctx->AddMetadata("authorization", printable ? value : "invalid");
+  }
   std::lock_guard<std::mutex> lock(mu_);
   if (shutting_down_) return nullptr;
   in_flight_.insert(ctx.get());
@@ -766,7 +780,14 @@ absl::StatusOr<std::unique_ptr<RestGateway>> RestGateway::Start(
       options.max_open_streams >= options.threads) {
     return absl::InvalidArgumentError("RestGateway needs max_open_streams < threads");
   }
-  auto impl = std::make_unique<Impl>(std::move(channel), *std::move(routes), options);
+  std::shared_ptr<ssl_ctx_st> ssl_ctx;
+  if (options.tls) {
+    absl::StatusOr<std::shared_ptr<ssl_ctx_st>> ctx = auth::NewServerSslContext(*options.tls);
+    if (!ctx.ok()) return ctx.status();
+    ssl_ctx = *std::move(ctx);
+  }
+  auto impl = std::make_unique<Impl>(std::move(channel), *std::move(routes), options,
+                                     std::move(ssl_ctx));
   if (absl::Status s = impl->Listen(listen_addr); !s.ok()) return s;
   return std::unique_ptr<RestGateway>(new RestGateway(std::move(impl)));
 }

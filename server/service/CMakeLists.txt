@@ -2,6 +2,7 @@
 # threads), the plain functions behind every RPC, and the gRPC service classes over them.
 # Public headers: include/dolsim/service/; service_util.h is private.
 add_library(dolsim_service STATIC
+  auth.cc
   experiments.cc
   grpc_services.cc
   job_manager.cc
@@ -14,6 +15,6 @@ add_library(dolsim_service STATIC
 target_include_directories(dolsim_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                           PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(dolsim_service
-  PUBLIC dolsim_grpc_proto dolsim_storage dolsim_runner dolsim_spec absl::status absl::statusor
+  PUBLIC dolsim_grpc_proto dolsim_auth dolsim_storage dolsim_runner dolsim_spec absl::status absl::statusor
   PRIVATE dolsim_summary dolsim_engine spdlog::spdlog absl::strings
           dolsim_warnings Threads::Threads)

@@ -27,10 +27,10 @@ absl::StatusOr<dolsim::v1::Experiment> ReadExperiment(JobManager& jobs, int64_t 
 
 absl::StatusOr<dolsim::v1::Experiment> SubmitExperiment(
     JobManager& jobs, const dolsim::v1::SubmitExperimentRequest& request,
-    const std::string& client) {
+    const std::string& client, const std::string& owner) {
   if (!request.has_spec()) return absl::InvalidArgumentError("spec: required");
   absl::StatusOr<SubmitResult> submitted =
-      jobs.Submit(request.spec(), request.request_id(), client);
+      jobs.Submit(request.spec(), request.request_id(), client, owner);
   if (!submitted.ok()) return submitted.status();
   return ReadExperiment(jobs, submitted->experiment_id);
 }
@@ -94,8 +94,22 @@ absl::StatusOr<dolsim::v1::ListExperimentsResponse> ListExperiments(
 }
 
 absl::StatusOr<dolsim::v1::Experiment> CancelExperiment(
-    JobManager& jobs, const dolsim::v1::CancelExperimentRequest& request) {
+    JobManager& jobs, const dolsim::v1::CancelExperimentRequest& request, const Caller* caller) {
   if (absl::Status s = RequireId(request.id(), "id"); !s.ok()) return s;
+  if (caller != nullptr && caller->role != auth::Role::kAdmin) {
+    absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+    if (!reader.ok()) return reader.status();
+    absl::StatusOr<storage::ExperimentRow> row = internal::FindExperiment(**reader, request.id());
+    if (!row.ok()) return row.status();
+    if (!caller->MayCancel(row->owner)) {
+      return absl::PermissionDeniedError(absl::StrCat(
+          "experiment ", request.id(), " is owned by ",
+          row->owner.empty() ? std::string("no principal (submitted without authentication)")
+                             : absl::StrCat("'", row->owner, "'"),
+          "; only its owner or an admin may cancel it (caller '", caller->principal, "', role ",
+          auth::RoleName(caller->role), ")"));
+    }
+  }
   if (absl::Status s = jobs.Cancel(request.id()); !s.ok()) {
     if (s.code() == absl::StatusCode::kNotFound) {
       return absl::NotFoundError(absl::StrCat("experiment ", request.id(), " not found"));

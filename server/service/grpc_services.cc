@@ -287,28 +287,14 @@ grpc::Status ToGrpcStatus(const absl::Status& status) {
   return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
 }
 
-// The quota key of a caller (experiments.h: ClientKeyFromPeer). The REST gateway calls through
-// the in-process channel, whose peer is not an address: there the HTTP client's address comes from
-// the gateway's x-forwarded-for metadata, trusted only on that channel (a network peer that sends
-// the header keeps its own address).
-namespace {
-std::string ClientKey(const grpc::ServerContext& context) {
-  const std::string peer = context.peer();
-  const bool in_process = peer.empty() || peer == "unknown" || peer.rfind("inproc", 0) == 0;
-  if (in_process) {
-    const auto& metadata = context.client_metadata();
-    if (auto it = metadata.find("x-forwarded-for"); it != metadata.end()) {
-      return "peer:" + std::string(it->second.data(), it->second.size());
-    }
-  }
-  return ClientKeyFromPeer(peer);
-}
-}  // namespace
 
 // --- ExperimentService ---
 
-ExperimentServiceImpl::ExperimentServiceImpl(JobManager& jobs, const WatchLimits& limits)
-    : jobs_(jobs), hub_(std::make_unique<WatchHub>(jobs, limits)) {}
+ExperimentServiceImpl::ExperimentServiceImpl(JobManager& jobs, const WatchLimits& limits,
+                                             const Authenticator* auth)
+    : jobs_(jobs),
+      auth_(auth != nullptr ? *auth : Authenticator::Open()),
+      hub_(std::make_unique<WatchHub>(jobs, limits)) {}
 
 ExperimentServiceImpl::~ExperimentServiceImpl() = default;
 
@@ -317,41 +303,45 @@ void ExperimentServiceImpl::Shutdown() { hub_->Shutdown(); }
 grpc::Status ExperimentServiceImpl::SubmitExperiment(
     grpc::ServerContext* context, const dolsim::v1::SubmitExperimentRequest* request,
     dolsim::v1::Experiment* response) {
-  return Respond("SubmitExperiment", context, response,
-                 [&]() -> absl::StatusOr<dolsim::v1::Experiment> {
-                   if (absl::Status s = CheckRepeatedFieldSizes(*request, kMaxRepeatedElements);
-                       !s.ok()) {
-                     return s;
-                   }
-                   return service::SubmitExperiment(jobs_, *request, ClientKey(*context));
-                 });
+  return RespondAs("SubmitExperiment", &auth_, auth::Role::kSubmitter, context, response,
+                   [&](const Caller& caller) -> absl::StatusOr<dolsim::v1::Experiment> {
+                     if (absl::Status s = CheckRepeatedFieldSizes(*request, kMaxRepeatedElements);
+                         !s.ok()) {
+                       return s;
+                     }
+                     return service::SubmitExperiment(jobs_, *request, caller.client_key,
+                                                      caller.principal);
+                   });
 }
 
 grpc::Status ExperimentServiceImpl::GetExperiment(grpc::ServerContext* context,
                                                   const dolsim::v1::GetExperimentRequest* request,
                                                   dolsim::v1::Experiment* response) {
-  return Respond("GetExperiment", context, response,
-                 [&] { return service::GetExperiment(jobs_, *request); });
+  return RespondAs("GetExperiment", &auth_, auth::Role::kReader, context, response,
+                   [&](const Caller&) { return service::GetExperiment(jobs_, *request); });
 }
 
 grpc::Status ExperimentServiceImpl::ListExperiments(
     grpc::ServerContext* context, const dolsim::v1::ListExperimentsRequest* request,
     dolsim::v1::ListExperimentsResponse* response) {
-  return Respond("ListExperiments", context, response,
-                 [&] { return service::ListExperiments(jobs_, *request); });
+  return RespondAs("ListExperiments", &auth_, auth::Role::kReader, context, response,
+                   [&](const Caller&) { return service::ListExperiments(jobs_, *request); });
 }
 
 grpc::Status ExperimentServiceImpl::CancelExperiment(
     grpc::ServerContext* context, const dolsim::v1::CancelExperimentRequest* request,
     dolsim::v1::Experiment* response) {
-  return Respond("CancelExperiment", context, response,
-                 [&] { return service::CancelExperiment(jobs_, *request); });
+  return RespondAs("CancelExperiment", &auth_, auth::Role::kSubmitter, context, response,
+                   [&](const Caller& caller) {
+                     return service::CancelExperiment(jobs_, *request, &caller);
+                   });
 }
 
 grpc::Status ExperimentServiceImpl::ListRuns(grpc::ServerContext* context,
                                              const dolsim::v1::ListRunsRequest* request,
                                              dolsim::v1::ListRunsResponse* response) {
-  return Respond("ListRuns", context, response, [&] { return service::ListRuns(jobs_, *request); });
+  return RespondAs("ListRuns", &auth_, auth::Role::kReader, context, response,
+                   [&](const Caller&) { return service::ListRuns(jobs_, *request); });
 }
 
 grpc::Status ExperimentServiceImpl::WatchExperiment(
@@ -359,13 +349,16 @@ grpc::Status ExperimentServiceImpl::WatchExperiment(
     grpc::ServerWriter<dolsim::v1::ExperimentEvent>* writer) {
   const Clock::time_point start = Clock::now();
   // Check the id before the stream opens, so that a bad one is an error, not an empty stream.
-  absl::Status status = internal::RequireId(request->id(), "id");
+  absl::StatusOr<Caller> caller =
+      auth_.Authorize(*context, auth::Role::kReader, "WatchExperiment");
+  absl::Status status = caller.status();
+  if (status.ok()) status = internal::RequireId(request->id(), "id");
   if (status.ok()) status = service::ExperimentEventNow(jobs_, request->id()).status();
   if (!status.ok()) {
     LogRequest("WatchExperiment", context->peer(), status, start);
     return ToGrpcStatus(status);
   }
-  auto watch = std::make_shared<Watch>(request->id(), ClientKey(*context));
+  auto watch = std::make_shared<Watch>(request->id(), caller->client_key);
   int64_t events = 0;
   status = hub_->Add(watch);
   if (status.ok()) {
@@ -383,6 +376,11 @@ grpc::Status TraceServiceImpl::GetPlTrace(grpc::ServerContext* context,
                                           const dolsim::v1::GetPlTraceRequest* request,
                                           grpc::ServerWriter<dolsim::v1::PlTraceChunk>* writer) {
   const Clock::time_point start = Clock::now();
+  if (absl::StatusOr<Caller> caller = auth_.Authorize(*context, auth::Role::kReader, "GetPlTrace");
+      !caller.ok()) {
+    LogRequest("GetPlTrace", context->peer(), caller.status(), start);
+    return ToGrpcStatus(caller.status());
+  }
   absl::StatusOr<std::unique_ptr<PlTraceCursor>> cursor = PlTraceCursor::Open(jobs_, *request);
   if (!cursor.ok()) {
     LogRequest("GetPlTrace", context->peer(), cursor.status(), start);
@@ -396,49 +394,54 @@ grpc::Status TraceServiceImpl::GetPlTrace(grpc::ServerContext* context,
 grpc::Status TraceServiceImpl::GetRunResult(grpc::ServerContext* context,
                                             const dolsim::v1::GetRunResultRequest* request,
                                             dolsim::v1::RunResult* response) {
-  return Respond("GetRunResult", context, response,
-                 [&] { return service::GetRunResult(jobs_, *request); });
+  return RespondAs("GetRunResult", &auth_, auth::Role::kReader, context, response,
+                   [&](const Caller&) { return service::GetRunResult(jobs_, *request); });
 }
 
 grpc::Status TraceServiceImpl::GetExperimentSummary(
     grpc::ServerContext* context, const dolsim::v1::GetExperimentSummaryRequest* request,
     dolsim::v1::ExperimentSummary* response) {
-  return Respond("GetExperimentSummary", context, response,
-                 [&] { return service::GetExperimentSummary(jobs_, *request); });
+  return RespondAs("GetExperimentSummary", &auth_, auth::Role::kReader, context, response,
+                   [&](const Caller&) { return service::GetExperimentSummary(jobs_, *request); });
 }
 
 grpc::Status TraceServiceImpl::GetPlDistribution(
     grpc::ServerContext* context, const dolsim::v1::GetPlDistributionRequest* request,
     dolsim::v1::PlDistribution* response) {
-  return Respond("GetPlDistribution", context, response,
-                 [&] { return service::GetPlDistribution(jobs_, *request); });
+  return RespondAs("GetPlDistribution", &auth_, auth::Role::kReader, context, response,
+                   [&](const Caller&) { return service::GetPlDistribution(jobs_, *request); });
 }
 
 grpc::Status TraceServiceImpl::GetEntropyTrace(grpc::ServerContext* context,
                                                const dolsim::v1::GetEntropyTraceRequest* request,
                                                dolsim::v1::EntropyTrace* response) {
-  return Respond("GetEntropyTrace", context, response,
-                 [&] { return service::GetEntropyTrace(jobs_, *request); });
+  return RespondAs("GetEntropyTrace", &auth_, auth::Role::kReader, context, response,
+                   [&](const Caller&) { return service::GetEntropyTrace(jobs_, *request); });
 }
 
 grpc::Status TraceServiceImpl::GetTaskSnapshots(grpc::ServerContext* context,
                                                 const dolsim::v1::GetTaskSnapshotsRequest* request,
                                                 dolsim::v1::TaskSnapshots* response) {
-  return Respond("GetTaskSnapshots", context, response,
-                 [&] { return service::GetTaskSnapshots(jobs_, *request); });
+  return RespondAs("GetTaskSnapshots", &auth_, auth::Role::kReader, context, response,
+                   [&](const Caller&) { return service::GetTaskSnapshots(jobs_, *request); });
 }
 
 grpc::Status TraceServiceImpl::GetTaskDistribution(
     grpc::ServerContext* context, const dolsim::v1::GetTaskDistributionRequest* request,
     dolsim::v1::TaskDistribution* response) {
-  return Respond("GetTaskDistribution", context, response,
-                 [&] { return service::GetTaskDistribution(jobs_, *request); });
+  return RespondAs("GetTaskDistribution", &auth_, auth::Role::kReader, context, response,
+                   [&](const Caller&) { return service::GetTaskDistribution(jobs_, *request); });
 }
 
 grpc::Status TraceServiceImpl::ExportTrace(
     grpc::ServerContext* context, const dolsim::v1::ExportTraceRequest* request,
     grpc::ServerWriter<dolsim::v1::ExportTraceChunk>* writer) {
   const Clock::time_point start = Clock::now();
+  if (absl::StatusOr<Caller> caller = auth_.Authorize(*context, auth::Role::kReader, "ExportTrace");
+      !caller.ok()) {
+    LogRequest("ExportTrace", context->peer(), caller.status(), start);
+    return ToGrpcStatus(caller.status());
+  }
   absl::StatusOr<std::unique_ptr<TraceCsvCursor>> cursor = TraceCsvCursor::Open(jobs_, *request);
   if (!cursor.ok()) {
     LogRequest("ExportTrace", context->peer(), cursor.status(), start);

@@ -330,7 +330,13 @@ struct JobManager::State {
       absl::StatusOr<storage::ExperimentRow> existing =
           db->FindExperimentByRequestId(*e.request_id);
       if (existing.ok()) {
-        if (existing->spec_json == e.spec_json && existing->kind == e.kind) {
+        if (existing->owner != e.owner) {
+          // Request ids are per owner in effect: another principal's id is not answered with
+          // its experiment (so that it cannot be taken over, e.g. to cancel it).
+          cmd.reply.set_value(absl::AlreadyExistsError(
+              absl::StrCat("request_id: '", *e.request_id,
+                           "' was already used by another owner; choose another request_id")));
+        } else if (existing->spec_json == e.spec_json && existing->kind == e.kind) {
           cmd.reply.set_value(SubmitResult{existing->id, false});
         } else {
           cmd.reply.set_value(absl::AlreadyExistsError(
@@ -751,7 +757,8 @@ void JobManager::Shutdown() {
 
 absl::StatusOr<SubmitResult> JobManager::Submit(const dolsim::v1::ExperimentSpec& spec,
                                                 const std::string& request_id,
-                                                const std::string& client) {
+                                                const std::string& client,
+                                                const std::string& owner) {
   if (absl::Status s = spec::ValidateSpec(spec); !s.ok()) return s;
   if (absl::Status s = spec::CheckCost(spec, options_.cost_limits); !s.ok()) return s;
   if (request_id.size() > kMaxRequestIdBytes) {
@@ -774,6 +781,7 @@ absl::StatusOr<SubmitResult> JobManager::Submit(const dolsim::v1::ExperimentSpec
   cmd.experiment = runner::MakeNewExperiment(spec);
   if (!request_id.empty()) cmd.experiment.request_id = request_id;
   cmd.experiment.client = client;
+  cmd.experiment.owner = owner;
   cmd.rows = runner::ToRunRows(spec::ExpandRuns(spec));
   std::future<absl::StatusOr<SubmitResult>> reply = cmd.reply.get_future();
   if (!state_->Post(std::move(cmd))) return absl::UnavailableError("the server is shutting down");

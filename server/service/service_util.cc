@@ -97,6 +97,7 @@ absl::StatusOr<dolsim::v1::Experiment> ExperimentProto(JobManager& jobs, storage
   e.set_progress(progress);
   e.set_created_at_ms(row.created_at_ms);
   e.set_finished_at_ms(row.finished_at_ms.value_or(0));
+  e.set_owner(row.owner);
   return e;
 }
 

@@ -285,6 +285,7 @@ struct ClosedPort {
 
 struct ServerOptions {
   std::string db;  // required
+  std::string grpc_listen = "127.0.0.1:0";
   int workers = 2;
   std::optional<int64_t> max_queued_runs;
   std::vector<std::string> extra_args;  // more flags, e.g. {"--max-queued-runs-per-client", "5"}
@@ -311,7 +312,7 @@ class Dolsimd {
     out_path_ = (logdir / ("dolsimd-" + tag + ".out")).string();
     err_path_ = (logdir / ("dolsimd-" + tag + ".err")).string();
     std::vector<std::string> args = {"--db",          o.db,        "--grpc-listen",
-                                      "127.0.0.1:0",  "--http-listen", "127.0.0.1:0",
+                                      o.grpc_listen,  "--http-listen", "127.0.0.1:0",
                                       "--workers",    std::to_string(o.workers)};
     if (o.max_queued_runs) {
       args.push_back("--max-queued-runs");

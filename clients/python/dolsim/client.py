@@ -8,6 +8,7 @@ raises `DolsimError` with the gRPC code and the server's message. Thread-safe (o
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 import os
@@ -140,16 +141,59 @@ def _enum_value(enum, value, what: str) -> int:
         raise ValueError(f"{what}: unknown value {value!r}; allowed {list(enum.keys())}") from None
 
 
+class _CallDetails(collections.namedtuple(
+        "_CallDetails", ("method", "timeout", "metadata", "credentials", "wait_for_ready",
+                         "compression")), grpc.ClientCallDetails):
+    pass
+
+
+class _BearerToken(grpc.UnaryUnaryClientInterceptor, grpc.UnaryStreamClientInterceptor):
+    """Adds `authorization: Bearer <token>` to every call (dolsimd --auth-tokens). Metadata, not
+    call credentials: gRPC sends call credentials only over TLS, and dolsimd on loopback may be
+    plaintext."""
+
+    def __init__(self, token: str):
+        self._pair = ("authorization", "Bearer " + token)
+
+    def _details(self, d):
+        metadata = list(d.metadata or []) + [self._pair]
+        return _CallDetails(d.method, d.timeout, metadata, d.credentials,
+                            getattr(d, "wait_for_ready", None), getattr(d, "compression", None))
+
+    def intercept_unary_unary(self, continuation, client_call_details, request):
+        return continuation(self._details(client_call_details), request)
+
+    def intercept_unary_stream(self, continuation, client_call_details, request):
+        return continuation(self._details(client_call_details), request)
+
+
+def _read_pem(path: str, what: str) -> bytes:
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError as e:
+        raise ValueError(f"{what}: cannot read {path!r}: {e.strerror}") from None
+    if b"-----BEGIN " not in data:
+        raise ValueError(f"{what}: {path!r} is not a PEM file (no -----BEGIN line)")
+    return data
+
+
 class Client:
-    """Talks to one dolsimd over gRPC (plaintext).
+    """Talks to one dolsimd over gRPC: plaintext, or TLS with `tls_ca` (or `tls=True`).
 
     address: "host:port" of dolsimd's gRPC listener. timeout: deadline in seconds of every unary
-    call and of each page of a streamed answer. For tests, `stubs=(experiment_stub, trace_stub)`
-    or `(experiment_stub, trace_stub, analysis_stub)` replaces the channel.
+    call and of each page of a streamed answer. token: the bearer token of dolsimd --auth-tokens
+    (default $DOLSIM_TOKEN; None or "" sends none). tls_ca: PEM file of the CAs to trust (default
+    $DOLSIM_TLS_CA), tls=True: TLS with gRPC's default roots; tls_cert/tls_key: a client
+    certificate for mutual TLS (defaults $DOLSIM_TLS_CERT, $DOLSIM_TLS_KEY). For tests,
+    `stubs=(experiment_stub, trace_stub)` or `(experiment_stub, trace_stub, analysis_stub)`
+    replaces the channel.
     """
 
     def __init__(self, address: str = "127.0.0.1:50051", *, timeout: float = DEFAULT_TIMEOUT_S,
-                 channel: grpc.Channel | None = None, stubs: tuple | None = None):
+                 channel: grpc.Channel | None = None, stubs: tuple | None = None,
+                 token: str | None = None, tls: bool = False, tls_ca: str | None = None,
+                 tls_cert: str | None = None, tls_key: str | None = None):
         self.address = address
         self.timeout = float(timeout)
         self._channel = None
@@ -157,15 +201,34 @@ class Client:
             self._experiments, self._traces = stubs[0], stubs[1]
             self._analysis = stubs[2] if len(stubs) > 2 else None
             return
-        self._channel = channel or grpc.insecure_channel(
-            address, options=[("grpc.max_receive_message_length", 256 << 20)])
+        if token is None:
+            token = os.environ.get("DOLSIM_TOKEN", "")
+        if token and not all(0x21 <= ord(c) <= 0x7e for c in token):
+            raise ValueError("token: a token is printable ASCII without spaces")
+        tls_ca = tls_ca if tls_ca is not None else os.environ.get("DOLSIM_TLS_CA") or None
+        tls_cert = tls_cert if tls_cert is not None else os.environ.get("DOLSIM_TLS_CERT") or None
+        tls_key = tls_key if tls_key is not None else os.environ.get("DOLSIM_TLS_KEY") or None
+        if (tls_cert is None) != (tls_key is None):
+            raise ValueError("tls_cert and tls_key go together: give both or neither")
+        options = [("grpc.max_receive_message_length", 256 << 20)]
+        if channel is None:
+            if tls or tls_ca or tls_cert:
+                creds = grpc.ssl_channel_credentials(
+                    root_certificates=_read_pem(tls_ca, "tls_ca") if tls_ca else None,
+                    private_key=_read_pem(tls_key, "tls_key") if tls_key else None,
+                    certificate_chain=_read_pem(tls_cert, "tls_cert") if tls_cert else None)
+                channel = grpc.secure_channel(address, creds, options=options)
+            else:
+                channel = grpc.insecure_channel(address, options=options)
+        self._raw_channel = channel
+        self._channel = grpc.intercept_channel(channel, _BearerToken(token)) if token else channel
         self._experiments = service_pb2_grpc.ExperimentServiceStub(self._channel)
         self._traces = service_pb2_grpc.TraceServiceStub(self._channel)
         self._analysis = analysis_service_pb2_grpc.AnalysisServiceStub(self._channel)
 
     def close(self) -> None:
         if self._channel is not None:
-            self._channel.close()
+            self._raw_channel.close()
             self._channel = None
 
     def __enter__(self) -> "Client":
@@ -232,15 +295,17 @@ class Client:
                            service_pb2.CancelExperimentRequest(id=experiment_id))
 
     def experiments(self) -> pd.DataFrame:
-        """Every experiment: id, name, state, runs_total .. runs_running, progress, times."""
+        """Every experiment: id, name, state, runs_total .. runs_running, progress, times, owner
+        (the submitting principal with dolsimd --auth-tokens, else "")."""
         exps = self._list_all("ListExperiments", service_pb2.ListExperimentsRequest(page_size=1000),
                               "experiments")
         cols = ["id", "name", "state", "runs_total", "runs_succeeded", "runs_failed",
-                "runs_cancelled", "runs_running", "progress", "created_at_ms", "finished_at_ms"]
+                "runs_cancelled", "runs_running", "progress", "created_at_ms", "finished_at_ms",
+                "owner"]
         return pd.DataFrame(
             [[e.id, e.name, service_pb2.JobState.Name(e.state), e.runs_total, e.runs_succeeded,
               e.runs_failed, e.runs_cancelled, e.runs_running, e.progress, e.created_at_ms,
-              e.finished_at_ms] for e in exps], columns=cols)
+              e.finished_at_ms, e.owner] for e in exps], columns=cols)
 
     def wait(self, experiment_id: int, progress: bool = True, timeout: float | None = None,
              check: bool = True) -> "service_pb2.Experiment":

@@ -292,12 +292,24 @@ def main(argv=None) -> int:
     ap.add_argument("--server", default=os.environ.get("DOLSIM_SERVER", "127.0.0.1:50051"),
                     help="dolsimd gRPC address (default $DOLSIM_SERVER or 127.0.0.1:50051)")
     ap.add_argument("--out", required=True, help="output directory (created)")
+    ap.add_argument("--token", default=None,
+                    help="bearer token for dolsimd --auth-tokens (default $DOLSIM_TOKEN)")
+    ap.add_argument("--tls-ca", default=None,
+                    help="connect with TLS trusting this CA file (default $DOLSIM_TLS_CA)")
+    ap.add_argument("--tls-cert", default=None, help="client certificate for mutual TLS")
+    ap.add_argument("--tls-key", default=None, help="its private key")
     ap.add_argument("--timeout", type=float, default=60.0, help="deadline per call (s)")
     ap.add_argument("--static", type=int, default=None, metavar="ID",
                     help="a static experiment (the final density of ID's density change from "
                          "the start, same robot) for the third bar of Fig. 4.16 (Sec. 4.11)")
     args = ap.parse_args(argv)
-    with Client(args.server, timeout=args.timeout) as client:
+    try:
+        client = Client(args.server, timeout=args.timeout, token=args.token, tls_ca=args.tls_ca,
+                        tls_cert=args.tls_cert, tls_key=args.tls_key)
+    except ValueError as e:
+        print(f"dolsim.report: {e}", file=sys.stderr)
+        return 2
+    with client:
         try:
             failed = write_report(client, args.experiment_id, args.out, static_id=args.static)
         except StaticPairingError as e:

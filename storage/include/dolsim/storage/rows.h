@@ -38,6 +38,7 @@ struct NewExperiment {
   uint64_t seed = 0;                        // master seed
   std::optional<std::string> request_id{};  // client idempotency key, unique when set
   std::string client{};                     // who submitted: the queue quota's key; may be empty
+  std::string owner{};                      // the authenticated principal; '' without auth
 };
 
 struct ExperimentRow {
@@ -51,6 +52,7 @@ struct ExperimentRow {
   int64_t created_at_ms = 0;
   std::optional<int64_t> finished_at_ms{};  // set when state became terminal
   std::string client{};                     // who submitted (version 4; '' before): the queue's owner
+  std::string owner{};                      // the authenticated principal (version 6; '' before)
 };
 
 // One run of an experiment: one point of the factorial design times one instance.

@@ -8,6 +8,7 @@
 #pragma once
 
 #include "absl/status/statusor.h"
+#include "dolsim/service/auth.h"
 #include "dolsim/service/reader_pool.h"
 #include "dolsim/v1/analysis_service.grpc.pb.h"
 
@@ -31,8 +32,11 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
 // services (event=request method=... status=... duration_ms=...).
 class AnalysisServiceImpl final : public dolsim::v1::AnalysisService::Service {
  public:
-  // readers must outlive this service.
-  explicit AnalysisServiceImpl(service::ReaderPool& readers) : readers_(readers) {}
+  // readers (and auth, when given; null: open mode) must outlive this service. Every method
+  // needs the reader role (service/auth.h).
+  explicit AnalysisServiceImpl(service::ReaderPool& readers,
+                               const service::Authenticator* auth = nullptr)
+      : readers_(readers), auth_(auth) {}
 
   grpc::Status FitEfficiencyModel(grpc::ServerContext* context,
                                   const dolsim::v1::FitEfficiencyModelRequest* request,
@@ -46,6 +50,7 @@ class AnalysisServiceImpl final : public dolsim::v1::AnalysisService::Service {
 
  private:
   service::ReaderPool& readers_;
+  const service::Authenticator* auth_;
 };
 
 }  // namespace dolsim::analysis_service

@@ -15,12 +15,14 @@
 #include <chrono>
 #include <cstddef>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <grpcpp/channel.h>
 
 #include "absl/status/statusor.h"
+#include "dolsim/auth/tls.h"
 
 namespace dolsim::rest {
 
@@ -45,6 +47,9 @@ struct RestGatewayOptions {
   int threads = 64;
   // Open REST streams beyond this get 429, so that unary calls and /healthz find a free thread.
   int max_open_streams = 48;
+  // HTTPS with this certificate and key (and mTLS with client_ca_path); plain HTTP when unset.
+  // The lobby terminates TLS (http_front.h), so slow TLS clients hold no thread either.
+  std::optional<auth::TlsServerFiles> tls;
 };
 
 class RestGateway {

@@ -9,6 +9,7 @@
 #include <string_view>
 
 #include "absl/status/statusor.h"
+#include "dolsim/service/auth.h"
 #include "dolsim/service/job_manager.h"
 #include "dolsim/v1/service.pb.h"
 
@@ -19,22 +20,26 @@ inline constexpr int kMaxExperimentsPageSize = 1000;
 inline constexpr int kDefaultRunsPageSize = 100;
 inline constexpr int kMaxRunsPageSize = 10000;
 
-// `client`: the quota key (JobManager::Submit), from ClientKey over gRPC.
+// `client`: the quota key (JobManager::Submit), Caller::client_key over gRPC; `owner`: the
+// authenticated principal ("" in open mode), stored with the experiment.
 absl::StatusOr<dolsim::v1::Experiment> SubmitExperiment(
     JobManager& jobs, const dolsim::v1::SubmitExperimentRequest& request,
-    const std::string& client = "");
+    const std::string& client = "", const std::string& owner = "");
 
 // The key of a gRPC caller's queue quota: "peer:<host>" from ServerContext::peer()
 // ("ipv4:127.0.0.1:53122" -> "peer:127.0.0.1", "ipv6:[::1]:4" -> "peer:[::1]", a Unix socket ->
 // "peer:unix"). The port is dropped, so that a client cannot get a fresh quota by reconnecting.
-// Authentication (a later session) replaces it with "principal:<name>" in this one place.
+// With authentication the key is "principal:<name>" instead (auth.h, Caller::client_key).
 std::string ClientKeyFromPeer(std::string_view peer);
 absl::StatusOr<dolsim::v1::Experiment> GetExperiment(
     JobManager& jobs, const dolsim::v1::GetExperimentRequest& request);
 absl::StatusOr<dolsim::v1::ListExperimentsResponse> ListExperiments(
     JobManager& jobs, const dolsim::v1::ListExperimentsRequest& request);
+// With a caller: PERMISSION_DENIED unless it may cancel the experiment (its owner, or an admin;
+// Caller::MayCancel). Null: no check (open mode).
 absl::StatusOr<dolsim::v1::Experiment> CancelExperiment(
-    JobManager& jobs, const dolsim::v1::CancelExperimentRequest& request);
+    JobManager& jobs, const dolsim::v1::CancelExperimentRequest& request,
+    const Caller* caller = nullptr);
 absl::StatusOr<dolsim::v1::ListRunsResponse> ListRuns(JobManager& jobs,
                                                       const dolsim::v1::ListRunsRequest& request);
 

@@ -15,6 +15,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "dolsim/service/auth.h"
 #include "dolsim/service/job_manager.h"
 #include "dolsim/v1/service.grpc.pb.h"
 
@@ -39,6 +40,19 @@ grpc::Status Respond(std::string_view method, grpc::ServerContext* context, Resp
   return ToGrpcStatus(status);
 }
 
+// Respond, after the caller was authorized for `needed` (auth.h): fn takes the Caller. `auth`
+// null: open mode.
+template <typename Response, typename Fn>
+grpc::Status RespondAs(std::string_view method, const Authenticator* auth, auth::Role needed,
+                       grpc::ServerContext* context, Response* response, Fn&& fn) {
+  return Respond(method, context, response, [&]() -> absl::StatusOr<Response> {
+    const Authenticator& a = auth != nullptr ? *auth : Authenticator::Open();
+    absl::StatusOr<Caller> caller = a.Authorize(*context, needed, method);
+    if (!caller.ok()) return caller.status();
+    return fn(*caller);
+  });
+}
+
 // InvalidArgument naming the first repeated field (path in JSON names, e.g.
 // `spec.foraging.policies`) that has more than max_elements elements, anywhere in `message`.
 // Called on requests before any work, so that a 1 MB message of 1 M packed enums is refused before
@@ -61,8 +75,9 @@ class WatchHub;  // the open WatchExperiment streams (grpc_services.cc)
 
 class ExperimentServiceImpl final : public dolsim::v1::ExperimentService::Service {
  public:
-  // jobs must outlive this service.
-  explicit ExperimentServiceImpl(JobManager& jobs, const WatchLimits& limits = {});
+  // jobs (and auth, when given; null: open mode) must outlive this service.
+  explicit ExperimentServiceImpl(JobManager& jobs, const WatchLimits& limits = {},
+                                 const Authenticator* auth = nullptr);
   ~ExperimentServiceImpl() override;
 
   // Ends every open WatchExperiment stream with UNAVAILABLE and refuses new ones. Call before
@@ -89,13 +104,15 @@ class ExperimentServiceImpl final : public dolsim::v1::ExperimentService::Servic
 
  private:
   JobManager& jobs_;
+  const Authenticator& auth_;
   std::unique_ptr<WatchHub> hub_;
 };
 
 class TraceServiceImpl final : public dolsim::v1::TraceService::Service {
  public:
-  // jobs must outlive this service.
-  explicit TraceServiceImpl(JobManager& jobs) : jobs_(jobs) {}
+  // jobs (and auth, when given; null: open mode) must outlive this service.
+  explicit TraceServiceImpl(JobManager& jobs, const Authenticator* auth = nullptr)
+      : jobs_(jobs), auth_(auth != nullptr ? *auth : Authenticator::Open()) {}
 
   grpc::Status GetPlTrace(grpc::ServerContext* context,
                           const dolsim::v1::GetPlTraceRequest* request,
@@ -124,6 +141,7 @@ class TraceServiceImpl final : public dolsim::v1::TraceService::Service {
 
  private:
   JobManager& jobs_;
+  const Authenticator& auth_;
 };
 
 }  // namespace dolsim::service

@@ -117,9 +117,12 @@ class JobManager {
   // server/service/README.md). InvalidArgument when the spec's cost estimate is above a ceiling;
   // ResourceExhausted when the client's quota would be exceeded. The client is also the owner of
   // fair queueing: claims take turns across clients, then across each client's experiments.
+  // `owner`: the authenticated principal, stored as the experiment's owner ("" in open mode). A
+  // request_id already used by an experiment of another owner is AlreadyExists.
   absl::StatusOr<SubmitResult> Submit(const dolsim::v1::ExperimentSpec& spec,
                                       const std::string& request_id,
-                                      const std::string& client = "");
+                                      const std::string& client = "",
+                                      const std::string& owner = "");
 
   // Cancels an experiment: its QUEUED and RUNNING runs become CANCELLED and the experiment
   // CANCELLED, in one transaction; running runs are stopped through their cancel flag (their
