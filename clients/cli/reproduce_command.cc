@@ -24,11 +24,13 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "absl/strings/str_format.h"
@@ -461,8 +463,20 @@ int RunReproduce(const ReproduceOptions& o) {
       fs::create_directories(dir, ec);
       std::fprintf(stderr, "dolsim reproduce: figures of %s\n", (*experiments)[i].name.c_str());
       const std::string log = (dir / "report.log").string();
-      const pid_t pid = Spawn({tool, std::to_string(ids[i]), "--server", server, "--out", dir.string()},
-                              log, nullptr);
+      std::vector<std::string> args = {tool, std::to_string(ids[i]), "--server", server, "--out",
+                                       dir.string()};
+      // The report connects as this command does: the TLS files as options, the token through
+      // DOLSIM_TOKEN (not on a command line, which other users can read).
+      const ClientSecurity& security = Security();
+      if (!security.token.empty()) setenv("DOLSIM_TOKEN", security.token.c_str(), 1);
+      for (const auto& [flag, path] : {std::pair<std::string, std::string>{"--tls-ca", security.tls_ca},
+                                       {"--tls-cert", security.tls_cert},
+                                       {"--tls-key", security.tls_key}}) {
+        if (path.empty()) continue;
+        args.push_back(flag);
+        args.push_back(path);
+      }
+      const pid_t pid = Spawn(args, log, nullptr);
       int status = 1;
       if (pid > 0) waitpid(pid, &status, 0);
       const bool ok = pid > 0 && WIFEXITED(status) && WEXITSTATUS(status) == 0;

@@ -87,6 +87,13 @@ class TokenTest(unittest.TestCase):
             with Client(self.server.grpc, timeout=10, token=SUBMITTER) as sam:
                 eid = sam.submit(SPEC)
                 self.assertEqual(sam.experiment(eid).owner, "sam")
+                # The futures path (results() fetches many runs at once) carries the token too:
+                # the queued run is refused as not finished, not as unauthenticated.
+                from dolsim.v1 import service_pb2
+                with self.assertRaises(DolsimError) as ctx:
+                    sam._unary_many(sam._traces, "GetRunResult",
+                                    [service_pb2.GetRunResultRequest(run_id=1)])
+                self.assertEqual(ctx.exception.code, grpc.StatusCode.FAILED_PRECONDITION)
             os.environ["DOLSIM_TOKEN"] = READER
             with Client(self.server.grpc, timeout=10) as rita:
                 table = rita.experiments()
