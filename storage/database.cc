@@ -580,6 +580,17 @@ absl::Status Database::Migrate() {
   return Annotate(ApplyMigrations(impl_->db, SchemaMigrations()), "Migrate");
 }
 
+void Database::ReleaseMemory() { sqlite3_db_release_memory(impl_->db); }
+
+int64_t Database::CacheUsedBytes() {
+  int current = 0, highwater = 0;
+  if (sqlite3_db_status(impl_->db, SQLITE_DBSTATUS_CACHE_USED, &current, &highwater, 0) !=
+      SQLITE_OK) {
+    return -1;
+  }
+  return current;
+}
+
 absl::Status Database::QuickCheck() {
   ASSIGN_OR_RETURN(Statement s, Statement::Prepare(impl_->db, "PRAGMA quick_check(5)"));
   std::vector<std::string> findings;

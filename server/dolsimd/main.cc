@@ -37,6 +37,7 @@
 #include "dolsim/service/grpc_services.h"
 #include "dolsim/service/job_manager.h"
 #include "dolsim/service/request_parse_errors.h"
+#include "memory_trim.h"
 
 #if __has_include("dolsim/rest/rest_gateway.h")
 #include "dolsim/rest/rest_gateway.h"
@@ -62,6 +63,7 @@ struct Flags {
   std::string run_isolation = "process";
   int64_t run_memory_limit_mb = dolsim::runner::RunLimits{}.max_memory_bytes >> 20;
   std::string log_level = "info";
+  double malloc_trim_period_s = 10;
 
   // Request, connection and stream limits (issue 10, "Bounded resources").
   int64_t max_request_bytes = 1 << 20;
@@ -236,6 +238,8 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
   options.max_queued_runs = flags.max_queued_runs;
   options.max_idle_readers = static_cast<size_t>(flags.max_db_readers);
   options.check_integrity = !flags.skip_integrity_check;
+  const dolsim::dolsimd::MemoryTrimmer trimmer(
+      std::chrono::milliseconds(std::llround(1000 * flags.malloc_trim_period_s)));
   absl::StatusOr<std::unique_ptr<dolsim::service::JobManager>> jobs =
       dolsim::service::JobManager::Start(options);
   if (!jobs.ok()) {
@@ -425,6 +429,11 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 1000));
   app.add_option("--log-level", flags.log_level, "trace, debug, info, warn, error, critical, off")
       ->capture_default_str();
+  app.add_option("--malloc-trim-period-s", flags.malloc_trim_period_s,
+                 "give freed heap memory back to the kernel this often (malloc_trim), so that "
+                 "RSS falls back after a burst of requests; 0: never")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 86400.0));
   AddLimitFlags(app, flags);
   // Storage (issue 10).
   app.add_flag("--skip-integrity-check", flags.skip_integrity_check,

@@ -49,6 +49,15 @@ absl::StatusOr<ReaderPool::Lease> ReaderPool::Acquire() {
 }
 
 void ReaderPool::Return(std::unique_ptr<storage::Database> db) {
+  bool spare;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    spare = idle_.size() >= kWarmIdle;
+  }
+  // Idle connections are reused last in, first out, so beyond the first kWarmIdle they wait for
+  // the next burst: their page caches (up to 2 MiB each) go back to the heap meanwhile, and RSS
+  // falls back after a load instead of keeping max_open warm caches.
+  if (spare) db->ReleaseMemory();
   {
     std::lock_guard<std::mutex> lock(mu_);
     idle_.push_back(std::move(db));

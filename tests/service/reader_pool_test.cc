@@ -42,6 +42,28 @@ class ReaderPoolTest : public ::testing::Test {
   std::unique_ptr<storage::Database> writer_;
 };
 
+// After a burst, the idle connections beyond the two reused first give their page caches back.
+TEST_F(ReaderPoolTest, SpareIdleConnectionsReleaseTheirPageCaches) {
+  ASSERT_TRUE(writer_->Migrate().ok());
+  ReaderPool pool(path_, 1000, 4);
+  std::optional<ReaderPool::Lease> a(*pool.Acquire()), b(*pool.Acquire()), c(*pool.Acquire());
+  storage::Database* dbs[] = {&**a, &**b, &**c};
+  for (storage::Database* db : dbs) {
+    ASSERT_TRUE(db->QuickCheck().ok());  // reads every page of the file
+    ASSERT_GT(db->CacheUsedBytes(), 32 * 1024);
+  }
+  const int64_t warm = dbs[1]->CacheUsedBytes();
+  a.reset();  // idle: 0 before it, keeps its cache
+  b.reset();  // 1 before it: keeps it
+  c.reset();  // 2 before it: a spare, releases it
+  ReaderPool::Lease last = *pool.Acquire();  // last in, first out: c
+  EXPECT_EQ(&*last, dbs[2]);
+  EXPECT_LT(last->CacheUsedBytes(), warm / 4);
+  ReaderPool::Lease next = *pool.Acquire();  // b, still warm
+  EXPECT_EQ(&*next, dbs[1]);
+  EXPECT_EQ(next->CacheUsedBytes(), warm);
+}
+
 TEST_F(ReaderPoolTest, AcquireWaitsAtTheCeilingThenTimesOut) {
   ReaderPool pool(path_, 1000, 2, std::chrono::milliseconds(150));
   std::optional<ReaderPool::Lease> a(*pool.Acquire());

@@ -62,6 +62,11 @@ class Database {
   // tables). OK for a sound file; DataLoss "database file is corrupt: ..." with up to 5 of
   // SQLite's findings otherwise (also when the file is not a database at all).
   absl::Status QuickCheck();
+  // Frees what this connection's page cache and lookaside hold but do not use now
+  // (sqlite3_db_release_memory); the next reads fill it again from the OS's file cache.
+  void ReleaseMemory();
+  // Heap bytes this connection's page cache holds now (SQLITE_DBSTATUS_CACHE_USED).
+  int64_t CacheUsedBytes();
 
   // An online backup into dest_path with SQLite's backup API: all pages copied in one step,
   // under one read transaction of this connection, so the copy is one committed state even while

@@ -57,6 +57,8 @@ class ReaderPool {
   size_t max_open() const { return max_open_; }
 
  private:
+  // Idle connections that keep their page caches; the others release theirs when returned.
+  static constexpr size_t kWarmIdle = 2;
   void Return(std::unique_ptr<storage::Database> db);
 
   // Constant after construction.
