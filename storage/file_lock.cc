@@ -1,10 +1,12 @@
 #include "dolsim/storage/file_lock.h"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/file.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <string>
 
@@ -29,6 +31,23 @@ std::string DescribeHolder(int fd) {
   return Cat(program.empty() ? std::string("another process") : program, " (pid ", pid);
 }
 
+// The pid the holder wrote, or 0.
+long HolderPid(int fd) {
+  char buf[64];
+  const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
+  if (n <= 4) return 0;
+  buf[n] = '\0';
+  if (std::strncmp(buf, "pid=", 4) != 0) return 0;
+  return std::strtol(buf + 4, nullptr, 10);
+}
+
+// The holder wrote its pid, and no such process exists: it died, and the lock is held only by
+// what it forked (a run process, killed with it, may take a moment to exit).
+bool HolderIsDead(int fd) {
+  const long pid = HolderPid(fd);
+  return pid > 0 && ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH;
+}
+
 }  // namespace
 
 std::string LockFilePath(const std::string& db_path) { return db_path + "-lock"; }
@@ -49,8 +68,14 @@ absl::StatusOr<std::unique_ptr<DatabaseLock>> DatabaseLock::Acquire(const std::s
   // flock, not fcntl: its lock belongs to this open file description, so a second open in the
   // same process conflicts too (fcntl locks would not), and closing another descriptor of the
   // file does not drop it.
-  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
-    const int err = errno;
+  // While the recorded holder is dead, wait (up to 5 s) for its children to let go.
+  auto try_lock = [fd] { return ::flock(fd, LOCK_EX | LOCK_NB) == 0 ? 0 : errno; };
+  int err = try_lock();
+  for (int tries = 0; err == EWOULDBLOCK && tries < 250 && HolderIsDead(fd); ++tries) {
+    ::usleep(20'000);
+    err = try_lock();
+  }
+  if (err != 0) {
     std::string holder = err == EWOULDBLOCK ? DescribeHolder(fd) : std::string();
     ::close(fd);
     if (err != EWOULDBLOCK) {

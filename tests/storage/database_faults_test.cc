@@ -164,6 +164,30 @@ TEST(DatabaseLockTest, ASecondHolderIsRefusedWithTheFirstOnesPid) {
   std::filesystem::remove(path.path() + "-lock");
 }
 
+// A holder killed while a process it forked still has the lock's descriptor (a run process
+// between fork and closing what it inherited): a restart waits for the lock instead of refusing.
+TEST(DatabaseLockTest, ADeadHoldersChildrenAreWaitedFor) {
+  TempDbPath path;
+  const pid_t holder = ::fork();
+  ASSERT_GE(holder, 0);
+  if (holder == 0) {
+    auto lock = DatabaseLock::Acquire(path.path(), "dolsimd");
+    if (!lock.ok()) ::_exit(1);
+    if (::fork() == 0) {  // the grandchild keeps the descriptor (and the flock) a while
+      ::usleep(400'000);
+      ::_exit(0);
+    }
+    ::_exit(0);  // the holder dies at once, without unlocking
+  }
+  int status = 0;
+  ASSERT_EQ(::waitpid(holder, &status, 0), holder);
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  auto restarted = DatabaseLock::Acquire(path.path(), "dolsimd");
+  EXPECT_TRUE(restarted.ok()) << restarted.status();
+  restarted->reset();
+  std::filesystem::remove(path.path() + "-lock");
+}
+
 TEST(DatabaseLockTest, InMemoryDatabasesNeedNoLock) {
   auto a = DatabaseLock::Acquire(":memory:", "x");
   auto b = DatabaseLock::Acquire(":memory:", "y");
