@@ -66,7 +66,8 @@ if(E2E_TEST_SOURCES AND TARGET dolsimd)
   add_dependencies(e2e_tests dolsimd dolsim)
   # gtest_discover_tests passes only the first ENVIRONMENT entry: compile the paths in as well.
   target_compile_definitions(e2e_tests PRIVATE DOLSIM_DOLSIMD_PATH="$<TARGET_FILE:dolsimd>"
-                                               DOLSIM_CLI_PATH="$<TARGET_FILE:dolsim>")
+                                               DOLSIM_CLI_PATH="$<TARGET_FILE:dolsim>"
+                                               DOLSIM_SOURCE_DIR_PATH="${PROJECT_SOURCE_DIR}")
 endif()
 
 # `dolsim reproduce`: its fidelity rows on synthetic inputs and its embedded specs (cheap).

@@ -142,6 +142,25 @@ class RowPrinter {
   bool first_ = true;
 };
 
+// The server names its RPCs when a run is of the other kind (SANET vs prey retrieval); the CLI
+// user chose a --kind, so name the flag instead (issue 13, item 4). Other errors pass through.
+int ReportTraceError(const TraceOptions& o, const grpc::Status& status, grpc::Channel& channel) {
+  const std::string& m = status.error_message();
+  const std::string prefix = "run_id: run ";
+  const size_t is_a = m.find(" is a ");
+  const size_t end = m.find(" run; ");
+  if (status.error_code() == grpc::StatusCode::INVALID_ARGUMENT && m.rfind(prefix, 0) == 0 &&
+      is_a != std::string::npos && end != std::string::npos && is_a < end) {
+    const std::string kind = m.substr(is_a + 6, end - is_a - 6);
+    std::fprintf(stderr, "dolsim trace: run %lld is a %s run; --kind %s is for %s (use --kind %s)\n",
+                 static_cast<long long>(o.run_id), kind.c_str(), o.kind.c_str(),
+                 o.kind == "pl" ? "prey-retrieval runs" : "SANET runs",
+                 o.kind == "pl" ? "entropy or --kind tasks" : "pl");
+    return kExitBadInput;
+  }
+  return ReportRpcError("trace", o.server, status, channel);
+}
+
 int RunEntropyTrace(const TraceOptions& o) {
   const std::shared_ptr<grpc::Channel> channel = Connect(o.server);
   auto stub = dolsim::v1::TraceService::NewStub(channel);
@@ -152,7 +171,7 @@ int RunEntropyTrace(const TraceOptions& o) {
   dolsim::v1::EntropyTrace trace;
   const std::unique_ptr<grpc::ClientContext> ctx = NewContext(kPageTimeout);
   const grpc::Status status = stub->GetEntropyTrace(ctx.get(), request, &trace);
-  if (!status.ok()) return ReportRpcError("trace", o.server, status, *channel);
+  if (!status.ok()) return ReportTraceError(o, status, *channel);
   RowPrinter printer(o.format == "json", o.run_id, "t_s,single_linkage,balch_cu", "points");
   for (const dolsim::v1::EntropyPoint& p : trace.points()) {
     std::string line;
@@ -184,7 +203,7 @@ int RunTaskSnapshots(const TraceOptions& o) {
     const grpc::Status status = stub->GetTaskSnapshots(ctx.get(), request, &page);
     if (!status.ok()) {
       std::fflush(stdout);
-      return ReportRpcError("trace", o.server, status, *channel);
+      return ReportTraceError(o, status, *channel);
     }
     for (const dolsim::v1::TaskSnapshot& t : page.snapshots()) {
       std::string line;
@@ -231,7 +250,7 @@ int RunTrace(const TraceOptions& o) {
     const grpc::Status status = reader->Finish();
     if (!status.ok()) {
       std::fflush(stdout);
-      return ReportRpcError("trace", o.server, status, *channel);
+      return ReportTraceError(o, status, *channel);
     }
     request.set_page_token(next);
   } while (!request.page_token().empty());
