@@ -1,5 +1,6 @@
 // The README's usage commands, verbatim, as a new user runs them (issue 13, item 4): every ```sh
-// block of "## Using it" (but `dolsim reproduce`'s, run by ReproduceValidation) runs in order in
+// block of "## Using it" (but `dolsim reproduce`'s, run by ReproduceValidation, and the Python
+// report's, run by the python tests) runs in order in
 // one bash, `set -e`, against a private dolsimd on loopback ports. At a small scale: the specs
 // of examples/ are copied with "instances": 2. The only rewrites are the CLI's path, the
 // examples' directory, the ports, and `curl` failing on HTTP errors (-f). Any command with a
@@ -66,6 +67,7 @@ TEST_F(ReadmeTest, UsageCommandsRunVerbatim) {
   int commands = 0;
   for (const std::string& block : blocks) {
     if (block.find(" reproduce ") != std::string::npos) continue;  // ReproduceValidation
+    if (block.starts_with("PYTHONPATH=")) continue;  // the Python client's tests (label python)
     std::string b = ReplaceAll(block, "D=build/clients/cli/dolsim", "D=" + CliPath());
     b = ReplaceAll(b, " examples/", " " + examples.string() + "/");
     b = ReplaceAll(b, "$(cat examples/", "$(cat " + examples.string() + "/");
@@ -83,6 +85,12 @@ TEST_F(ReadmeTest, UsageCommandsRunVerbatim) {
                           " exec bash '" + script_path + "'";
   const ProcessResult r = RunProcess("/bin/bash", {"-c", run}, 900);
   EXPECT_EQ(r.exit_code, 0) << r.Describe() << "\n--- script ---\n" << script;
+
+  // Run 1 is a foraging run: --kind entropy is bad input naming the flag, not the RPCs.
+  const ProcessResult wrong = RunCli({"trace", "1", "--kind", "entropy", "--server", address()});
+  EXPECT_EQ(wrong.exit_code, kExitBadInput) << wrong.Describe();
+  EXPECT_NE(wrong.err.find("--kind entropy is for SANET runs"), std::string::npos) << wrong.err;
+  EXPECT_EQ(wrong.err.find("GetEntropyTrace"), std::string::npos) << wrong.err;
 }
 
 }  // namespace
