@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
+#include <optional>
 #include <string>
 
 #include "storage/status_util.h"
@@ -15,36 +16,35 @@
 namespace dolsim::storage {
 namespace {
 
-// What the holder wrote: "pid=1234 program=dolsimd\n" -> "dolsimd (pid 1234", or "" if unreadable.
-std::string DescribeHolder(int fd) {
+// What the holder wrote in the lock file: "pid=1234 program=dolsimd\n".
+struct Holder {
+  std::string pid;  // as written
+  std::string program;
+};
+std::optional<Holder> ReadHolder(int fd) {
   char buf[256];
   const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
-  if (n <= 0) return {};
+  if (n <= 0) return std::nullopt;
   std::string text(buf, static_cast<size_t>(n));
   while (!text.empty() && (text.back() == '\n' || text.back() == '\r')) text.pop_back();
-  std::string pid, program;
   const size_t p = text.find("pid=");
   const size_t g = text.find(" program=");
-  if (p != 0 || g == std::string::npos) return {};
-  pid = text.substr(4, g - 4);
-  program = text.substr(g + 9);
-  return Cat(program.empty() ? std::string("another process") : program, " (pid ", pid);
+  if (p != 0 || g == std::string::npos) return std::nullopt;
+  return Holder{text.substr(4, g - 4), text.substr(g + 9)};
 }
 
-// The pid the holder wrote, or 0.
-long HolderPid(int fd) {
-  char buf[64];
-  const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
-  if (n <= 4) return 0;
-  buf[n] = '\0';
-  if (std::strncmp(buf, "pid=", 4) != 0) return 0;
-  return std::strtol(buf + 4, nullptr, 10);
+// "dolsimd (pid 1234", or "" if unreadable.
+std::string DescribeHolder(int fd) {
+  const std::optional<Holder> h = ReadHolder(fd);
+  if (!h) return {};
+  return Cat(h->program.empty() ? std::string("another process") : h->program, " (pid ", h->pid);
 }
 
 // The holder wrote its pid, and no such process exists: it died, and the lock is held only by
 // what it forked (a run process, killed with it, may take a moment to exit).
 bool HolderIsDead(int fd) {
-  const long pid = HolderPid(fd);
+  const std::optional<Holder> h = ReadHolder(fd);
+  const long pid = h ? std::strtol(h->pid.c_str(), nullptr, 10) : 0;
   return pid > 0 && ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH;
 }
 
