@@ -389,7 +389,7 @@ RowOutcome EntropyRow(const FidelityInputs& in, int t0, int t1, analysis::Altern
     const auto a = r.s.find(t1), b = r.s.find(t0);
     if (a == r.s.end() || b == r.s.end()) continue;
     by_robots[r.robots].first.push_back(a->second);
-    by_robots[r.robots].second.push_back(scale * b->second);
+    by_robots[r.robots].second.push_back(b->second);
   }
   if (by_robots.empty()) return NotEvaluated("no entropy samples");
   RowOutcome o;
@@ -397,11 +397,12 @@ RowOutcome EntropyRow(const FidelityInputs& in, int t0, int t1, analysis::Altern
   o.holds = true;
   std::vector<std::string> parts;
   for (const auto& [robots, xy] : by_robots) {
-    const analysis::TestResult t = analysis::WilcoxonSignedRank(xy.first, xy.second, alt);
+    const auto& [x, y] = xy;
+    std::vector<double> scaled = y;
+    for (double& v : scaled) v *= scale;
+    const analysis::TestResult t = analysis::WilcoxonSignedRank(x, scaled, alt);
     const double p = t.ok() ? t.p_value : 1;
     o.holds = o.holds && ((p < kLevel) == significant);
-    std::vector<double> x = xy.first, y = xy.second;
-    for (double& v : y) v /= scale;  // report S(t0) itself
     auto median = [](std::vector<double> v) {
       std::sort(v.begin(), v.end());
       const size_t n = v.size();
