@@ -103,5 +103,5 @@ if(TARGET dolsimd AND DOLSIM_PYTHON)
   add_test(NAME dashboard_browser COMMAND ${DOLSIM_PYTHON} -m unittest -v test_dashboard
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/browser)
   set_tests_properties(dashboard_browser PROPERTIES LABELS "e2e;browser" TIMEOUT 300
-    ENVIRONMENT "DOLSIM_DOLSIMD=$<TARGET_FILE:dolsimd>;DOLSIM_ARTEFACTS=${CMAKE_BINARY_DIR}/test-artefacts/dashboard;PYTHONPYCACHEPREFIX=${CMAKE_BINARY_DIR}/python-pycache")
+    ENVIRONMENT "PYTHONPATH=${CMAKE_CURRENT_SOURCE_DIR}/python;DOLSIM_DOLSIMD=$<TARGET_FILE:dolsimd>;DOLSIM_ARTEFACTS=${CMAKE_BINARY_DIR}/test-artefacts/dashboard;PYTHONPYCACHEPREFIX=${CMAKE_BINARY_DIR}/python-pycache")
 endif()

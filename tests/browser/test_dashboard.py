@@ -14,8 +14,6 @@ import json
 import os
 import re
 import shutil
-import signal
-import subprocess
 import tempfile
 import time
 import unittest
@@ -29,6 +27,8 @@ from selenium.webdriver.common.action_chains import ActionChains
 from selenium.webdriver.common.actions.wheel_input import ScrollOrigin
 from selenium.webdriver.common.by import By
 from selenium.webdriver.support.ui import WebDriverWait
+
+from dolsimd_proc import Dolsimd  # tests/python, on PYTHONPATH (tests/CMakeLists.txt)
 
 FORAGING = {"name": "browser-foraging", "seed": 11, "instances": 2,
             "foraging": {"robot": "SBOT", "physics": "PLANAR", "groupSizes": [2, 4],
@@ -49,43 +49,14 @@ BAD = {"name": "browser-bad", "seed": 1, "instances": 2,
                     "densities": [0.01, -0.5], "policies": ["VARIABLE_DELTA"], "durationS": 600}}
 
 
-class Dolsimd:
-    def __init__(self, workdir):
-        binary = os.environ.get("DOLSIM_DOLSIMD", "")
-        if not binary or not os.access(binary, os.X_OK):
-            raise AssertionError(f"DOLSIM_DOLSIMD={binary!r} is not an executable")
-        self.log = open(os.path.join(workdir, "dolsimd.log"), "w+")
-        # From another directory than the build tree: the page is embedded in the binary.
-        self.proc = subprocess.Popen(
-            [binary, "--db", os.path.join(workdir, "browser.db"), "--grpc-listen", "127.0.0.1:0",
-             "--http-listen", "127.0.0.1:0", "--workers", "2"],
-            cwd=workdir, stdout=subprocess.PIPE, stderr=self.log, text=True)
-        line = self.proc.stdout.readline()
-        m = re.match(r"dolsimd listening grpc=(\S+) http=(\S+)", line)
-        if not m:
-            self.stop()
-            raise AssertionError(f"dolsimd did not start: {line!r}")
-        self.http = m.group(2)
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self.proc.stdout.close()
-        self.log.close()
-
-
 class DashboardTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         cls.tmp = tempfile.mkdtemp(prefix="dolsim-browser-")
         cls.shots = os.environ.get("DOLSIM_ARTEFACTS") or os.path.join(cls.tmp, "shots")
         os.makedirs(cls.shots, exist_ok=True)
-        cls.server = Dolsimd(cls.tmp)
+        # From another directory than the build tree: the page is embedded in the binary.
+        cls.server = Dolsimd(cls.tmp, db_name="browser.db", required=True, cwd=cls.tmp)
         cls.base = f"http://{cls.server.http}"
         opts = Options()
         for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",

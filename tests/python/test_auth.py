@@ -8,9 +8,7 @@ test started are ever signalled.
 
 import hashlib
 import os
-import re
 import shutil
-import signal
 import subprocess
 import tempfile
 import unittest
@@ -18,42 +16,13 @@ import unittest
 import grpc
 
 from dolsim import Client, DolsimError
+from dolsimd_proc import Dolsimd
 
 SPEC = {"name": "python-auth", "seed": 1, "instances": 1,
         "foraging": {"robot": "SBOT", "physics": "PLANAR", "groupSizes": [2],
                      "densities": [0.01], "policies": ["VARIABLE_DELTA"], "durationS": 60}}
 READER = "py-reader-token-0123456789"
 SUBMITTER = "py-submitter-token-0123456789"
-
-
-class Dolsimd:
-    def __init__(self, workdir, *extra):
-        binary = os.environ.get("DOLSIM_DOLSIMD", "")
-        if not binary or not os.access(binary, os.X_OK):
-            raise unittest.SkipTest(f"DOLSIM_DOLSIMD={binary!r} is not an executable")
-        self.log = open(os.path.join(workdir, "dolsimd.log"), "w+")
-        self.proc = subprocess.Popen(
-            [binary, "--db", os.path.join(workdir, "auth.db"), "--grpc-listen", "127.0.0.1:0",
-             "--http-listen", "", "--workers", "0", *extra],
-            stdout=subprocess.PIPE, stderr=self.log, text=True)
-        line = self.proc.stdout.readline()
-        m = re.match(r"dolsimd listening grpc=(\S+) http=(\S+)", line)
-        if not m:
-            self.stop()
-            self.log.seek(0)
-            raise AssertionError(f"dolsimd did not start: {line!r}\n{self.log.read()[-4000:]}")
-        self.grpc = m.group(1)
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self.proc.stdout.close()
-        self.log.close()
 
 
 class TokenTest(unittest.TestCase):
@@ -65,7 +34,7 @@ class TokenTest(unittest.TestCase):
             for token, principal, role in ((READER, "rita", "reader"),
                                            (SUBMITTER, "sam", "submitter")):
                 f.write(f"{hashlib.sha256(token.encode()).hexdigest()} {principal} {role}\n")
-        cls.server = Dolsimd(cls.tmp, "--auth-tokens", tokens)
+        cls.server = Dolsimd(cls.tmp, "--auth-tokens", tokens, db_name="auth.db", workers=0, http=False)
 
     @classmethod
     def tearDownClass(cls):
@@ -135,7 +104,8 @@ class TlsTest(unittest.TestCase):
                       "-extfile", p("ext")]):
             subprocess.run([openssl, *args], check=True, capture_output=True)
         cls.ca = p("ca.pem")
-        cls.server = Dolsimd(cls.tmp, "--tls-cert", p("server.pem"), "--tls-key", p("server.key"))
+        cls.server = Dolsimd(cls.tmp, "--tls-cert", p("server.pem"), "--tls-key", p("server.key"),
+                             db_name="auth.db", workers=0, http=False)
 
     @classmethod
     def tearDownClass(cls):

@@ -8,9 +8,7 @@ division-of-labour measures, runs `python3 -m dolsim.report` and stops the serve
 """
 
 import os
-import re
 import shutil
-import signal
 import subprocess
 import sys
 import tempfile
@@ -23,6 +21,7 @@ import pandas as pd
 from dolsim import Client, DolsimError
 from dolsim import figures as F
 from dolsim.v1 import service_pb2
+from dolsimd_proc import Dolsimd
 from pngutil import png_size
 
 SPEC = {"name": "python-e2e", "seed": 5, "instances": 2,
@@ -38,48 +37,11 @@ SANET_SPEC = {"name": "python-e2e-sanet", "seed": 6, "instances": 2,
                                         "upperBoundStarts": 4}}}
 
 
-class Dolsimd:
-    """dolsimd on loopback ports 0 with a fresh database; `grpc` is its gRPC address."""
-
-    def __init__(self, workdir):
-        binary = os.environ.get("DOLSIM_DOLSIMD", "")
-        if not binary or not os.access(binary, os.X_OK):
-            raise unittest.SkipTest(f"DOLSIM_DOLSIMD={binary!r} is not an executable")
-        self.log = open(os.path.join(workdir, "dolsimd.log"), "w+")
-        self.proc = subprocess.Popen(
-            [binary, "--db", os.path.join(workdir, "e2e.db"), "--grpc-listen", "127.0.0.1:0",
-             "--http-listen", "127.0.0.1:0", "--workers", "2"],
-            stdout=subprocess.PIPE, stderr=self.log, text=True)
-        line = self.proc.stdout.readline()  # blocks until it listens (or exits)
-        m = re.match(r"dolsimd listening grpc=(\S+) http=(\S+)", line)
-        if not m:
-            self.stop()
-            raise AssertionError(f"dolsimd did not start: {line!r}\n{self.log_text()}")
-        self.grpc, self.http = m.group(1), m.group(2)
-
-    def log_text(self):
-        self.log.flush()
-        self.log.seek(0)
-        return self.log.read()[-4000:]
-
-    def stop(self) -> int:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self.proc.stdout.close()
-        self.log.close()
-        return self.proc.returncode
-
-
 class EndToEndTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         cls.tmp = tempfile.mkdtemp(prefix="dolsim-python-e2e-")
-        cls.server = Dolsimd(cls.tmp)
+        cls.server = Dolsimd(cls.tmp, db_name="e2e.db")
         cls.client = Client(cls.server.grpc, timeout=30)
 
     @classmethod
