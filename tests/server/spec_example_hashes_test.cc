@@ -37,6 +37,7 @@
 #include "dolsim/spec/sanet_adapter.h"
 #include "dolsim/spec/spec_json.h"
 #include "dolsim/spec/validate.h"
+#include "tests/common/fnv_hash.h"
 
 namespace dolsim::spec {
 namespace {
@@ -62,20 +63,7 @@ std::vector<std::string> ExampleNames() {
 }
 
 // FNV-1a, 64 bits, over the bytes of each value in turn (never over a struct with padding).
-class Hasher {
- public:
-  template <typename T>
-  void Mix(const T& v) {
-    static_assert(std::is_trivially_copyable_v<T>);
-    unsigned char bytes[sizeof(T)];
-    std::memcpy(bytes, &v, sizeof(T));
-    for (unsigned char b : bytes) hash_ = (hash_ ^ b) * 1099511628211ull;
-  }
-  uint64_t hash() const { return hash_; }
-
- private:
-  uint64_t hash_ = 1469598103934665603ull;
-};
+using Hasher = test_hash::Fnv1a;
 
 class ForagingHashSink : public foraging::RunSink {
  public:

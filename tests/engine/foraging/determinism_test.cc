@@ -10,12 +10,13 @@
 
 #include "dolsim/engine/foraging_run.h"
 #include "dolsim/engine/random.h"
+#include "tests/common/fnv_hash.h"
 
 namespace dolsim::foraging {
 namespace {
 
 // FNV-1a over the bytes of everything a run produced.
-class HashingSink : public RunSink {
+class HashingSink : public RunSink, public test_hash::Fnv1a {
  public:
   void OnPlChanges(std::span<const PlChange> changes) override {
     for (const PlChange& c : changes) {
@@ -33,16 +34,6 @@ class HashingSink : public RunSink {
       Mix(static_cast<int>(t.to));
     }
   }
-  template <typename T>
-  void Mix(const T& v) {
-    unsigned char bytes[sizeof(T)];
-    std::memcpy(bytes, &v, sizeof(T));
-    for (unsigned char b : bytes) hash_ = (hash_ ^ b) * 1099511628211ull;
-  }
-  uint64_t hash() const { return hash_; }
-
- private:
-  uint64_t hash_ = 1469598103934665603ull;
 };
 
 uint64_t RunHash(const ForagingRunConfig& c) {

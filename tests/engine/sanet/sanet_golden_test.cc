@@ -12,11 +12,12 @@
 
 #include "dolsim/engine/foraging_run.h"
 #include "dolsim/engine/sanet_run.h"
+#include "tests/common/fnv_hash.h"
 
 namespace dolsim::sanet {
 namespace {
 
-class Hasher : public SanetSink {
+class Hasher : public SanetSink, public test_hash::Fnv1a {
  public:
   void OnEntropy(std::span<const EntropySample> samples) override {
     for (const EntropySample& e : samples) {
@@ -37,13 +38,6 @@ class Hasher : public SanetSink {
       for (double p : s.p) Mix(p);
     }
   }
-  template <typename T>
-  void Mix(const T& v) {
-    unsigned char b[sizeof(T)];
-    std::memcpy(b, &v, sizeof(T));
-    for (unsigned char c : b) hash = (hash ^ c) * 1099511628211ull;
-  }
-  uint64_t hash = 1469598103934665603ull;
 };
 
 std::string RunHash(const SanetRunConfig& c, SanetRunResult* out = nullptr) {
@@ -79,9 +73,7 @@ std::string RunHash(const SanetRunConfig& c, SanetRunResult* out = nullptr) {
     for (double v : p) h.Mix(v);
   }
   if (out != nullptr) *out = r;
-  char buf[17];
-  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h.hash));
-  return buf;
+  return h.hex();
 }
 
 SanetRunConfig Base(uint64_t seed, int robots, double duration_s) {

@@ -9,11 +9,12 @@
 
 #include "dolsim/engine/foraging_run.h"
 #include "dolsim/engine/sanet_run.h"
+#include "tests/common/fnv_hash.h"
 
 namespace dolsim::sanet {
 namespace {
 
-class HashingSink : public SanetSink {
+class HashingSink : public SanetSink, public test_hash::Fnv1a {
  public:
   void OnEntropy(std::span<const EntropySample> s) override {
     for (const auto& e : s) {
@@ -33,13 +34,6 @@ class HashingSink : public SanetSink {
     }
     snapshots += s.size();
   }
-  template <typename T>
-  void Mix(const T& v) {
-    unsigned char b[sizeof(T)];
-    std::memcpy(b, &v, sizeof(T));
-    for (unsigned char c : b) hash = (hash ^ c) * 1099511628211ull;
-  }
-  uint64_t hash = 1469598103934665603ull;
   size_t entropy = 0, snapshots = 0;
 };
 
@@ -61,7 +55,7 @@ uint64_t HashResult(const SanetRunResult& r, HashingSink& s) {
     s.Mix(h.robot);
   }
   for (const auto& p : r.final_p) s.Mix(p);
-  return s.hash;
+  return s.hash();
 }
 
 SanetRunConfig ShortConfig(uint64_t seed, int robots) {

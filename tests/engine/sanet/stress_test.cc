@@ -12,6 +12,7 @@
 
 #include "dolsim/engine/foraging_run.h"
 #include "sanet/sanet_simulation.h"
+#include "tests/common/fnv_hash.h"
 
 namespace dolsim::sanet {
 namespace {
@@ -68,12 +69,8 @@ TEST(SanetStressTest, DeterministicAndRecorded) {
   foraging::EngineThreadInit();
   auto hash = [] {
     const SanetRunResult r = RunSanet(StressConfig(), nullptr);
-    uint64_t h = 1469598103934665603ull;
-    auto mix = [&h](const auto& v) {
-      unsigned char b[sizeof(v)];
-      std::memcpy(b, &v, sizeof(v));
-      for (unsigned char x : b) h = (h ^ x) * 1099511628211ull;
-    };
+    test_hash::Fnv1a h;
+    auto mix = [&h](const auto& v) { h.Mix(v); };
     mix(r.events);
     for (const PacketCounters& p : r.packets) {
       mix(p.originated);
@@ -87,9 +84,7 @@ TEST(SanetStressTest, DeterministicAndRecorded) {
     for (const auto& p : r.final_p) {
       for (double v : p) mix(v);
     }
-    char buf[17];
-    std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
-    return std::string(buf);
+    return h.hex();
   };
   const std::string first = hash();
   EXPECT_EQ(first, hash());
