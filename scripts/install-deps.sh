@@ -2,6 +2,7 @@
 # Installs the Debian packages dolsim builds and tests with, skipping those already present.
 # libjs-chart.js: Chart.js, embedded into dolsimd with the dashboard (server/rest/CMakeLists.txt).
 # chromium, chromium-driver, python3-selenium: the dashboard's browser test (tests/browser/).
+# slurm-wlm, munge: the single-node Slurm of the Slurm executor tests (scripts/slurm-local.sh).
 set -euo pipefail
 pkgs=(build-essential cmake pkg-config
       libode-dev libeigen3-dev libsqlite3-dev sqlite3
@@ -13,6 +14,7 @@ pkgs=(build-essential cmake pkg-config
       python3 python3-grpcio python3-protobuf python3-pandas python3-matplotlib
       libjs-chart.js
       chromium chromium-driver python3-selenium
+      slurm-wlm munge
       git time)
 missing=()
 for p in "${pkgs[@]}"; do
