@@ -4,6 +4,7 @@
 # runner/   executes runs (execute_run.h, shared by `dolsim sim` and dolsimd); the local runner
 # service/  dolsimd's job manager (durable queue, writer, workers) and gRPC services
 # rest/     the REST/JSON gateway in front of the gRPC services (dolsimd)
+# executors/ where runs execute besides the worker threads: slurm/ (sbatch --array of `dolsim worker`)
 # dolsimd/  the server binary (after rest/: it links dolsim_rest when that target exists)
 # spdlog (dolsim_service, dolsimd): GLOBAL so that targets linking dolsim_service elsewhere (tests)
 # resolve it too.
@@ -11,7 +12,7 @@ if(NOT TARGET spdlog::spdlog)
   find_package(spdlog CONFIG REQUIRED GLOBAL)
 endif()
 
-foreach(dir auth spec summary runner service analysis rest dolsimd)
+foreach(dir auth spec summary runner service analysis rest executors dolsimd)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -105,3 +105,17 @@ if(TARGET dolsimd AND DOLSIM_PYTHON)
   set_tests_properties(dashboard_browser PROPERTIES LABELS "e2e;browser" TIMEOUT 300
     ENVIRONMENT "PYTHONPATH=${CMAKE_CURRENT_SOURCE_DIR}/python;DOLSIM_DOLSIMD=$<TARGET_FILE:dolsimd>;DOLSIM_ARTEFACTS=${CMAKE_BINARY_DIR}/test-artefacts/dashboard;PYTHONPYCACHEPREFIX=${CMAKE_BINARY_DIR}/python-pycache")
 endif()
+
+# The Slurm executor (issue 12; docs/cluster.md), label slurm: slurm_executor_test.cc against fake
+# sbatch/squeue/scancel; slurm_service_test.cc on a real single-node Slurm that it starts with
+# scripts/slurm-local.sh (and stops), with dolsimd --executor slurm and `dolsim worker` tasks.
+file(GLOB SLURM_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/slurm/*_test.cc)
+if(SLURM_TEST_SOURCES AND TARGET dolsim_slurm_executor AND TARGET dolsimd)
+  dolsim_add_gtest(slurm_tests SOURCES ${SLURM_TEST_SOURCES}
+                   LIBS dolsim_slurm_executor dolsim_grpc_proto gRPC::grpc++ SQLite::SQLite3
+                   LABELS slurm)
+  add_dependencies(slurm_tests dolsimd dolsim)
+  target_compile_definitions(slurm_tests PRIVATE DOLSIM_DOLSIMD_PATH="$<TARGET_FILE:dolsimd>"
+                                                 DOLSIM_CLI_PATH="$<TARGET_FILE:dolsim>"
+                                                 DOLSIM_SOURCE_DIR_PATH="${PROJECT_SOURCE_DIR}")
+endif()

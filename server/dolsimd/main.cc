@@ -37,6 +37,7 @@
 #include "dolsim/service/grpc_services.h"
 #include "dolsim/service/job_manager.h"
 #include "dolsim/service/request_parse_errors.h"
+#include "executor_flags.h"
 #include "memory_trim.h"
 
 #if __has_include("dolsim/rest/rest_gateway.h")
@@ -85,6 +86,8 @@ struct Flags {
   bool insecure_open = false;
   // TLS (issue 10): gRPC and HTTPS with the same certificate.
   dolsim::auth::TlsServerFiles tls;
+  // Where runs execute (issue 12): thread or slurm.
+  dolsim::dolsimd::ExecutorFlags executor;
 };
 
 // The limit flags: one block, apart from the others.
@@ -329,6 +332,22 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
     });
   }
   const std::string grpc = HostOf(flags.grpc_listen) + ":" + std::to_string(grpc_port);
+  // The Slurm executor (--executor slurm): started once the port is bound, so that --advertise
+  // defaults to it.
+  absl::StatusOr<std::unique_ptr<dolsim::executors::SlurmExecutor>> executor =
+      dolsim::dolsimd::StartExecutor(flags.executor, flags.db, grpc, (*jobs)->readers());
+  if (!executor.ok()) {
+    spdlog::critical("event=start_failed executor={} error=\"{}\"", flags.executor.executor,
+                     executor.status().ToString());
+    std::fprintf(stderr, "dolsimd: %s\n", std::string(executor.status().message()).c_str());
+#if DOLSIM_HAVE_REST
+    if (gateway != nullptr) gateway->Shutdown();
+#endif
+    experiments.Shutdown();
+    server->Shutdown(std::chrono::system_clock::now());
+    (*jobs)->Shutdown();
+    return absl::IsInvalidArgument(executor.status()) ? kExitBadUsage : kExitFailure;
+  }
   std::printf("dolsimd listening grpc=%s http=%s\n", grpc.c_str(), http.c_str());
   std::fflush(stdout);
   spdlog::info("event=listening grpc={} http={} db=\"{}\" workers={} max_queued_runs={}", grpc,
@@ -337,6 +356,7 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
   int signal_number = 0;
   sigwait(&stop_signals, &signal_number);
   spdlog::info("event=stopping signal={}", signal_number);
+  if (*executor != nullptr) (*executor)->Shutdown();  // its Slurm jobs stay (docs/cluster.md)
   (*jobs)->SetStorageHealthListener(nullptr);
   if (grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService()) {
     health->SetServingStatus(false);
@@ -435,6 +455,7 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(0.0, 86400.0));
   AddLimitFlags(app, flags);
+  dolsim::dolsimd::AddExecutorFlags(app, flags.executor);
   // Storage (issue 10).
   app.add_flag("--skip-integrity-check", flags.skip_integrity_check,
                "start without PRAGMA quick_check of the database (a corrupt file is refused "
@@ -461,6 +482,7 @@ int main(int argc, char** argv) {
     const int code = app.exit(e);
     return code == 0 ? kExitOk : kExitBadUsage;
   }
+  if (dolsim::dolsimd::WorkersDefaultToZero(app, flags.executor)) flags.workers = 0;
 
   auto logger = spdlog::stderr_logger_mt("dolsimd");
   spdlog::set_default_logger(logger);
