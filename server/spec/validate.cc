@@ -366,7 +366,13 @@ void ValidatePolicyOverrides(Errors& errors, const ForagingSpec& f,
     // low < 0 = min_delay, high < 0 = max_delay.
     const auto& v = o.alliance();
     const auto& d = defaults.alliance;
-    const Effective min_delay = DOLSIM_EFFECTIVE(v, d, min_delay_s);
+    // min_delay 0 is the robot's measured value (the engine's ResolveDefaults): a max_delay or
+    // high below it reached the engine's assertion high > low (found by fuzz_engine).
+    Effective min_delay = DOLSIM_EFFECTIVE(v, d, min_delay_s);
+    if (min_delay.value <= 0) {
+      min_delay.value = dolsim::foraging::DefaultAllianceMinDelayS(robot->kind);
+      min_delay.name += " (= the robot model's)";
+    }
     Effective max_delay = DOLSIM_EFFECTIVE(v, d, max_delay_s);
     if (max_delay.value <= 0) {
       max_delay.value = robot->search_timeout_s;

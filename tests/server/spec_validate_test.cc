@@ -362,6 +362,29 @@ TEST(ValidateSpecTest, AllianceDelaysUseTheRobotsSearchTimeout) {
             "foraging.policyOverrides.alliance: requires lowS < highS; got lowS 30, highS 30");
 }
 
+// Found by fuzz_engine (fuzz/corpus/engine/alliance-max-delay-below-min.json): minDelayS 0 (its
+// default) is the robot's measured value (s-bot 1.9 s, MindS-bot 6.3 s), so a maxDelayS below it
+// passed validation and failed the engine's assertion high > low in AlliancePolicy.
+TEST(ValidateSpecTest, AllianceMaxDelayBelowTheRobotsMinimumDelayIsRefused) {
+  const std::string al = R"("policies": ["ALLIANCE"], )";
+  const std::string refusal =
+      Refusal(SpecJson(al + R"("policyOverrides": {"alliance": {"maxDelayS": 1}})"));
+  EXPECT_NE(refusal.find("foraging.policyOverrides.alliance: requires minDelayS (= the robot "
+                         "model's) <= maxDelayS; got minDelayS (= the robot model's) 1.9 "
+                         "(default), maxDelayS 1"),
+            std::string::npos)
+      << refusal;
+  EXPECT_NE(refusal.find("requires lowS (= minDelayS) < highS (= maxDelayS)"), std::string::npos)
+      << refusal;
+  EXPECT_TRUE(ValidateSpec(Parse(SpecJson(
+                  al + R"("policyOverrides": {"alliance": {"maxDelayS": 2}})")))
+                  .ok());
+  // An explicit minDelayS below it is the user's choice and stands.
+  EXPECT_TRUE(ValidateSpec(Parse(SpecJson(
+                  al + R"("policyOverrides": {"alliance": {"minDelayS": 0.5, "maxDelayS": 1}})")))
+                  .ok());
+}
+
 TEST(ValidateSpecTest, RobotArenaThresholdAndTimingCrossChecks) {
   EXPECT_EQ(Refusal(SpecJson(R"("robotOverrides": {"avoidTurnMinRad": 3})")),
             "foraging.robotOverrides: requires avoidTurnMinRad <= avoidTurnMaxRad; got "
