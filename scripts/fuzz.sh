@@ -43,7 +43,7 @@ dir=${dir:-${BUILD_DIR:-$here/build}-fuzz}
 
 if ((stats)); then
   [ -f "$dir/fuzz-stats.tsv" ] || { echo "no runs recorded in $dir/fuzz-stats.tsv"; exit 0; }
-  awk -F'\t' '{ n[$2] += $3; t[$2] += $4; runs[$2]++; if ($6 != "ok") c[$2]++ }
+  awk -F'\t' '{ n[$2] += $3; t[$2] += $4; runs[$2]++; if ($6 != "ok" && $6 != "interrupted") c[$2]++ }
     END { printf "%-11s %14s %10s %10s %5s %8s\n", "target", "executions", "seconds", "exec/s", "runs", "crashes";
           for (k in n) printf "%-11s %14d %10d %10.0f %5d %8d\n", k, n[k], t[k], t[k] ? n[k] / t[k] : 0, runs[k], c[k] }' \
     "$dir/fuzz-stats.tsv"
@@ -88,7 +88,9 @@ for t in "${targets[@]}"; do
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
   rate=$(sed -n 's/^stat::average_exec_per_sec: *//p' "$log" | tail -1)
   result=ok
-  if ((rc)); then
+  if ((rc == 72)); then
+    result=interrupted  # libFuzzer's exit code after SIGINT: final stats printed, nothing found
+  elif ((rc)); then
     result=crash
     status=1
     echo "fuzz_$t: FAILED (exit $rc); log $log" >&2
