@@ -7,7 +7,7 @@
 //   dolsimd listening grpc=127.0.0.1:PORT http=127.0.0.1:PORT     (http=none without REST)
 // Logs (one line per request and per job state change) go to stderr.
 // SIGTERM / SIGINT: stop accepting, end open streams, put running runs back to the queue, flush
-// the writer, exit 0.
+// the writer, exit 0. SIGHUP: read the --auth-tokens file again (docs/security.md).
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
@@ -84,6 +84,8 @@ struct Flags {
   // Authentication (issue 10).
   std::string auth_tokens;
   bool insecure_open = false;
+  bool allow_plaintext_tokens = false;
+  dolsim::service::AuthFailureLimit auth_failures;
   // TLS (issue 10): gRPC and HTTPS with the same certificate.
   dolsim::auth::TlsServerFiles tls;
   // Where runs execute (issue 12): thread or slurm.
@@ -174,15 +176,15 @@ bool IsLoopbackListen(const std::string& addr) {
 // Returns the exit code on refusal.
 int SetUpAuth(const Flags& flags, std::unique_ptr<dolsim::service::Authenticator>* out) {
   if (!flags.auth_tokens.empty()) {
-    absl::StatusOr<dolsim::auth::TokenTable> tokens =
-        dolsim::auth::TokenTable::Load(flags.auth_tokens);
-    if (!tokens.ok()) {
+    absl::StatusOr<std::unique_ptr<dolsim::service::Authenticator>> a =
+        dolsim::service::Authenticator::FromFile(flags.auth_tokens, flags.auth_failures);
+    if (!a.ok()) {
       std::fprintf(stderr, "dolsimd: --auth-tokens: %s\n",
-                   std::string(tokens.status().message()).c_str());
+                   std::string(a.status().message()).c_str());
       return kExitBadUsage;
     }
-    spdlog::info("event=auth mode=tokens file=\"{}\" tokens={}", flags.auth_tokens, tokens->size());
-    *out = std::make_unique<dolsim::service::Authenticator>(*std::move(tokens));
+    spdlog::info("event=auth mode=tokens file=\"{}\"", flags.auth_tokens);
+    *out = *std::move(a);
     return kExitOk;
   }
   for (const auto& [flag, addr] : {std::pair<std::string, std::string>{"--grpc-listen", flags.grpc_listen},
@@ -228,10 +230,24 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
     credentials = grpc::SslServerCredentials(ssl);
     spdlog::info("event=tls cert=\"{}\" client_ca=\"{}\"", flags.tls.cert_path,
                  flags.tls.client_ca_path);
-  } else if (authenticator->enabled() && !IsLoopbackListen(flags.grpc_listen)) {
-    spdlog::warn("event=plaintext_tokens grpc_listen=\"{}\" note=\"bearer tokens cross the "
-                 "network in clear text; give --tls-cert and --tls-key\"",
-                 flags.grpc_listen);
+  } else if (authenticator->enabled()) {
+    // Tokens without TLS on a non-loopback address would cross the network in clear text.
+    for (const auto& [flag, addr] : {std::pair<std::string, std::string>{"--grpc-listen", flags.grpc_listen},
+                                     {"--http-listen", flags.http_listen}}) {
+      if (addr.empty() || IsLoopbackListen(addr)) continue;
+      if (!flags.allow_plaintext_tokens) {
+        std::fprintf(stderr,
+                     "dolsimd: %s '%s' is not a loopback address, and without TLS the bearer "
+                     "tokens of --auth-tokens would cross the network in clear text; give "
+                     "--tls-cert and --tls-key, listen on 127.0.0.1, or pass "
+                     "--allow-plaintext-tokens to serve it anyway\n",
+                     flag.c_str(), addr.c_str());
+        return kExitBadUsage;
+      }
+      spdlog::warn("event=plaintext_tokens {}=\"{}\" note=\"bearer tokens cross the network in "
+                   "clear text (--allow-plaintext-tokens)\"",
+                   flag.substr(2), addr);
+    }
   }
   dolsim::service::JobManagerOptions options = flags.run_safety;
   dolsim::runner::ParseRunIsolation(flags.run_isolation, &options.isolation);  // checked by CLI11
@@ -354,7 +370,11 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
                http, flags.db, flags.workers, flags.max_queued_runs);
 
   int signal_number = 0;
-  sigwait(&stop_signals, &signal_number);
+  // SIGHUP: read the token file again (a bad file keeps the old tokens; the log says why).
+  while (sigwait(&stop_signals, &signal_number) == 0 && signal_number == SIGHUP) {
+    spdlog::info("event=sighup");
+    (void)authenticator->Reload();
+  }
   spdlog::info("event=stopping signal={}", signal_number);
   if (*executor != nullptr) (*executor)->Shutdown();  // its Slurm jobs stay (docs/cluster.md)
   (*jobs)->SetStorageHealthListener(nullptr);
@@ -388,6 +408,7 @@ int main(int argc, char** argv) {
   sigemptyset(&stop_signals);
   sigaddset(&stop_signals, SIGTERM);
   sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGHUP);  // reload --auth-tokens
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
   signal(SIGPIPE, SIG_IGN);
 
@@ -467,6 +488,18 @@ int main(int argc, char** argv) {
                  "every call then needs 'authorization: Bearer <token>'");
   app.add_flag("--insecure-open", flags.insecure_open,
                "without --auth-tokens, serve a non-loopback address anyway (refused otherwise)");
+  app.add_flag("--allow-plaintext-tokens", flags.allow_plaintext_tokens,
+               "with --auth-tokens and without TLS, serve a non-loopback address anyway (tokens "
+               "in clear text; refused otherwise)");
+  app.add_option("--auth-failure-burst", flags.auth_failures.burst,
+                 "failed authentications a peer address may make at once before it is refused "
+                 "(RESOURCE_EXHAUSTED, HTTP 429) until its budget refills; 0: no limit")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1 << 20));
+  app.add_option("--auth-failure-rate", flags.auth_failures.per_second,
+                 "failed authentications per second a peer address regains")
+      ->capture_default_str()
+      ->check(CLI::Range(0.001, 1e6));
   app.add_option("--tls-cert", flags.tls.cert_path,
                  "TLS for gRPC and REST (HTTPS): the server's certificate chain, PEM");
   app.add_option("--tls-key", flags.tls.key_path, "the private key of --tls-cert, PEM");

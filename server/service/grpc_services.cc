@@ -206,11 +206,22 @@ namespace {
 // The body of a WatchExperiment stream, on its handler's thread: an event at once, then one after
 // a change (not more often than kWatchMinInterval) and at least every kWatchHeartbeat, until the
 // event with a terminal state. Client cancellation is noticed within kWatchTick.
-absl::Status ServeWatch(WatchHub& hub, Watch& w, grpc::ServerContext* context,
+absl::Status ServeWatch(WatchHub& hub, Watch& w, const Authenticator& auth,
+                        grpc::ServerContext* context,
                         grpc::ServerWriter<dolsim::v1::ExperimentEvent>* writer, int64_t* events) {
   Clock::time_point last_sent{};
   double last_progress = 0;
+  uint64_t tokens_seen = auth.generation();
   for (;;) {
+    // The token file changed (SIGHUP or a new mtime): a stream whose token was removed, or whose
+    // principal lost the reader role, ends before its next message (within kWatchHeartbeat).
+    if (const uint64_t g = auth.generation(); g != tokens_seen) {
+      tokens_seen = g;
+      if (absl::StatusOr<Caller> still = auth.Authorize(*context, auth::Role::kReader, "WatchExperiment");
+          !still.ok()) {
+        return still.status();
+      }
+    }
     {
       std::unique_lock<std::mutex> lock(w.mu);
       for (;;) {
@@ -362,7 +373,7 @@ grpc::Status ExperimentServiceImpl::WatchExperiment(
   int64_t events = 0;
   status = hub_->Add(watch);
   if (status.ok()) {
-    status = ServeWatch(*hub_, *watch, context, writer, &events);
+    status = ServeWatch(*hub_, *watch, auth_, context, writer, &events);
     hub_->Remove(watch.get());
   }
   LogRequest("WatchExperiment", context->peer(), status, start,

@@ -3,7 +3,11 @@
 // non-loopback address. TLS: tls_test.cc.
 #include <gtest/gtest.h>
 
+#include <signal.h>
+
+#include <chrono>
 #include <cstdlib>
+#include <thread>
 
 #include "dolsim/v1/analysis_service.grpc.pb.h"
 #include "tests/e2e/e2e_util.h"
@@ -360,6 +364,157 @@ TEST_F(AuthTest, CliTakesTokenOptionAndEnvironment) {
   r = RunCli({"--token", "two words", "list", "--server", address()}, 30);
   EXPECT_EQ(r.exit_code, kExitBadInput) << r.Describe();
   EXPECT_NE(r.err.find("--token"), std::string::npos) << r.err;
+}
+
+// Token-file reload (docs/security.md, "Changing the tokens"): SIGHUP reads the file at once; a
+// removed token is refused by the next call, a new one accepted; a bad file keeps the old tokens;
+// a changed file is read without a signal too (mtime, within a second).
+TEST_F(AuthTest, TokenFileReloadsOnSighupAndWhenItChanges) {
+  const std::string path = dir_.File("tokens");
+  v1::Experiment e;
+  ASSERT_TRUE(Submit(kBobToken, &e).ok());
+  const int64_t id = e.id();
+  constexpr char kCarolToken[] = "carol-token-0123456789";
+  // Bob removed, Carol added; SIGHUP.
+  WriteFile(path, HashLine(kAliceToken, "alice", "submitter") + HashLine(kCarolToken, "carol", "reader"));
+  ASSERT_EQ(kill(server_.pid(), SIGHUP), 0);
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (server_.Stderr().find("event=auth_reloaded") == std::string::npos &&
+         std::chrono::steady_clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  grpc::Status s = Get(kBobToken, id, &e);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAUTHENTICATED) << Describe(s);
+  EXPECT_TRUE(Get(kCarolToken, id, &e).ok());
+  EXPECT_TRUE(Get(kAliceToken, id, &e).ok());
+  std::optional<HttpResponse> r = Fetch(Rest("GET", "/v1/experiments/" + std::to_string(id), kBobToken));
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 401) << r->body;
+
+  // A malformed file: the old tokens stay, the log says why.
+  WriteFile(path, "carol-token-0123456789 carol reader\n");
+  ASSERT_EQ(kill(server_.pid(), SIGHUP), 0);
+  while (server_.Stderr().find("event=auth_reload_failed") == std::string::npos &&
+         std::chrono::steady_clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_NE(server_.Stderr().find("is not a SHA-256"), std::string::npos) << server_.Stderr();
+  EXPECT_TRUE(Get(kCarolToken, id, &e).ok());
+
+  // Changed again without a signal: Bob is back once the server has looked at the file.
+  WriteFile(path, HashLine(kBobToken, "bob", "submitter"));
+  bool bob_back = false;
+  while (!bob_back && std::chrono::steady_clock::now() < until) {
+    bob_back = Get(kBobToken, id, &e).ok();
+    // (each refused try is a failure against this address: not too many of them)
+    if (!bob_back) std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  }
+  EXPECT_TRUE(bob_back);
+  EXPECT_EQ(Get(kCarolToken, id, &e).error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_TRUE(server_.Terminate().exited) << "SIGHUP must not stop the server";
+}
+
+// An open Watch stream of a principal whose token is removed ends with UNAUTHENTICATED (before
+// its next message), as its next call would; other streams go on.
+TEST_F(AuthTest, WatchOfARemovedTokenEnds) {
+  v1::Experiment e;
+  ASSERT_TRUE(Submit(kAliceToken, &e).ok());  // stays QUEUED (no workers): the stream stays open
+  v1::WatchExperimentRequest req;
+  req.set_id(e.id());
+  auto bob_ctx = AuthCtx(kBobToken, 30);
+  auto bob = rpc_.experiments->WatchExperiment(bob_ctx.get(), req);
+  auto rita_ctx = AuthCtx(kReaderToken, 30);
+  auto rita = rpc_.experiments->WatchExperiment(rita_ctx.get(), req);
+  v1::ExperimentEvent event;
+  ASSERT_TRUE(bob->Read(&event));
+  ASSERT_TRUE(rita->Read(&event));
+  WriteFile(dir_.File("tokens"), HashLine(kReaderToken, "rita", "reader"));
+  ASSERT_EQ(kill(server_.pid(), SIGHUP), 0);
+  const auto start = std::chrono::steady_clock::now();
+  while (bob->Read(&event)) {
+  }
+  const grpc::Status s = bob->Finish();
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAUTHENTICATED) << Describe(s);
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(10));
+  EXPECT_TRUE(rita->Read(&event)) << "the reader's stream goes on";
+  rita_ctx->TryCancel();
+  while (rita->Read(&event)) {
+  }
+  rita->Finish();
+}
+
+// Failed authentications per peer address (--auth-failure-burst, --auth-failure-rate): after
+// the burst of wrong tokens the address is refused, even with a valid token, with
+// RESOURCE_EXHAUSTED (REST 429), and let in again once its budget refilled. A missing token is
+// not counted.
+class AuthFailureLimitTest : public AuthTest {
+ protected:
+  ServerOptions Options() override {
+    ServerOptions o = AuthTest::Options();
+    o.extra_args.insert(o.extra_args.end(),
+                        {"--auth-failure-burst", "3", "--auth-failure-rate", "2"});
+    return o;
+  }
+};
+
+TEST_F(AuthFailureLimitTest, WrongTokensFromOneAddressAreSlowedNotLockedOut) {
+  v1::Experiment e;
+  for (int i = 0; i < 5; ++i) {
+    EXPECT_EQ(Get("", 1, &e).error_code(), grpc::StatusCode::UNAUTHENTICATED) << "no token " << i;
+  }
+  EXPECT_EQ(Get(kReaderToken, 1, &e).error_code(), grpc::StatusCode::NOT_FOUND);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(Get("guess-" + std::to_string(i), 1, &e).error_code(),
+              grpc::StatusCode::UNAUTHENTICATED);
+  }
+  grpc::Status s = Get(kReaderToken, 1, &e);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << Describe(s);
+  EXPECT_NE(s.error_message().find("too many failed authentications"), std::string::npos)
+      << s.error_message();
+  std::optional<HttpResponse> r = Fetch(Rest("GET", "/v1/experiments", kReaderToken));
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 429) << r->body;
+  EXPECT_NE(server_.Stderr().find("event=auth_failed"), std::string::npos);
+  // Let in again within 1 / rate = 0.5 s of the last failure (allow for a loaded machine).
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (Get(kReaderToken, 1, &e).error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED &&
+         std::chrono::steady_clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  EXPECT_EQ(Get(kReaderToken, 1, &e).error_code(), grpc::StatusCode::NOT_FOUND);
+}
+
+// Tokens without TLS on a non-loopback address: refused unless --allow-plaintext-tokens.
+TEST(AuthStartupTest, PlaintextTokensOnANonLoopbackAddressNeedTheFlag) {
+  TempDir dir;
+  const std::string db = dir.File("d.db");
+  WriteFile(dir.File("tokens"), HashLine(kAliceToken, "alice", "admin"));
+  ProcessResult r = RunProcess(DolsimdPath(),
+                               {"--db", db, "--workers", "0", "--http-listen", "", "--grpc-listen",
+                                "0.0.0.0:0", "--auth-tokens", dir.File("tokens")},
+                               30);
+  EXPECT_EQ(r.exit_code, kExitBadInput) << r.Describe();
+  EXPECT_NE(r.err.find("--grpc-listen '0.0.0.0:0' is not a loopback address"), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("--allow-plaintext-tokens"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(db));
+  r = RunProcess(DolsimdPath(),
+                 {"--db", db, "--workers", "0", "--grpc-listen", "127.0.0.1:0", "--http-listen",
+                  "[::]:0", "--auth-tokens", dir.File("tokens")},
+                 30);
+  EXPECT_EQ(r.exit_code, kExitBadInput) << r.Describe();
+  EXPECT_NE(r.err.find("--http-listen '[::]:0'"), std::string::npos) << r.err;
+
+  ServerOptions o;
+  o.db = db;
+  o.workers = 0;
+  o.grpc_listen = "0.0.0.0:0";
+  o.extra_args = {"--auth-tokens", dir.File("tokens"), "--allow-plaintext-tokens"};
+  Dolsimd server;
+  std::string error;
+  ASSERT_TRUE(server.Start(o, dir.path(), "plain", &error)) << error;
+  EXPECT_NE(server.Stderr().find("event=plaintext_tokens"), std::string::npos);
+  EXPECT_TRUE(server.Terminate().exited);
 }
 
 }  // namespace
