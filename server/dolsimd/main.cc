@@ -64,7 +64,7 @@ struct Flags {
   std::string run_isolation = "process";
   int64_t run_memory_limit_mb = dolsim::runner::RunLimits{}.max_memory_bytes >> 20;
   std::string log_level = "info";
-  double malloc_trim_period_s = 10;
+  double malloc_trim_period_s = 1;
 
   // Request, connection and stream limits (issue 10, "Bounded resources").
   int64_t max_request_bytes = 1 << 20;
@@ -471,8 +471,9 @@ int main(int argc, char** argv) {
   app.add_option("--log-level", flags.log_level, "trace, debug, info, warn, error, critical, off")
       ->capture_default_str();
   app.add_option("--malloc-trim-period-s", flags.malloc_trim_period_s,
-                 "give freed heap memory back to the kernel this often (malloc_trim), so that "
-                 "RSS falls back after a burst of requests; 0: never")
+                 "look this often at the heap's free memory and give it back to the kernel "
+                 "(malloc_trim) when 1 MiB more is free than at the last trim, so that RSS "
+                 "falls back after a burst of requests; 0: never")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 86400.0));
   AddLimitFlags(app, flags);

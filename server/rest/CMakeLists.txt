@@ -38,6 +38,7 @@ add_custom_command(
 add_library(dolsim_rest STATIC
   ${CMAKE_CURRENT_BINARY_DIR}/dashboard_assets.cc
   static_assets.cc
+  elastic_pool.cc
   generic_call.cc
   http_front.cc
   http_status.cc

@@ -1,4 +1,5 @@
 #include "http_front.h"
+#include "elastic_pool.h"
 
 #include <fcntl.h>
 #include <netdb.h>
@@ -270,7 +271,7 @@ class RequestStream final : public httplib::Stream {
 // The waiting connections, watched by one epoll thread (edge-triggered, MSG_PEEK).
 class FrontServer::Lobby {
  public:
-  Lobby(FrontServer* server, httplib::ThreadPool* pool)
+  Lobby(FrontServer* server, httplib::TaskQueue* pool)
       : server_(server), pool_(pool), peek_(kPeekBytes) {
     epfd_ = epoll_create1(EPOLL_CLOEXEC);
     wake_ = eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
@@ -468,7 +469,7 @@ class FrontServer::Lobby {
   }
 
   FrontServer* const server_;
-  httplib::ThreadPool* const pool_;
+  httplib::TaskQueue* const pool_;
   std::vector<char> peek_;  // the lobby thread's
   int epfd_ = -1;
   int wake_ = -1;
@@ -484,7 +485,10 @@ class FrontServer::Lobby {
 class FrontServer::Queue final : public httplib::TaskQueue {
  public:
   explicit Queue(FrontServer* server)
-      : server_(server), pool_(static_cast<size_t>(std::max(1, server->options_.threads))),
+      : server_(server),
+        pool_(static_cast<size_t>(std::max(1, server->options_.threads)),
+              static_cast<size_t>(std::max(1, server->options_.keep_threads)),
+              server->options_.idle_thread_exit),
         lobby_(server, &pool_) {
     server_->lobby_ = &lobby_;
   }
@@ -497,7 +501,7 @@ class FrontServer::Queue final : public httplib::TaskQueue {
 
  private:
   FrontServer* const server_;
-  httplib::ThreadPool pool_;
+  ElasticPool pool_;
   Lobby lobby_;
 };
 

@@ -35,7 +35,10 @@ struct FrontOptions {
   std::chrono::milliseconds header_timeout{10'000};
   std::chrono::milliseconds idle_timeout{5'000};
   size_t max_waiting = 1024;
-  int threads = 64;
+  int threads = 64;  // at most; started on demand (elastic_pool.h)
+  // Worker threads idle this long end, down to keep_threads (so that their malloc caches go back).
+  int keep_threads = 2;
+  std::chrono::milliseconds idle_thread_exit{3'000};
   int max_requests_per_connection = 1000;
   std::shared_ptr<ssl_ctx_st> ssl_ctx;  // HTTPS when set (auth/tls.h: NewServerSslContext)
 };
