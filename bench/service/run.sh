@@ -16,7 +16,9 @@
 #
 #   bench/service/run.sh [BUILD_DIR]     (default: build)
 #   SUBMISSIONS=N (default 2000), DIST_RUNS=N (default 50), DIST_DURATION=S (default 2400)
-#   ONLY=load: only the load test (issue 10); LOAD_GRPC, LOAD_REST, LOAD_WATCHES, LOAD_SECONDS
+#   ONLY=load: only the load test (issue 10); LOAD_GRPC, LOAD_REST, LOAD_WATCHES, LOAD_SECONDS;
+#   SMAPS_DIR=DIR: dolsimd's /proc/PID/smaps before and after the load (bench/service/smaps.py)
+#   ONLY=slowloris: only the slowloris test (issue 10); SLOW_CONNECTIONS, SLOW_SECONDS
 set -euo pipefail
 here=$(cd "$(dirname "$0")/../.." && pwd)
 build=${1:-$here/build}
@@ -65,7 +67,7 @@ report() {
 
 echo "== dolsimd service figures ($(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg)) =="
 
-if [ "${ONLY:-}" != load ]; then  # ONLY=load runs the load test alone
+if [ -z "${ONLY:-}" ]; then  # ONLY=load or ONLY=slowloris runs that test alone
 echo "-- submissions: --workers 1 --max-queued-runs 100000000"
 start submit warn --workers 1 --max-queued-runs 100000000
 submit_pid=$pid
@@ -112,13 +114,27 @@ fi
 report reads "$reads_pid"
 fi
 
+# Issue 10's slowloris test (ONLY=slowloris runs it alone): 140 connections dribbling header
+# lines while /healthz is probed every 100 ms (target: < 100 ms).
+if [ "${ONLY:-}" = slowloris ]; then
+  echo "-- slowloris: --workers 2"
+  start slowloris warn --workers 2
+  slow_http=$(sed -n 's/.* http=\([^ ]*\)$/\1/p' "$tmp/slowloris.out")
+  "$bench" slowloris "$addr" --http "$slow_http" --connections "${SLOW_CONNECTIONS:-140}" \
+    --seconds "${SLOW_SECONDS:-20}"
+  exit 0
+fi
+
 # Issue 10's load test: 1 000 Watch streams, 64 gRPC and 32 REST clients at once; latency and
 # RSS before, during and after (the after figure follows 5 s without clients).
 echo "-- load: --workers 2"
 start load warn --workers 2
 load_pid=$pid
 load_http=$(sed -n 's/.* http=\([^ ]*\)$/\1/p' "$tmp/load.out")
+# SMAPS_DIR=DIR: keep dolsimd's /proc/PID/smaps before and after the load there (where the RSS is).
+[ -n "${SMAPS_DIR:-}" ] && mkdir -p "$SMAPS_DIR" && cat "/proc/$load_pid/smaps" >"$SMAPS_DIR/before.smaps"
 "$bench" load "$addr" --http "$load_http" --pid "$load_pid" --grpc-clients "${LOAD_GRPC:-64}" \
   --rest-clients "${LOAD_REST:-32}" --watches "${LOAD_WATCHES:-1000}" --seconds "${LOAD_SECONDS:-10}"
+[ -n "${SMAPS_DIR:-}" ] && cat "/proc/$load_pid/smaps" >"$SMAPS_DIR/after.smaps"
 echo "database descriptors held by dolsimd after the load: $(ls -l /proc/$load_pid/fd | grep -c 'load.db')"
 report load "$load_pid"

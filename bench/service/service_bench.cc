@@ -674,12 +674,95 @@ int Load(const std::string& address, const std::map<std::string, std::string>& f
   return 0;
 }
 
+// Issue 10's slowloris test: `connections` sockets each send a request line and then one header
+// line every 2-4 s, never ending the header (a closed one is opened again, as an attacker
+// would); meanwhile a prober GETs /healthz every 100 ms on a new connection each time. Reports the
+// /healthz latencies (p50, p99, max) and how many failed.
+int Slowloris(const std::map<std::string, std::string>& f) {
+  const int connections = IntFlag(f, "connections", 140);
+  const double seconds = DoubleFlag(f, "seconds", 20);
+  auto it = f.find("http");
+  if (it == f.end()) Die("slowloris needs --http HOST:PORT");
+  const std::string http = it->second;
+  const int port = std::atoi(http.c_str() + http.rfind(':') + 1);
+  auto open_slow = [port]() -> int {
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_port = htons(static_cast<uint16_t>(port));
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+      close(fd);
+      return -1;
+    }
+    const std::string start = "GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n";
+    send(fd, start.data(), start.size(), MSG_NOSIGNAL);
+    return fd;
+  };
+  struct Slow {
+    int fd;
+    Clock::time_point next;
+  };
+  std::vector<Slow> slow;
+  uint64_t rng = 88172645463325252ull;
+  auto gap = [&rng] {  // 2-4 s, xorshift
+    rng ^= rng << 13;
+    rng ^= rng >> 7;
+    rng ^= rng << 17;
+    return std::chrono::milliseconds(2000 + static_cast<int>(rng % 2001));
+  };
+  const auto start = Clock::now();
+  for (int i = 0; i < connections; ++i) slow.push_back({open_slow(), start + gap()});
+  std::atomic<bool> running{true};
+  long reopened = 0, lines = 0;
+  std::thread dribbler([&] {
+    while (running) {
+      const auto now = Clock::now();
+      for (Slow& c : slow) {
+        if (now < c.next) continue;
+        const std::string line = "X-Slow: " + std::to_string(lines) + "\r\n";
+        if (c.fd < 0 || send(c.fd, line.data(), line.size(), MSG_NOSIGNAL) != static_cast<ssize_t>(line.size())) {
+          if (c.fd >= 0) close(c.fd);
+          c.fd = open_slow();  // the server closed it (header deadline): come back
+          ++reopened;
+        }
+        ++lines;
+        c.next = now + gap();
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  });
+  std::this_thread::sleep_for(std::chrono::seconds(1));  // all slow connections are in
+  std::vector<double> ms;
+  int failed = 0;
+  const auto until = Clock::now() + std::chrono::duration<double>(seconds);
+  while (Clock::now() < until) {
+    const auto t0 = Clock::now();
+    RestConnection probe(http);  // a new client each time
+    if (probe.Get("/healthz") != 200) ++failed;
+    ms.push_back(Seconds(Clock::now() - t0) * 1000);
+    std::this_thread::sleep_until(t0 + std::chrono::milliseconds(100));
+  }
+  running = false;
+  dribbler.join();
+  for (Slow& c : slow) {
+    if (c.fd >= 0) close(c.fd);
+  }
+  std::sort(ms.begin(), ms.end());
+  std::printf("slowloris: %d slow connections (one header line every 2-4 s; %ld reopened after the "
+              "server closed them) for %.0f s: GET /healthz p50 %.3f ms, p99 %.3f ms, max %.3f ms "
+              "(n=%zu, %d failed)\n",
+              connections, reopened, seconds, Percentile(ms, 50), Percentile(ms, 99),
+              ms.empty() ? 0.0 : ms.back(), ms.size(), failed);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   if (argc < 3) {
     std::fprintf(stderr,
-                 "usage: service_bench submit|latency|trace|distribution|load HOST:PORT [--flag v]...\n");
+                 "usage: service_bench submit|latency|trace|distribution|load|slowloris HOST:PORT [--flag v]...\n");
     return 2;
   }
   const std::string mode = argv[1];
@@ -690,6 +773,7 @@ int main(int argc, char** argv) {
   if (mode == "trace") return Trace(address, flags);
   if (mode == "distribution") return Distribution(address, flags);
   if (mode == "load") return Load(address, flags);
+  if (mode == "slowloris") return Slowloris(flags);
   std::fprintf(stderr, "service_bench: unknown mode %s\n", mode.c_str());
   return 2;
 }
