@@ -1,6 +1,7 @@
 #include "dolsim/spec/spec_json.h"
 
 #include <cassert>
+#include <cmath>
 #include <regex>
 #include <string>
 #include <vector>
@@ -11,6 +12,7 @@
 #include "absl/strings/str_join.h"
 #include "dolsim/spec/strict_json.h"
 #include "google/protobuf/descriptor.h"
+#include "google/protobuf/message.h"
 #include "google/protobuf/util/json_util.h"
 
 namespace dolsim::spec {
@@ -77,6 +79,42 @@ std::string ExplainParseError(const std::string& message) {
   return absl::StrCat("spec JSON: ", message);
 }
 
+// -0 becomes 0 in every double and float field. protobuf prints -0.0 as `-0`, which it parses
+// back as the integer 0, so a stored spec would read back with the other sign (found by
+// fuzz_spec's round-trip property); the sign of a zero can matter (atan2, 1/x), and a spec must
+// run the same before and after it is stored.
+void ZeroNegativeZeros(google::protobuf::Message* m) {
+  using FD = google::protobuf::FieldDescriptor;
+  const google::protobuf::Reflection* r = m->GetReflection();
+  std::vector<const FD*> fields;
+  r->ListFields(*m, &fields);
+  for (const FD* f : fields) {
+    const int n = f->is_repeated() ? r->FieldSize(*m, f) : 1;
+    for (int i = 0; i < n; ++i) {
+      switch (f->cpp_type()) {
+        case FD::CPPTYPE_MESSAGE:
+          ZeroNegativeZeros(f->is_repeated() ? r->MutableRepeatedMessage(m, f, i)
+                                             : r->MutableMessage(m, f));
+          break;
+        case FD::CPPTYPE_DOUBLE:
+          if (const double v = f->is_repeated() ? r->GetRepeatedDouble(*m, f, i) : r->GetDouble(*m, f);
+              v == 0 && std::signbit(v)) {
+            f->is_repeated() ? r->SetRepeatedDouble(m, f, i, 0.0) : r->SetDouble(m, f, 0.0);
+          }
+          break;
+        case FD::CPPTYPE_FLOAT:
+          if (const float v = f->is_repeated() ? r->GetRepeatedFloat(*m, f, i) : r->GetFloat(*m, f);
+              v == 0 && std::signbit(v)) {
+            f->is_repeated() ? r->SetRepeatedFloat(m, f, i, 0.0f) : r->SetFloat(m, f, 0.0f);
+          }
+          break;
+        default:
+          break;
+      }
+    }
+  }
+}
+
 }  // namespace
 
 absl::StatusOr<dolsim::v1::ExperimentSpec> ParseSpecJson(std::string_view json) {
@@ -94,6 +132,7 @@ absl::StatusOr<dolsim::v1::ExperimentSpec> ParseSpecJson(std::string_view json) 
   if (!status.ok()) {
     return absl::InvalidArgumentError(ExplainParseError(std::string(status.message())));
   }
+  ZeroNegativeZeros(&spec);
   return spec;
 }
 

@@ -4,6 +4,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -53,6 +54,25 @@ TEST(ParseSpecJsonTest, ReadsJsonNames) {
   EXPECT_EQ(f.arena_overrides().radius_m(), 1.5);
   EXPECT_EQ(f.class_thresholds().forager_pl(), 0.025);
   EXPECT_EQ(f.timing().solver_iterations(), 20);
+}
+
+// Found by fuzz_spec (fuzz/corpus/spec/negative-zero.json): -0 was kept as -0.0, printed as `-0`
+// in the canonical JSON that is stored, and read back as +0.0, so the stored spec was not the
+// submitted one (and a zero's sign can change a result: atan2, 1/x).
+TEST(ParseSpecJsonTest, NegativeZeroIsReadAsZeroSoTheStoredSpecReadsBackTheSame) {
+  absl::StatusOr<v1::ExperimentSpec> spec = ParseSpecJson(
+      R"({"foraging": {"densities": [-0, 0.01, -1e-400], "robotOverrides": {"rangeNoiseSdM": -0.0},
+          "densityChanges": [{"atS": -0, "density": 0.02}]}})");
+  ASSERT_TRUE(spec.ok()) << spec.status();
+  ASSERT_EQ(spec->foraging().densities_size(), 3);
+  EXPECT_FALSE(std::signbit(spec->foraging().densities(0)));
+  EXPECT_FALSE(std::signbit(spec->foraging().densities(2))) << "underflow to -0";
+  EXPECT_TRUE(spec->foraging().robot_overrides().has_range_noise_sd_m()) << "still set";
+  EXPECT_FALSE(std::signbit(spec->foraging().robot_overrides().range_noise_sd_m()));
+  EXPECT_FALSE(std::signbit(spec->foraging().density_changes(0).at_s()));
+  absl::StatusOr<v1::ExperimentSpec> again = ParseSpecJson(CanonicalSpecJson(*spec));
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(again->SerializeAsString(), spec->SerializeAsString());
 }
 
 TEST(ParseSpecJsonTest, UnknownTopLevelFieldIsNamed) {

@@ -15,7 +15,8 @@ namespace dolsim::spec {
 // InvalidArgument `spec JSON at line L, column C (byte B): ...`). Unknown fields are errors. A malformed document, an unknown field, an
 // unknown enum name or a value of the wrong type gives InvalidArgument naming the field in JSON
 // spelling, e.g. `foraging.densityChanges[0].dens: unknown field`. Does not validate ranges: call
-// ValidateSpec() on the result.
+// ValidateSpec() on the result. A -0 in any number is read as 0 (the canonical JSON could not
+// keep its sign).
 absl::StatusOr<dolsim::v1::ExperimentSpec> ParseSpecJson(std::string_view json);
 
 // The spec as compact JSON for storage: lowerCamelCase names, fields at their default omitted,
