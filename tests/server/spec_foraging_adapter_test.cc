@@ -301,7 +301,7 @@ TEST(ForagingAdapterTest, AppliesEveryOverride) {
   ExpectApplied(f.timing(), kTimingMembers, c);
   EXPECT_EQ(c.solver_iterations, 37);
   EXPECT_EQ(c.policy.kind, fc::PolicyKind::kLi);
-  EXPECT_EQ(next, 25 + 10 + 4 + 5 + 7 + 19 + 7 + 2);
+  EXPECT_EQ(next, 27 + 10 + 4 + 5 + 7 + 19 + 7 + 2);
 }
 
 TEST(ForagingAdapterTest, AllianceTaskTime) {
