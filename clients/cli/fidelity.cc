@@ -9,6 +9,7 @@
 
 #include <boost/math/special_functions/beta.hpp>
 
+#include "absl/status/status.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "dolsim/engine/statistical_tests.h"
@@ -1044,6 +1045,80 @@ std::string SheetJson(const std::vector<EvaluatedRow>& rows, const SheetContext&
   options.add_whitespace = true;
   (void)google::protobuf::util::MessageToJsonString(root, &out, options);
   return out;
+}
+
+absl::StatusOr<int> MergePreviousSheet(std::string_view previous_json,
+                                       const std::vector<std::string>& chapters_run,
+                                       std::vector<EvaluatedRow>* rows, SheetContext* ctx) {
+  if (chapters_run.empty()) return 0;  // every chapter was run: nothing to keep
+  google::protobuf::Struct old;
+  if (!google::protobuf::util::JsonStringToMessage(previous_json, &old).ok()) {
+    return absl::InvalidArgumentError("the earlier fidelity.json is not valid JSON");
+  }
+  const auto& f = old.fields();
+  const auto scale = f.find("scale");
+  const auto list = f.find("rows");
+  if (scale == f.end() || !scale->second.has_number_value() || list == f.end() ||
+      !list->second.has_list_value()) {
+    return absl::InvalidArgumentError("the earlier fidelity.json is not a fidelity sheet");
+  }
+  if (scale->second.number_value() != ctx->scale) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "the earlier sheet is at scale %g, this one at %g", scale->second.number_value(), ctx->scale));
+  }
+  const auto run = [&](const std::string& chapter) {
+    return std::find(chapters_run.begin(), chapters_run.end(), chapter) != chapters_run.end();
+  };
+  const auto text = [](const google::protobuf::Struct& s, const char* key) {
+    const auto it = s.fields().find(key);
+    return it != s.fields().end() && it->second.has_string_value() ? it->second.string_value()
+                                                                   : std::string();
+  };
+  const auto number = [](const google::protobuf::Struct& s, const char* key) {
+    const auto it = s.fields().find(key);
+    return it != s.fields().end() && it->second.has_number_value() ? it->second.number_value()
+                                                                   : NAN;
+  };
+  const auto flag = [](const google::protobuf::Struct& s, const char* key) {
+    const auto it = s.fields().find(key);
+    return it != s.fields().end() && it->second.has_bool_value() && it->second.bool_value();
+  };
+  std::map<std::string, const google::protobuf::Struct*> by_id;
+  for (const auto& v : list->second.list_value().values()) {
+    if (v.has_struct_value()) by_id[text(v.struct_value(), "id")] = &v.struct_value();
+  }
+  int merged = 0;
+  for (EvaluatedRow& r : *rows) {
+    if (run(r.row->chapter)) continue;
+    const auto it = by_id.find(r.row->id);
+    if (it == by_id.end() || !flag(*it->second, "evaluated")) continue;
+    const google::protobuf::Struct& o = *it->second;
+    r.outcome.evaluated = true;
+    r.outcome.holds = flag(o, "holds");
+    r.outcome.ours = text(o, "ours");
+    r.outcome.value = number(o, "ours_value");
+    r.outcome.lower = number(o, "ours_lower");
+    r.outcome.upper = number(o, "ours_upper");
+    r.outcome.note = text(o, "note");
+    ++merged;
+  }
+  if (const auto e = f.find("experiments"); e != f.end() && e->second.has_list_value()) {
+    std::vector<SheetContext::Experiment> kept;
+    for (const auto& v : e->second.list_value().values()) {
+      if (!v.has_struct_value()) continue;
+      const auto& s = v.struct_value();
+      SheetContext::Experiment x;
+      x.name = text(s, "name");
+      if (run(x.name.substr(0, x.name.find('-')))) continue;  // "ch4-efficiency" is of ch4
+      x.id = static_cast<int64_t>(number(s, "id"));
+      x.instances = static_cast<int>(number(s, "instances"));
+      x.runs = static_cast<int>(number(s, "runs"));
+      x.state = text(s, "state") + " (earlier sheet)";
+      kept.push_back(std::move(x));
+    }
+    ctx->experiments.insert(ctx->experiments.begin(), kept.begin(), kept.end());
+  }
+  return merged;
 }
 
 std::pair<double, double> ClopperPearson(int k, int n, double confidence) {

@@ -17,8 +17,10 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
+#include "absl/status/statusor.h"
 #include "dolsim/v1/analysis_service.pb.h"
 #include "dolsim/v1/service.pb.h"
 #include "dolsim/v1/spec.pb.h"
@@ -137,6 +139,17 @@ struct SheetContext {
 };
 std::string SheetMarkdown(const std::vector<EvaluatedRow>& rows, const SheetContext& context);
 std::string SheetJson(const std::vector<EvaluatedRow>& rows, const SheetContext& context);
+
+// `dolsim reproduce --only X --out DIR` on a DIR that holds an earlier sheet: takes over from
+// that sheet's JSON (SheetJson's text) the outcomes of the rows of the chapters not run now
+// (a chapter is run when it is in `chapters_run`; empty means all were) and the experiments of
+// those chapters, so the new sheet has X's rows new and the others as they were. Only a sheet of
+// the same scale is merged (rows of two scales are not one sheet); rows the earlier sheet did not
+// evaluate stay unevaluated. Returns how many rows were taken over; an error if the JSON is not a
+// sheet or its scale differs (nothing is changed then).
+absl::StatusOr<int> MergePreviousSheet(std::string_view previous_json,
+                                       const std::vector<std::string>& chapters_run,
+                                       std::vector<EvaluatedRow>* rows, SheetContext* context);
 
 // ---- Statistics used by the rows (exposed for tests) ----
 

@@ -27,6 +27,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <memory>
 #include <string>
 #include <thread>
@@ -489,9 +490,22 @@ int RunReproduce(const ReproduceOptions& o) {
   }
   private_server.Stop();
 
-  const std::vector<EvaluatedRow> rows = EvaluateRows(inputs);
+  std::vector<EvaluatedRow> rows = EvaluateRows(inputs);
   context.wall_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  // --only: the rows of the other chapters come from the sheet already in DIR, if there is one.
+  if (!chapters.empty() && fs::exists(out / "fidelity.json")) {
+    std::ifstream in(out / "fidelity.json");
+    const std::string previous((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const absl::StatusOr<int> merged = MergePreviousSheet(previous, chapters, &rows, &context);
+    if (merged.ok()) {
+      std::fprintf(stderr, "dolsim reproduce: kept %d rows of the other chapters from %s\n", *merged,
+                   (out / "fidelity.json").c_str());
+    } else {
+      std::fprintf(stderr, "dolsim reproduce: %s not merged (%s); the sheet has only this run's rows\n",
+                   (out / "fidelity.json").c_str(), std::string(merged.status().message()).c_str());
+    }
+  }
   for (const auto& [name, text] : {std::pair{"fidelity.md", SheetMarkdown(rows, context)},
                                    std::pair{"fidelity.json", SheetJson(rows, context)}}) {
     std::ofstream f(out / name);

@@ -124,6 +124,8 @@ void ForagingSimulation::Transition(int i, RobotState to) {
   a.state = to;
   a.man = Manoeuvre::kNone;
   a.man_ticks = 0;
+  a.settle_target_m = -1;
+  a.settle_ticks = 0;
   if (to == RobotState::kRest) {
     Park(i);
     a.rest_ticks = 0;
@@ -193,7 +195,8 @@ Percept ForagingSimulation::Sense(int i) {
       if (edge + a.rng.Normal(0, m.range_noise_sd_m) > m.proximity_range_m) return;
       if (std::abs(bearing) <= m.proximity_front_half_angle_rad) {
         p.object_front = true;
-      } else {
+      } else if (m.proximity_back_half_angle_rad <= 0 ||
+                 std::abs(bearing) >= kPi - m.proximity_back_half_angle_rad) {
         p.object_back = true;
       }
     };
@@ -243,11 +246,25 @@ void ForagingSimulation::StartAvoid(int i, const Percept& p) {
     return;
   }
   if (p.object_back) {  // move forward for a short time
-    a.man = Manoeuvre::kForward;
-    a.man_ticks = Ticks(m.avoid_backoff_s);
+    StartForward(i);
   } else {  // back off, then rotate left or right with equal probability
     a.man = Manoeuvre::kBackoff;
     a.man_ticks = Ticks(m.avoid_backoff_s);
+  }
+}
+
+// AvoidObstacle with an obstacle only behind: forward for a short time, straight, or along an arc
+// when robot.avoid_back_turn_rad > 0.
+void ForagingSimulation::StartForward(int i) {
+  Agent& a = agents_[i];
+  const RobotModel& m = cfg_.robot;
+  a.man = Manoeuvre::kForward;
+  a.man_ticks = Ticks(m.avoid_backoff_s);
+  a.man_turn_rate = 0;
+  if (m.avoid_back_turn_rad > 0) {
+    const double angle = m.avoid_back_turn_rad * a.rng.Uniform(0.5, 1.0);
+    const double dir = a.rng.Bernoulli(0.5) ? 1.0 : -1.0;
+    a.man_turn_rate = dir * angle / (static_cast<double>(a.man_ticks) * cfg_.control_step_s);
   }
 }
 
@@ -277,7 +294,7 @@ bool ForagingSimulation::RunManoeuvre(int i, const Percept& p) {
       }
       return true;
     case Manoeuvre::kForward:
-      Drive(i, MaxSpeed(i), 0);
+      Drive(i, MaxSpeed(i), a.man_turn_rate);
       if (--a.man_ticks <= 0) a.man = Manoeuvre::kNone;
       return true;
     case Manoeuvre::kScan:
@@ -299,6 +316,31 @@ bool ForagingSimulation::RunManoeuvre(int i, const Percept& p) {
 // SearchNest: follow the light gradient, back towards the lamp (the gripper faces outward).
 void ForagingSimulation::SearchNest(int i, const Percept& p) {
   TurnTowards(i, Wrap(p.nest_bearing + kPi), -MaxSpeed(i));
+}
+
+// arena.spread_rest_points: a robot that has entered the nest draws its resting point's distance
+// from the lamp, uniform by area over the nest disk.
+void ForagingSimulation::BeginSettle(int i) {
+  Agent& a = agents_[i];
+  a.settle_target_m = cfg_.arena.nest_radius_m * std::sqrt(a.rng.Uniform(0, 1));
+  a.settle_ticks = 0;
+}
+
+// One control cycle of backing to the resting point; true when the robot is there (the lamp
+// distance read with the light sensor's noise), has a body right behind it, or has run out of the
+// time to cross the nest twice.
+bool ForagingSimulation::Settle(int i, const Percept& p) {
+  Agent& a = agents_[i];
+  const Pose2 pose = world_.RobotPose(i);
+  const double lamp = std::hypot(pose.x, pose.y) * (1 + a.rng.Normal(0, cfg_.robot.light_noise_rel_sd));
+  if (lamp <= a.settle_target_m || p.object_back ||
+      a.settle_ticks >= Ticks(2 * cfg_.arena.nest_radius_m / MaxSpeed(i))) {
+    Drive(i, 0, 0);
+    return true;
+  }
+  ++a.settle_ticks;
+  SearchNest(i, p);
+  return false;
 }
 
 void ForagingSimulation::Control(int i) {
@@ -374,33 +416,46 @@ void ForagingSimulation::Control(int i) {
     }
     case RobotState::kRetrieve:
     case RobotState::kGiveUp:
+      if (a.settle_target_m >= 0) {  // GiveUp, in the nest, backing to its resting point
+        if (Settle(i, p)) Transition(i, RobotState::kRest);
+        break;
+      }
       if (p.in_nest) {
         if (a.state == RobotState::kRetrieve) {
           a.deposit_timer = Ticks(m.deposit_time_s);
           Transition(i, RobotState::kDeposit);
           Drive(i, 0, 0);
-        } else {
+        } else if (!cfg_.arena.spread_rest_points) {
           Transition(i, RobotState::kRest);
+        } else {
+          BeginSettle(i);
+          if (Settle(i, p)) Transition(i, RobotState::kRest);
         }
         break;
       }
-      if (p.object_back && a.man == Manoeuvre::kNone) {
-        a.man = Manoeuvre::kForward;
-        a.man_ticks = Ticks(m.avoid_backoff_s);
-      }
+      if (p.object_back && a.man == Manoeuvre::kNone) StartForward(i);
       if (RunManoeuvre(i, p)) break;
       SearchNest(i, p);
       break;
     case RobotState::kDeposit:
       // LeavePrey: release; free prey in the nest are removed (by the simulator for s-bots, by the
-      // experimenter for MindS-bots). Deposit -> Rest is a success.
-      Drive(i, 0, 0);
-      if (--a.deposit_timer > 0) break;
-      if (const int prey = world_.HeldPrey(i); prey >= 0) world_.RemovePrey(prey);
-      a.gripper_closed = false;
-      ++a.retrieved;
-      ++prey_retrieved_;
-      a.last_success_s = time_s();
+      // experimenter for MindS-bots). Deposit -> Rest is a success. With spread_rest_points,
+      // SearchNest then backs the robot to its resting point first (Table 4.3's Deposit).
+      if (a.settle_target_m < 0) {
+        Drive(i, 0, 0);
+        if (--a.deposit_timer > 0) break;
+        if (const int prey = world_.HeldPrey(i); prey >= 0) world_.RemovePrey(prey);
+        a.gripper_closed = false;
+        ++a.retrieved;
+        ++prey_retrieved_;
+        a.last_success_s = time_s();
+        if (cfg_.arena.spread_rest_points) {
+          BeginSettle(i);
+          if (!Settle(i, p)) break;
+        }
+      } else if (!Settle(i, p)) {
+        break;
+      }
       a.policy->OnSuccess(a.last_found_s,
                           static_cast<double>(tick_ - a.search_start_tick) * cfg_.control_step_s);
       RecordPl(i);

@@ -79,6 +79,8 @@ class ForagingSimulation {
     int grip_target = -1;
     int64_t grip_timer = 0;
     int64_t deposit_timer = 0;
+    double settle_target_m = -1;  // >= 0: in the nest, backing to a rest point this far from the lamp
+    int64_t settle_ticks = 0;
     Manoeuvre man = Manoeuvre::kNone;
     int64_t man_ticks = 0;
     double man_turn_rate = 0;     // rad/s while turning
@@ -98,8 +100,11 @@ class ForagingSimulation {
   void Drive(int i, double v, double w);  // forward speed (m/s), turn rate (rad/s), noisy
   void TurnTowards(int i, double bearing_error, double forward);
   void StartAvoid(int i, const Percept& p);
+  void StartForward(int i);
   bool RunManoeuvre(int i, const Percept& p);
   void SearchNest(int i, const Percept& p);
+  void BeginSettle(int i);
+  bool Settle(int i, const Percept& p);
   double MaxSpeed(int i) const { return cfg_.robot.max_speed_mps * agents_[i].speed_factor; }
   int64_t Ticks(double seconds) const;
 

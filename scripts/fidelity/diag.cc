@@ -1,13 +1,15 @@
 // Diagnostic driver for the sensitivity experiments of docs/fidelity.md. It runs the engine
 // directly (no storage) and prints one TSV row per run with what `dolsim sim` does not report:
 // the mean number of prey in the arena and of robots out of the nest over a window [w0, w1], the
-// time spent in GiveUp, the mean search time of successes and every robot's final T_l (1/P_l).
+// time spent in GiveUp, in Retrieve and in Deposit (summed over the group), the mean search time
+// of successes and every robot's final T_l (1/P_l).
 //   build:  scripts/fidelity/build.sh            -> build/fidelity-diag
 //   run:    build/fidelity-diag key=value ...     (fit.py / fig415.py read the TSV)
 // Keys: robot=MINDSBOT|SBOT fidelity=PLANAR|WHEELED policies=VD,AL,LI,AO,FD groups=2,4,6
 //   densities=0.005,0.01,0.02 instances=8 inst0=0 duration=3600 seed=777 w0=1000 w1=(end)
 //   change_at=S change_to=D (one density change); robot/arena/policy overrides: speed range scan
-//   grip_angle sense_angle timeout deposit nest rest_in_world=0|1 prey_min_r prey_max_r tmax al_task=search|trip.
+//   grip_angle sense_angle timeout deposit nest rest_in_world=0|1 spread_rest=0|1 back_turn=RAD back_angle=RAD prey_min_r prey_max_r
+//   tmax al_task=search|trip.
 //   mode=lone trials=N: a lone robot's find-time distribution (MeasureLoneFindTime).
 #include <cmath>
 #include <cstdio>
@@ -104,7 +106,7 @@ int main(int argc, char** argv) {
                 st.median_s, q(0.1), q(0.25), q(0.75), q(0.9), sum / fin, fin, t.size(), below / double(t.size()));
     return 0;
   }
-  std::printf("policy\tG\tD\tinst\teff\tret\tapp\tduty\tprey_mean\tactive_mean\tfails\tsucc_search_mean\tfinal_tl\tgiveup_s\n");
+  std::printf("policy\tG\tD\tinst\teff\tret\tapp\tduty\tprey_mean\tactive_mean\tfails\tsucc_search_mean\tfinal_tl\tgiveup_s\tretrieve_s\tdeposit_s\n");
   for (const auto& pol : policies) {
     for (double g : groups) {
       for (double d : dens) {
@@ -135,6 +137,9 @@ int main(int argc, char** argv) {
           if (kv.count("deposit")) c.robot.deposit_time_s = std::atof(kv["deposit"].c_str());
           if (kv.count("nest")) c.arena.nest_radius_m = std::atof(kv["nest"].c_str());
           if (kv.count("rest_in_world")) c.arena.resting_robots_in_world = kv["rest_in_world"] == "1";
+          if (kv.count("spread_rest")) c.arena.spread_rest_points = kv["spread_rest"] == "1";
+          if (kv.count("back_turn")) c.robot.avoid_back_turn_rad = std::atof(kv["back_turn"].c_str());
+          if (kv.count("back_angle")) c.robot.proximity_back_half_angle_rad = std::atof(kv["back_angle"].c_str());
           if (kv.count("prey_min_r")) c.arena.prey_min_r_m = std::atof(kv["prey_min_r"].c_str());
           if (kv.count("prey_max_r")) c.arena.prey_max_r_m = std::atof(kv["prey_max_r"].c_str());
           if (kv.count("tmax")) c.policy.alliance.t_max_s = std::atof(kv["tmax"].c_str());
@@ -151,7 +156,8 @@ int main(int argc, char** argv) {
           std::vector<double> succ_search;
           std::vector<double> search_start(c.group_size, 0);
           std::vector<double> gu_start(c.group_size, -1);
-          double giveup_time = 0;
+          std::vector<double> entered(c.group_size, 0);  // time the robot entered its state
+          double giveup_time = 0, retrieve_time = 0, deposit_time = 0;
           auto acc = [&](double t) {
             const double lo = std::max(a, last_t), hi = std::min(b, t);
             if (hi > lo) active_int += active * (hi - lo);
@@ -164,6 +170,9 @@ int main(int argc, char** argv) {
             if (x.to == RobotState::kSearch) search_start[x.robot] = x.t_s;
             if (x.to == RobotState::kGiveUp) gu_start[x.robot] = x.t_s;
             if (x.from == RobotState::kGiveUp) giveup_time += x.t_s - gu_start[x.robot];
+            if (x.from == RobotState::kRetrieve) retrieve_time += x.t_s - entered[x.robot];
+            if (x.from == RobotState::kDeposit) deposit_time += x.t_s - entered[x.robot];
+            entered[x.robot] = x.t_s;
             if (x.from == RobotState::kSearch && x.to == RobotState::kRetrieve)
               succ_search.push_back(x.t_s - search_start[x.robot]);
             if (x.from == RobotState::kDeposit && x.to == RobotState::kRest) ret_t.push_back(x.t_s);
@@ -198,10 +207,11 @@ int main(int argc, char** argv) {
           double ssm = 0;
           for (double s : succ_search) ssm += s;
           if (!succ_search.empty()) ssm /= succ_search.size();
-          std::printf("%s\t%d\t%g\t%d\t%.6g\t%d\t%d\t%.1f\t%.3f\t%.3f\t%d\t%.1f\t%s\t%.1f\n", pol.c_str(),
+          std::printf("%s\t%d\t%g\t%d\t%.6g\t%d\t%d\t%.1f\t%.3f\t%.3f\t%d\t%.1f\t%s\t%.1f\t%.1f\t%.1f\n",
+                      pol.c_str(),
                       c.group_size, d, k, r.efficiency, r.prey_retrieved, r.prey_appeared,
                       r.group_duty_time_s, prey_int / (b - a), active_int / (b - a), fails, ssm,
-                      tls.c_str(), giveup_time);
+                      tls.c_str(), giveup_time, retrieve_time, deposit_time);
           std::fflush(stdout);
         }
       }

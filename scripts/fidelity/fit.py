@@ -1,12 +1,14 @@
 #!/usr/bin/python3
 """Aggregate diag TSV: per policy OLS of ln nu = a ln D - b ln G + d (one pass of 3.5 studentised
-outlier removal, like engine/analysis/efficiency_model.cc), per-cell medians, T_l histograms."""
+outlier removal, like engine/analysis/efficiency_model.cc), per-cell medians, T_l histograms.
+fit.py [--ch4] FILE.tsv...: --ch4 compares with Table 4.4 (s-bots) instead of Table 5.5."""
 import sys
 import numpy as np
 import pandas as pd
 
 THESIS = {"VD": (0.70, 0.58, 0.16), "AL": (0.60, 0.52, 0.13), "LI": (0.69, 0.55, 0.15),
           "AO": (float("nan"),) * 3}
+THESIS_CH4 = {"VD": (0.65, 0.78, 0.33), "AO": (0.97, 0.95, 0.85)}  # Table 4.4
 
 
 def fit(df):
@@ -30,7 +32,11 @@ def fit(df):
 
 
 def main():
-    frames = [pd.read_csv(f, sep="\t") for f in sys.argv[1:]]
+    global THESIS
+    files = sys.argv[1:]
+    if files and files[0] == "--ch4":
+        THESIS, files = THESIS_CH4, files[1:]
+    frames = [pd.read_csv(f, sep="\t") for f in files]
     df = pd.concat(frames)
     df["perf_rel"] = df.ret / df.app.clip(lower=1)
     for pol, g in df.groupby("policy", sort=False):
@@ -43,8 +49,15 @@ def main():
         cells = g.groupby(["G", "D"]).agg(eff=("eff", "median"), ret=("ret", "mean"),
                                            app=("app", "mean"), duty=("duty", "mean"),
                                            prey=("prey_mean", "mean"), act=("active_mean", "mean"),
-                                           fails=("fails", "mean"), ss=("succ_search_mean", "mean"))
-        cells["duty_per_robot"] = cells.duty / cells.index.get_level_values("G")
+                                           fails=("fails", "mean"), ss=("succ_search_mean", "mean"),
+                                           giveup=("giveup_s", "mean"))
+        G = cells.index.get_level_values("G")
+        cells["duty_per_robot"] = cells.duty / G
+        cells["giveup_per_robot"] = cells.giveup / G
+        for col, name in (("retrieve_s", "retrieve_per_robot"), ("deposit_s", "deposit_per_robot")):
+            if col in g:  # older TSVs lack these columns
+                cells[name] = g.groupby(["G", "D"])[col].mean() / G
+        cells = cells.drop(columns="giveup")
         print(cells.round(4).to_string())
         tl = []
         for _, row in g.iterrows():

@@ -70,6 +70,7 @@ void ApplyRobot(const dolsim::v1::RobotOverrides& o, dolsim::foraging::RobotMode
   DOLSIM_APPLY(o, r, obstacles_by_contact);
   DOLSIM_APPLY(o, r, proximity_range_m);
   DOLSIM_APPLY(o, r, proximity_front_half_angle_rad);
+  DOLSIM_APPLY(o, r, proximity_back_half_angle_rad);
   DOLSIM_APPLY(o, r, grip_distance_m);
   DOLSIM_APPLY(o, r, grip_half_angle_rad);
   DOLSIM_APPLY(o, r, gripper_delay_s);
@@ -80,6 +81,7 @@ void ApplyRobot(const dolsim::v1::RobotOverrides& o, dolsim::foraging::RobotMode
   DOLSIM_APPLY(o, r, avoid_backoff_s);
   DOLSIM_APPLY(o, r, avoid_turn_min_rad);
   DOLSIM_APPLY(o, r, avoid_turn_max_rad);
+  DOLSIM_APPLY(o, r, avoid_back_turn_rad);
   DOLSIM_APPLY(o, r, wheel_noise_rel_sd);
   DOLSIM_APPLY(o, r, range_noise_sd_m);
   DOLSIM_APPLY(o, r, bearing_noise_sd_rad);
@@ -98,6 +100,7 @@ void ApplyArena(const dolsim::v1::ArenaOverrides& o, dolsim::foraging::ArenaPara
   DOLSIM_APPLY(o, a, wall_friction_mu);
   DOLSIM_APPLY(o, a, robot_friction_mu);
   DOLSIM_APPLY(o, a, resting_robots_in_world);
+  DOLSIM_APPLY(o, a, spread_rest_points);
 }
 
 void ApplyPolicies(const dolsim::v1::PolicyOverrides& o, dolsim::foraging::PolicyParams& p) {

@@ -151,6 +151,7 @@ const Member<fc::RobotModel> kRobotMembers[] = {
     {"prey_sense_half_angle_rad", &fc::RobotModel::prey_sense_half_angle_rad},
     {"proximity_range_m", &fc::RobotModel::proximity_range_m},
     {"proximity_front_half_angle_rad", &fc::RobotModel::proximity_front_half_angle_rad},
+    {"proximity_back_half_angle_rad", &fc::RobotModel::proximity_back_half_angle_rad},
     {"grip_distance_m", &fc::RobotModel::grip_distance_m},
     {"grip_half_angle_rad", &fc::RobotModel::grip_half_angle_rad},
     {"gripper_delay_s", &fc::RobotModel::gripper_delay_s},
@@ -161,6 +162,7 @@ const Member<fc::RobotModel> kRobotMembers[] = {
     {"avoid_backoff_s", &fc::RobotModel::avoid_backoff_s},
     {"avoid_turn_min_rad", &fc::RobotModel::avoid_turn_min_rad},
     {"avoid_turn_max_rad", &fc::RobotModel::avoid_turn_max_rad},
+    {"avoid_back_turn_rad", &fc::RobotModel::avoid_back_turn_rad},
     {"wheel_noise_rel_sd", &fc::RobotModel::wheel_noise_rel_sd},
     {"range_noise_sd_m", &fc::RobotModel::range_noise_sd_m},
     {"bearing_noise_sd_rad", &fc::RobotModel::bearing_noise_sd_rad},
@@ -272,6 +274,7 @@ TEST(ForagingAdapterTest, AppliesEveryOverride) {
   SetEveryDouble(*f.mutable_robot_overrides(), next);
   f.mutable_robot_overrides()->set_obstacles_by_contact(true);
   f.mutable_arena_overrides()->set_resting_robots_in_world(true);
+  f.mutable_arena_overrides()->set_spread_rest_points(true);
   SetEveryDouble(*f.mutable_arena_overrides(), next);
   SetEveryDouble(*f.mutable_policy_overrides()->mutable_variable_delta(), next);
   SetEveryDouble(*f.mutable_policy_overrides()->mutable_fixed_delta(), next);
@@ -286,6 +289,7 @@ TEST(ForagingAdapterTest, AppliesEveryOverride) {
   ExpectApplied(f.robot_overrides(), kRobotMembers, c.robot);
   EXPECT_TRUE(c.robot.obstacles_by_contact);
   EXPECT_TRUE(c.arena.resting_robots_in_world);
+  EXPECT_TRUE(c.arena.spread_rest_points);
   EXPECT_EQ(c.robot.kind, fc::RobotKind::kSBot);
   ExpectApplied(f.arena_overrides(), kArenaMembers, c.arena);
   ExpectApplied(f.policy_overrides().variable_delta(), kVariableDeltaMembers,
@@ -297,7 +301,7 @@ TEST(ForagingAdapterTest, AppliesEveryOverride) {
   ExpectApplied(f.timing(), kTimingMembers, c);
   EXPECT_EQ(c.solver_iterations, 37);
   EXPECT_EQ(c.policy.kind, fc::PolicyKind::kLi);
-  EXPECT_EQ(next, 25 + 10 + 4 + 5 + 7 + 19 + 7 + 2);
+  EXPECT_EQ(next, 27 + 10 + 4 + 5 + 7 + 19 + 7 + 2);
 }
 
 TEST(ForagingAdapterTest, AllianceTaskTime) {

@@ -301,7 +301,7 @@ TEST(ValidateSpecTest, EveryOverrideFieldIsRangeChecked) {
       ++checked;
     }
   }
-  EXPECT_EQ(checked, 4 + 5 + 8 + 19 + 25 + 10 + 7 + 3);
+  EXPECT_EQ(checked, 4 + 5 + 8 + 19 + 27 + 10 + 7 + 3);
 }
 
 TEST(ValidateSpecTest, ProbabilityBoundsMustBeOrdered) {

@@ -489,5 +489,56 @@ TEST(FidelitySheet, MarkdownAndJsonCarryEveryRow) {
                    Summarise(rows).evaluated);
 }
 
+// `reproduce --only ch5` into a DIR whose sheet has the Chapter 4 rows: those rows are kept, the
+// rows of the chapter run are this run's, and a sheet of another scale is not merged.
+TEST(FidelitySheet, OnlyMergesTheOtherChaptersOfAnEarlierSheet) {
+  dolsim::v1::EfficiencyModel m;
+  AddFit(m, "VARIABLE_DELTA", 0.66, 0.69, 0.36);
+  const auto earlier_rows = EvaluateRows(WithModel("ch4-efficiency", m));
+  SheetContext earlier;
+  earlier.scale = 0.1;
+  earlier.experiments.push_back({"ch4-efficiency", 1, 200, 5, "SUCCEEDED"});
+  const std::string json = SheetJson(earlier_rows, earlier);
+  const int earlier_evaluated = Summarise(earlier_rows).evaluated;
+  ASSERT_GT(earlier_evaluated, 0);
+
+  auto rows = EvaluateRows(FidelityInputs{});  // this run: ch5, nothing evaluated here
+  SheetContext ctx;
+  ctx.scale = 0.1;
+  ctx.experiments.push_back({"ch5-comparison", 2, 100, 4, "SUCCEEDED"});
+  const absl::StatusOr<int> merged = MergePreviousSheet(json, {"ch5"}, &rows, &ctx);
+  ASSERT_TRUE(merged.ok()) << merged.status();
+  EXPECT_EQ(*merged, earlier_evaluated);
+  EXPECT_EQ(Summarise(rows).evaluated, earlier_evaluated);
+  EXPECT_EQ(Summarise(rows).held, Summarise(earlier_rows).held);
+  for (size_t i = 0; i < rows.size(); ++i) {
+    EXPECT_EQ(rows[i].outcome.evaluated, earlier_rows[i].outcome.evaluated) << rows[i].row->id;
+    if (!rows[i].outcome.evaluated) continue;
+    EXPECT_EQ(rows[i].outcome.ours, earlier_rows[i].outcome.ours);
+    EXPECT_EQ(rows[i].outcome.holds, earlier_rows[i].outcome.holds);
+  }
+  ASSERT_EQ(ctx.experiments.size(), 2u);
+  EXPECT_EQ(ctx.experiments[0].name, "ch4-efficiency");
+  EXPECT_EQ(ctx.experiments[1].name, "ch5-comparison");
+
+  // Re-running ch4 replaces its rows: nothing is taken over.
+  auto rerun = EvaluateRows(FidelityInputs{});
+  SheetContext ctx4;
+  ctx4.scale = 0.1;
+  EXPECT_EQ(*MergePreviousSheet(json, {"ch4"}, &rerun, &ctx4), 0);
+  EXPECT_EQ(Summarise(rerun).evaluated, 0);
+  EXPECT_TRUE(ctx4.experiments.empty());
+  // All chapters run: nothing to keep.
+  EXPECT_EQ(*MergePreviousSheet(json, {}, &rerun, &ctx4), 0);
+
+  // Another scale, or not a sheet: an error, and the rows are left alone.
+  SheetContext full;
+  full.scale = 1;
+  EXPECT_FALSE(MergePreviousSheet(json, {"ch5"}, &rerun, &full).ok());
+  EXPECT_FALSE(MergePreviousSheet("not json", {"ch5"}, &rerun, &full).ok());
+  EXPECT_FALSE(MergePreviousSheet("{}", {"ch5"}, &rerun, &full).ok());
+  EXPECT_EQ(Summarise(rerun).evaluated, 0);
+}
+
 }  // namespace
 }  // namespace dolsim::cli

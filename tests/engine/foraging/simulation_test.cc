@@ -6,8 +6,10 @@
 
 #include <cmath>
 #include <map>
+#include <memory>
 #include <set>
 #include <tuple>
+#include <vector>
 
 #include "dolsim/engine/foraging_run.h"
 
@@ -241,6 +243,112 @@ TEST(Controller, RestingRobotsLeaveTheWorldByDefault) {
   for (int i = 0; i < c.group_size; ++i) EXPECT_FALSE(sim.world().RobotEnabled(i));
   sim.StartSearch(0);
   EXPECT_TRUE(sim.world().RobotEnabled(0));
+}
+
+// arena.spread_rest_points: robots that give up rest inside the nest, not on its edge. A group
+// with no prey goes out, times out and comes back; where the robots come to rest is compared with
+// the default, in and out of the physics world.
+class SpreadRestPointsTest : public ::testing::TestWithParam<bool> {
+ protected:
+  void SetUp() override {
+    EngineGlobalInit();
+    EngineThreadInit();
+  }
+};
+
+TEST_P(SpreadRestPointsTest, ReturningRobotsRestInsideTheNest) {
+  auto mean_rest_distance = [&](bool spread) {
+    ForagingRunConfig c = Config(PolicyKind::kVariableDelta);
+    c.group_size = 6;
+    c.arena.resting_robots_in_world = GetParam();
+    c.arena.spread_rest_points = spread;
+    c = ResolveDefaults(c);
+    ForagingSimulation sim(c, {});  // no prey: every trip is a failure
+    for (int i = 0; i < c.group_size; ++i) sim.StartSearch(i);
+    // Each robot gives up after 71.2 s and comes back; stop when all are resting again, before
+    // the rest policy (P_l about 0.03 per second) sends many out again.
+    std::vector<bool> returned(c.group_size, false);
+    std::vector<double> rest_at(c.group_size, 0);
+    for (int t = 0; t < 3000; ++t) {
+      sim.Step();
+      for (int i = 0; i < c.group_size; ++i) {
+        if (!returned[i] && sim.state(i) == RobotState::kRest) {
+          const Pose2 p = sim.world().RobotPose(i);
+          returned[i] = true;
+          rest_at[i] = std::hypot(p.x, p.y);
+        }
+      }
+    }
+    double sum = 0;
+    for (int i = 0; i < c.group_size; ++i) {
+      EXPECT_TRUE(returned[i]) << "robot " << i << " never came back";
+      EXPECT_LT(rest_at[i], 1.1 * c.arena.nest_radius_m) << "robot " << i << " rests outside";
+      sum += rest_at[i];
+    }
+    return sum / c.group_size / c.arena.nest_radius_m;
+  };
+  const double edge = mean_rest_distance(false), spread = mean_rest_distance(true);
+  EXPECT_GT(edge, 0.85) << "the default rests on the nest's edge";
+  // Uniform by area over the disk the mean is 2/3 N_T; robots stopped by a body stop earlier.
+  EXPECT_LT(spread, 0.8);
+}
+
+INSTANTIATE_TEST_SUITE_P(InAndOutOfTheWorld, SpreadRestPointsTest, ::testing::Bool());
+
+constexpr double kPi = 3.14159265358979323846;
+
+// Two s-bots side by side or one behind the other, robot 0 searching, robot 1 resting as a body.
+std::unique_ptr<ForagingSimulation> TwoBodies(ForagingRunConfig c, double bearing_from_heading) {
+  c.group_size = 2;
+  c.arena.resting_robots_in_world = true;
+  c.robot.range_noise_sd_m = 0;
+  c = ResolveDefaults(c);
+  auto sim = std::make_unique<ForagingSimulation>(c, std::vector<PreyAppearance>{});
+  sim->StartSearch(0);
+  const double d = 2 * c.robot.body_radius_m + 0.01;  // 1 cm edge to edge, inside the IR range
+  sim->world().PlaceRobot(0, 0.6, 0, 0);
+  sim->world().PlaceRobot(1, 0.6 + d * std::cos(bearing_from_heading),
+                          d * std::sin(bearing_from_heading), 0);
+  return sim;
+}
+
+// robot.proximity_back_half_angle_rad: a body at the side is "back" by default (every bearing
+// outside the front +-90 deg) and neither front nor back with a +-45 deg back sector; a body
+// straight behind is "back" either way.
+TEST(Controller, BackSectorDecidesWhatIsBehind) {
+  EngineGlobalInit();
+  EngineThreadInit();
+  const double side = 1.75, behind = 3.0;  // rad from the heading: 80 and 8 deg from the rear
+  for (const double half : {0.0, 0.785}) {
+    ForagingRunConfig c = Config(PolicyKind::kVariableDelta);
+    c.robot.proximity_back_half_angle_rad = half;
+    const Percept p = TwoBodies(c, side)->Sense(0);
+    EXPECT_FALSE(p.object_front) << half;
+    EXPECT_EQ(p.object_back, half == 0.0) << half;
+    EXPECT_TRUE(TwoBodies(c, behind)->Sense(0).object_back) << half;
+  }
+}
+
+// robot.avoid_back_turn_rad: the forward move away from a body behind is straight by default and
+// an arc that turns the robot otherwise.
+TEST(Controller, BackAvoidanceArcTurnsTheRobot) {
+  EngineGlobalInit();
+  EngineThreadInit();
+  for (const double turn : {0.0, 1.0}) {
+    ForagingRunConfig c = Config(PolicyKind::kVariableDelta);
+    c.robot.avoid_back_turn_rad = turn;
+    auto sim = TwoBodies(c, kPi);
+    const double before = sim->world().RobotPose(0).heading;
+    const int ticks = static_cast<int>(std::lround(c.robot.avoid_backoff_s / c.control_step_s));
+    for (int t = 0; t < ticks; ++t) sim->Step();
+    const double turned = std::abs(std::remainder(sim->world().RobotPose(0).heading - before, 2 * kPi));
+    if (turn == 0) {
+      EXPECT_LT(turned, 0.1);
+    } else {
+      // Asked for 0.5-1 rad; the outer wheel capped at the top speed makes it 0.38-0.63 rad.
+      EXPECT_GT(turned, 0.3);
+    }
+  }
 }
 
 }  // namespace

@@ -39,6 +39,10 @@ struct RobotModel {
   bool obstacles_by_contact = false;
   double proximity_range_m = 0.04;
   double proximity_front_half_angle_rad = 1.5708;  // obstacles within +-this of heading are "front"
+  // Obstacles within +-this of the rear are "back" (object_back, Table 4.2's "IR sensors on the
+  // back"); 0 = every bearing outside the front sector (the default). Smaller: a robot backing
+  // past a body at its side does not take it for one behind it (docs/fidelity.md).
+  double proximity_back_half_angle_rad = 0.0;
   // Gripper (G_T: maximum gripping distance between body edge and prey edge).
   double grip_distance_m = 0.015;
   double grip_half_angle_rad = 0.6;
@@ -55,6 +59,12 @@ struct RobotModel {
   double avoid_backoff_s = 0.5;
   double avoid_turn_min_rad = 0.8;
   double avoid_turn_max_rad = 2.4;
+  // The back-obstacle move of AvoidObstacle: straight forward for avoid_backoff_s (Sec. 4.5.2,
+  // the default 0), or, when > 0, along an arc whose wheel speeds ask for a turn by a random angle
+  // of random side in [0.5, 1] x this (the outer wheel capped at the top speed makes it less), so
+  // that a robot backing into a body (Retrieve, GiveUp) slides along it instead of meeting it
+  // again on the same line (docs/fidelity.md; not in the thesis's text).
+  double avoid_back_turn_rad = 0.0;
   // Noise (Sec. 3.2.1): relative sd on each wheel-speed command, sd on sensed distances (m) and
   // on sensed bearings (rad), probability of a missed prey detection per control cycle.
   double wheel_noise_rel_sd = 0.05;
@@ -90,6 +100,13 @@ struct ArenaParams {
   // nest, as the thesis's robots do ("there would not have been room enough in the nest",
   // Sec. 4.9.3). Off: it leaves the world while it rests (cheaper; no interference in the nest).
   bool resting_robots_in_world = false;
+  // Where a returning robot comes to rest. Off (default): where in_nest first holds, on the nest's
+  // edge (Table 4.2's in_nest ends GiveUp; Rest's ExitFromNest "does not move the robot").
+  // On: having entered the nest, it goes on backing towards the lamp (SearchNest, which Table 4.3
+  // also lists in Deposit after LeavePrey) to a resting point drawn uniformly by area in the nest
+  // disk, and stops there, at a body behind it (object_back), or after 2 N_T / its speed. Most
+  // relevant with resting_robots_in_world (docs/fidelity.md, "Where robots rest in the nest").
+  bool spread_rest_points = false;
 };
 
 // Alg. 2 (Variable Delta).
