@@ -12,7 +12,8 @@
 //   most kMaxFuzzPhysicsSteps physics steps (runs with more than 10 times that in one control
 //   cycle are skipped); a SANET run is cut further so that its cost estimate, scaled to the cut
 //   duration, stays under kMaxFuzzEvents kernel events (skipped when that leaves under 0.1 s),
-//   and its upper-bound search is capped at 2 starts x 200 iterations.
+//   and its upper-bound search is capped at 2 starts x 200 iterations; SANET runs whose routing
+//   tables would exceed kMaxFuzzTableBytes are skipped (the service allows 1 GiB).
 // (500 physics steps and 2e4 events: under ASan and UBSan a run then takes tens of milliseconds;
 // 2 000 and 2e5 let a 100-mote SANET input take 2 s of CPU, over the 30 s timeout when the
 // machine is loaded.)
@@ -61,6 +62,7 @@ constexpr int kMaxFuzzGroup = 4;
 constexpr double kMaxFuzzSimulatedS = 5;
 constexpr double kMaxFuzzPhysicsSteps = 500;
 constexpr double kMaxFuzzEvents = 2e4;
+constexpr double kMaxFuzzTableBytes = 64 << 20;  // SANET routing tables (moteGridN 9)
 
 constexpr double kTimeSlackS = 1.0;  // a control step at most (validated <= 1 s)
 
@@ -154,6 +156,7 @@ void RunSanetPlan(const dolsim::v1::ExperimentSpec& spec, dolsim::spec::RunPlan 
   // Cut further so that the run's estimated events stay under kMaxFuzzEvents; skipped only when
   // even a tenth of a second is over (a dense mote grid).
   const dolsim::spec::CostEstimate cost = dolsim::spec::EstimateCost(spec);
+  if (cost.table_bytes_per_run > kMaxFuzzTableBytes) return;
   const double events_per_s = cost.events_per_run / full;
   if (events_per_s * c.duration_s > kMaxFuzzEvents) c.duration_s = kMaxFuzzEvents / events_per_s;
   if (c.duration_s < 0.1) return;

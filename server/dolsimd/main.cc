@@ -448,6 +448,11 @@ int main(int argc, char** argv) {
                  "INVALID_ARGUMENT")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
+  app.add_option("--max-table-bytes-per-run", flags.run_safety.cost_limits.max_table_bytes_per_run,
+                 "a SANET spec whose runs need larger routing tables (4 tasks x nodes^3 x 20 "
+                 "bytes) is INVALID_ARGUMENT")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   app.add_option("--run-isolation", flags.run_isolation,
                  "process: each run in a supervised child process, an engine fault fails that run "
                  "alone; thread: in the worker thread (an engine fault kills the server)")

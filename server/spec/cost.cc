@@ -105,6 +105,15 @@ double SanetEvents(const dolsim::sanet::SanetRunConfig& c) {
          upper_bound;
 }
 
+// AntHocNet's route tuples (engine/sanet/anthocnet.cc, Init): nodes x kNumTasks x nodes x nodes
+// of 20 bytes (4 floats, 3 flags). The other tables are nodes^2 and small beside it.
+constexpr double kRouteTupleBytes = 20;
+double SanetTableBytes(const dolsim::sanet::SanetRunConfig& c) {
+  const double nodes = static_cast<double>(c.scenario.mote_grid_n) * c.scenario.mote_grid_n +
+                       c.scenario.robots + 1;
+  return nodes * dolsim::sanet::kNumTasks * nodes * nodes * kRouteTupleBytes;
+}
+
 }  // namespace
 
 CostEstimate EstimateCost(const dolsim::v1::ExperimentSpec& spec) {
@@ -117,6 +126,7 @@ CostEstimate EstimateCost(const dolsim::v1::ExperimentSpec& spec) {
     e.runs = static_cast<int64_t>(runs);
     e.physics_steps_per_run = c.duration_s / c.robot.physics_step_s;
     e.events_per_run = SanetEvents(c);
+    e.table_bytes_per_run = SanetTableBytes(c);
     return e;
   }
   const dolsim::v1::ForagingSpec& f = spec.foraging();
@@ -159,6 +169,15 @@ absl::Status CheckCost(const dolsim::v1::ExperimentSpec& spec, const CostLimits&
         " simulation events per run (from durationS and the periods of hellos, task selections, "
         "streams, help requests, robot control and physics); allowed at most ",
         Number(limits.max_events_per_run), " (--max-events-per-run)"));
+  }
+  if (e.table_bytes_per_run > limits.max_table_bytes_per_run) {
+    const dolsim::sanet::SanetRunConfig c = CostliestSanetConfig(spec);
+    errors.push_back(absl::StrCat(
+        "sanet.scenario.moteGridN: ", c.scenario.mote_grid_n, " (", c.scenario.mote_grid_n,
+        " x ", c.scenario.mote_grid_n, " motes, ", c.scenario.robots,
+        " robots) gives routing tables of ", Number(e.table_bytes_per_run),
+        " bytes per run (4 tasks x nodes^3 x 20 bytes); allowed at most ",
+        Number(limits.max_table_bytes_per_run), " (--max-table-bytes-per-run)"));
   }
   if (errors.empty()) return absl::OkStatus();
   return absl::InvalidArgumentError(absl::StrJoin(errors, "; "));

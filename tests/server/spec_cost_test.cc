@@ -103,6 +103,28 @@ TEST(CostTest, SanetEventsGrowWithThePeriodsAndAgents) {
   EXPECT_EQ(EstimateCost(Parse(Foraging(""))).events_per_run, 0);
 }
 
+// Found by fuzz_engine (fuzz/corpus/engine/sanet-mote-grid-20.json): moteGridN 20 (allowed up to
+// 100) passed every check, and the run's AntHocNet tables asked for 5.3 GB at once (405 nodes:
+// 4 x 405^3 tuples of 20 bytes). The tables' size is now estimated and has a ceiling.
+TEST(CostTest, SanetRoutingTablesHaveACeiling) {
+  // The thesis's 5 x 5 grid with its most robots: 38 nodes, 4.4 MB.
+  const CostEstimate thesis = EstimateCost(Parse(R"({"instances": 1, "sanet": {}})"));
+  EXPECT_GT(thesis.table_bytes_per_run, 4e6);
+  EXPECT_LT(thesis.table_bytes_per_run, 1e7);
+  EXPECT_EQ(EstimateCost(Parse(Foraging(""))).table_bytes_per_run, 0);
+  const absl::Status big = CheckCost(
+      Parse(R"({"instances": 1, "sanet": {"scenario": {"moteGridN": 20}}})"), CostLimits{});
+  EXPECT_EQ(big.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(big.message().find("sanet.scenario.moteGridN: 20 (20 x 20 motes, "), std::string::npos)
+      << big.message();
+  EXPECT_NE(big.message().find("allowed at most 1.07e+09 (--max-table-bytes-per-run)"),
+            std::string::npos)
+      << big.message();
+  EXPECT_TRUE(CheckCost(Parse(R"({"instances": 1, "sanet": {"scenario": {"moteGridN": 12}}})"),
+                        CostLimits{})
+                  .ok());
+}
+
 TEST(CostTest, EachCeilingNamesTheEstimateAndTheCeiling) {
   CostLimits limits;
   limits.max_runs_per_experiment = 100;

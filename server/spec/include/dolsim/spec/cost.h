@@ -25,12 +25,17 @@ struct CostLimits {
   double max_events_per_run = 5e9;
   // Runs one experiment may expand into. Default 100 000 (the thesis's largest sweep is 3 000).
   int64_t max_runs_per_experiment = 100'000;
+  // SANET: bytes of one run's AntHocNet routing tables, which grow with the cube of the nodes
+  // (motes + robots + the base). Default 1 GiB: moteGridN 15 with 12 robots; the thesis's 5 x 5
+  // grid with 12 robots needs 4 MiB. moteGridN 20 (allowed up to 100) asked for 5 GB at once.
+  double max_table_bytes_per_run = double{1 << 30};
 };
 
 struct CostEstimate {
   int64_t runs = 0;                 // the expansion's size: factor levels x instances
   double physics_steps_per_run = 0; // ODE world steps of one run
   double events_per_run = 0;        // SANET: kernel events of one run (estimate); foraging: 0
+  double table_bytes_per_run = 0;   // SANET: routing-table bytes of one run; foraging: 0
 };
 
 // REQUIRES: ValidateSpec(spec).ok().
