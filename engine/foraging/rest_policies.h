@@ -2,6 +2,8 @@
 // here so that the unit tests can inspect each rule's internal state.
 #pragma once
 
+#include <algorithm>
+
 #include <cstdint>
 
 #include "dolsim/engine/foraging_config.h"
@@ -66,7 +68,9 @@ class AlliancePolicy final : public RestPolicy {
     AddTrial(task_time_ == AllianceTaskTime::kTripTime ? trip_time_s : search_time_s);
   }
   void OnFailure(double search_time_s) override { AddTrial(search_time_s); }
-  double Pl() const override { return 1.0 / MeanRestS(); }
+  // Rest is simulated in whole seconds (RestSecond), so a rest under 1 s (tMaxS < 1) is 1 s: P_l
+  // stays a probability (it was 1 / 0.155 = 6.4 for tMaxS 0.155; found by fuzz_engine).
+  double Pl() const override { return 1.0 / std::max(1.0, MeanRestS()); }
   // T_l: the rest implied by the current impatience, capped at T_max.
   double MeanRestS() const override;
   bool TimeBased() const override { return true; }
@@ -107,7 +111,7 @@ class LiPolicy final : public RestPolicy {
   bool RestSecond(Rng& rng) override;
   void OnSuccess(double search_time_s, double trip_time_s) override;
   void OnFailure(double search_time_s) override;
-  double Pl() const override { return 1.0 / tl_s_; }
+  double Pl() const override { return 1.0 / std::max(1.0, tl_s_); }  // as ALLIANCE's
   double MeanRestS() const override { return tl_s_; }
   bool TimeBased() const override { return true; }
 

@@ -223,6 +223,22 @@ TEST(AllianceTest, FirstRestKeepsM0AndExitsAfterAbout30s) {
   EXPECT_TRUE(SameState(rng, reference));  // deterministic: no draws
 }
 
+// Found by fuzz_engine (fuzz/corpus/engine/alliance-tmax-below-1s.json): with tMaxS 0.155 the
+// rest is one simulated second, but P_l was 1 / 0.155 = 6.4, out of [0, 1]. Li's T_l likewise.
+TEST(AllianceTest, PlStaysAProbabilityWhenTheRestIsUnderASecond) {
+  AllianceParams params = MindSAlliance();
+  params.t_max_s = 0.155;
+  AlliancePolicy p(params, kMindSTimeout);
+  EXPECT_NEAR(p.MeanRestS(), 0.155, 1e-12);
+  EXPECT_DOUBLE_EQ(p.Pl(), 1.0);
+  LiParams li;
+  li.t_init_s = 0.5;
+  li.t_min_s = 0.1;
+  LiPolicy l(li);
+  EXPECT_NEAR(l.tl_s(), 0.5, 1e-12);
+  EXPECT_DOUBLE_EQ(l.Pl(), 1.0);
+}
+
 TEST(AllianceTest, SBotFirstExit) {
   AlliancePolicy p(MindSAlliance(), 71.2);
   p.OnEnterRest();
