@@ -90,7 +90,8 @@ absl::StatusOr<std::vector<double>> ParseSpeedFactors(std::string_view json) {
 #define DOLSIM_RUN_COLUMNS                                                                  \
   "id, experiment_id, run_index, state, policy, robot_kind, fidelity, group_size, density, " \
   "instance, speed_factors, run_seed, instance_seed, started_at_ms, finished_at_ms, "       \
-  "wall_seconds, error, simulated_s"
+  "wall_seconds, error, simulated_s, lease_id, placement_kind, placement_host, "           \
+  "placement_pid, slurm_job_id, slurm_array_job_id, slurm_array_task_id"
 
 constexpr char kInsertExperimentSql[] =
     "INSERT INTO experiments (name, kind, spec_json, seed, request_id, state, created_at_ms) "
@@ -320,6 +321,22 @@ constexpr char kClaimRunSql[] =
     "WHERE id = ?1 AND state = 'QUEUED'";
 constexpr char kStartExperimentSql[] =
     "UPDATE experiments SET state = 'RUNNING' WHERE id = ?1 AND state = 'QUEUED'";
+// Version 7: the placement (and for remote workers the lease) of a claimed run.
+constexpr char kSetPlacementSql[] =
+    "UPDATE runs SET lease_id = ?2, placement_kind = ?3, placement_host = ?4, placement_pid = ?5, "
+    "slurm_job_id = ?6, slurm_array_job_id = ?7, slurm_array_task_id = ?8 WHERE id = ?1";
+constexpr char kReleaseLeaseSql[] =
+    "UPDATE runs SET state = 'QUEUED', finished_at_ms = NULL, simulated_s = NULL, lease_id = NULL, "
+    "placement_kind = '', placement_host = '', placement_pid = 0, slurm_job_id = '', "
+    "slurm_array_job_id = '', slurm_array_task_id = '' "
+    "WHERE id = ?1 AND state = 'RUNNING' AND lease_id = ?2";
+constexpr char kRunningPlacementsSql[] =
+    "SELECT placement_kind, placement_host, placement_pid, slurm_job_id, slurm_array_job_id, "
+    "slurm_array_task_id, count(*) FROM runs WHERE experiment_id = ?1 AND state = 'RUNNING' "
+    "GROUP BY 1, 2, 3, 4, 5, 6 ORDER BY 1, 2, 3, 4, 5, 6";
+constexpr char kHasUnfinishedSql[] =
+    "SELECT EXISTS (SELECT 1 FROM runs WHERE experiment_id = ?1 AND state = 'QUEUED') OR "
+    "EXISTS (SELECT 1 FROM runs WHERE experiment_id = ?1 AND state = 'RUNNING')";
 constexpr char kRunningRunsSql[] =
     "SELECT " DOLSIM_RUN_COLUMNS " FROM runs WHERE state = 'RUNNING' ORDER BY id";
 constexpr char kRequeueRunSql[] =
@@ -384,6 +401,13 @@ absl::StatusOr<RunRow> ReadRun(const Statement& s) {
   r.wall_seconds = s.ColumnOptionalDouble(15);
   r.error = s.ColumnText(16);  // NULL reads as ""
   r.simulated_s = s.ColumnOptionalDouble(17);
+  r.lease_id = s.ColumnText(18);  // NULL reads as ""
+  r.placement.kind = s.ColumnText(19);
+  r.placement.host = s.ColumnText(20);
+  r.placement.pid = s.ColumnInt64(21);
+  r.placement.slurm_job_id = s.ColumnText(22);
+  r.placement.slurm_array_job_id = s.ColumnText(23);
+  r.placement.slurm_array_task_id = s.ColumnText(24);
   return r;
 }
 
@@ -437,6 +461,10 @@ struct Database::Impl {
   CachedStatement claim_run{kClaimRunSql, {}};
   CachedStatement start_experiment{kStartExperimentSql, {}};
   CachedStatement running_runs{kRunningRunsSql, {}};
+  CachedStatement set_placement{kSetPlacementSql, {}};
+  CachedStatement has_unfinished{kHasUnfinishedSql, {}};
+  CachedStatement release_lease{kReleaseLeaseSql, {}};
+  CachedStatement running_placements{kRunningPlacementsSql, {}};
   CachedStatement requeue_run{kRequeueRunSql, {}};
   CachedStatement run_crashes{kRunCrashesSql, {}};
   CachedStatement quarantine_run{kQuarantineRunSql, {}};
@@ -1571,7 +1599,12 @@ absl::StatusOr<std::vector<PlSample>> Database::ResamplePlPage(const ResampleQue
 }
 
 absl::StatusOr<ClaimedRuns> Database::ClaimQueuedRuns(int limit) {
+  return ClaimQueuedRuns(limit, ClaimAs{});
+}
+
+absl::StatusOr<ClaimedRuns> Database::ClaimQueuedRuns(int limit, const ClaimAs& as) {
   RETURN_IF_ERROR(impl_->RequireWritable("ClaimQueuedRuns"));
+  const bool place = !as.placement.kind.empty() || as.lease_id;
   if (limit < 0) return absl::InvalidArgumentError("ClaimQueuedRuns: negative limit");
   Impl& m = *impl_;
   ASSIGN_OR_RETURN(Statement * next, m.Prepared(m.next_claim));
@@ -1580,6 +1613,7 @@ absl::StatusOr<ClaimedRuns> Database::ClaimQueuedRuns(int limit) {
   ASSIGN_OR_RETURN(Statement * claim, m.Prepared(m.claim_run));
   ASSIGN_OR_RETURN(Statement * start, m.Prepared(m.start_experiment));
   ASSIGN_OR_RETURN(Statement * set_seq, m.Prepared(m.set_claim_seq));
+  ASSIGN_OR_RETURN(Statement * set_placement, m.Prepared(m.set_placement));
   ClaimedRuns out;
   if (limit == 0) return out;
   ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kWrite));
@@ -1625,6 +1659,24 @@ absl::StatusOr<ClaimedRuns> Database::ClaimQueuedRuns(int limit) {
       set_seq->BindInt64(2, ++seq);
       RETURN_IF_ERROR(m.RunUpdate(*set_seq, experiment_id, "ClaimQueuedRuns: claim order"));
     }
+    if (place) {
+      r.placement = as.placement;
+      r.lease_id = as.lease_id ? as.lease_id(r.id) : std::string();
+      ScopedReset reset(*set_placement);
+      set_placement->BindInt64(1, r.id);
+      if (r.lease_id.empty()) {
+        set_placement->BindNull(2);
+      } else {
+        set_placement->BindText(2, r.lease_id);
+      }
+      set_placement->BindText(3, r.placement.kind);
+      set_placement->BindText(4, r.placement.host);
+      set_placement->BindInt64(5, r.placement.pid);
+      set_placement->BindText(6, r.placement.slurm_job_id);
+      set_placement->BindText(7, r.placement.slurm_array_job_id);
+      set_placement->BindText(8, r.placement.slurm_array_task_id);
+      RETURN_IF_ERROR(m.RunUpdate(*set_placement, r.id, "ClaimQueuedRuns: placement"));
+    }
     r.state = RunState::kRunning;
     r.started_at_ms = now;
     r.finished_at_ms.reset();
@@ -1661,6 +1713,10 @@ absl::StatusOr<Database::RecoveredRuns> Database::RecoverRunningRuns(int quarant
   RecoveredRuns out;
   const int64_t now = NowMs();
   for (RunRow& r : found) {
+    if (!r.lease_id.empty()) {  // a remote worker's lease: not this server's crash
+      out.leased.push_back(std::move(r));
+      continue;
+    }
     RETURN_IF_ERROR(m.DeleteRunOutput(r.id, "RecoverRunningRuns: delete partial output"));
     int64_t before = 0;
     {
@@ -1693,6 +1749,55 @@ absl::StatusOr<Database::RecoveredRuns> Database::RecoverRunningRuns(int quarant
     out.requeued.push_back(std::move(r));
   }
   RETURN_IF_ERROR(Annotate(txn.Commit(), "RecoverRunningRuns"));
+  return out;
+}
+
+absl::StatusOr<bool> Database::ReleaseLease(int64_t run_id, std::string_view lease_id) {
+  RETURN_IF_ERROR(impl_->RequireWritable("ReleaseLease"));
+  Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * release, m.Prepared(m.release_lease));
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kWrite));
+  RETURN_IF_ERROR(m.RequireRow(m.run_exists, run_id, "ReleaseLease: run"));
+  bool changed = false;
+  {
+    ScopedReset reset(*release);
+    release->BindInt64(1, run_id);
+    release->BindText(2, lease_id);
+    RETURN_IF_ERROR(release->Run("ReleaseLease: run"));
+    changed = sqlite3_changes(m.db) > 0;
+  }
+  if (changed) RETURN_IF_ERROR(m.DeleteRunOutput(run_id, "ReleaseLease: delete partial output"));
+  RETURN_IF_ERROR(Annotate(txn.Commit(), "ReleaseLease"));
+  return changed;
+}
+
+absl::StatusOr<bool> Database::HasUnfinishedRuns(int64_t experiment_id) {
+  ASSIGN_OR_RETURN(Statement * s, impl_->Prepared(impl_->has_unfinished));
+  ScopedReset reset(*s);
+  s->BindInt64(1, experiment_id);
+  ASSIGN_OR_RETURN(bool row, s->Step("HasUnfinishedRuns"));
+  return row && s->ColumnInt64(0) != 0;
+}
+
+absl::StatusOr<std::vector<PlacementCount>> Database::ListRunningPlacements(
+    int64_t experiment_id) {
+  ASSIGN_OR_RETURN(Statement * s, impl_->Prepared(impl_->running_placements));
+  ScopedReset reset(*s);
+  s->BindInt64(1, experiment_id);
+  std::vector<PlacementCount> out;
+  for (;;) {
+    ASSIGN_OR_RETURN(bool row, s->Step("ListRunningPlacements"));
+    if (!row) break;
+    PlacementCount c;
+    c.placement.kind = s->ColumnText(0);
+    c.placement.host = s->ColumnText(1);
+    c.placement.pid = s->ColumnInt64(2);
+    c.placement.slurm_job_id = s->ColumnText(3);
+    c.placement.slurm_array_job_id = s->ColumnText(4);
+    c.placement.slurm_array_task_id = s->ColumnText(5);
+    c.runs = s->ColumnInt64(6);
+    out.push_back(std::move(c));
+  }
   return out;
 }
 

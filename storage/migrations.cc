@@ -299,6 +299,30 @@ constexpr char kMigration6[] = R"sql(
 ALTER TABLE experiments ADD COLUMN owner TEXT NOT NULL DEFAULT '';
 )sql";
 
+// ---------------------------------------------------------------------------------------------
+// Version 7: remote workers and where runs execute (issue 12).
+// ---------------------------------------------------------------------------------------------
+constexpr char kMigration7[] = R"sql(
+-- A run leased to a remote `dolsim worker` (WorkerService.Lease): the lease id, while it is
+-- RUNNING under that lease and after the lease completed it (a repeated Complete with the same
+-- id is then answered OK and stores nothing). NULL for runs executed by dolsimd's own threads and
+-- for runs never leased; cleared when an expired or handed-back lease requeues the run. Recovery
+-- at start-up leaves RUNNING runs with a lease as they are (not a crash of this server: the
+-- worker may still complete them) instead of requeueing them.
+ALTER TABLE runs ADD COLUMN lease_id TEXT;
+-- Where the run executes (RUNNING) or executed: 'THREAD' (a worker thread of dolsimd) or
+-- 'WORKER' (a remote worker); '' before it first started and for rows older than version 7.
+ALTER TABLE runs ADD COLUMN placement_kind TEXT NOT NULL DEFAULT ''
+  CHECK (placement_kind IN ('', 'THREAD', 'WORKER'));
+ALTER TABLE runs ADD COLUMN placement_host TEXT NOT NULL DEFAULT '';  -- host name
+ALTER TABLE runs ADD COLUMN placement_pid INTEGER NOT NULL DEFAULT 0;  -- process id there
+-- The Slurm task a remote worker ran in (its SLURM_JOB_ID, SLURM_ARRAY_JOB_ID and
+-- SLURM_ARRAY_TASK_ID); '' when it did not run under Slurm.
+ALTER TABLE runs ADD COLUMN slurm_job_id TEXT NOT NULL DEFAULT '';
+ALTER TABLE runs ADD COLUMN slurm_array_job_id TEXT NOT NULL DEFAULT '';
+ALTER TABLE runs ADD COLUMN slurm_array_task_id TEXT NOT NULL DEFAULT '';
+)sql";
+
 constexpr Migration kMigrations[] = {
     {1, kMigration1},
     {2, kMigration2},
@@ -306,6 +330,7 @@ constexpr Migration kMigrations[] = {
     {4, kMigration4},
     {5, kMigration5},
     {6, kMigration6},
+    {7, kMigration7},
 };
 
 absl::StatusOr<int> UserVersion(sqlite3* db) {

@@ -120,3 +120,14 @@ if(SLURM_TEST_SOURCES AND TARGET dolsim_slurm_executor AND TARGET dolsimd)
                                                  DOLSIM_CLI_PATH="$<TARGET_FILE:dolsim>"
                                                  DOLSIM_SOURCE_DIR_PATH="${PROJECT_SOURCE_DIR}")
 endif()
+
+# Remote workers (issue 12): dolsimd's WorkerService with the real `dolsim worker`.
+file(GLOB WORKER_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/workers/*_test.cc)
+if(WORKER_TEST_SOURCES AND TARGET dolsimd)
+  dolsim_add_gtest(worker_tests SOURCES ${WORKER_TEST_SOURCES}
+                   LIBS dolsim_worker_wire dolsim_grpc_proto gRPC::grpc++ SQLite::SQLite3
+                   LABELS service)
+  add_dependencies(worker_tests dolsimd dolsim)
+  target_compile_definitions(worker_tests PRIVATE DOLSIM_DOLSIMD_PATH="$<TARGET_FILE:dolsimd>"
+                                                  DOLSIM_CLI_PATH="$<TARGET_FILE:dolsim>")
+endif()

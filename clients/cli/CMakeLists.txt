@@ -54,6 +54,8 @@ add_executable(dolsim
   runs_command.cc
   trace_command.cc
   export_command.cc
+  # a remote worker of dolsimd (issue 12)
+  worker_command.cc
   # analysis (AnalysisService)
   fit_command.cc
   compare_command.cc
@@ -67,6 +69,6 @@ add_executable(dolsim
   run_metrics.cc
   summary_table.cc
   watch.cc)
-target_link_libraries(dolsim PRIVATE dolsim_auth dolsim_reproduce dolsim_runner dolsim_summary dolsim_spec dolsim_storage
+target_link_libraries(dolsim PRIVATE dolsim_worker_wire dolsim_auth dolsim_reproduce dolsim_runner dolsim_summary dolsim_spec dolsim_storage
                                      dolsim_engine dolsim_grpc_proto gRPC::grpc++
                                      absl::str_format CLI11::CLI11 dolsim_warnings)

@@ -36,6 +36,9 @@ Command AddRunsCommand(CLI::App& app);
 Command AddTraceCommand(CLI::App& app);
 Command AddExportCommand(CLI::App& app);
 
+// A remote worker of dolsimd (WorkerService, --server ADDR; issue 12).
+Command AddWorkerCommand(CLI::App& app);
+
 // Analysis (AnalysisService, --server ADDR).
 Command AddFitCommand(CLI::App& app);
 Command AddCompareCommand(CLI::App& app);

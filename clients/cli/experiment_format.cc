@@ -26,6 +26,21 @@ std::string FormatTimestamp(int64_t unix_ms) {
   return buf;
 }
 
+std::string PlacementText(const dolsim::v1::Placement& p) {
+  if (p.kind().empty()) return "";
+  std::string out = absl::StrFormat("%s %s:%d", p.kind() == "THREAD" ? "thread" : "worker",
+                                    p.host(), p.pid());
+  if (!p.slurm_array_job_id().empty()) {
+    out += absl::StrFormat(" slurm %s_%s", p.slurm_array_job_id(), p.slurm_array_task_id());
+    if (!p.slurm_job_id().empty() && p.slurm_job_id() != p.slurm_array_job_id()) {
+      out += absl::StrFormat(" (job %s)", p.slurm_job_id());
+    }
+  } else if (!p.slurm_job_id().empty()) {
+    out += absl::StrFormat(" slurm %s", p.slurm_job_id());
+  }
+  return out;
+}
+
 void PrintExperimentStatus(const dolsim::v1::Experiment& e) {
   const int queued = e.runs_total() - RunsDone(e) - e.runs_running();
   std::printf("experiment %lld \"%s\"\n", static_cast<long long>(e.id()), e.name().c_str());
@@ -39,6 +54,10 @@ void PrintExperimentStatus(const dolsim::v1::Experiment& e) {
   if (!e.owner().empty()) std::printf("  owner      %s\n", e.owner().c_str());
   std::printf("  created    %s\n", FormatTimestamp(e.created_at_ms()).c_str());
   std::printf("  finished   %s\n", FormatTimestamp(e.finished_at_ms()).c_str());
+  for (const dolsim::v1::PlacementCount& c : e.running_on()) {
+    std::printf("  running on %s: %d run%s\n", PlacementText(c.placement()).c_str(), c.runs(),
+                c.runs() == 1 ? "" : "s");
+  }
 }
 
 std::string ExperimentLine(const dolsim::v1::Experiment& e) {

@@ -17,6 +17,10 @@ int RunsDone(const dolsim::v1::Experiment& e);
 // "2024-05-01 12:00:03Z" (UTC) for Unix milliseconds; "-" for 0.
 std::string FormatTimestamp(int64_t unix_ms);
 
+// Where a run executes (issue 12): "thread HOST:PID", "worker HOST:PID", plus
+// " slurm ARRAYJOB_TASK" (or " slurm JOB") under Slurm; "" when it never started.
+std::string PlacementText(const dolsim::v1::Placement& p);
+
 // The multi-line block `dolsim status` prints.
 void PrintExperimentStatus(const dolsim::v1::Experiment& e);
 

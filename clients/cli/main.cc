@@ -15,7 +15,7 @@ int main(int argc, char** argv) {
       AddCancelCommand(app), AddSummaryCommand(app),   AddRunsCommand(app),
       AddTraceCommand(app),  AddFitCommand(app),       AddCompareCommand(app),
       AddReportCommand(app),    AddReproduceCommand(app), AddAdminCommand(app),
-      AddExportCommand(app)};
+      AddExportCommand(app), AddWorkerCommand(app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

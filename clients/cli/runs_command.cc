@@ -10,6 +10,7 @@
 #include <string>
 
 #include "commands.h"
+#include "experiment_format.h"
 #include "run_metrics.h"
 #include "rpc.h"
 
@@ -70,6 +71,9 @@ void PrintTable(const std::vector<RunRow>& rows) {
       std::printf("  S=%.3f delivery=%.3f help %d/%d", r.result->sanet().final_entropy(),
                   r.result->sanet().delivery_ratio(), r.result->sanet().help_served(),
                   r.result->sanet().help_raised());
+    }
+    if (const std::string where = PlacementText(run.placement()); !where.empty()) {
+      std::printf("  on %s", where.c_str());
     }
     std::printf("\n");
     if (!run.error().empty()) std::printf("    error: %s\n", run.error().c_str());

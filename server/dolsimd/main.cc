@@ -38,6 +38,7 @@
 #include "dolsim/service/job_manager.h"
 #include "dolsim/service/request_parse_errors.h"
 #include "executor_flags.h"
+#include "dolsim/workers/worker_service.h"
 #include "memory_trim.h"
 
 #if __has_include("dolsim/rest/rest_gateway.h")
@@ -90,7 +91,33 @@ struct Flags {
   dolsim::auth::TlsServerFiles tls;
   // Where runs execute (issue 12): thread or slurm.
   dolsim::dolsimd::ExecutorFlags executor;
+  // Remote workers (issue 12; docs/workers.md).
+  std::string worker_token_file;
 };
+
+// Who may call WorkerService: the tokens of --worker-token-file; without it loopback peers while
+// the server is open, nobody with --auth-tokens. Returns the exit code on refusal.
+int SetUpWorkerAuth(const Flags& flags, std::unique_ptr<dolsim::workers::WorkerAuth>* out) {
+  if (!flags.worker_token_file.empty()) {
+    absl::StatusOr<std::unique_ptr<dolsim::service::Authenticator>> tokens =
+        dolsim::service::Authenticator::FromFile(flags.worker_token_file, flags.auth_failures);
+    if (!tokens.ok()) {
+      std::fprintf(stderr, "dolsimd: --worker-token-file: %s\n",
+                   std::string(tokens.status().message()).c_str());
+      return kExitBadUsage;
+    }
+    *out = std::make_unique<dolsim::workers::WorkerAuth>(dolsim::workers::WorkerAuth::Tokens(
+        std::shared_ptr<const dolsim::service::Authenticator>(*std::move(tokens))));
+  } else if (flags.auth_tokens.empty()) {
+    *out = std::make_unique<dolsim::workers::WorkerAuth>(
+        dolsim::workers::WorkerAuth::LoopbackOnly());
+  } else {
+    *out = std::make_unique<dolsim::workers::WorkerAuth>(dolsim::workers::WorkerAuth::Closed());
+  }
+  spdlog::info("event=worker_auth mode={} lease_seconds={}", (*out)->mode(),
+               flags.run_safety.lease_seconds);
+  return kExitOk;
+}
 
 // The limit flags: one block, apart from the others.
 void AddLimitFlags(CLI::App& app, Flags& flags) {
@@ -210,6 +237,8 @@ int SetUpAuth(const Flags& flags, std::unique_ptr<dolsim::service::Authenticator
 int Serve(const Flags& flags, const sigset_t& stop_signals) {
   std::unique_ptr<dolsim::service::Authenticator> authenticator;
   if (const int code = SetUpAuth(flags, &authenticator); code != kExitOk) return code;
+  std::unique_ptr<dolsim::workers::WorkerAuth> worker_auth;
+  if (const int code = SetUpWorkerAuth(flags, &worker_auth); code != kExitOk) return code;
   // TLS material, checked before anything starts (a wrong file is exit code 2 naming it).
   const bool tls = !flags.tls.cert_path.empty() || !flags.tls.key_path.empty() ||
                    !flags.tls.client_ca_path.empty();
@@ -230,15 +259,17 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
     credentials = grpc::SslServerCredentials(ssl);
     spdlog::info("event=tls cert=\"{}\" client_ca=\"{}\"", flags.tls.cert_path,
                  flags.tls.client_ca_path);
-  } else if (authenticator->enabled()) {
-    // Tokens without TLS on a non-loopback address would cross the network in clear text.
+  } else if (authenticator->enabled() || !flags.worker_token_file.empty()) {
+    // Tokens without TLS on a non-loopback address would cross the network in clear text (user
+    // tokens, and the worker tokens of --worker-token-file alike).
     for (const auto& [flag, addr] : {std::pair<std::string, std::string>{"--grpc-listen", flags.grpc_listen},
                                      {"--http-listen", flags.http_listen}}) {
       if (addr.empty() || IsLoopbackListen(addr)) continue;
       if (!flags.allow_plaintext_tokens) {
         std::fprintf(stderr,
                      "dolsimd: %s '%s' is not a loopback address, and without TLS the bearer "
-                     "tokens of --auth-tokens would cross the network in clear text; give "
+                     "tokens of --auth-tokens / --worker-token-file would cross the network in "
+                     "clear text; give "
                      "--tls-cert and --tls-key, listen on 127.0.0.1, or pass "
                      "--allow-plaintext-tokens to serve it anyway\n",
                      flag.c_str(), addr.c_str());
@@ -276,6 +307,7 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
       authenticator.get());
   dolsim::service::TraceServiceImpl traces(**jobs, authenticator.get());
   dolsim::analysis_service::AnalysisServiceImpl analysis((*jobs)->readers(), authenticator.get());
+  dolsim::workers::WorkerServiceImpl worker_service(**jobs, *worker_auth);
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
@@ -284,6 +316,7 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
   builder.RegisterService(&experiments);
   builder.RegisterService(&traces);
   builder.RegisterService(&analysis);
+  builder.RegisterService(&worker_service);
   // Bounded before any work: message size (a 4 MB message of 4 M packed enums peaked at 528 MB),
   // concurrent calls per connection, and threads (the sync server made one per open Watch with
   // no ceiling).
@@ -420,9 +453,21 @@ int main(int argc, char** argv) {
   app.add_option("--http-listen", flags.http_listen,
                  "REST address host:port (port 0: any free; empty: no REST)")
       ->capture_default_str();
-  app.add_option("--workers", flags.workers, "worker threads running simulations")
+  app.add_option("--workers", flags.workers,
+                 "worker threads running simulations; 0: only remote workers (dolsim worker) "
+                 "execute runs")
       ->capture_default_str()
       ->check(CLI::Range(0, 1024));
+  // Remote workers (issue 12; docs/workers.md).
+  app.add_option("--lease-seconds", flags.run_safety.lease_seconds,
+                 "a remote worker's lease on a run lasts this long without a heartbeat (workers "
+                 "heartbeat every third of it); then the run goes back to the queue")
+      ->capture_default_str()
+      ->check(CLI::Range(0.2, 86400.0));
+  app.add_option("--worker-token-file", flags.worker_token_file,
+                 "tokens of remote workers, in the --auth-tokens format (the role is ignored); "
+                 "every WorkerService call then needs 'authorization: Bearer <token>'. Without it "
+                 "WorkerService serves loopback peers only, and nobody with --auth-tokens");
   app.add_option("--max-queued-runs", flags.max_queued_runs,
                  "at most this many queued runs; more is RESOURCE_EXHAUSTED")
       ->capture_default_str()

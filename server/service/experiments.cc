@@ -189,6 +189,9 @@ absl::StatusOr<dolsim::v1::ListRunsResponse> ListRuns(JobManager& jobs,
     }
     run->set_wall_seconds(r.wall_seconds.value_or(0));
     run->set_error(r.error);
+    if (r.state != storage::RunState::kQueued && !r.placement.kind.empty()) {
+      internal::FillPlacement(r.placement, run->mutable_placement());
+    }
   }
   if (more) {
     response.set_next_page_token(internal::EncodePageToken(

@@ -7,7 +7,9 @@
 
 #include <algorithm>
 #include <atomic>
+#include <random>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <deque>
 #include <exception>
@@ -94,6 +96,10 @@ struct Job {
   std::atomic<bool> cancel{false};
   std::atomic<double> progress_s{0};
   bool cancelled_by_user = false;
+  // A remote worker's lease (issue 12): constant after creation, except `expires` (flight_mu).
+  bool remote = false;
+  std::string lease_id;
+  Clock::time_point expires;
 };
 
 struct SubmitCmd {
@@ -110,7 +116,49 @@ struct RunDone {
   runner::ExecutedRun executed;
   std::string error;  // non-empty: the run failed (an exception from the engine)
 };
-using Message = std::variant<SubmitCmd, CancelCmd, RunDone>;
+// Remote workers (issue 12).
+struct LeaseCmd {
+  storage::Placement worker;
+  int max_runs = 1;
+  std::promise<absl::StatusOr<std::vector<LeaseGrant>>> reply;
+};
+struct CompleteCmd {
+  std::string lease_id;
+  runner::ExecutedRun executed;
+  std::promise<absl::StatusOr<CompleteAnswer>> reply;
+};
+struct FailCmd {
+  std::string lease_id;
+  std::string reason;
+  bool requeue = false;
+  std::promise<absl::Status> reply;
+};
+using Message = std::variant<SubmitCmd, CancelCmd, RunDone, LeaseCmd, CompleteCmd, FailCmd>;
+
+// The run id a lease id starts with ("<run id>-<nonce>"); 0 when it has none.
+int64_t RunIdOfLease(std::string_view lease_id) {
+  const size_t dash = lease_id.find('-');
+  if (dash == std::string_view::npos || dash == 0 || dash > 19) return 0;
+  int64_t id = 0;
+  for (char c : lease_id.substr(0, dash)) {
+    if (c < '0' || c > '9') return 0;
+    id = id * 10 + (c - '0');
+  }
+  return id;
+}
+
+int64_t ToUnixMs(Clock::time_point t) {
+  const auto left = t - Clock::now();
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             (std::chrono::system_clock::now() + left).time_since_epoch())
+      .count();
+}
+
+std::string HostName() {
+  char buf[256] = {};
+  if (gethostname(buf, sizeof buf - 1) != 0) return "localhost";
+  return buf;
+}
 
 // Runs waiting for a worker. Pop blocks; it returns null once closed and empty.
 class WorkQueue {
@@ -156,7 +204,11 @@ struct JobManager::State {
   std::unique_ptr<storage::DatabaseLock> db_lock;  // held from Start() to Shutdown()
   std::unique_ptr<storage::Database> db;  // the only read-write connection
   std::map<int64_t, std::shared_ptr<const dolsim::v1::ExperimentSpec>> specs;  // active ones
+  std::map<int64_t, std::string> spec_jsons;  // their stored canonical JSON (for leases)
   int idle_workers = 0;
+  storage::Placement thread_placement;  // THREAD, this host, this pid
+  std::mt19937_64 lease_rng{std::random_device{}()};
+  Clock::time_point next_lease_check;
   bool stop_applied = false;
   bool retry_dispatch = false;  // a claim failed: try again after a pause
 
@@ -181,6 +233,7 @@ struct JobManager::State {
   // --- Runs in flight, read by Progress() ---
   mutable std::mutex flight_mu;
   std::map<int64_t, std::shared_ptr<Job>> in_flight ABSL_GUARDED_BY(flight_mu);  // by run id
+  int64_t remote_in_flight ABSL_GUARDED_BY(flight_mu) = 0;  // of which leased to remote workers
   // ETA anchors: when an experiment's first run started in this process, and its progress then.
   struct Anchor {
     Clock::time_point t0;
@@ -225,8 +278,15 @@ struct JobManager::State {
       {
         std::unique_lock<std::mutex> lock(inbox_mu);
         const auto ready = [&] { return !inbox.empty() || (stop_requested && !stop_applied); };
+        bool leases = false;
+        {
+          std::lock_guard<std::mutex> flight(flight_mu);
+          leases = remote_in_flight > 0;
+        }
         if (storage_failing) {
           inbox_cv.wait_until(lock, next_storage_retry, ready);
+        } else if (leases) {
+          inbox_cv.wait_until(lock, next_lease_check, ready);
         } else if (retry_dispatch) {
           inbox_cv.wait_for(lock, std::chrono::seconds(1), ready);
         } else {
@@ -238,13 +298,23 @@ struct JobManager::State {
       if (stopping && !stop_applied) {
         stop_applied = true;
         std::lock_guard<std::mutex> lock(flight_mu);
-        for (auto& [run_id, job] : in_flight) job->cancel.store(true);
-        spdlog::info("event=shutdown runs_in_flight={}", in_flight.size());
+        // Local runs stop and go back to the queue; remote leases stay held (RUNNING under
+        // their lease in the file): the next start restores them.
+        for (auto& [run_id, job] : in_flight) {
+          if (!job->remote) job->cancel.store(true);
+        }
+        spdlog::info("event=shutdown runs_in_flight={} leases_held={}",
+                     static_cast<int64_t>(in_flight.size()) - remote_in_flight, remote_in_flight);
       }
       for (Message& m : batch) {
         std::visit([&](auto& msg) { Handle(msg); }, m);
       }
       if (storage_failing && Clock::now() >= next_storage_retry) RetryStorage();
+      if (!stopping && !storage_failing && Clock::now() >= next_lease_check) {
+        next_lease_check =
+            Clock::now() + std::chrono::milliseconds(std::max(1, options.lease_check_interval_ms));
+        CheckLeases();
+      }
       if (!stopping && !storage_failing) {
         retry_dispatch = false;
         Dispatch();
@@ -253,7 +323,7 @@ struct JobManager::State {
         bool idle = false;
         {
           std::lock_guard<std::mutex> lock(flight_mu);
-          idle = in_flight.empty();
+          idle = static_cast<int64_t>(in_flight.size()) == remote_in_flight;
         }
         std::lock_guard<std::mutex> lock(inbox_mu);
         if (idle && inbox.empty()) break;
@@ -434,6 +504,7 @@ struct JobManager::State {
     }
     LogExperimentState(id, Name(before->state), RunState::kCancelled, "cancelled by request");
     specs.erase(id);
+    spec_jsons.erase(id);
     cmd.reply.set_value(absl::OkStatus());
     Notify(id);
   }
@@ -513,6 +584,9 @@ struct JobManager::State {
   // Ends the experiment when none of its runs is QUEUED or RUNNING any more. False on a storage
   // fault (StorageFault() called; the caller keeps the experiment for a retry).
   bool MaybeFinishExperiment(int64_t experiment_id) {
+    absl::StatusOr<bool> unfinished = db->HasUnfinishedRuns(experiment_id);
+    if (!unfinished.ok()) return Fault(unfinished.status(), "finish experiment");
+    if (*unfinished) return true;  // the common case: two index seeks instead of a count
     absl::StatusOr<storage::RunCounts> counts = db->CountRuns(experiment_id);
     if (!counts.ok()) return Fault(counts.status(), "finish experiment");
     if (counts->queued + counts->running > 0) return true;
@@ -527,6 +601,7 @@ struct JobManager::State {
     }
     LogExperimentState(experiment_id, Name(e->state), state);
     specs.erase(experiment_id);
+    spec_jsons.erase(experiment_id);
     std::lock_guard<std::mutex> lock(flight_mu);
     anchors.erase(experiment_id);
     return true;
@@ -556,13 +631,15 @@ struct JobManager::State {
     if (absl::Status s = spec::ValidateSpec(*spec); !s.ok()) return s;
     auto shared = std::make_shared<const dolsim::v1::ExperimentSpec>(*std::move(spec));
     specs.emplace(experiment_id, shared);
+    spec_jsons[experiment_id] = e->spec_json;
     return shared;
   }
 
   // Hands queued runs to idle workers, claiming them in the database first.
   void Dispatch() {
     while (idle_workers > 0 && queued.load() > 0 && !storage_failing) {
-      absl::StatusOr<storage::ClaimedRuns> claimed = db->ClaimQueuedRuns(idle_workers);
+      absl::StatusOr<storage::ClaimedRuns> claimed =
+          db->ClaimQueuedRuns(idle_workers, storage::ClaimAs{.placement = thread_placement});
       if (!claimed.ok()) {
         if (IsStorageFault(claimed.status())) {
           StorageFault(claimed.status(), "claim runs");
@@ -635,6 +712,318 @@ struct JobManager::State {
     anchors.emplace(experiment_id, Anchor{Clock::now(), p0});
   }
 
+  // --- Remote workers (issue 12) ---
+
+  std::string NewLeaseId(int64_t run_id) {
+    static constexpr char kHex[] = "0123456789abcdef";
+    uint64_t r = lease_rng();
+    std::string nonce(16, '0');
+    for (char& c : nonce) {
+      c = kHex[r & 15];
+      r >>= 4;
+    }
+    return absl::StrCat(run_id, "-", nonce);
+  }
+
+  // A leased job entering the flight table (writer thread).
+  void AddLease(std::shared_ptr<Job> job) {
+    std::lock_guard<std::mutex> lock(flight_mu);
+    ++remote_in_flight;
+    in_flight[job->run.id] = std::move(job);
+  }
+  void DropLease(int64_t run_id) {
+    std::lock_guard<std::mutex> lock(flight_mu);
+    auto it = in_flight.find(run_id);
+    if (it == in_flight.end() || !it->second->remote) return;
+    in_flight.erase(it);
+    --remote_in_flight;
+  }
+  // The job holding `lease_id`, or null.
+  std::shared_ptr<Job> FindLease(const std::string& lease_id) {
+    const int64_t run_id = RunIdOfLease(lease_id);
+    std::lock_guard<std::mutex> lock(flight_mu);
+    auto it = in_flight.find(run_id);
+    if (it == in_flight.end() || !it->second->remote || it->second->lease_id != lease_id) {
+      return nullptr;
+    }
+    return it->second;
+  }
+
+  // Why a lease that is not held is refused, from the stored run: OK when the lease already
+  // ended the run with `done_state` (a repeat), else FailedPrecondition or NotFound.
+  absl::Status NotHeld(const std::string& lease_id, RunState done_state, const char* call) {
+    const int64_t run_id = RunIdOfLease(lease_id);
+    if (run_id <= 0) {
+      return absl::NotFoundError(absl::StrCat(call, ": unknown lease '", lease_id, "'"));
+    }
+    absl::StatusOr<storage::RunRow> run = db->GetRun(run_id);
+    if (!run.ok()) {
+      if (run.status().code() == absl::StatusCode::kNotFound) {
+        return absl::NotFoundError(absl::StrCat(call, ": unknown lease '", lease_id, "'"));
+      }
+      if (IsStorageFault(run.status())) return absl::UnavailableError(run.status().message());
+      return run.status();
+    }
+    if (run->lease_id == lease_id && run->state == done_state) return absl::OkStatus();
+    if (run->state == RunState::kCancelled) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          call, ": run ", run_id, " of lease '", lease_id, "' was cancelled; nothing stored"));
+    }
+    return absl::FailedPreconditionError(
+        absl::StrCat(call, ": lease '", lease_id, "' of run ", run_id,
+                     " is not held any more (it expired or was handed back, and the run went "
+                     "back to the queue); nothing stored"));
+  }
+
+  void Handle(LeaseCmd& cmd) {
+    std::vector<LeaseGrant> grants;
+    if (storage_failing) {
+      cmd.reply.set_value(
+          absl::UnavailableError("storage is failing (see the server log); retry later"));
+      return;
+    }
+    if (queued.load() <= 0) {
+      cmd.reply.set_value(std::move(grants));
+      return;
+    }
+    storage::ClaimAs as;
+    as.placement = cmd.worker;
+    as.placement.kind = "WORKER";
+    as.lease_id = [this](int64_t run_id) { return NewLeaseId(run_id); };
+    absl::StatusOr<storage::ClaimedRuns> claimed = db->ClaimQueuedRuns(cmd.max_runs, as);
+    if (!claimed.ok()) {
+      if (IsStorageFault(claimed.status())) {
+        StorageFault(claimed.status(), "lease runs");
+        cmd.reply.set_value(absl::UnavailableError(claimed.status().message()));
+      } else {
+        cmd.reply.set_value(claimed.status());
+      }
+      return;
+    }
+    if (claimed->runs.empty()) {  // the count drifted
+      absl::StatusOr<int64_t> n = db->CountQueuedRuns();
+      queued.store(n.ok() ? *n : 0);
+    }
+    queued.fetch_sub(static_cast<int64_t>(claimed->runs.size()));
+    for (int64_t id : claimed->started_experiments) {
+      LogExperimentState(id, "QUEUED", RunState::kRunning);
+    }
+    std::vector<int64_t> touched;
+    const auto expires = Clock::now() + LeaseDuration();
+    for (storage::RunRow& run : claimed->runs) {
+      if (touched.empty() || touched.back() != run.experiment_id) {
+        touched.push_back(run.experiment_id);
+        AnchorEta(run.experiment_id);
+      }
+      absl::StatusOr<std::shared_ptr<const dolsim::v1::ExperimentSpec>> spec =
+          SpecOf(run.experiment_id);
+      absl::StatusOr<spec::RunPlan> plan =
+          spec.ok() ? runner::RunPlanFromRow(run, **spec)
+                    : absl::StatusOr<spec::RunPlan>(spec.status());
+      if (!plan.ok()) {
+        RunDone failed;
+        failed.job = std::make_shared<Job>();
+        failed.job->run = run;
+        failed.error = plan.status().ToString();
+        if (!pending_done.empty() || !Apply(failed)) pending_done.push_back(std::move(failed));
+        continue;
+      }
+      auto job = std::make_shared<Job>();
+      job->run = run;
+      job->spec = *spec;
+      job->duration_s = spec::RunDurationS(**spec);
+      job->remote = true;
+      job->lease_id = run.lease_id;
+      job->expires = expires;
+      spdlog::info("event=run_state experiment={} run={} from=QUEUED to=RUNNING lease={} "
+                   "worker=\"{}:{}\" slurm_job={} slurm_array_task={}",
+                   run.experiment_id, run.id, run.lease_id, cmd.worker.host, cmd.worker.pid,
+                   cmd.worker.slurm_job_id, cmd.worker.slurm_array_task_id);
+      LeaseGrant grant;
+      grant.lease_id = run.lease_id;
+      grant.run = run;
+      grant.spec_json = spec_jsons[run.experiment_id];
+      grant.expires_at_ms = ToUnixMs(expires);
+      grants.push_back(std::move(grant));
+      AddLease(std::move(job));
+    }
+    cmd.reply.set_value(std::move(grants));
+    for (int64_t id : touched) Notify(id);
+  }
+
+  std::chrono::milliseconds LeaseDuration() const {
+    return std::chrono::milliseconds(
+        std::max<int64_t>(1, std::llround(options.lease_seconds * 1000)));
+  }
+
+  void Handle(CompleteCmd& cmd) {
+    std::shared_ptr<Job> job = FindLease(cmd.lease_id);
+    if (job == nullptr) {
+      absl::Status s = NotHeld(cmd.lease_id, RunState::kSucceeded, "Complete");
+      if (s.ok()) {
+        spdlog::info("event=complete_duplicate lease={}", cmd.lease_id);
+        cmd.reply.set_value(CompleteAnswer{RunIdOfLease(cmd.lease_id), true});
+      } else {
+        spdlog::warn("event=complete_refused lease={} error=\"{}\"", cmd.lease_id, std::string(s.message()));
+        cmd.reply.set_value(s);
+      }
+      return;
+    }
+    if (job->cancel.load()) {
+      DropLease(job->run.id);
+      cmd.reply.set_value(absl::FailedPreconditionError(
+          absl::StrCat("Complete: run ", job->run.id, " of lease '", cmd.lease_id,
+                       "' was cancelled; nothing stored")));
+      return;
+    }
+    if (storage_failing || !pending_done.empty()) {
+      cmd.reply.set_value(absl::UnavailableError(
+          "storage is failing (see the server log); the lease is still held: retry"));
+      return;
+    }
+    RunDone done;
+    done.job = job;
+    done.executed = std::move(cmd.executed);
+    if (!Apply(done)) {  // a storage fault: nothing stored, the lease stays held
+      cmd.reply.set_value(absl::UnavailableError(
+          "storage is failing (see the server log); the lease is still held: retry"));
+      return;
+    }
+    DropLease(job->run.id);
+    cmd.reply.set_value(CompleteAnswer{job->run.id, false});
+  }
+
+  void Handle(FailCmd& cmd) {
+    std::shared_ptr<Job> job = FindLease(cmd.lease_id);
+    if (job == nullptr) {
+      absl::Status s = NotHeld(cmd.lease_id, cmd.requeue ? RunState::kQueued : RunState::kFailed,
+                               "Fail");
+      cmd.reply.set_value(s);
+      return;
+    }
+    if (job->cancel.load()) {  // CANCELLED already: nothing to record
+      DropLease(job->run.id);
+      cmd.reply.set_value(absl::OkStatus());
+      return;
+    }
+    if (storage_failing || !pending_done.empty()) {
+      cmd.reply.set_value(absl::UnavailableError(
+          "storage is failing (see the server log); the lease is still held: retry"));
+      return;
+    }
+    if (cmd.requeue) {
+      absl::StatusOr<bool> released = db->ReleaseLease(job->run.id, cmd.lease_id);
+      if (!released.ok()) {
+        if (IsStorageFault(released.status())) {
+          StorageFault(released.status(), "hand back lease");
+          cmd.reply.set_value(absl::UnavailableError(released.status().message()));
+        } else {
+          cmd.reply.set_value(released.status());
+        }
+        return;
+      }
+      DropLease(job->run.id);
+      if (*released) {
+        queued.fetch_add(1);
+        LogRunState(job->run.experiment_id, job->run.id, RunState::kRunning, RunState::kQueued,
+                    absl::StrCat("lease handed back: ", cmd.reason));
+      }
+      cmd.reply.set_value(absl::OkStatus());
+      Notify(job->run.experiment_id);
+      return;
+    }
+    RunDone done;
+    done.job = job;
+    done.error = absl::StrCat("on worker ", job->run.placement.host, " (pid ",
+                              job->run.placement.pid, "): ", cmd.reason.substr(0, 4096));
+    if (!Apply(done)) {
+      cmd.reply.set_value(absl::UnavailableError(
+          "storage is failing (see the server log); the lease is still held: retry"));
+      return;
+    }
+    DropLease(job->run.id);
+    cmd.reply.set_value(absl::OkStatus());
+  }
+
+  // Requeues the runs of expired leases; drops cancelled ones (writer thread).
+  void CheckLeases() {
+    std::vector<std::shared_ptr<Job>> expired;
+    const auto now = Clock::now();
+    {
+      std::lock_guard<std::mutex> lock(flight_mu);
+      if (remote_in_flight == 0) return;
+      for (auto& [run_id, job] : in_flight) {
+        if (job->remote && job->expires <= now) expired.push_back(job);
+      }
+    }
+    for (const std::shared_ptr<Job>& job : expired) {
+      if (job->cancel.load()) {  // CANCELLED in the file already
+        DropLease(job->run.id);
+        continue;
+      }
+      absl::StatusOr<bool> released = db->ReleaseLease(job->run.id, job->lease_id);
+      if (!released.ok()) {
+        if (!Fault(released.status(), "requeue expired lease")) return;  // retried later
+      } else if (*released) {
+        queued.fetch_add(1);
+        spdlog::warn("event=lease_expired experiment={} run={} lease={} worker=\"{}:{}\"",
+                     job->run.experiment_id, job->run.id, job->lease_id,
+                     job->run.placement.host, job->run.placement.pid);
+        LogRunState(job->run.experiment_id, job->run.id, RunState::kRunning, RunState::kQueued,
+                    "lease expired");
+      }
+      DropLease(job->run.id);
+      Notify(job->run.experiment_id);
+    }
+  }
+
+  // At start-up: the runs a previous process leased, still RUNNING under their lease, get a
+  // fresh expiry. A live worker extends them; a dead one's expire and are requeued.
+  void RestoreLeases(const std::vector<storage::RunRow>& leased) {
+    const auto expires = Clock::now() + LeaseDuration();
+    for (const storage::RunRow& run : leased) {
+      absl::StatusOr<std::shared_ptr<const dolsim::v1::ExperimentSpec>> spec =
+          SpecOf(run.experiment_id);
+      auto job = std::make_shared<Job>();
+      job->run = run;
+      if (spec.ok()) {
+        job->spec = *spec;
+        job->duration_s = spec::RunDurationS(**spec);
+      }
+      job->remote = true;
+      job->lease_id = run.lease_id;
+      job->expires = expires;
+      spdlog::info("event=lease_restored experiment={} run={} lease={} worker=\"{}:{}\"",
+                   run.experiment_id, run.id, run.lease_id, run.placement.host,
+                   run.placement.pid);
+      AddLease(std::move(job));
+    }
+  }
+
+  HeartbeatAnswer Heartbeat(const std::vector<std::pair<std::string, double>>& leases) {
+    HeartbeatAnswer answer;
+    const auto expires = Clock::now() + LeaseDuration();
+    answer.expires_at_ms = ToUnixMs(expires);
+    std::lock_guard<std::mutex> lock(flight_mu);
+    for (const auto& [lease_id, simulated_s] : leases) {
+      auto it = in_flight.find(RunIdOfLease(lease_id));
+      if (it == in_flight.end() || !it->second->remote || it->second->lease_id != lease_id) {
+        answer.cancel.emplace_back(lease_id, LeaseCancelReason::kLeaseLost);
+        continue;
+      }
+      Job& job = *it->second;
+      if (job.cancel.load()) {
+        answer.cancel.emplace_back(lease_id, LeaseCancelReason::kExperimentCancelled);
+        continue;
+      }
+      job.expires = expires;
+      if (std::isfinite(simulated_s) && simulated_s >= 0) {
+        job.progress_s.store(simulated_s, std::memory_order_relaxed);
+      }
+    }
+    return answer;
+  }
+
   // --- Worker threads ---
 
   void WorkerLoop() {
@@ -673,6 +1062,9 @@ JobManager::JobManager(const JobManagerOptions& options)
 
 absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Start(const JobManagerOptions& options) {
   if (options.workers < 0) return absl::InvalidArgumentError("workers: must be >= 0");
+  if (!(options.lease_seconds > 0)) {
+    return absl::InvalidArgumentError("lease_seconds: must be > 0");
+  }
   if (options.max_queued_runs < 0) {
     return absl::InvalidArgumentError("max_queued_runs: must be >= 0");
   }
@@ -714,6 +1106,10 @@ absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Start(const JobManagerOp
                  r.error);
     LogRunState(r.experiment_id, r.id, RunState::kRunning, RunState::kFailed, "quarantined");
   }
+  st.thread_placement.kind = "THREAD";
+  st.thread_placement.host = HostName();
+  st.thread_placement.pid = getpid();
+  st.RestoreLeases(recovered->leased);
   absl::StatusOr<std::vector<storage::ExperimentRow>> unfinished =
       st.db->ListUnfinishedExperiments();
   if (!unfinished.ok()) return unfinished.status();
@@ -723,8 +1119,10 @@ absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Start(const JobManagerOp
   absl::StatusOr<int64_t> queued = st.db->CountQueuedRuns();
   if (!queued.ok()) return queued.status();
   st.queued.store(*queued);
-  spdlog::info("event=jobs_start db=\"{}\" workers={} queued_runs={} recovered_runs={}",
-               options.db_path, options.workers, *queued, requeued->size());
+  spdlog::info("event=jobs_start db=\"{}\" workers={} queued_runs={} recovered_runs={} "
+               "leases_restored={} lease_seconds={}",
+               options.db_path, options.workers, *queued, requeued->size(),
+               recovered->leased.size(), options.lease_seconds);
 
   foraging::EngineGlobalInit();
   st.idle_workers = options.workers;
@@ -832,6 +1230,54 @@ void JobManager::RemoveListener(int handle) {
 }
 
 int64_t JobManager::queued_runs() const { return state_->queued.load(); }
+
+absl::StatusOr<std::vector<LeaseGrant>> JobManager::Lease(const storage::Placement& worker,
+                                                          int max_runs) {
+  if (max_runs < 1 || max_runs > 64) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("max_runs: ", max_runs, " is out of range; allowed [1, 64]"));
+  }
+  LeaseCmd cmd;
+  cmd.worker = worker;
+  cmd.max_runs = max_runs;
+  auto reply = cmd.reply.get_future();
+  if (!state_->Post(std::move(cmd))) return absl::UnavailableError("the server is shutting down");
+  return reply.get();
+}
+
+HeartbeatAnswer JobManager::Heartbeat(
+    const std::vector<std::pair<std::string, double>>& leases) {
+  return state_->Heartbeat(leases);
+}
+
+absl::StatusOr<CompleteAnswer> JobManager::Complete(const std::string& lease_id,
+                                                    runner::ExecutedRun run) {
+  if (run.cancelled) {
+    return absl::InvalidArgumentError("Complete: a cancelled run's partial output is not stored");
+  }
+  CompleteCmd cmd;
+  cmd.lease_id = lease_id;
+  cmd.executed = std::move(run);
+  auto reply = cmd.reply.get_future();
+  if (!state_->Post(std::move(cmd))) return absl::UnavailableError("the server is shutting down");
+  return reply.get();
+}
+
+absl::Status JobManager::Fail(const std::string& lease_id, const std::string& reason,
+                              bool requeue) {
+  FailCmd cmd;
+  cmd.lease_id = lease_id;
+  cmd.reason = reason;
+  cmd.requeue = requeue;
+  auto reply = cmd.reply.get_future();
+  if (!state_->Post(std::move(cmd))) return absl::UnavailableError("the server is shutting down");
+  return reply.get();
+}
+
+int64_t JobManager::leases_held() const {
+  std::lock_guard<std::mutex> lock(state_->flight_mu);
+  return state_->remote_in_flight;
+}
 
 bool JobManager::storage_healthy() const { return state_->storage_ok.load(); }
 

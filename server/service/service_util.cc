@@ -98,7 +98,26 @@ absl::StatusOr<dolsim::v1::Experiment> ExperimentProto(JobManager& jobs, storage
   e.set_created_at_ms(row.created_at_ms);
   e.set_finished_at_ms(row.finished_at_ms.value_or(0));
   e.set_owner(row.owner);
+  if (counts->running > 0) {
+    absl::StatusOr<std::vector<storage::PlacementCount>> where =
+        reader.ListRunningPlacements(row.id);
+    if (!where.ok()) return where.status();
+    for (const storage::PlacementCount& c : *where) {
+      dolsim::v1::PlacementCount& out = *e.add_running_on();
+      FillPlacement(c.placement, out.mutable_placement());
+      out.set_runs(static_cast<int32_t>(c.runs));
+    }
+  }
   return e;
+}
+
+void FillPlacement(const storage::Placement& p, dolsim::v1::Placement* out) {
+  out->set_kind(p.kind);
+  out->set_host(p.host);
+  out->set_pid(p.pid);
+  out->set_slurm_job_id(p.slurm_job_id);
+  out->set_slurm_array_job_id(p.slurm_array_job_id);
+  out->set_slurm_array_task_id(p.slurm_array_task_id);
 }
 
 absl::Status RequireId(int64_t id, std::string_view field) {

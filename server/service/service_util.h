@@ -32,8 +32,11 @@ absl::StatusOr<int> PageSize(int32_t requested, int default_size, int max_size,
 dolsim::v1::JobState ToProto(storage::RunState state);
 bool IsTerminal(dolsim::v1::JobState state);
 
-// The Experiment message of a stored experiment: its spec, run counts (reader), and the progress
-// of its runs in flight (jobs).
+// The proto of a run's placement (issue 12).
+void FillPlacement(const storage::Placement& p, dolsim::v1::Placement* out);
+
+// The Experiment message of a stored experiment: its spec, run counts (reader), the progress of
+// its runs in flight (jobs), and where its RUNNING runs execute.
 absl::StatusOr<dolsim::v1::Experiment> ExperimentProto(JobManager& jobs, storage::Database& reader,
                                                        const storage::ExperimentRow& row);
 

@@ -202,6 +202,18 @@ class Database {
   // run_index. So owners are served round-robin, and each owner's experiments round-robin; the
   // order never changes a run's result (runs carry their seeds).
   absl::StatusOr<ClaimedRuns> ClaimQueuedRuns(int limit);
+  // The same, also storing `as`'s placement and lease ids on the claimed runs (same transaction).
+  absl::StatusOr<ClaimedRuns> ClaimQueuedRuns(int limit, const ClaimAs& as);
+
+  // Remote leases (version 7). Puts a RUNNING run held by `lease_id` back to QUEUED (lease and
+  // placement cleared, any output rows deleted), in one transaction. False (nothing changed)
+  // when the run is not RUNNING under that lease. NotFound for an unknown run.
+  absl::StatusOr<bool> ReleaseLease(int64_t run_id, std::string_view lease_id);
+  // Whether some run of the experiment is QUEUED or RUNNING: one seek of runs_by_state, where
+  // CountRuns reads every run (the writer asks after every finished run).
+  absl::StatusOr<bool> HasUnfinishedRuns(int64_t experiment_id);
+  // Where an experiment's RUNNING runs execute, counted per placement (index runs_by_state).
+  absl::StatusOr<std::vector<PlacementCount>> ListRunningPlacements(int64_t experiment_id);
 
   // Crash recovery, in one transaction: every RUNNING run goes back to QUEUED, and every row of
   // output those runs may have (results, robot results, P_l changes, transitions) is deleted.
@@ -212,9 +224,13 @@ class Database {
   // a run whose count reaches quarantine_after becomes FAILED with an error saying so, the others
   // are requeued as by RequeueRunningRuns. Both lose any partial output. quarantine_after <= 0:
   // never quarantine.
+  // Runs leased to remote workers (lease_id set, version 7) are not the server's crashes: they
+  // stay RUNNING under their lease, count no crash, and are returned in `leased` (the caller
+  // restores the leases; a live worker may still complete them).
   struct RecoveredRuns {
     std::vector<RunRow> requeued;     // state QUEUED
     std::vector<RunRow> quarantined;  // state FAILED, error set
+    std::vector<RunRow> leased;       // state RUNNING, lease_id set: left as they were
   };
   absl::StatusOr<RecoveredRuns> RecoverRunningRuns(int quarantine_after);
 

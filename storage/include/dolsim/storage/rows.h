@@ -8,6 +8,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <optional>
 #include <string>
@@ -55,6 +56,19 @@ struct ExperimentRow {
   std::string owner{};                      // the authenticated principal (version 6; '' before)
 };
 
+// Where a run executes or executed (schema version 7, issue 12): a worker thread of dolsimd
+// ("THREAD") or a remote `dolsim worker` ("WORKER"), with its host, pid and, under Slurm, the
+// task's job ids. kind "" = never started (or rows older than version 7).
+struct Placement {
+  std::string kind{};                 // "", "THREAD" or "WORKER"
+  std::string host{};
+  int64_t pid = 0;
+  std::string slurm_job_id{};         // SLURM_JOB_ID of the worker's task; "" otherwise
+  std::string slurm_array_job_id{};   // SLURM_ARRAY_JOB_ID
+  std::string slurm_array_task_id{};  // SLURM_ARRAY_TASK_ID
+  bool operator==(const Placement&) const = default;
+};
+
 // One run of an experiment: one point of the factorial design times one instance.
 // CreateExperiment reads the factor fields and run_index and fills id, experiment_id and state.
 // SANET runs (experiments.kind 'sanet') store their robots in group_size and their help density
@@ -82,6 +96,9 @@ struct RunRow {
   // Simulated seconds reached: set when the output is stored, and for a run cancelled while it
   // ran (SetRunSimulatedS); unset for runs that never ran or rows older than schema version 3.
   std::optional<double> simulated_s{};
+  // Version 7: the remote lease that holds (RUNNING) or finished it; "" for in-process runs.
+  std::string lease_id{};
+  Placement placement{};
 };
 
 // Per-robot outcome of a finished run.
@@ -312,6 +329,19 @@ struct CellSample {
 };
 
 // What ClaimQueuedRuns took from the queue.
+// How ClaimQueuedRuns marks what it claims (version 7): the placement, and for remote workers a
+// lease id per run (lease_id(run_id); null function = no lease, an in-process claim).
+struct ClaimAs {
+  Placement placement{};
+  std::function<std::string(int64_t run_id)> lease_id{};
+};
+
+// The RUNNING runs of one experiment on one placement (ListRunningPlacements).
+struct PlacementCount {
+  Placement placement{};
+  int64_t runs = 0;
+};
+
 struct ClaimedRuns {
   std::vector<RunRow> runs{};                   // now RUNNING, in queue order
   std::vector<int64_t> started_experiments{};   // experiments that went QUEUED -> RUNNING

@@ -75,6 +75,34 @@ struct JobManagerOptions {
   // storage_retry_max_ms. Defaults: 100 ms, 2000 ms.
   int storage_retry_initial_ms = 100;
   int storage_retry_max_ms = 2000;
+
+  // --- Remote workers (issue 12; docs/workers.md) ---
+  // How long a remote lease lasts without a heartbeat: then its run goes back to the queue.
+  // dolsimd --lease-seconds. Default: 30.
+  double lease_seconds = 30;
+  // How often the writer looks for expired leases (ms). Default: 100.
+  int lease_check_interval_ms = 100;
+};
+
+// A run leased to a remote worker (JobManager::Lease): what the worker needs to execute it.
+struct LeaseGrant {
+  std::string lease_id;
+  storage::RunRow run;      // the stored row: factors, seeds, run_index (RunPlanFromRow)
+  std::string spec_json;    // the experiment's canonical spec
+  int64_t expires_at_ms = 0;
+};
+
+// Why a heartbeat tells a worker to stop a run.
+enum class LeaseCancelReason { kExperimentCancelled, kLeaseLost };
+
+struct HeartbeatAnswer {
+  std::vector<std::pair<std::string, LeaseCancelReason>> cancel;  // lease ids to stop
+  int64_t expires_at_ms = 0;  // the new expiry of every other lease given
+};
+
+struct CompleteAnswer {
+  int64_t run_id = 0;
+  bool duplicate = false;  // already stored by this lease: nothing stored now
 };
 
 struct SubmitResult {
@@ -165,6 +193,37 @@ class JobManager {
   void SetStorageHealthListener(std::function<void(bool healthy)> listener);
 
   const JobManagerOptions& options() const { return options_; }
+
+  // --- Remote workers (issue 12; docs/workers.md). All thread-safe. ---
+  //
+  // Remote workers take runs from the same queue as the worker threads, in the same fair order
+  // (ClaimQueuedRuns): a lease claims a run (RUNNING, with the worker's placement and a lease id,
+  // one transaction). A lease lasts lease_seconds from its grant or its last heartbeat; the
+  // writer requeues the run of an expired lease (ReleaseLease: QUEUED, nothing stored). Cancel
+  // marks leased runs CANCELLED like local ones and the next heartbeat tells the worker. A clean
+  // Shutdown leaves leased runs RUNNING under their lease; Start restores those leases with a
+  // fresh expiry (they count no crash), so a live worker's Complete after a restart is accepted.
+
+  // Up to max_runs (1..64) queued runs for `worker` (its placement: kind "WORKER", host, pid,
+  // Slurm ids). Empty when nothing is queued. Unavailable while storage fails or after Shutdown.
+  absl::StatusOr<std::vector<LeaseGrant>> Lease(const storage::Placement& worker, int max_runs);
+
+  // Extends the given leases (lease id, simulated seconds reached) and records their progress.
+  // Leases of cancelled experiments and leases not held (expired, unknown) are in `cancel`.
+  HeartbeatAnswer Heartbeat(const std::vector<std::pair<std::string, double>>& leases);
+
+  // Stores the output of a leased run (one transaction with its SUCCEEDED state). OK with
+  // duplicate when this lease already stored it; FailedPrecondition when the lease expired or
+  // its experiment was cancelled, NotFound for an unknown lease (nothing stored either way);
+  // Unavailable while storage fails (the lease stays held: retry). Blocks until committed.
+  absl::StatusOr<CompleteAnswer> Complete(const std::string& lease_id, runner::ExecutedRun run);
+
+  // A leased run failed: FAILED with `reason`, or with requeue back to QUEUED (the worker is
+  // going away; nothing stored). Same refusals as Complete; a repeat is OK.
+  absl::Status Fail(const std::string& lease_id, const std::string& reason, bool requeue);
+
+  // Leases held now (tests, logs).
+  int64_t leases_held() const;
 
  private:
   struct State;
