@@ -7,13 +7,18 @@
 
 #include "dolsim/v1/worker.grpc.pb.h"
 #include "dolsim/workers/wire.h"
-#include "tests/common/fnv.h"
+#include "tests/common/fnv_hash.h"
 #include "tests/e2e/e2e_util.h"
 
 namespace dolsim::e2e {
 namespace {
 
-using testing_util::Fnv1a;
+using test_hash::Fnv1a;
+
+void MixText(Fnv1a& h, std::string_view text) {
+  for (char c : text) h.Mix(c);
+  h.Mix(text.size());
+}
 
 // Per run_index: FNV-1a of everything the database stored for the run (results, robots, P_l
 // changes, transitions; SANET results, packets, help, entropy, snapshots), wall time excluded.
@@ -40,7 +45,7 @@ std::map<int, uint64_t> StoredHashes(const std::string& db_path, int64_t experim
           case SQLITE_INTEGER: h.Mix(sqlite3_column_int64(st, c)); break;
           case SQLITE_FLOAT: h.Mix(sqlite3_column_double(st, c)); break;
           case SQLITE_TEXT:
-            h.MixBytes(reinterpret_cast<const char*>(sqlite3_column_text(st, c)));
+            MixText(h, reinterpret_cast<const char*>(sqlite3_column_text(st, c)));
             break;
           default: h.Mix(uint8_t{0xff}); break;  // NULL
         }
@@ -199,7 +204,7 @@ TEST(WorkerWireTest, RoundTripsBothKindsBitForBitAndRefusesMalformedStreams) {
         for (const auto& e : r.sanet->entropy) { h.Mix(e.t_s); h.Mix(e.balch_cu); }
         for (const auto& t : r.sanet->snapshots) { h.Mix(t.p); h.Mix(t.kind); }
         for (const auto& x : r.sanet->help) { h.Mix(std::isnan(x.served_s)); h.Mix(x.robot); }
-        h.MixBytes(r.sanet->packets.at(0).type);
+        MixText(h, r.sanet->packets.at(0).type);
         h.Mix(std::isnan(r.sanet->result.median_time_to_serve_s));
       }
       return h.hash();
