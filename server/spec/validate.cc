@@ -544,6 +544,19 @@ void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
                    {DOLSIM_EFFECTIVE(ro, robot, avoid_turn_min_rad),
                     DOLSIM_EFFECTIVE(ro, robot, avoid_turn_max_rad)});
       if (ro.has_search_timeout_s()) robot.search_timeout_s = ro.search_timeout_s();
+      // WHEELED: the chassis gets the body mass less its wheels' (engine/foraging/world.cc: 0.02 kg
+      // each; s-bot 2 wheels + 2 casters, MindS-bot 6), which must stay positive, else ODE's
+      // dMassCheck aborts (found by fuzz_engine).
+      if (f.physics() == dolsim::v1::WHEELED) {
+        constexpr double kWheelMassKg = 0.02;
+        const int wheels = robot.kind == dolsim::foraging::RobotKind::kMindSBot ? 6 : 4;
+        const Effective body = DOLSIM_EFFECTIVE(ro, robot, body_mass_kg);
+        if (!(body.value > kWheelMassKg * wheels)) {
+          errors.Add(absl::StrCat(path, ".bodyMassKg: ", FormatNumber(body.value),
+                                  " is not above the mass of the WHEELED robot's ", wheels,
+                                  " wheels (", FormatNumber(kWheelMassKg * wheels), " kg)"));
+        }
+      }
     }
   } else {
     CheckOverrideRanges(errors, f.robot_overrides(), kRobotRanges, "foraging.robotOverrides");

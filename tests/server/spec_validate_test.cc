@@ -385,6 +385,21 @@ TEST(ValidateSpecTest, AllianceMaxDelayBelowTheRobotsMinimumDelayIsRefused) {
                   .ok());
 }
 
+// Found by fuzz_engine (fuzz/corpus/engine/wheeled-body-lighter-than-wheels.json): a WHEELED
+// s-bot of bodyMassKg 0.033 (allowed from 0.01) left its chassis a negative mass, and ODE's
+// dMassCheck aborted the run.
+TEST(ValidateSpecTest, WheeledBodyMustOutweighItsWheels) {
+  EXPECT_EQ(Refusal(SpecJson(R"("physics": "WHEELED", "robotOverrides": {"bodyMassKg": 0.05})")),
+            "foraging.robotOverrides.bodyMassKg: 0.05 is not above the mass of the WHEELED "
+            "robot's 4 wheels (0.08 kg)");
+  EXPECT_TRUE(ValidateSpec(Parse(SpecJson(
+                  R"("physics": "WHEELED", "robotOverrides": {"bodyMassKg": 0.1})")))
+                  .ok());
+  EXPECT_TRUE(ValidateSpec(Parse(SpecJson(
+                  R"("physics": "PLANAR", "robotOverrides": {"bodyMassKg": 0.05})")))
+                  .ok());
+}
+
 TEST(ValidateSpecTest, RobotArenaThresholdAndTimingCrossChecks) {
   EXPECT_EQ(Refusal(SpecJson(R"("robotOverrides": {"avoidTurnMinRad": 3})")),
             "foraging.robotOverrides: requires avoidTurnMinRad <= avoidTurnMaxRad; got "
