@@ -1771,6 +1771,22 @@ absl::StatusOr<bool> Database::ReleaseLease(int64_t run_id, std::string_view lea
   return changed;
 }
 
+absl::Status Database::BeginBatch() {
+  RETURN_IF_ERROR(impl_->RequireWritable("BeginBatch"));
+  if (sqlite3_get_autocommit(impl_->db) == 0) {
+    return absl::FailedPreconditionError("BeginBatch: a transaction is already open");
+  }
+  return Annotate(Exec(impl_->db, "BEGIN IMMEDIATE"), "BeginBatch");
+}
+
+absl::Status Database::CommitBatch() { return Annotate(Exec(impl_->db, "COMMIT"), "CommitBatch"); }
+
+void Database::RollbackBatch() {
+  if (sqlite3_get_autocommit(impl_->db) == 0) {
+    sqlite3_exec(impl_->db, "ROLLBACK", nullptr, nullptr, nullptr);
+  }
+}
+
 absl::StatusOr<bool> Database::HasUnfinishedRuns(int64_t experiment_id) {
   ASSIGN_OR_RETURN(Statement * s, impl_->Prepared(impl_->has_unfinished));
   ScopedReset reset(*s);

@@ -163,21 +163,31 @@ std::optional<double> Statement::ColumnOptionalDouble(int i) const {
 }
 
 absl::StatusOr<Transaction> Transaction::Begin(sqlite3* db, Mode mode) {
+  if (sqlite3_get_autocommit(db) == 0) {  // inside a batch: a savepoint
+    absl::Status st = Exec(db, "SAVEPOINT dolsim_nested");
+    if (!st.ok()) return st;
+    return Transaction(db, true);
+  }
   absl::Status st = Exec(db, mode == Mode::kWrite ? "BEGIN IMMEDIATE" : "BEGIN DEFERRED");
   if (!st.ok()) return st;
-  return Transaction(db);
+  return Transaction(db, false);
 }
 
 Transaction::~Transaction() {
   if (db_ != nullptr) {
     // Failing here leaves nothing to do: SQLite rolls back on close at the latest.
-    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    if (nested_) {
+      sqlite3_exec(db_, "ROLLBACK TO dolsim_nested; RELEASE dolsim_nested", nullptr, nullptr,
+                   nullptr);
+    } else {
+      sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    }
   }
 }
 
 absl::Status Transaction::Commit() {
   if (db_ == nullptr) return absl::FailedPreconditionError("transaction already finished");
-  absl::Status st = Exec(db_, "COMMIT");
+  absl::Status st = Exec(db_, nested_ ? "RELEASE dolsim_nested" : "COMMIT");
   if (st.ok()) db_ = nullptr;  // on failure the destructor rolls back
   return st;
 }

@@ -99,7 +99,12 @@ class Transaction {
   // BEGIN DEFERRED (read: one snapshot for several statements).
   enum class Mode { kRead, kWrite };
   static absl::StatusOr<Transaction> Begin(sqlite3* db, Mode mode);
-  Transaction(Transaction&& other) noexcept : db_(other.db_) { other.db_ = nullptr; }
+  // Inside a transaction already open on the connection (Database::BeginBatch), Begin opens a
+  // SAVEPOINT instead: Commit releases it, destruction without Commit rolls back to it, and the
+  // outer transaction decides what reaches the file.
+  Transaction(Transaction&& other) noexcept : db_(other.db_), nested_(other.nested_) {
+    other.db_ = nullptr;
+  }
   Transaction& operator=(Transaction&&) = delete;
   Transaction(const Transaction&) = delete;
   ~Transaction();
@@ -107,8 +112,9 @@ class Transaction {
   absl::Status Commit();
 
  private:
-  explicit Transaction(sqlite3* db) : db_(db) {}
+  Transaction(sqlite3* db, bool nested) : db_(db), nested_(nested) {}
   sqlite3* db_;  // null once committed or rolled back
+  bool nested_ = false;
 };
 
 }  // namespace dolsim::storage

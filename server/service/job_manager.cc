@@ -98,6 +98,7 @@ struct Job {
   bool cancelled_by_user = false;
   // A remote worker's lease (issue 12): constant after creation, except `expires` (flight_mu).
   bool remote = false;
+  bool stored = false;  // its Complete was applied in a batch not yet committed (writer only)
   std::string lease_id;
   Clock::time_point expires;
 };
@@ -208,6 +209,10 @@ struct JobManager::State {
   int idle_workers = 0;
   storage::Placement thread_placement;  // THREAD, this host, this pid
   std::mt19937_64 lease_rng{std::random_device{}()};
+  // While a batch of Lease and Complete messages shares one transaction: their replies and
+  // their changes to the flight table wait for its commit (true) or rollback (false).
+  bool batching = false;
+  std::vector<std::function<void(bool committed)>> after_commit;
   Clock::time_point next_lease_check;
   bool stop_applied = false;
   bool retry_dispatch = false;  // a claim failed: try again after a pause
@@ -306,8 +311,29 @@ struct JobManager::State {
         spdlog::info("event=shutdown runs_in_flight={} leases_held={}",
                      static_cast<int64_t>(in_flight.size()) - remote_in_flight, remote_in_flight);
       }
-      for (Message& m : batch) {
-        std::visit([&](auto& msg) { Handle(msg); }, m);
+      for (size_t i = 0; i < batch.size();) {
+        // Runs of Lease and Complete messages (many workers at once) share one transaction.
+        size_t j = i;
+        while (j < batch.size() && (std::holds_alternative<LeaseCmd>(batch[j]) ||
+                                    std::holds_alternative<CompleteCmd>(batch[j]))) {
+          ++j;
+        }
+        if (j - i >= 2 && !storage_failing && db->BeginBatch().ok()) {
+          batching = true;
+          for (; i < j; ++i) std::visit([&](auto& msg) { Handle(msg); }, batch[i]);
+          batching = false;
+          absl::Status committed = db->CommitBatch();
+          if (!committed.ok()) {
+            db->RollbackBatch();
+            StorageFault(committed, "commit a batch of leases and results");
+          }
+          std::vector<std::function<void(bool)>> actions;
+          actions.swap(after_commit);
+          for (auto& a : actions) a(committed.ok());
+          continue;
+        }
+        std::visit([&](auto& msg) { Handle(msg); }, batch[i]);
+        ++i;
       }
       if (storage_failing && Clock::now() >= next_storage_retry) RetryStorage();
       if (!stopping && !storage_failing && Clock::now() >= next_lease_check) {
@@ -714,6 +740,30 @@ struct JobManager::State {
 
   // --- Remote workers (issue 12) ---
 
+  static auto ReplyOf(LeaseCmd&) {
+    return [](auto v) { return absl::StatusOr<std::vector<LeaseGrant>>(std::move(v)); };
+  }
+  static auto ReplyOf(CompleteCmd&) {
+    return [](auto v) { return absl::StatusOr<CompleteAnswer>(std::move(v)); };
+  }
+  // Answers a Lease or Complete now, or after the batch's commit (UNAVAILABLE if it fails).
+  template <typename T>
+  void Reply(std::promise<T>& promise, T value) {
+    if (!batching) {
+      promise.set_value(std::move(value));
+      return;
+    }
+    auto shared = std::make_shared<T>(std::move(value));
+    after_commit.push_back([&promise, shared](bool committed) {
+      if (committed) {
+        promise.set_value(std::move(*shared));
+      } else {
+        promise.set_value(T(absl::UnavailableError(
+            "storage is failing (see the server log); nothing was stored: retry")));
+      }
+    });
+  }
+
   std::string NewLeaseId(int64_t run_id) {
     static constexpr char kHex[] = "0123456789abcdef";
     uint64_t r = lease_rng();
@@ -778,12 +828,12 @@ struct JobManager::State {
   void Handle(LeaseCmd& cmd) {
     std::vector<LeaseGrant> grants;
     if (storage_failing) {
-      cmd.reply.set_value(
-          absl::UnavailableError("storage is failing (see the server log); retry later"));
+      Reply(cmd.reply, ReplyOf(cmd)(
+          absl::UnavailableError("storage is failing (see the server log); retry later")));
       return;
     }
     if (queued.load() <= 0) {
-      cmd.reply.set_value(std::move(grants));
+      Reply(cmd.reply, ReplyOf(cmd)(std::move(grants)));
       return;
     }
     storage::ClaimAs as;
@@ -794,9 +844,9 @@ struct JobManager::State {
     if (!claimed.ok()) {
       if (IsStorageFault(claimed.status())) {
         StorageFault(claimed.status(), "lease runs");
-        cmd.reply.set_value(absl::UnavailableError(claimed.status().message()));
+        Reply(cmd.reply, ReplyOf(cmd)(absl::UnavailableError(claimed.status().message())));
       } else {
-        cmd.reply.set_value(claimed.status());
+        Reply(cmd.reply, ReplyOf(cmd)(claimed.status()));
       }
       return;
     }
@@ -845,9 +895,17 @@ struct JobManager::State {
       grant.spec_json = spec_jsons[run.experiment_id];
       grant.expires_at_ms = ToUnixMs(expires);
       grants.push_back(std::move(grant));
+      if (batching) {
+        const int64_t run_id = job->run.id;
+        after_commit.push_back([this, run_id](bool committed) {
+          if (committed) return;
+          DropLease(run_id);  // never stored: the run is still QUEUED in the file
+          queued.fetch_add(1);
+        });
+      }
       AddLease(std::move(job));
     }
-    cmd.reply.set_value(std::move(grants));
+    Reply(cmd.reply, ReplyOf(cmd)(std::move(grants)));
     for (int64_t id : touched) Notify(id);
   }
 
@@ -862,35 +920,47 @@ struct JobManager::State {
       absl::Status s = NotHeld(cmd.lease_id, RunState::kSucceeded, "Complete");
       if (s.ok()) {
         spdlog::info("event=complete_duplicate lease={}", cmd.lease_id);
-        cmd.reply.set_value(CompleteAnswer{RunIdOfLease(cmd.lease_id), true});
+        Reply(cmd.reply, ReplyOf(cmd)(CompleteAnswer{RunIdOfLease(cmd.lease_id), true}));
       } else {
         spdlog::warn("event=complete_refused lease={} error=\"{}\"", cmd.lease_id, std::string(s.message()));
-        cmd.reply.set_value(s);
+        Reply(cmd.reply, ReplyOf(cmd)(s));
       }
+      return;
+    }
+    if (job->stored) {  // a repeat within the same batch
+      Reply(cmd.reply, ReplyOf(cmd)(CompleteAnswer{job->run.id, true}));
       return;
     }
     if (job->cancel.load()) {
       DropLease(job->run.id);
-      cmd.reply.set_value(absl::FailedPreconditionError(
+      Reply(cmd.reply, ReplyOf(cmd)(absl::FailedPreconditionError(
           absl::StrCat("Complete: run ", job->run.id, " of lease '", cmd.lease_id,
-                       "' was cancelled; nothing stored")));
+                       "' was cancelled; nothing stored"))));
       return;
     }
     if (storage_failing || !pending_done.empty()) {
-      cmd.reply.set_value(absl::UnavailableError(
-          "storage is failing (see the server log); the lease is still held: retry"));
+      Reply(cmd.reply, ReplyOf(cmd)(absl::UnavailableError(
+          "storage is failing (see the server log); the lease is still held: retry")));
       return;
     }
     RunDone done;
     done.job = job;
     done.executed = std::move(cmd.executed);
     if (!Apply(done)) {  // a storage fault: nothing stored, the lease stays held
-      cmd.reply.set_value(absl::UnavailableError(
-          "storage is failing (see the server log); the lease is still held: retry"));
+      Reply(cmd.reply, ReplyOf(cmd)(absl::UnavailableError(
+          "storage is failing (see the server log); the lease is still held: retry")));
       return;
     }
-    DropLease(job->run.id);
-    cmd.reply.set_value(CompleteAnswer{job->run.id, false});
+    if (batching) {
+      job->stored = true;
+      after_commit.push_back([this, job](bool committed) {
+        job->stored = false;
+        if (committed) DropLease(job->run.id);  // else the lease stays held: the worker retries
+      });
+    } else {
+      DropLease(job->run.id);
+    }
+    Reply(cmd.reply, ReplyOf(cmd)(CompleteAnswer{job->run.id, false}));
   }
 
   void Handle(FailCmd& cmd) {

@@ -456,7 +456,7 @@ TEST_F(WorkerTest, KillDashNineOfAWorkerRequeuesItsRunAfterTheLease) {
   const double requeue_s = std::chrono::duration<double>(Clock::now() - killed).count();
   std::printf("kill -9 of a worker: its run was requeued %.2f s later (--lease-seconds 1)\n",
               requeue_s);
-  EXPECT_GE(requeue_s, 0.5);
+  EXPECT_GT(requeue_s, 0.2);  // by the expiry (lease minus the time since the last heartbeat), not at once
   WorkerProcess w2;
   ASSERT_TRUE(w2.Start(address(), {"--max-runs", "1"}, dir_.path(), "second", &error)) << error;
   v1::Experiment e = rpc_.WaitTerminal(id, 120, &reached);

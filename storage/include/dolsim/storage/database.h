@@ -209,6 +209,14 @@ class Database {
   // placement cleared, any output rows deleted), in one transaction. False (nothing changed)
   // when the run is not RUNNING under that lease. NotFound for an unknown run.
   absl::StatusOr<bool> ReleaseLease(int64_t run_id, std::string_view lease_id);
+  // Batched commits (issue 12: the coordinator's many small writes). Between BeginBatch and
+  // CommitBatch every call's transaction is a savepoint of one outer transaction (a failed call
+  // still changes nothing); CommitBatch makes them all durable at once, RollbackBatch drops
+  // them all. FailedPrecondition for a batch inside a batch.
+  absl::Status BeginBatch();
+  absl::Status CommitBatch();
+  void RollbackBatch();
+
   // Whether some run of the experiment is QUEUED or RUNNING: one seek of runs_by_state, where
   // CountRuns reads every run (the writer asks after every finished run).
   absl::StatusOr<bool> HasUnfinishedRuns(int64_t experiment_id);
