@@ -3,6 +3,7 @@
 # summary/  per-cell experiment summaries computed from storage (shared by CLI and service)
 # runner/   executes runs (execute_run.h, shared by `dolsim sim` and dolsimd); the local runner
 # service/  dolsimd's job manager (durable queue, writer, workers) and gRPC services
+# export/   an experiment's export files (run metrics, traces), as a directory or a zip/tar
 # rest/     the REST/JSON gateway in front of the gRPC services (dolsimd)
 # executors/ where runs execute besides the worker threads: slurm/ (sbatch --array of `dolsim worker`)
 # dolsimd/  the server binary (after rest/: it links dolsim_rest when that target exists)
@@ -12,7 +13,7 @@ if(NOT TARGET spdlog::spdlog)
   find_package(spdlog CONFIG REQUIRED GLOBAL)
 endif()
 
-foreach(dir auth spec summary runner service workers analysis rest executors dolsimd)
+foreach(dir auth spec summary runner service workers analysis export rest executors dolsimd)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

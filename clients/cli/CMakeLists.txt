@@ -66,9 +66,8 @@ add_executable(dolsim
   progress.cc
   read_file.cc
   rpc.cc
-  run_metrics.cc
   summary_table.cc
   watch.cc)
-target_link_libraries(dolsim PRIVATE dolsim_worker_wire dolsim_auth dolsim_reproduce dolsim_runner dolsim_summary dolsim_spec dolsim_storage
+target_link_libraries(dolsim PRIVATE dolsim_worker_wire dolsim_auth dolsim_export dolsim_reproduce dolsim_runner dolsim_summary dolsim_spec dolsim_storage
                                      dolsim_engine dolsim_grpc_proto gRPC::grpc++
                                      absl::str_format CLI11::CLI11 dolsim_warnings)

@@ -10,12 +10,19 @@
 #include <string>
 
 #include "commands.h"
+#include "dolsim/export/run_metrics.h"
 #include "experiment_format.h"
-#include "run_metrics.h"
 #include "rpc.h"
 
 namespace dolsim::cli {
 namespace {
+
+using exports::CsvLine;
+using exports::MetricColumn;
+using exports::RunColumnIsNumber;
+using exports::RunColumns;
+using exports::RunRow;
+using exports::RunValues;
 
 struct RunsOptions {
   int64_t id = 0;
@@ -83,7 +90,8 @@ void PrintTable(const std::vector<RunRow>& rows) {
 int RunRuns(const RunsOptions& o) {
   const std::shared_ptr<grpc::Channel> channel = Connect(o.server);
   std::vector<RunRow> rows;
-  if (const grpc::Status s = FetchRunRows(*channel, o.id, &rows); !s.ok()) {
+  if (const grpc::Status s = exports::FetchRunRows(
+          *channel, o.id, [](std::chrono::seconds t) { return NewContext(t); }, &rows); !s.ok()) {
     return ReportRpcError("runs", o.server, s, *channel);
   }
   if (o.format == "table") {

@@ -22,6 +22,8 @@
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
+#include "dolsim/export/archive_writer.h"
+#include "dolsim/export/experiment_export.h"
 #include "dolsim/v1/service.pb.h"
 #include "generic_call.h"
 #include "http_front.h"
@@ -151,6 +153,7 @@ class RestGateway::Impl {
   Impl(std::shared_ptr<grpc::Channel> channel, RouteTable routes, const RestGatewayOptions& options,
        std::shared_ptr<ssl_ctx_st> ssl_ctx)
       : options_(options),
+        channel_(channel),
         stub_(std::move(channel)),
         routes_(std::move(routes)),
         http_(FrontOptions{.header_timeout = options.header_timeout,
@@ -197,6 +200,10 @@ class RestGateway::Impl {
 
   std::unique_ptr<TrackedContext> NewContext(std::chrono::seconds deadline,
                                              const httplib::Request& req);
+  // The same from the request's address and Authorization header.
+  std::unique_ptr<TrackedContext> NewContext(std::chrono::seconds deadline,
+                                             const std::string& remote_addr,
+                                             const std::optional<std::string>& authorization);
   void Handle(const httplib::Request& req, httplib::Response& res);
   bool HostAllowed(const std::string& host) const {
     return allowed_hosts_.count("*") != 0 || allowed_hosts_.count(host) != 0;
@@ -214,10 +221,14 @@ class RestGateway::Impl {
                                std::string first, httplib::Response& res);
   void HandleStream(const Route& route, StreamFormat format, const std::string& request,
                     const httplib::Request& req, httplib::Response& res);
+  // GET /v1/experiments/{id}:export: the files of `dolsim export` as a zip or a tar.
+  void HandleExport(const std::string& id, const QueryParams& query, const httplib::Request& req,
+                    httplib::Response& res);
 
   // Constant after construction (port_ and listener_: after Listen()).
   const RestGatewayOptions options_;
   std::set<std::string> allowed_hosts_;  // lower case, without port
+  std::shared_ptr<grpc::Channel> channel_;  // the export's typed stubs
   grpc::GenericStub stub_;  // thread-safe
   const RouteTable routes_;
   FrontServer http_;
@@ -232,13 +243,22 @@ class RestGateway::Impl {
 
 std::unique_ptr<RestGateway::Impl::TrackedContext> RestGateway::Impl::NewContext(
     std::chrono::seconds deadline, const httplib::Request& req) {
+  return NewContext(deadline, req.remote_addr,
+                    req.has_header("Authorization")
+                        ? std::optional(req.get_header_value("Authorization"))
+                        : std::nullopt);
+}
+
+std::unique_ptr<RestGateway::Impl::TrackedContext> RestGateway::Impl::NewContext(
+    std::chrono::seconds deadline, const std::string& remote_addr,
+    const std::optional<std::string>& authorization) {
   auto ctx = std::make_unique<grpc::ClientContext>();
   ctx->set_deadline(std::chrono::system_clock::now() + deadline);
-  ctx->AddMetadata("x-forwarded-for", req.remote_addr);
+  ctx->AddMetadata("x-forwarded-for", remote_addr);
   // The bearer token, for the services' check (dolsimd --auth-tokens). gRPC metadata values are
   // printable ASCII: anything else is passed as a value the check refuses (401), never dropped.
-  if (req.has_header("Authorization")) {
-    const std::string value = req.get_header_value("Authorization");
+  if (authorization) {
+    const std::string& value = *authorization;
     const bool printable = std::all_of(value.begin(), value.end(), [](char c) {
       return static_cast<unsigned char>(c) >= 0x20 && static_cast<unsigned char>(c) < 0x7f;
     });
@@ -433,6 +453,29 @@ void RestGateway::Impl::Handle(const httplib::Request& req, httplib::Response& r
     return;
   }
   if (ServeDashboard(req, path, res)) return;  // "/", "/ui/..." (static_assets.h)
+  // Not a gRPC method: an archive of several calls' answers (experiment_export.h).
+  static constexpr std::string_view kExperiments = "/v1/experiments/";
+  static constexpr std::string_view kExport = ":export";
+  if (path.size() > kExperiments.size() + kExport.size() && path.starts_with(kExperiments) &&
+      path.ends_with(kExport) &&
+      path.find('/', kExperiments.size()) == std::string::npos) {
+    if (req.method != "GET" && req.method != "HEAD") {
+      res.set_header("Allow", "GET");
+      res.status = 405;
+      res.set_content(ErrorJson(grpc::StatusCode::UNIMPLEMENTED,
+                                absl::StrCat(req.method, " is not allowed on ", path,
+                                             "; allowed: GET")),
+                      kJsonType);
+      return;
+    }
+    HandleExport(path.substr(kExperiments.size(),
+                             path.size() - kExperiments.size() - kExport.size()),
+                 question == std::string::npos
+                     ? QueryParams()
+                     : ParseQueryString(std::string_view(req.target).substr(question + 1)),
+                 req, res);
+    return;
+  }
   RouteMatch match;
   std::string allowed;
   switch (routes_.Match(req.method, path, &match, &allowed)) {
@@ -711,6 +754,90 @@ void RestGateway::Impl::HandleStream(const Route& route, StreamFormat format,
           const std::string line = absl::StrCat(
               "{\"error\":", ErrorJson(status.error_code(), status.error_message()), "}\n");
           sink.write(line.data(), line.size());
+        }
+        sink.done();
+        return true;
+      });
+}
+
+void RestGateway::Impl::HandleExport(const std::string& id, const QueryParams& query,
+                                     const httplib::Request& req, httplib::Response& res) {
+  // ?format=zip|tar, else the Accept header (application/zip, application/x-tar), else zip.
+  exports::ArchiveFormat format = exports::ArchiveFormat::kZip;
+  const std::string accept = Lower(req.get_header_value("Accept"));
+  if (accept.find("application/x-tar") != std::string::npos &&
+      accept.find("application/zip") == std::string::npos) {
+    format = exports::ArchiveFormat::kTar;
+  }
+  for (const auto& [name, value] : query) {
+    if (name != "format") {
+      SetError(res, grpc::StatusCode::INVALID_ARGUMENT,
+               absl::StrCat("query parameter \"", name, "\": unknown; the export takes format"));
+      return;
+    }
+    if (value == "zip") {
+      format = exports::ArchiveFormat::kZip;
+    } else if (value == "tar") {
+      format = exports::ArchiveFormat::kTar;
+    } else {
+      SetError(res, grpc::StatusCode::INVALID_ARGUMENT,
+               absl::StrCat("query parameter \"format\": \"", value, "\" is not one of zip, tar"));
+      return;
+    }
+  }
+  // The id as GetExperiment's path variable: the same message for a malformed one.
+  dolsim::v1::GetExperimentRequest get;
+  if (absl::Status s = BindRequest("", "", {}, {{"id", id}}, &get); !s.ok()) {
+    SetError(res, grpc::StatusCode::INVALID_ARGUMENT, std::string(s.message()));
+    return;
+  }
+  if (open_streams_.load() >= options_.max_open_streams) {
+    SetError(res, grpc::StatusCode::RESOURCE_EXHAUSTED,
+             absl::StrCat(options_.max_open_streams, " REST streams are open; close one or use gRPC"));
+    return;
+  }
+  // Every call of the export carries the request's credentials and address, and is cancelled
+  // at shutdown like any other (a TrackedContext, kept alive by the shared_ptr).
+  const std::string remote = req.remote_addr;
+  const std::optional<std::string> authorization =
+      req.has_header("Authorization") ? std::optional(req.get_header_value("Authorization"))
+                                      : std::nullopt;
+  const exports::ContextFactory context =
+      [this, remote, authorization](std::chrono::seconds timeout) {
+        std::shared_ptr<TrackedContext> tracked = NewContext(timeout, remote, authorization);
+        if (tracked == nullptr) {  // shutting down: a call that fails at once
+          auto dead = std::make_shared<grpc::ClientContext>();
+          dead->set_deadline(std::chrono::system_clock::now());
+          return dead;
+        }
+        return std::shared_ptr<grpc::ClientContext>(tracked, tracked->get());
+      };
+  // Read before the status line, so that an unknown id is 404, a refused caller 401/403.
+  auto data = std::make_shared<exports::ExportData>();
+  if (grpc::Status s = exports::FetchExport(*channel_, get.id(), context, data.get()); !s.ok()) {
+    SetError(res, s.error_code(), s.error_message());
+    return;
+  }
+  const bool zip = format == exports::ArchiveFormat::kZip;
+  const std::string directory = absl::StrCat("experiment-", get.id());
+  res.status = 200;
+  res.set_header("Content-Disposition",
+                 absl::StrCat("attachment; filename=\"", directory, zip ? ".zip" : ".tar", "\""));
+  if (req.method == "HEAD") {
+    res.set_header("Content-Type", zip ? "application/zip" : "application/x-tar");
+    return;
+  }
+  auto stream = std::make_shared<Stream>(open_streams_);
+  res.set_chunked_content_provider(
+      zip ? "application/zip" : "application/x-tar",
+      [this, stream, data, context, format, directory](size_t, httplib::DataSink& sink) {
+        exports::ArchiveWriter archive(format, directory, [&sink](const char* bytes, size_t n) {
+          return sink.write(bytes, n);
+        });
+        // Too late for an HTTP status: a failed export cuts the body off (no last chunk), so a
+        // truncated archive cannot pass as complete.
+        if (!exports::WriteExport(*channel_, *data, context, archive).ok() || !archive.Finish()) {
+          return false;
         }
         sink.done();
         return true;

@@ -1,15 +1,15 @@
-#include "run_metrics.h"
+#include "dolsim/export/run_metrics.h"
 
 #include <charconv>
 #include <functional>
 
 #include "dolsim/v1/service.grpc.pb.h"
-#include "rpc.h"
 
-namespace dolsim::cli {
+namespace dolsim::exports {
 namespace {
 
 constexpr int kPageSize = 10000;  // the server's cap
+constexpr std::chrono::seconds kCallTimeout{30};
 
 // Shortest text that reads back as the same double.
 std::string Num(double v) {
@@ -115,7 +115,8 @@ const std::vector<Column>& Columns() {
 
 }  // namespace
 
-grpc::Status FetchRunRows(grpc::Channel& channel, int64_t id, std::vector<RunRow>* rows) {
+grpc::Status FetchRunRows(grpc::Channel& channel, int64_t id, const ContextFactory& context,
+                          std::vector<RunRow>* rows) {
   rows->clear();
   std::shared_ptr<grpc::Channel> shared(&channel, [](grpc::Channel*) {});
   auto experiments = dolsim::v1::ExperimentService::NewStub(shared);
@@ -125,7 +126,7 @@ grpc::Status FetchRunRows(grpc::Channel& channel, int64_t id, std::vector<RunRow
   request.set_page_size(kPageSize);
   do {
     dolsim::v1::ListRunsResponse page;
-    const std::unique_ptr<grpc::ClientContext> ctx = NewContext();
+    const std::shared_ptr<grpc::ClientContext> ctx = context(kCallTimeout);
     if (grpc::Status s = experiments->ListRuns(ctx.get(), request, &page); !s.ok()) return s;
     for (const dolsim::v1::Run& run : page.runs()) rows->push_back({run, std::nullopt});
     request.set_page_token(page.next_page_token());
@@ -135,7 +136,7 @@ grpc::Status FetchRunRows(grpc::Channel& channel, int64_t id, std::vector<RunRow
     dolsim::v1::GetRunResultRequest req;
     req.set_run_id(row.run.id());
     dolsim::v1::RunResult result;
-    const std::unique_ptr<grpc::ClientContext> ctx = NewContext();
+    const std::shared_ptr<grpc::ClientContext> ctx = context(kCallTimeout);
     if (grpc::Status s = traces->GetRunResult(ctx.get(), req, &result); !s.ok()) return s;
     row.result = std::move(result);
   }
@@ -204,4 +205,4 @@ std::string CsvLine(const std::vector<std::string>& values) {
   return line + "\n";
 }
 
-}  // namespace dolsim::cli
+}  // namespace dolsim::exports

@@ -1,20 +1,31 @@
 // Per-run metrics of an experiment (issue 13, exports): every run of ListRuns with, for the
-// SUCCEEDED ones, its GetRunResult, flattened into one row of named columns with units. Shared by
-// `dolsim runs --format table|csv|json` and `dolsim export`.
+// SUCCEEDED ones, its result, flattened into one row of named columns with units. The one list of
+// columns: `dolsim runs --format table|csv|json`, `dolsim export`, REST
+// `GET /v1/experiments/{id}:export` (experiment_export.h) and, through its README, the Python
+// client's export.
 #pragma once
 
+#include <chrono>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include <grpcpp/channel.h>
+#include <grpcpp/client_context.h>
 #include <grpcpp/support/status.h>
 
 #include "dolsim/v1/service.pb.h"
 
-namespace dolsim::cli {
+namespace dolsim::exports {
+
+// A client context for one call, its deadline `timeout` from now, with the caller's credentials
+// (the CLI's --token; the REST request's Authorization header). Shared: the REST gateway also
+// keeps it, to cancel it at shutdown.
+using ContextFactory =
+    std::function<std::shared_ptr<grpc::ClientContext>(std::chrono::seconds timeout)>;
 
 struct RunRow {
   dolsim::v1::Run run;
@@ -22,7 +33,8 @@ struct RunRow {
 };
 
 // Every run of experiment `id` (all pages), and the result of each SUCCEEDED run.
-grpc::Status FetchRunRows(grpc::Channel& channel, int64_t id, std::vector<RunRow>* rows);
+grpc::Status FetchRunRows(grpc::Channel& channel, int64_t id, const ContextFactory& context,
+                          std::vector<RunRow>* rows);
 
 // A column of runs.csv: its name, its unit ("" when none) and what it holds.
 struct MetricColumn {
@@ -46,4 +58,4 @@ std::vector<std::vector<std::string>> RobotValues(const RunRow& row);
 std::string CsvField(const std::string& value);
 std::string CsvLine(const std::vector<std::string>& values);
 
-}  // namespace dolsim::cli
+}  // namespace dolsim::exports
