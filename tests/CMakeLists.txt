@@ -62,7 +62,7 @@ file(GLOB E2E_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/e2e/*_t
 if(E2E_TEST_SOURCES AND TARGET dolsimd)
   dolsim_add_gtest(e2e_tests SOURCES ${E2E_TEST_SOURCES}
                    LIBS dolsim_grpc_proto gRPC::grpc++ gRPC::grpc++_reflection SQLite::SQLite3
-                        OpenSSL::SSL
+                        OpenSSL::SSL PkgConfig::LIBARCHIVE
                    LABELS e2e)
   add_dependencies(e2e_tests dolsimd dolsim)
   # gtest_discover_tests passes only the first ENVIRONMENT entry: compile the paths in as well.

@@ -5,6 +5,10 @@
 // The thesis's tests on groups of runs (AnalysisService.CompareGroups). A group SEL is a policy
 // name and/or factors: "VARIABLE_DELTA", "ALLIANCE,G=4,D=0.01", "G=2". Each --test is one
 // comparison of the same groups; several are Bonferroni-corrected unless --no-correction.
+// Names are case-sensitive, as in specs (docs/model.md, "Names"): enum values as in the proto
+// (VARIABLE_DELTA, WILCOXON_SIGNED_RANK, EFFICIENCY, TWO_SIDED), the CLI's own words in lower case
+// (wilcoxon, rank-sum, efficiency, two-sided), G and D as in the thesis. Another case is refused
+// with the right spelling.
 #include <cstdio>
 #include <map>
 #include <memory>
@@ -19,6 +23,7 @@
 #include "analysis_format.h"
 #include "commands.h"
 #include "dolsim/v1/analysis_service.grpc.pb.h"
+#include "dolsim/v1/spec.pb.h"
 #include "google/protobuf/util/json_util.h"
 #include "read_file.h"
 #include "rpc.h"
@@ -44,15 +49,34 @@ struct CompareOptions {
   bool json = false;
 };
 
-// Lower case, '_' as '-'.
-std::string Normal(std::string s) {
-  for (char& c : s) c = c == '_' ? '-' : static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
+// " (did you mean X?)" when `text` is one of `names` but for case or '-' for '_'.
+std::string CaseHint(const std::string& text, const std::vector<std::string>& names) {
+  const auto fold = [](std::string v) {
+    for (char& c : v) c = c == '_' ? '-' : static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return v;
+  };
+  for (const std::string& n : names) {
+    if (fold(n) == fold(text)) return "; did you mean " + n + "? (names are case-sensitive)";
+  }
+  return "";
 }
 
-std::string Upper(std::string s) {
-  for (char& c : s) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
-  return s;
+// The enum value of `type` named exactly `text`, or the alias `text` in `aliases`.
+template <typename E>
+bool ParseName(const std::string& text, const google::protobuf::EnumDescriptor& type,
+               const std::map<std::string, E>& aliases, E* out, std::vector<std::string>* names) {
+  for (const auto& [alias, value] : aliases) names->push_back(alias);
+  for (int i = 0; i < type.value_count(); ++i) {
+    if (type.value(i)->number() != 0) names->push_back(type.value(i)->name());
+  }
+  if (auto it = aliases.find(text); it != aliases.end()) {
+    *out = it->second;
+    return true;
+  }
+  const google::protobuf::EnumValueDescriptor* v = type.FindValueByName(text);
+  if (v == nullptr || v->number() == 0) return false;
+  *out = static_cast<E>(v->number());
+  return true;
 }
 
 std::string Trim(const std::string& s) {
@@ -60,7 +84,8 @@ std::string Trim(const std::string& s) {
   return b == std::string::npos ? std::string() : s.substr(b, e - b + 1);
 }
 
-bool ParseTest(const std::string& text, dolsim::v1::StatisticalTest* out) {
+bool ParseTest(const std::string& text, dolsim::v1::StatisticalTest* out,
+               std::vector<std::string>* names) {
   static const std::map<std::string, dolsim::v1::StatisticalTest> kTests = {
       {"sign", dolsim::v1::SIGN},
       {"wilcoxon", dolsim::v1::WILCOXON_SIGNED_RANK},
@@ -76,13 +101,11 @@ bool ParseTest(const std::string& text, dolsim::v1::StatisticalTest* out) {
       {"chisq", dolsim::v1::CHI_SQUARED},
       {"anova", dolsim::v1::TWO_WAY_ANOVA},
       {"two-way-anova", dolsim::v1::TWO_WAY_ANOVA}};
-  auto it = kTests.find(Normal(text));
-  if (it == kTests.end()) return false;
-  *out = it->second;
-  return true;
+  return ParseName(text, *dolsim::v1::StatisticalTest_descriptor(), kTests, out, names);
 }
 
-bool ParseMetric(const std::string& text, dolsim::v1::Metric* out) {
+bool ParseMetric(const std::string& text, dolsim::v1::Metric* out,
+                 std::vector<std::string>* names) {
   static const std::map<std::string, dolsim::v1::Metric> kMetrics = {
       {"efficiency", dolsim::v1::EFFICIENCY},
       {"performance", dolsim::v1::PREY_RETRIEVED},
@@ -96,10 +119,7 @@ bool ParseMetric(const std::string& text, dolsim::v1::Metric* out) {
       {"final-tl", dolsim::v1::FINAL_MEAN_REST},
       {"tl", dolsim::v1::FINAL_MEAN_REST},
       {"foragers", dolsim::v1::FORAGERS}};
-  auto it = kMetrics.find(Normal(text));
-  if (it == kMetrics.end()) return false;
-  *out = it->second;
-  return true;
+  return ParseName(text, *dolsim::v1::Metric_descriptor(), kMetrics, out, names);
 }
 
 // "POLICY", "policy=P", "G=4", "D=0.01", comma-separated.
@@ -109,14 +129,21 @@ bool ParseGroup(const std::string& text, dolsim::v1::GroupSelector* out, std::st
     const std::string token = Trim(piece);
     if (token.empty()) continue;
     const size_t eq = token.find('=');
-    if (eq == std::string::npos) {
-      out->set_policy(Upper(token));
-      continue;
-    }
-    const std::string key = Normal(token.substr(0, eq)), value = token.substr(eq + 1);
+    const std::string key = eq == std::string::npos ? "policy" : token.substr(0, eq);
+    const std::string value = eq == std::string::npos ? token : token.substr(eq + 1);
     if (key == "policy") {
-      out->set_policy(Upper(value));
-    } else if (key == "g" || key == "group-size") {
+      const google::protobuf::EnumDescriptor& policies = *dolsim::v1::RestPolicy_descriptor();
+      const google::protobuf::EnumValueDescriptor* p = policies.FindValueByName(value);
+      if (p == nullptr || p->number() == 0) {
+        std::vector<std::string> names;
+        for (int i = 1; i < policies.value_count(); ++i) names.push_back(policies.value(i)->name());
+        std::string allowed;
+        for (const std::string& n : names) allowed += (allowed.empty() ? "" : ", ") + n;
+        *error = "'" + value + "' is not a policy; allowed " + allowed + CaseHint(value, names);
+        return false;
+      }
+      out->set_policy(value);
+    } else if (key == "G" || key == "group-size") {
       char* end = nullptr;
       const long g = std::strtol(value.c_str(), &end, 10);
       if (value.empty() || *end != '\0') {
@@ -124,7 +151,7 @@ bool ParseGroup(const std::string& text, dolsim::v1::GroupSelector* out, std::st
         return false;
       }
       out->set_group_size(static_cast<int32_t>(g));
-    } else if (key == "d" || key == "density") {
+    } else if (key == "D" || key == "density") {
       char* end = nullptr;
       const double d = std::strtod(value.c_str(), &end);
       if (value.empty() || *end != '\0') {
@@ -133,7 +160,8 @@ bool ParseGroup(const std::string& text, dolsim::v1::GroupSelector* out, std::st
       }
       out->set_density(d);
     } else {
-      *error = "unknown key '" + key + "'; allowed policy, G (group size), D (density)";
+      *error = "unknown key '" + key + "'; allowed policy, G (group size), D (density)" +
+               CaseHint(key, {"policy", "G", "D", "group-size", "density"});
       return false;
     }
   }
@@ -158,23 +186,26 @@ int RunCompare(const CompareOptions& o) {
     if (o.tests.empty()) return BadInput("--test is required (or --request FILE)");
     dolsim::v1::Comparison base;
     dolsim::v1::Metric metric;
-    if (!ParseMetric(o.metric, &metric)) {
+    std::vector<std::string> names;
+    if (!ParseMetric(o.metric, &metric, &names)) {
       return BadInput("--metric: '" + o.metric +
                       "' is not a metric; allowed efficiency, performance, relative-performance, "
-                      "duty-time, final-pl, final-mean-rest, foragers");
+                      "duty-time, final-pl, final-mean-rest, foragers" + CaseHint(o.metric, names));
     }
     base.set_metric(metric);
-    const std::string alt = Normal(o.alternative);
-    if (alt == "two-sided" || alt == "two.sided") {
-      base.set_alternative(dolsim::v1::TWO_SIDED);
-    } else if (alt == "less") {
-      base.set_alternative(dolsim::v1::LESS);
-    } else if (alt == "greater") {
-      base.set_alternative(dolsim::v1::GREATER);
-    } else {
+    static const std::map<std::string, dolsim::v1::TestAlternative> kAlternatives = {
+        {"two-sided", dolsim::v1::TWO_SIDED},
+        {"less", dolsim::v1::LESS},
+        {"greater", dolsim::v1::GREATER}};
+    dolsim::v1::TestAlternative alternative;
+    names.clear();
+    if (!ParseName(o.alternative, *dolsim::v1::TestAlternative_descriptor(), kAlternatives,
+                   &alternative, &names)) {
       return BadInput("--alternative: '" + o.alternative +
-                      "' is not an alternative; allowed two-sided, less, greater");
+                      "' is not an alternative; allowed two-sided, less, greater" +
+                      CaseHint(o.alternative, names));
     }
+    base.set_alternative(alternative);
     for (const std::string& g : o.groups) {
       std::string error;
       if (!ParseGroup(g, base.add_groups(), &error)) return BadInput("--group '" + g + "': " + error);
@@ -185,10 +216,12 @@ int RunCompare(const CompareOptions& o) {
     if (o.forager_above) base.set_forager_above(*o.forager_above);
     for (const std::string& t : o.tests) {
       dolsim::v1::StatisticalTest test;
-      if (!ParseTest(t, &test)) {
+      std::vector<std::string> test_names;
+      if (!ParseTest(t, &test, &test_names)) {
         return BadInput("--test: '" + t +
                         "' is not a test; allowed sign, wilcoxon, rank-sum, permutation, "
-                        "friedman, ks, chi-squared, anova");
+                        "friedman, ks, chi-squared, anova (or the names of StatisticalTest)" +
+                        CaseHint(t, test_names));
       }
       dolsim::v1::Comparison* c = request.add_comparisons();
       *c = base;

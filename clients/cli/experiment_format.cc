@@ -16,6 +16,21 @@ int RunsDone(const dolsim::v1::Experiment& e) {
   return e.runs_succeeded() + e.runs_failed() + e.runs_cancelled();
 }
 
+double ShownProgress(const dolsim::v1::Experiment& e) {
+  if (e.state() != dolsim::v1::CANCELLED) return e.progress();
+  return e.runs_total() > 0
+             ? static_cast<double>(e.runs_succeeded() + e.runs_failed()) / e.runs_total()
+             : 0.0;
+}
+
+std::string RunsText(const dolsim::v1::Experiment& e) {
+  if (e.state() == dolsim::v1::CANCELLED) {
+    return absl::StrFormat("cancelled after %d of %d runs", e.runs_succeeded() + e.runs_failed(),
+                           e.runs_total());
+  }
+  return absl::StrFormat("%d/%d runs", RunsDone(e), e.runs_total());
+}
+
 std::string FormatTimestamp(int64_t unix_ms) {
   if (unix_ms == 0) return "-";
   const std::time_t t = static_cast<std::time_t>(unix_ms / 1000);
@@ -45,7 +60,11 @@ void PrintExperimentStatus(const dolsim::v1::Experiment& e) {
   const int queued = e.runs_total() - RunsDone(e) - e.runs_running();
   std::printf("experiment %lld \"%s\"\n", static_cast<long long>(e.id()), e.name().c_str());
   std::printf("  state      %s\n", dolsim::v1::JobState_Name(e.state()).c_str());
-  std::printf("  progress   %.1f%%\n", 100 * e.progress());
+  if (e.state() == dolsim::v1::CANCELLED) {
+    std::printf("  progress   %s (%.1f%%)\n", RunsText(e).c_str(), 100 * ShownProgress(e));
+  } else {
+    std::printf("  progress   %.1f%%\n", 100 * e.progress());
+  }
   std::printf("  runs       %d total: %d succeeded, %d failed, %d cancelled, %d running, "
               "%d queued\n",
               e.runs_total(), e.runs_succeeded(), e.runs_failed(), e.runs_cancelled(),
@@ -62,9 +81,9 @@ void PrintExperimentStatus(const dolsim::v1::Experiment& e) {
 
 std::string ExperimentLine(const dolsim::v1::Experiment& e) {
   return absl::StrFormat(
-      "experiment %d \"%s\": %s, %d/%d runs (%d succeeded, %d failed, %d cancelled)", e.id(),
-      e.name(), dolsim::v1::JobState_Name(e.state()), RunsDone(e), e.runs_total(),
-      e.runs_succeeded(), e.runs_failed(), e.runs_cancelled());
+      "experiment %d \"%s\": %s, %s (%d succeeded, %d failed, %d cancelled)", e.id(), e.name(),
+      dolsim::v1::JobState_Name(e.state()), RunsText(e), e.runs_succeeded(), e.runs_failed(),
+      e.runs_cancelled());
 }
 
 }  // namespace dolsim::cli

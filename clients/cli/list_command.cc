@@ -35,9 +35,13 @@ int RunList(const ListOptions& o) {
     }
     for (const dolsim::v1::Experiment& e : page.experiments()) {
       char runs[32];
-      std::snprintf(runs, sizeof runs, "%d/%d", RunsDone(e), e.runs_total());
+      // A cancelled experiment: the runs that ran to an end, not the server's 100 %.
+      const bool cancelled = e.state() == dolsim::v1::CANCELLED;
+      std::snprintf(runs, sizeof runs, "%d/%d",
+                    cancelled ? e.runs_succeeded() + e.runs_failed() : RunsDone(e),
+                    e.runs_total());
       std::printf("%8lld  %-9s  %7.1f%%  %13s  %-20s  %s\n", static_cast<long long>(e.id()),
-                  dolsim::v1::JobState_Name(e.state()).c_str(), 100 * e.progress(), runs,
+                  dolsim::v1::JobState_Name(e.state()).c_str(), 100 * ShownProgress(e), runs,
                   FormatTimestamp(e.created_at_ms()).c_str(), e.name().c_str());
     }
     request.set_page_token(page.next_page_token());

@@ -811,12 +811,20 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
     for (const dolsim::v1::DensityChange& c : f.density_changes()) times.push_back(c.at_s());
     times.push_back(duration);
   }
-  const double step = request.has_most_active_step_s() ? request.most_active_step_s() : kDefaultStepS;
+  // The default adapts to the runs: 100 s, but no longer than a run (one grid step over a
+  // 60 s run) and no finer than kMaxGridPoints steps.
+  const double step =
+      request.has_most_active_step_s()
+          ? request.most_active_step_s()
+          : std::max(std::min(kDefaultStepS, std::max(1.0, duration)),
+                     std::ceil(duration / kMaxGridPoints));
   if (!(step >= 1 && step <= std::max(1.0, duration)) || duration / step > kMaxGridPoints) {
     return absl::InvalidArgumentError(absl::StrCat(
         "most_active_step_s: ", FormatDouble(step), " is out of range; allowed [",
         FormatDouble(std::max(1.0, duration / kMaxGridPoints)), ", ",
-        FormatDouble(std::max(1.0, duration)), "] (s)"));
+        FormatDouble(std::max(1.0, duration)), "] (s): from 1 s, or fewer than ",
+        FormatDouble(kMaxGridPoints), " grid points, up to the runs' duration (",
+        FormatDouble(duration), " s)"));
   }
   const double table_above =
       request.has_table_forager_above() ? request.table_forager_above() : kTableForagerAbove;

@@ -1,7 +1,8 @@
 # dolsim_export: an experiment's files (run metrics, traces as CSV, the spec, a README of every
 # column), read over gRPC, for `dolsim export` (a directory) and REST
 # `GET /v1/experiments/{id}:export` (a zip or tar, written by libarchive: Debian's libarchive-dev).
-pkg_check_modules(LIBARCHIVE REQUIRED IMPORTED_TARGET libarchive)
+# GLOBAL: the e2e tests read the archives with it.
+pkg_check_modules(LIBARCHIVE REQUIRED IMPORTED_TARGET GLOBAL libarchive)
 add_library(dolsim_export STATIC run_metrics.cc experiment_export.cc archive_writer.cc)
 target_include_directories(dolsim_export PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(dolsim_export

@@ -2,6 +2,7 @@
 
 #include <charconv>
 #include <functional>
+#include <map>
 
 #include "dolsim/v1/service.grpc.pb.h"
 
@@ -9,6 +10,7 @@ namespace dolsim::exports {
 namespace {
 
 constexpr int kPageSize = 10000;  // the server's cap
+constexpr int kResultsPageSize = 200;  // a few hundred KiB a page
 constexpr std::chrono::seconds kCallTimeout{30};
 
 // Shortest text that reads back as the same double.
@@ -131,15 +133,25 @@ grpc::Status FetchRunRows(grpc::Channel& channel, int64_t id, const ContextFacto
     for (const dolsim::v1::Run& run : page.runs()) rows->push_back({run, std::nullopt});
     request.set_page_token(page.next_page_token());
   } while (!request.page_token().empty());
-  for (RunRow& row : *rows) {
-    if (row.run.state() != dolsim::v1::SUCCEEDED) continue;
-    dolsim::v1::GetRunResultRequest req;
-    req.set_run_id(row.run.id());
-    dolsim::v1::RunResult result;
+  // The results, a page at a time, matched to the rows by run id.
+  std::map<int64_t, RunRow*> by_id;
+  for (RunRow& row : *rows) by_id[row.run.id()] = &row;
+  dolsim::v1::ListRunResultsRequest results;
+  results.set_experiment_id(id);
+  results.set_page_size(kResultsPageSize);
+  do {
+    dolsim::v1::ListRunResultsResponse page;
     const std::shared_ptr<grpc::ClientContext> ctx = context(kCallTimeout);
-    if (grpc::Status s = traces->GetRunResult(ctx.get(), req, &result); !s.ok()) return s;
-    row.result = std::move(result);
-  }
+    if (grpc::Status s = traces->ListRunResults(ctx.get(), results, &page); !s.ok()) return s;
+    for (dolsim::v1::RunResult& r : *page.mutable_results()) {
+      auto it = by_id.find(r.run_id());
+      // A run that SUCCEEDED after ListRuns read it keeps the state it was listed with.
+      if (it != by_id.end() && it->second->run.state() == dolsim::v1::SUCCEEDED) {
+        it->second->result = std::move(r);
+      }
+    }
+    results.set_page_token(page.next_page_token());
+  } while (!results.page_token().empty());
   return grpc::Status::OK;
 }
 

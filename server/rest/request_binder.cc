@@ -12,6 +12,7 @@
 #include "absl/strings/escaping.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "dolsim/spec/spec_json.h"
 #include "dolsim/spec/strict_json.h"
 #include "google/protobuf/descriptor.h"
 #include "google/protobuf/stubs/common.h"
@@ -52,7 +53,8 @@ absl::Status ResolveField(Message* root, std::string_view path, const std::strin
     const FieldDescriptor* f = FindField(*m->GetDescriptor(), name);
     if (f == nullptr) {
       return absl::InvalidArgumentError(absl::StrCat(where, ": no field \"", std::string(name),
-                                                     "\" in ", m->GetDescriptor()->full_name()));
+                                                     "\" in ", m->GetDescriptor()->full_name(),
+                                                     spec::DidYouMeanField(*m->GetDescriptor(), name)));
     }
     if (!canonical->empty()) *canonical += '.';
     *canonical += f->name();
@@ -165,7 +167,8 @@ absl::Status SetScalar(Message* m, const FieldDescriptor* f, std::string_view te
       if (v == nullptr) {
         return absl::InvalidArgumentError(absl::StrCat(where, ": \"", std::string(text),
                                                        "\" is not a ", e.name(), "; allowed ",
-                                                       AllowedEnumNames(e)));
+                                                       AllowedEnumNames(e),
+                                                       spec::DidYouMeanEnum(e, text)));
       }
       rep ? r.AddEnum(m, f, v) : r.SetEnum(m, f, v);
       return absl::OkStatus();
@@ -224,8 +227,12 @@ absl::Status BindBody(std::string_view body_field, std::string_view body, Messag
   options.ignore_unknown_fields = false;
   const auto status = google::protobuf::util::JsonStringToMessage(json, request, options);
   if (!status.ok()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("invalid JSON body: ", std::string(status.message())));
+    // Named as the CLI names them (spec files): "spec.foraging.groupSize: unknown field; did
+    // you mean groupSizes?".
+    const std::string message(status.message());
+    std::string explained = spec::ExplainParseError(message, *request->GetDescriptor());
+    if (explained.starts_with("spec JSON: ")) explained = absl::StrCat("invalid JSON body: ", message);
+    return absl::InvalidArgumentError(explained);
   }
   return absl::OkStatus();
 }

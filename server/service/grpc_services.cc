@@ -409,6 +409,13 @@ grpc::Status TraceServiceImpl::GetRunResult(grpc::ServerContext* context,
                    [&](const Caller&) { return service::GetRunResult(jobs_, *request); });
 }
 
+grpc::Status TraceServiceImpl::ListRunResults(grpc::ServerContext* context,
+                                              const dolsim::v1::ListRunResultsRequest* request,
+                                              dolsim::v1::ListRunResultsResponse* response) {
+  return RespondAs("ListRunResults", &auth_, auth::Role::kReader, context, response,
+                   [&](const Caller&) { return service::ListRunResults(jobs_, *request); });
+}
+
 grpc::Status TraceServiceImpl::GetExperimentSummary(
     grpc::ServerContext* context, const dolsim::v1::GetExperimentSummaryRequest* request,
     dolsim::v1::ExperimentSummary* response) {

@@ -12,6 +12,8 @@
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/summary/experiment_summary.h"
+#include "dolsim/service/experiments.h"
+#include "server/service/page_token.h"
 #include "server/service/service_util.h"
 
 namespace dolsim::service {
@@ -344,32 +346,16 @@ absl::StatusOr<bool> TraceCsvCursor::Next(std::string* csv) {
   return true;
 }
 
-// --- GetRunResult ---
+namespace {
 
-absl::StatusOr<dolsim::v1::RunResult> GetRunResult(JobManager& jobs,
-                                                   const dolsim::v1::GetRunResultRequest& request) {
-  if (absl::Status s = RequireId(request.run_id(), "run_id"); !s.ok()) return s;
-  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
-  if (!reader.ok()) return reader.status();
-  absl::StatusOr<storage::RunRow> run = (*reader)->GetRun(request.run_id());
-  if (!run.ok()) {
-    if (run.status().code() == absl::StatusCode::kNotFound) {
-      return absl::NotFoundError(absl::StrCat("run ", request.run_id(), " not found"));
-    }
-    return run.status();
-  }
-  if (run->state != storage::RunState::kSucceeded) {
-    return absl::FailedPreconditionError(
-        absl::StrCat("run ", run->id, " is ", internal::ToAbsl(storage::ToString(run->state)),
-                     ": a result exists once it has SUCCEEDED"));
-  }
-  absl::StatusOr<storage::ExperimentRow> experiment = (*reader)->GetExperiment(run->experiment_id);
-  if (!experiment.ok()) return experiment.status();
-  if (experiment->kind == "sanet") {
-    absl::StatusOr<storage::SanetRunResultRow> r = (*reader)->GetSanetRunResult(run->id);
+// The stored result of a SUCCEEDED run (GetRunResult, ListRunResults).
+absl::StatusOr<dolsim::v1::RunResult> StoredRunResult(storage::Database& reader,
+                                                      const storage::RunRow& run, bool sanet) {
+  if (sanet) {
+    absl::StatusOr<storage::SanetRunResultRow> r = reader.GetSanetRunResult(run.id);
     if (!r.ok()) return r.status();
     dolsim::v1::RunResult out;
-    out.set_run_id(run->id);
+    out.set_run_id(run.id);
     out.set_simulated_s(r->result.simulated_s);
     dolsim::v1::SanetRunResult* sr = out.mutable_sanet();
     const storage::SanetResultRow& x = r->result;
@@ -407,10 +393,10 @@ absl::StatusOr<dolsim::v1::RunResult> GetRunResult(JobManager& jobs,
     }
     return out;
   }
-  absl::StatusOr<storage::RunResultRow> r = (*reader)->GetRunResult(run->id);
+  absl::StatusOr<storage::RunResultRow> r = reader.GetRunResult(run.id);
   if (!r.ok()) return r.status();
   dolsim::v1::RunResult out;
-  out.set_run_id(run->id);
+  out.set_run_id(run.id);
   out.set_prey_appeared(r->prey_appeared);
   out.set_prey_retrieved(r->prey_retrieved);
   out.set_group_duty_time_s(r->group_duty_time_s);
@@ -428,6 +414,79 @@ absl::StatusOr<dolsim::v1::RunResult> GetRunResult(JobManager& jobs,
     p->set_final_class(std::string(storage::ToString(rr.final_class)));
   }
   return out;
+}
+
+}  // namespace
+
+// --- GetRunResult ---
+
+absl::StatusOr<dolsim::v1::RunResult> GetRunResult(JobManager& jobs,
+                                                   const dolsim::v1::GetRunResultRequest& request) {
+  if (absl::Status s = RequireId(request.run_id(), "run_id"); !s.ok()) return s;
+  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  if (!reader.ok()) return reader.status();
+  absl::StatusOr<storage::RunRow> run = (*reader)->GetRun(request.run_id());
+  if (!run.ok()) {
+    if (run.status().code() == absl::StatusCode::kNotFound) {
+      return absl::NotFoundError(absl::StrCat("run ", request.run_id(), " not found"));
+    }
+    return run.status();
+  }
+  if (run->state != storage::RunState::kSucceeded) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("run ", run->id, " is ", internal::ToAbsl(storage::ToString(run->state)),
+                     ": a result exists once it has SUCCEEDED"));
+  }
+  absl::StatusOr<storage::ExperimentRow> experiment = (*reader)->GetExperiment(run->experiment_id);
+  if (!experiment.ok()) return experiment.status();
+  return StoredRunResult(**reader, *run, experiment->kind == "sanet");
+}
+
+absl::StatusOr<dolsim::v1::ListRunResultsResponse> ListRunResults(
+    JobManager& jobs, const dolsim::v1::ListRunResultsRequest& request) {
+  if (absl::Status s = RequireId(request.experiment_id(), "experiment_id"); !s.ok()) return s;
+  absl::StatusOr<int> page_size =
+      internal::PageSize(request.page_size(), kDefaultResultsPageSize, kMaxResultsPageSize);
+  if (!page_size.ok()) return page_size.status();
+  int64_t after_index = -1;
+  if (!request.page_token().empty()) {
+    absl::StatusOr<std::vector<std::string>> fields =
+        internal::DecodePageToken(request.page_token(), "results", 2);
+    if (!fields.ok()) return fields.status();
+    absl::StatusOr<int64_t> experiment = internal::ParseInt64Field((*fields)[0]);
+    absl::StatusOr<int64_t> after = internal::ParseInt64Field((*fields)[1]);
+    if (!experiment.ok()) return experiment.status();
+    if (!after.ok()) return after.status();
+    if (*experiment != request.experiment_id()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("page_token: was issued for the results of experiment ", *experiment,
+                       ", not ", request.experiment_id()));
+    }
+    after_index = *after;
+  }
+  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  if (!reader.ok()) return reader.status();
+  absl::StatusOr<storage::ExperimentRow> experiment =
+      internal::FindExperiment(**reader, request.experiment_id());
+  if (!experiment.ok()) return experiment.status();
+  absl::StatusOr<std::vector<storage::RunRow>> rows =
+      (*reader)->ListRuns(request.experiment_id(), after_index, *page_size + 1);
+  if (!rows.ok()) return rows.status();
+  const bool more = rows->size() > static_cast<size_t>(*page_size);
+  if (more) rows->resize(static_cast<size_t>(*page_size));
+  dolsim::v1::ListRunResultsResponse response;
+  for (const storage::RunRow& r : *rows) {
+    if (r.state != storage::RunState::kSucceeded) continue;
+    absl::StatusOr<dolsim::v1::RunResult> result =
+        StoredRunResult(**reader, r, experiment->kind == "sanet");
+    if (!result.ok()) return result.status();
+    *response.add_results() = *std::move(result);
+  }
+  if (more) {
+    response.set_next_page_token(internal::EncodePageToken(
+        "results", {absl::StrCat(request.experiment_id()), absl::StrCat(rows->back().run_index)}));
+  }
+  return response;
 }
 
 // --- GetExperimentSummary ---

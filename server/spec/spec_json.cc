@@ -1,15 +1,19 @@
 #include "dolsim/spec/spec_json.h"
 
+#include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <limits>
 #include <regex>
 #include <string>
 #include <vector>
 
 #include "absl/status/status.h"
 #include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
 #include "dolsim/spec/strict_json.h"
 #include "google/protobuf/descriptor.h"
 #include "google/protobuf/message.h"
@@ -48,15 +52,91 @@ std::string AllowedEnumNames(const google::protobuf::EnumDescriptor& type) {
   return absl::StrJoin(names, ", ");
 }
 
+// Levenshtein distance, case-insensitive (names here are short).
+size_t EditDistance(std::string_view a, std::string_view b) {
+  std::vector<size_t> row(b.size() + 1);
+  for (size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    size_t diagonal = row[0];
+    row[0] = i;
+    for (size_t j = 1; j <= b.size(); ++j) {
+      const size_t up = row[j];
+      const bool same = absl::ascii_tolower(static_cast<unsigned char>(a[i - 1])) ==
+                        absl::ascii_tolower(static_cast<unsigned char>(b[j - 1]));
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (same ? 0 : 1)});
+      diagonal = up;
+    }
+  }
+  return row[b.size()];
+}
+
+// The closest candidate within max(2, a third of its length) edits, ties to the first.
+std::string Closest(std::string_view name, const std::vector<std::string>& candidates) {
+  std::string best;
+  size_t best_distance = std::numeric_limits<size_t>::max();
+  for (const std::string& c : candidates) {
+    const size_t d = EditDistance(name, c);
+    const size_t limit = std::max<size_t>(2, c.size() / 3);
+    if (d <= limit && d < best_distance) {
+      best = c;
+      best_distance = d;
+    }
+  }
+  return best;
+}
+
+// The message type at `proto_path` ("foraging.density_changes[0]") under `root`, or null.
+const google::protobuf::Descriptor* TypeAt(const google::protobuf::Descriptor& root,
+                                           const std::string& proto_path) {
+  const google::protobuf::Descriptor* type = &root;
+  if (proto_path.empty()) return type;
+  const std::vector<std::string> pieces = absl::StrSplit(proto_path, '.');
+  for (std::string piece : pieces) {
+    piece = piece.substr(0, piece.find('['));
+    const google::protobuf::FieldDescriptor* f = type->FindFieldByName(piece);
+    if (f == nullptr) f = type->FindFieldByCamelcaseName(piece);
+    if (f == nullptr || f->message_type() == nullptr) return nullptr;
+    type = f->message_type();
+    if (f->is_map()) type = type->map_value()->message_type();  // "map_field[key]"
+    if (type == nullptr) return nullptr;
+  }
+  return type;
+}
+
+}  // namespace
+
+std::string DidYouMeanField(const google::protobuf::Descriptor& type, std::string_view name) {
+  std::vector<std::string> names;
+  for (int i = 0; i < type.field_count(); ++i) names.push_back(type.field(i)->json_name());
+  const std::string best = Closest(name, names);
+  if (best.empty()) return "";
+  return absl::StrCat("; did you mean ", best, "?",
+                      absl::EqualsIgnoreCase(best, std::string(name)) ? " (names are case-sensitive)" : "");
+}
+
+std::string DidYouMeanEnum(const google::protobuf::EnumDescriptor& type, std::string_view name) {
+  std::vector<std::string> names;
+  for (int i = 0; i < type.value_count(); ++i) {
+    if (type.value(i)->number() != 0) names.push_back(type.value(i)->name());
+  }
+  const std::string best = Closest(name, names);
+  if (best.empty()) return "";
+  return absl::StrCat("; did you mean ", best, "?",
+                      absl::EqualsIgnoreCase(best, std::string(name)) ? " (names are case-sensitive)" : "");
+}
+
 // Rewrites protobuf 3.21's JSON parser messages into "path: problem" with JSON field names.
 // Anything not recognised is passed through unchanged behind "spec JSON: ", so a different
 // protobuf version degrades to its own (still field-naming) wording.
-std::string ExplainParseError(const std::string& message) {
+std::string ExplainParseError(const std::string& message,
+                              const google::protobuf::Descriptor& root) {
   static const std::regex kUnknownField(R"(^(?:\(([^)]*)\) )?([^ :]+): Cannot find field\.$)");
   static const std::regex kBadValue(R"(^\(([^)]*)\): invalid value (.*) for type (\S+)$)");
   std::smatch m;
   if (std::regex_match(message, m, kUnknownField)) {
-    return absl::StrCat(JoinPath(ToJsonPath(m[1].str()), m[2].str()), ": unknown field");
+    const google::protobuf::Descriptor* parent = TypeAt(root, m[1].str());
+    return absl::StrCat(JoinPath(ToJsonPath(m[1].str()), m[2].str()), ": unknown field",
+                        parent != nullptr ? DidYouMeanField(*parent, m[2].str()) : "");
   }
   if (std::regex_match(message, m, kBadValue)) {
     const std::string path = ToJsonPath(m[1].str());
@@ -68,8 +148,12 @@ std::string ExplainParseError(const std::string& message) {
       const google::protobuf::EnumDescriptor* e =
           google::protobuf::DescriptorPool::generated_pool()->FindEnumTypeByName(type);
       if (e != nullptr) {
+        std::string bare = value;  // the parser quotes the value: "alliance"
+        if (bare.size() >= 2 && bare.front() == '"' && bare.back() == '"') {
+          bare = bare.substr(1, bare.size() - 2);
+        }
         return absl::StrCat(path, ": ", value, " is not a ", e->name(), "; allowed ",
-                            AllowedEnumNames(*e));
+                            AllowedEnumNames(*e), DidYouMeanEnum(*e, bare));
       }
       return absl::StrCat(path, ": ", value, " is not a ", type);
     }
@@ -78,6 +162,8 @@ std::string ExplainParseError(const std::string& message) {
   }
   return absl::StrCat("spec JSON: ", message);
 }
+
+namespace {
 
 // -0 becomes 0 in every double and float field. protobuf prints -0.0 as `-0`, which it parses
 // back as the integer 0, so a stored spec would read back with the other sign (found by
@@ -130,7 +216,8 @@ absl::StatusOr<dolsim::v1::ExperimentSpec> ParseSpecJson(std::string_view json) 
   const auto status = google::protobuf::util::JsonStringToMessage(
       google::protobuf::StringPiece(json.data(), json.size()), &spec, options);
   if (!status.ok()) {
-    return absl::InvalidArgumentError(ExplainParseError(std::string(status.message())));
+    return absl::InvalidArgumentError(
+        ExplainParseError(std::string(status.message()), *spec.GetDescriptor()));
   }
   ZeroNegativeZeros(&spec);
   return spec;

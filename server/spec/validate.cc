@@ -337,10 +337,26 @@ void ValidatePolicyOverrides(Errors& errors, const ForagingSpec& f,
     return false;
   };
   const dolsim::foraging::PolicyParams defaults;
+  // Overrides of a policy the experiment does not run would change nothing: refused, as a sign
+  // of a mistake (issue 13, item 5), naming the policies run. An empty object is no override.
+  const auto not_run = [&](const google::protobuf::Message& overrides, dolsim::v1::RestPolicy p,
+                           const std::string& path) {
+    if (listed(p) || overrides.ByteSizeLong() == 0) return;
+    std::vector<std::string> run;
+    for (int v : f.policies()) {
+      run.push_back(dolsim::v1::RestPolicy_IsValid(v) ? dolsim::v1::RestPolicy_Name(
+                                                            static_cast<dolsim::v1::RestPolicy>(v))
+                                                      : std::to_string(v));
+    }
+    errors.Add(absl::StrCat(path, ": overrides ", dolsim::v1::RestPolicy_Name(p),
+                            ", which the experiment does not run (foraging.policies: ",
+                            run.empty() ? std::string("none") : absl::StrJoin(run, ", "), ")"));
+  };
 
   const std::string vd_path = base + ".variableDelta";
   size_t before = errors.size();
   CheckOverrideRanges(errors, o.variable_delta(), kVariableDeltaRanges, vd_path);
+  if (errors.size() == before) not_run(o.variable_delta(), dolsim::v1::VARIABLE_DELTA, vd_path);
   if (errors.size() == before && listed(dolsim::v1::VARIABLE_DELTA)) {
     const auto& v = o.variable_delta();
     const auto& d = defaults.variable_delta;
@@ -352,6 +368,7 @@ void ValidatePolicyOverrides(Errors& errors, const ForagingSpec& f,
   const std::string fd_path = base + ".fixedDelta";
   before = errors.size();
   CheckOverrideRanges(errors, o.fixed_delta(), kFixedDeltaRanges, fd_path);
+  if (errors.size() == before) not_run(o.fixed_delta(), dolsim::v1::FIXED_DELTA, fd_path);
   if (errors.size() == before && listed(dolsim::v1::FIXED_DELTA)) {
     const auto& v = o.fixed_delta();
     const auto& d = defaults.fixed_delta;
@@ -363,6 +380,7 @@ void ValidatePolicyOverrides(Errors& errors, const ForagingSpec& f,
   const std::string al_path = base + ".alliance";
   before = errors.size();
   CheckOverrideRanges(errors, o.alliance(), kAllianceRanges, al_path);
+  if (errors.size() == before) not_run(o.alliance(), dolsim::v1::ALLIANCE, al_path);
   if (errors.size() == before && listed(dolsim::v1::ALLIANCE) && robot != nullptr) {
     // Eq. 5.4-5.5: scale_factor = (max_delay - min_delay) / (high - low); max_delay 0 = T_L,
     // low < 0 = min_delay, high < 0 = max_delay.
@@ -397,6 +415,7 @@ void ValidatePolicyOverrides(Errors& errors, const ForagingSpec& f,
   const std::string li_path = base + ".li";
   before = errors.size();
   CheckOverrideRanges(errors, o.li(), kLiRanges, li_path);
+  if (errors.size() == before) not_run(o.li(), dolsim::v1::LI, li_path);
   if (errors.size() == before && listed(dolsim::v1::LI)) {
     const auto& v = o.li();
     const auto& d = defaults.li;

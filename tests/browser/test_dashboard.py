@@ -209,6 +209,20 @@ class DashboardTest(unittest.TestCase):
                          ["VARIABLE_DELTA", "ALWAYS_OUT"])
         self.assertIn("0.65 [0.63, 0.66]", fit_rows[0].text)  # Table 4.4's alpha of VD beside ours
         self.assertEqual(len(self.d.find_elements(By.CSS_SELECTOR, "#runs-table tbody tr")), total)
+        # The download buttons: the export archive (GET /v1/experiments/{id}:export), zip and tar.
+        for fmt, magic_at, magic in (("zip", 0, "PK"), ("tar", 257, "ustar")):
+            link = self.d.find_element(By.ID, f"export-{fmt}")
+            self.assertTrue(link.get_attribute("href").endswith(f"/v1/experiments/{fid}:export?format={fmt}"))
+            got = self.d.execute_async_script("""
+                const done = arguments[arguments.length - 1];
+                fetch(arguments[0]).then((r) => r.arrayBuffer().then((b) => done(
+                    [r.status, r.headers.get('content-type'), b.byteLength,
+                     String.fromCharCode(...new Uint8Array(b.slice(arguments[1], arguments[1] + arguments[2])))])));
+                """, link.get_attribute("href"), magic_at, len(magic))
+            self.assertEqual(got[0], 200, fmt)
+            self.assertEqual(got[1], f"application/{'zip' if fmt == 'zip' else 'x-tar'}")
+            self.assertGreater(got[2], 1000, fmt)
+            self.assertEqual(got[3], magic, fmt)
         self.shot("03-experiment")
 
         # A run page from the runs table: VD, G=2 (run index 0).

@@ -623,6 +623,16 @@ const std::vector<BadInput>& BadInputs() {
                    "policies": ["VARIABLE_DELTA"], "durationS": 300, "preyColour": "red")"),
        {},
        {"foraging.preyColour", "unknown field"}},
+      {"UnknownFieldCloseToAKnownOne",  // issue 13, item 5
+       Foraging(R"("robot": "SBOT", "groupSize": [2], "densities": [0.02],
+                   "policies": ["VARIABLE_DELTA"], "durationS": 300)"),
+       {},
+       {"foraging.groupSize: unknown field; did you mean groupSizes?"}},
+      {"EnumNameInTheWrongCase",  // names are case-sensitive, the right one is named
+       Foraging(R"("robot": "SBOT", "groupSizes": [2], "densities": [0.02],
+                   "policies": ["variable_delta"], "durationS": 300)"),
+       {},
+       {"foraging.policies[0]", "did you mean VARIABLE_DELTA? (names are case-sensitive)"}},
       {"UnknownTopLevelField",
        R"({"name": "bad", "instances": 1, "seeds": 3, "foraging": {"robot": "SBOT",
           "groupSizes": [2], "densities": [0.02], "policies": ["ALWAYS_OUT"], "durationS": 300}})",
@@ -853,6 +863,41 @@ INSTANTIATE_TEST_SUITE_P(Cli, BadInputTest, ::testing::ValuesIn(BadInputs()),
                          [](const ::testing::TestParamInfo<BadInput>& param) {
                            return param.param.name;
                          });
+
+// One case rule for names (docs/model.md, "Names"): compare's flags are case-sensitive like specs,
+// and a name in another case is refused (exit 2, before any call) with the right spelling.
+TEST(CliUsageTest, CompareNamesAreCaseSensitive) {
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+      {{"--test", "SIGN", "--group", "alliance", "--group", "VARIABLE_DELTA"},
+       "--group 'alliance': 'alliance' is not a policy; allowed "},
+      {{"--test", "SIGN", "--group", "alliance", "--group", "VARIABLE_DELTA"},
+       "; did you mean ALLIANCE? (names are case-sensitive)"},
+      {{"--test", "Wilcoxon", "--group", "ALLIANCE", "--group", "VARIABLE_DELTA"},
+       "did you mean wilcoxon? (names are case-sensitive)"},
+      {{"--test", "sign", "--metric", "Efficiency", "--group", "ALLIANCE", "--group", "LI"},
+       "did you mean efficiency? (names are case-sensitive)"},
+      {{"--test", "sign", "--group", "ALLIANCE,g=4", "--group", "LI"},
+       "unknown key 'g'; allowed policy, G (group size), D (density); did you mean G?"},
+  };
+  for (const auto& [flags, message] : cases) {
+    std::vector<std::string> args = {"compare", "1", "--server", "127.0.0.1:1"};
+    args.insert(args.end(), flags.begin(), flags.end());
+    const ProcessResult r = RunCli(args);
+    EXPECT_EQ(r.exit_code, kExitBadInput) << r.Describe();
+    EXPECT_NE(r.err.find(message), std::string::npos) << r.Describe();
+  }
+  // The exact names, and the enum names of the proto, reach the server (here: unreachable, 4).
+  for (const std::vector<std::string>& flags :
+       {std::vector<std::string>{"--test", "WILCOXON_SIGNED_RANK", "--group", "ALLIANCE,G=4",
+                                 "--group", "LI,D=0.01", "--metric", "EFFICIENCY"},
+        std::vector<std::string>{"--test", "rank-sum", "--group", "policy=ALLIANCE", "--group",
+                                 "LI", "--alternative", "GREATER"}}) {
+    std::vector<std::string> args = {"compare", "1", "--server", "127.0.0.1:1"};
+    args.insert(args.end(), flags.begin(), flags.end());
+    const ProcessResult r = RunCli(args, 60);
+    EXPECT_EQ(r.exit_code, 4) << r.Describe();
+  }
+}
 
 TEST(CliUsageTest, NoOrUnknownSubcommandIsBadInput) {
   TempDir dir;

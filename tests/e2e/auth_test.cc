@@ -330,6 +330,15 @@ TEST_F(AuthTest, RestRefusesMissingTokensAndChecksRoles) {
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 200) << r->body;
   EXPECT_NE(r->body.find("\"state\":\"QUEUED\""), std::string::npos) << r->body;
+  // The export archive is a read like the others: 401 without a token, 200 for a reader.
+  r = Fetch(Rest("GET", "/v1/experiments/" + id + ":export", ""));
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 401) << r->body;
+  r = Fetch(Rest("GET", "/v1/experiments/" + id + ":export", kReaderToken));
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200) << r->body;
+  EXPECT_EQ(r->Header("content-type"), "application/zip");
+  EXPECT_TRUE(r->body.starts_with("PK")) << r->body.substr(0, 200);
   r = Fetch(Rest("POST", "/v1/experiments/" + id + ":cancel", kAliceToken, "{}"));
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 200) << r->body;

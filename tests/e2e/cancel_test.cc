@@ -82,6 +82,19 @@ TEST_F(CancelTest, CancelStopsRunningRunsPromptly) {
   EXPECT_EQ(e.runs_cancelled(), 3);
   EXPECT_EQ(e.runs_succeeded(), 0);
   EXPECT_GT(e.finished_at_ms(), 0);
+  // status and list show the runs that ran to an end, not 100 % (issue 13, item 5).
+  const ProcessResult status = RunCli({"status", std::to_string(e.id()), "--server", address()});
+  EXPECT_EQ(status.exit_code, kExitOk) << status.Describe();
+  EXPECT_NE(status.out.find("progress   cancelled after 0 of 3 runs (0.0%)"), std::string::npos)
+      << status.Describe();
+  const ProcessResult list = RunCli({"list", "--server", address()});
+  EXPECT_NE(list.out.find("CANCELLED      0.0%            0/3"), std::string::npos)
+      << list.Describe();
+  // Cancelling it again changes nothing, and says that it had already ended, with its state.
+  const ProcessResult again = RunCli({"cancel", std::to_string(e.id()), "--server", address()});
+  EXPECT_EQ(again.exit_code, kExitOk) << again.Describe();
+  EXPECT_NE(again.err.find("had already ended (CANCELLED); nothing cancelled"), std::string::npos)
+      << again.Describe();
 
   std::vector<v1::Run> runs;
   ASSERT_TRUE(rpc_.AllRuns(e.id(), &runs).ok());

@@ -11,6 +11,9 @@
 #include <set>
 #include <sstream>
 
+#include <archive.h>
+#include <archive_entry.h>
+
 #include "tests/e2e/e2e_util.h"
 
 namespace dolsim::e2e {
@@ -164,6 +167,94 @@ TEST_F(ExportTest, RunsFormatsAndExportDirectory) {
   ASSERT_TRUE(rpc_.Get(std::stoll(LastLine(resubmit.out)), &e2).ok());
   EXPECT_EQ(e2.runs_total(), 8);
   EXPECT_EQ(e2.spec().SerializeAsString(), e.spec().SerializeAsString());
+}
+
+// The files of an archive (zip or tar, libarchive reads both): path -> content.
+std::map<std::string, std::string> ReadArchive(const std::string& bytes) {
+  std::map<std::string, std::string> files;
+  struct archive* a = archive_read_new();
+  archive_read_support_format_zip(a);
+  archive_read_support_format_tar(a);
+  EXPECT_EQ(archive_read_open_memory(a, bytes.data(), bytes.size()), ARCHIVE_OK)
+      << archive_error_string(a);
+  struct archive_entry* entry;
+  int r;
+  while ((r = archive_read_next_header(a, &entry)) == ARCHIVE_OK) {
+    std::string& content = files[archive_entry_pathname(entry)];
+    char block[8192];
+    for (la_ssize_t n; (n = archive_read_data(a, block, sizeof block)) > 0;) content.append(block, n);
+  }
+  EXPECT_EQ(r, ARCHIVE_EOF) << archive_error_string(a);
+  archive_read_free(a);
+  return files;
+}
+
+TEST_F(ExportTest, RestArchivesHoldTheFilesOfDolsimExport) {
+  SpecBuilder spec;
+  spec.name = "e2e-export-rest";
+  spec.instances = 1;
+  spec.group_sizes = {2};
+  spec.policies = {"VARIABLE_DELTA", "ALWAYS_OUT"};
+  spec.duration_s = 120;
+  const v1::Experiment e = SubmitAndWait(spec);
+  ASSERT_EQ(e.state(), v1::SUCCEEDED);
+  const std::string id = std::to_string(e.id());
+  const std::filesystem::path dir = dir_.path() / "cli";
+  const ProcessResult ex = RunCli({"export", id, "--out", dir.string(), "--server", address()});
+  ASSERT_EQ(ex.exit_code, kExitOk) << ex.Describe();
+  std::map<std::string, std::string> want;
+  for (const auto& f : std::filesystem::directory_iterator(dir)) {
+    want["experiment-" + id + "/" + f.path().filename().string()] =
+        ReadFileOrEmpty(f.path().string());
+  }
+  ASSERT_EQ(want.size(), 8u);
+
+  // zip by default and by Accept; tar by ?format=tar and by Accept.
+  struct Case {
+    std::string target;
+    std::string accept;
+    std::string type;
+  };
+  for (const Case& c : {Case{"/v1/experiments/" + id + ":export", "", "application/zip"},
+                        Case{"/v1/experiments/" + id + ":export?format=tar", "", "application/x-tar"},
+                        Case{"/v1/experiments/" + id + ":export", "application/x-tar", "application/x-tar"},
+                        Case{"/v1/experiments/" + id + ":export?format=zip", "application/x-tar",
+                             "application/zip"}}) {
+    rest::test_http::HttpRequest req{.method = "GET", .target = c.target};
+    if (!c.accept.empty()) req.headers.push_back({"Accept", c.accept});
+    const std::optional<HttpResponse> r = rest::test_http::Fetch(server_.http_port(), req);
+    ASSERT_TRUE(r) << c.target;
+    ASSERT_EQ(r->status, 200) << c.target << ": " << r->body.substr(0, 300);
+    EXPECT_TRUE(r->complete) << c.target;
+    EXPECT_EQ(r->Header("content-type"), c.type) << c.target;
+    EXPECT_NE(r->Header("content-disposition").find("experiment-" + id), std::string::npos);
+    const std::map<std::string, std::string> got = ReadArchive(r->body);
+    EXPECT_EQ(got.size(), want.size()) << c.target;
+    for (const auto& [name, content] : want) {
+      ASSERT_EQ(got.count(name), 1u) << c.target << ": " << name;
+      EXPECT_EQ(got.at(name), content) << c.target << ": " << name;
+    }
+  }
+
+  // `dolsim cancel` of an experiment that had ended says so, with its state, and exits 0.
+  const ProcessResult cancel = RunCli({"cancel", id, "--server", address()});
+  EXPECT_EQ(cancel.exit_code, kExitOk) << cancel.Describe();
+  EXPECT_NE(cancel.err.find("had already ended (SUCCEEDED); nothing cancelled"), std::string::npos)
+      << cancel.Describe();
+
+  // An unknown id is 404, a bad one or a bad format 400, naming what is wrong.
+  std::optional<HttpResponse> r = http().Get("/v1/experiments/999:export");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 404) << r->body;
+  EXPECT_NE(r->body.find("experiment 999 not found"), std::string::npos) << r->body;
+  r = http().Get("/v1/experiments/x:export");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 400) << r->body;
+  EXPECT_NE(r->body.find("path variable \\\"id\\\""), std::string::npos) << r->body;
+  r = http().Get("/v1/experiments/" + id + ":export?format=rar");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 400) << r->body;
+  EXPECT_NE(r->body.find("is not one of zip, tar"), std::string::npos) << r->body;
 }
 
 }  // namespace

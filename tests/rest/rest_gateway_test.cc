@@ -310,7 +310,14 @@ TEST_F(RestGatewayTest, BadBodiesAreRefusedBeforeAnyCall) {
   ExpectError(http_->Post("/v1/experiments", R"({"spec": )", kJson), 400,
               grpc::StatusCode::INVALID_ARGUMENT, "invalid JSON body");
   ExpectError(http_->Post("/v1/experiments", R"({"spec": {"seed": "x"}})", kJson), 400,
-              grpc::StatusCode::INVALID_ARGUMENT, "invalid JSON body");
+              grpc::StatusCode::INVALID_ARGUMENT, "is not a valid uint64");
+  // Unknown fields are named as the CLI names them, with the closest known field.
+  ExpectError(http_->Post("/v1/experiments", R"({"spec": {"foraging": {"groupSize": [2]}}})", kJson),
+              400, grpc::StatusCode::INVALID_ARGUMENT,
+              "spec.foraging.groupSize: unknown field; did you mean groupSizes?");
+  ExpectError(http_->Post("/v1/experiments", R"({"spec": {"foraging": {"policies": ["alliance"]}}})",
+                          kJson),
+              400, grpc::StatusCode::INVALID_ARGUMENT, "did you mean ALLIANCE?");
   // With body "*" everything is in the body: query parameters are refused.
   ExpectError(http_->Post("/v1/experiments?requestId=x", R"({"spec": {"name": "a"}})", kJson),
               400, grpc::StatusCode::INVALID_ARGUMENT, "query parameter");

@@ -78,7 +78,7 @@ TEST(ParseSpecJsonTest, NegativeZeroIsReadAsZeroSoTheStoredSpecReadsBackTheSame)
 TEST(ParseSpecJsonTest, UnknownTopLevelFieldIsNamed) {
   const auto spec = ParseSpecJson(R"({"name": "x", "instancez": 3})");
   ASSERT_EQ(spec.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(spec.status().message(), "instancez: unknown field");
+  EXPECT_EQ(spec.status().message(), "instancez: unknown field; did you mean instances?");
 }
 
 TEST(ParseSpecJsonTest, UnknownNestedFieldIsNamedWithJsonPath) {
@@ -90,7 +90,27 @@ TEST(ParseSpecJsonTest, UnknownNestedFieldIsNamedWithJsonPath) {
   const auto deep =
       ParseSpecJson(R"({"foraging": {"policyOverrides": {"variableDelta": {"p_mim": 0.1}}}})");
   ASSERT_EQ(deep.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(deep.status().message(), "foraging.policyOverrides.variableDelta.p_mim: unknown field");
+  EXPECT_EQ(deep.status().message(),
+            "foraging.policyOverrides.variableDelta.p_mim: unknown field; did you mean pMin?");
+}
+
+TEST(ParseSpecJsonTest, UnknownFieldsAndEnumNamesSuggestTheClosest) {
+  // issue 13, item 5: the field the user meant, when one is close; none when nothing is.
+  auto spec = ParseSpecJson(R"({"foraging": {"groupSize": [2]}})");
+  EXPECT_EQ(spec.status().message(), "foraging.groupSize: unknown field; did you mean groupSizes?");
+  spec = ParseSpecJson(R"({"foraging": {"Densities": [0.1]}})");
+  EXPECT_EQ(spec.status().message(),
+            "foraging.Densities: unknown field; did you mean densities? (names are case-sensitive)");
+  spec = ParseSpecJson(R"({"foraging": {"preyColour": "red"}})");
+  EXPECT_EQ(spec.status().message(), "foraging.preyColour: unknown field");
+  // Enum names are case-sensitive (docs/model.md, "Names"): the right spelling is named.
+  spec = ParseSpecJson(R"({"foraging": {"policies": ["alliance"]}})");
+  EXPECT_THAT(std::string(spec.status().message()),
+              testing::StartsWith("foraging.policies[0]: \"alliance\" is not a RestPolicy; allowed "));
+  EXPECT_THAT(std::string(spec.status().message()),
+              testing::EndsWith("; did you mean ALLIANCE? (names are case-sensitive)"));
+  spec = ParseSpecJson(R"({"foraging": {"robot": "SBOTT"}})");
+  EXPECT_THAT(std::string(spec.status().message()), testing::EndsWith("; did you mean SBOT?"));
 }
 
 TEST(ParseSpecJsonTest, MalformedJsonIsInvalidArgument) {

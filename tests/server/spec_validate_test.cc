@@ -314,10 +314,30 @@ TEST(ValidateSpecTest, ProbabilityBoundsMustBeOrdered) {
             "0.1, pInit 0.033 (default), pMax 0.2");
   // Cross-field checks of a policy run only when it is listed; ranges are checked always.
   const std::string fd = R"("policyOverrides": {"fixedDelta": {"pInit": 0.5, "pMax": 0.4}})";
-  EXPECT_TRUE(ValidateSpec(Parse(SpecJson(fd))).ok());
+  EXPECT_EQ(Refusal(SpecJson(fd)),
+            "foraging.policyOverrides.fixedDelta: overrides FIXED_DELTA, which the experiment does "
+            "not run (foraging.policies: VARIABLE_DELTA, ALWAYS_OUT)");
   EXPECT_EQ(Refusal(SpecJson(std::string(R"("policies": ["FIXED_DELTA"], )") + fd)),
             "foraging.policyOverrides.fixedDelta: requires pMin <= pInit <= pMax; got pMin "
             "0.0015 (default), pInit 0.5, pMax 0.4");
+}
+
+// issue 13, item 5: overrides of a policy the experiment does not run are refused, naming the
+// policies it runs; an empty object overrides nothing.
+TEST(ValidateSpecTest, OverridesOfAPolicyNotRunAreRefused) {
+  EXPECT_EQ(Refusal(SpecJson(R"("policyOverrides": {"alliance": {"minDelayS": 1}})")),
+            "foraging.policyOverrides.alliance: overrides ALLIANCE, which the experiment does not "
+            "run (foraging.policies: VARIABLE_DELTA, ALWAYS_OUT)");
+  EXPECT_EQ(Refusal(SpecJson(R"("policies": ["ALWAYS_OUT"],
+                               "policyOverrides": {"variableDelta": {"delta": 0.01},
+                                                   "li": {"tInitS": 20}})")),
+            "foraging.policyOverrides.variableDelta: overrides VARIABLE_DELTA, which the "
+            "experiment does not run (foraging.policies: ALWAYS_OUT); "
+            "foraging.policyOverrides.li: overrides LI, which the experiment does not run "
+            "(foraging.policies: ALWAYS_OUT)");
+  EXPECT_TRUE(ValidateSpec(Parse(SpecJson(R"("policyOverrides": {"alliance": {}})"))).ok());
+  EXPECT_TRUE(
+      ValidateSpec(Parse(SpecJson(R"("policyOverrides": {"variableDelta": {"delta": 0.01}})"))).ok());
 }
 
 TEST(ValidateSpecTest, LiBoundsMustBeOrdered) {

@@ -331,10 +331,31 @@ function renderHeader(ctx, header) {
         renderHeader(ctx, header);
       } catch (err) { cancel.disabled = false; showError(msg, err); }
     });
+    // The export (GET /v1/experiments/{id}:export): the files of `dolsim export` as a zip or tar.
+    const download = (format) => {
+      const a = h('a', { id: `export-${format}`, class: 'button', href: `/v1/experiments/${ctx.id}:export?format=${format}`,
+                         download: `experiment-${ctx.id}.${format}` }, `Download (${format})`);
+      a.addEventListener('click', async (ev) => {
+        if (!Object.keys(authHeaders()).length) return;  // open mode: the plain link
+        // A link sends no Authorization header: fetch with it, then save the blob.
+        ev.preventDefault();
+        try {
+          const res = await fetch(a.href, { headers: authHeaders() });
+          if (!res.ok) throw new ApiError(res.status, await res.json().catch(() => ({ message: res.statusText })));
+          const url = URL.createObjectURL(await res.blob());
+          const save = h('a', { href: url, download: a.getAttribute('download') });
+          document.body.append(save);
+          save.click();
+          save.remove();
+          setTimeout(() => URL.revokeObjectURL(url), 60000);
+        } catch (err) { showError(msg, err); }
+      });
+      return a;
+    };
     ctx.hdr = { title: h('h1'), bar: h('span'), pct: h('span', { id: 'exp-progress' }), runs: h('span', { class: 'muted' }),
                 eta: h('span', { id: 'exp-eta' }), kv: h('dl', { class: 'kv' }), cancel, msg };
     const H = ctx.hdr;
-    fill(header, H.title, h('div', { class: 'toolbar' }, H.bar, H.pct, H.runs, H.eta, cancel, msg), H.kv);
+    fill(header, H.title, h('div', { class: 'toolbar' }, H.bar, H.pct, H.runs, H.eta, cancel, download('zip'), download('tar'), msg), H.kv);
   }
   const H = ctx.hdr;
   const done = e.runsSucceeded + e.runsFailed + e.runsCancelled;
@@ -508,19 +529,25 @@ function widen(canvas, categories) {
   box.parentElement.classList.toggle('hscroll', categories > 40);
 }
 
-// Run results of SUCCEEDED runs (kept: a finished run's result never changes), 6 at a time.
+// Run results of SUCCEEDED runs (kept: a finished run's result never changes), 500 runs a call
+// (ListRunResults; one GetRunResult a run took 25-34 s for 2,000 runs).
 async function loadResults(ctx) {
   const todo = ctx.runs.filter((r) => r.state === 'SUCCEEDED' && !ctx.results.has(r.id));
   if (!todo.length) { drawBoxes(ctx); return; }
   const status = $('#results-status');
   const succeeded = ctx.runs.filter((x) => x.state === 'SUCCEEDED').length;
-  await pool(todo, 6, async (r) => {
+  let token = '';
+  do {
+    let page;
     try {
-      ctx.results.set(r.id, await api(`/v1/runs/${r.id}/result`, { signal: ctx.p.abort.signal }));
-    } catch (e) { if (e.name === 'AbortError') return; }
+      page = await api(`/v1/experiments/${ctx.id}/results?pageSize=500${token ? `&pageToken=${encodeURIComponent(token)}` : ''}`,
+        { signal: ctx.p.abort.signal });
+    } catch (e) { if (e.name === 'AbortError') return; throw e; }
+    for (const res of page.results || []) ctx.results.set(res.runId, res);
+    token = page.nextPageToken || '';
     if (status) status.textContent = `run results loaded: ${ctx.results.size} of ${succeeded} succeeded runs`;
     scheduleDraw(ctx, drawBoxes);
-  }, ctx.p.abort.signal);
+  } while (token && alive(ctx.p));
   scheduleDraw(ctx, drawBoxes);
 }
 

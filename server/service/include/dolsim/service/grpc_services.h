@@ -120,6 +120,9 @@ class TraceServiceImpl final : public dolsim::v1::TraceService::Service {
   grpc::Status GetRunResult(grpc::ServerContext* context,
                             const dolsim::v1::GetRunResultRequest* request,
                             dolsim::v1::RunResult* response) override;
+  grpc::Status ListRunResults(grpc::ServerContext* context,
+                              const dolsim::v1::ListRunResultsRequest* request,
+                              dolsim::v1::ListRunResultsResponse* response) override;
   grpc::Status GetExperimentSummary(grpc::ServerContext* context,
                                     const dolsim::v1::GetExperimentSummaryRequest* request,
                                     dolsim::v1::ExperimentSummary* response) override;

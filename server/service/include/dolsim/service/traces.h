@@ -80,6 +80,13 @@ class TraceCsvCursor {
 
 absl::StatusOr<dolsim::v1::RunResult> GetRunResult(JobManager& jobs,
                                                    const dolsim::v1::GetRunResultRequest& request);
+// A result is up to a few KiB (a SANET run's help records): pages stay well under gRPC's 4 MiB.
+inline constexpr int kDefaultResultsPageSize = 100;
+inline constexpr int kMaxResultsPageSize = 1000;
+// The results of the SUCCEEDED runs among a page of an experiment's runs (one reader, one query
+// a run): the same messages as GetRunResult.
+absl::StatusOr<dolsim::v1::ListRunResultsResponse> ListRunResults(
+    JobManager& jobs, const dolsim::v1::ListRunResultsRequest& request);
 
 // SummarizeExperiment (server/summary): the rows of `dolsim sim --json`; wall_seconds is the sum
 // of the runs' wall times.
