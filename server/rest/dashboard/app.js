@@ -428,10 +428,13 @@ function refreshData(ctx) {
       if (!alive(p)) return;
       ctx.runs = runs;
       renderRuns(ctx);
-      return ctx.sanet ? loadEntropy(ctx) : loadResults(ctx);
+      // The box plots group the results by the runs' cells: draw once both are here.
+      return ctx.sanet ? loadEntropy(ctx) : scheduleDraw(ctx, drawBoxes);
     }).catch((e) => alive(p) && showError($('#runs'), e)),
   ];
   if (!ctx.sanet) {
+    // In parallel with the runs: results need no run list (ListRunResults pages by experiment).
+    jobs.push(loadResults(ctx).catch((e) => alive(p) && showError($('#results-status'), e)));
     jobs.push(loadHeat(ctx), loadDivisionOfLabour(ctx));
     if (TERMINAL.has(ctx.exp.state)) jobs.push(loadFit(ctx));
   } else {
@@ -532,10 +535,9 @@ function widen(canvas, categories) {
 // Run results of SUCCEEDED runs (kept: a finished run's result never changes), 500 runs a call
 // (ListRunResults; one GetRunResult a run took 25-34 s for 2,000 runs).
 async function loadResults(ctx) {
-  const todo = ctx.runs.filter((r) => r.state === 'SUCCEEDED' && !ctx.results.has(r.id));
-  if (!todo.length) { drawBoxes(ctx); return; }
+  const succeeded = ctx.exp.runsSucceeded || 0;
+  if (ctx.results.size >= succeeded) { scheduleDraw(ctx, drawBoxes); return; }
   const status = $('#results-status');
-  const succeeded = ctx.runs.filter((x) => x.state === 'SUCCEEDED').length;
   let token = '';
   do {
     let page;
