@@ -195,7 +195,7 @@ TEST_F(ExportTest, RestArchivesHoldTheFilesOfDolsimExport) {
   spec.instances = 1;
   spec.group_sizes = {2};
   spec.policies = {"VARIABLE_DELTA", "ALWAYS_OUT"};
-  spec.duration_s = 120;
+  spec.duration_s = 60;  // shorter than GetDivisionOfLabour's 100 s grid (below)
   const v1::Experiment e = SubmitAndWait(spec);
   ASSERT_EQ(e.state(), v1::SUCCEEDED);
   const std::string id = std::to_string(e.id());
@@ -241,6 +241,16 @@ TEST_F(ExportTest, RestArchivesHoldTheFilesOfDolsimExport) {
   EXPECT_EQ(cancel.exit_code, kExitOk) << cancel.Describe();
   EXPECT_NE(cancel.err.find("had already ended (SUCCEEDED); nothing cancelled"), std::string::npos)
       << cancel.Describe();
+
+  // GetDivisionOfLabour's default most-active grid adapts to runs shorter than 100 s; a step
+  // given too long says why.
+  std::optional<HttpResponse> dol = http().Get("/v1/experiments/" + id + "/division-of-labour");
+  ASSERT_TRUE(dol);
+  EXPECT_EQ(dol->status, 200) << dol->body;
+  dol = http().Get("/v1/experiments/" + id + "/division-of-labour?mostActiveStepS=100");
+  ASSERT_TRUE(dol);
+  EXPECT_EQ(dol->status, 400) << dol->body;
+  EXPECT_NE(dol->body.find("up to the runs' duration (60 s)"), std::string::npos) << dol->body;
 
   // An unknown id is 404, a bad one or a bad format 400, naming what is wrong.
   std::optional<HttpResponse> r = http().Get("/v1/experiments/999:export");

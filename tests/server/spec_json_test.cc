@@ -132,7 +132,8 @@ TEST(ParseSpecJsonTest, UnknownEnumNameListsTheAllowedNames) {
   const auto robot = ParseSpecJson(R"({"foraging": {"robot": "sbot"}})");
   ASSERT_EQ(robot.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(robot.status().message(),
-            "foraging.robot: \"sbot\" is not a RobotModel; allowed SBOT, MINDSBOT");
+            "foraging.robot: \"sbot\" is not a RobotModel; allowed SBOT, MINDSBOT; did you mean "
+            "SBOT? (names are case-sensitive)");
 
   const auto physics = ParseSpecJson(R"({"foraging": {"physics": "ODE"}})");
   EXPECT_EQ(physics.status().message(),

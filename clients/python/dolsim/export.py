@@ -1,5 +1,6 @@
 """Client.export(): an experiment's data as files, the same layout as `dolsim export ID --out DIR`
-(clients/cli/export_command.cc; the column lists below follow clients/cli/run_metrics.cc):
+(server/export/experiment_export.cc, which REST GET /v1/experiments/{id}:export also streams; the
+column lists below copy those of server/export/run_metrics.cc and experiment_export.cc):
 
     README.md        every file and every column, with its unit
     spec.json        the spec (dolsim submit / Client.submit take it back)
