@@ -630,9 +630,9 @@ const std::vector<BadInput>& BadInputs() {
        {"foraging.groupSize: unknown field; did you mean groupSizes?"}},
       {"EnumNameInTheWrongCase",  // names are case-sensitive, the right one is named
        Foraging(R"("robot": "SBOT", "groupSizes": [2], "densities": [0.02],
-                   "policies": ["variable_delta"], "durationS": 300)"),
+                   "policies": ["Alliance"], "durationS": 300)"),
        {},
-       {"foraging.policies[0]", "did you mean VARIABLE_DELTA? (names are case-sensitive)"}},
+       {"foraging.policies[0]", "did you mean ALLIANCE? (names are case-sensitive)"}},
       {"UnknownTopLevelField",
        R"({"name": "bad", "instances": 1, "seeds": 3, "foraging": {"robot": "SBOT",
           "groupSizes": [2], "densities": [0.02], "policies": ["ALWAYS_OUT"], "durationS": 300}})",

@@ -220,7 +220,8 @@ TEST_F(ExportTest, RestArchivesHoldTheFilesOfDolsimExport) {
                         Case{"/v1/experiments/" + id + ":export", "application/x-tar", "application/x-tar"},
                         Case{"/v1/experiments/" + id + ":export?format=zip", "application/x-tar",
                              "application/zip"}}) {
-    rest::test_http::HttpRequest req{.method = "GET", .target = c.target};
+    rest::test_http::HttpRequest req;
+    req.target = c.target;
     if (!c.accept.empty()) req.headers.push_back({"Accept", c.accept});
     const std::optional<HttpResponse> r = rest::test_http::Fetch(server_.http_port(), req);
     ASSERT_TRUE(r) << c.target;
