@@ -22,14 +22,16 @@ absl::StatusOr<dolsim::v1::ExperimentSpec> ParseSpecJson(std::string_view json);
 
 // Rewrites an error of protobuf's JSON parser (3.21) on a message of type `root` into "path:
 // problem" with JSON field names: `foraging.groupSize: unknown field; did you mean groupSizes?`,
-// `foraging.policies[0]: "alliance" is not a Policy; did you mean ALLIANCE?`. What it does not
+// `foraging.policies[0]: "alliance" is not a RestPolicy; allowed ...; did you mean ALLIANCE? (names
+// are case-sensitive)`. What it does not
 // recognise is passed through behind "spec JSON: ". Used wherever a spec is parsed from JSON:
 // spec files (ParseSpecJson) and REST bodies (server/rest/request_binder.cc).
 std::string ExplainParseError(const std::string& message,
                               const google::protobuf::Descriptor& root);
 
-// " (did you mean NAME?)"-style hint: "; did you mean groupSizes?" when a field of `type` (by JSON
-// or proto name) is within a small edit distance of `name`, or equal but for case; else "".
+// "; did you mean groupSizes?" when a field of `type` (by JSON name) is within max(2, a third of
+// its length) edits of `name`, case ignored (then " (names are case-sensitive)" is added when only
+// the case differs); else "".
 std::string DidYouMeanField(const google::protobuf::Descriptor& type, std::string_view name);
 // The same among an enum's value names: "; did you mean ALLIANCE?" or "".
 std::string DidYouMeanEnum(const google::protobuf::EnumDescriptor& type, std::string_view name);
