@@ -1,7 +1,7 @@
 file(GLOB BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cc)
 if(BENCH_SOURCES)
   add_executable(foraging_bench ${BENCH_SOURCES})
-  target_link_libraries(foraging_bench PRIVATE dolsim_engine benchmark::benchmark dolsim_warnings)
+  target_link_libraries(foraging_bench PRIVATE dolsim_foraging dolsim_sanet benchmark::benchmark dolsim_warnings)
 endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/service/CMakeLists.txt)
   add_subdirectory(service)

@@ -4,15 +4,16 @@
 //   build/bench/foraging_bench --benchmark_min_time=2
 #include <benchmark/benchmark.h>
 
-#include "dolsim/engine/foraging_run.h"
-#include "dolsim/engine/random.h"
+#include "dolsim/foraging/foraging_run.h"
+#include "dolsim/core/random.h"
+#include "dolsim/ode/ode_thread.h"
 
 namespace dolsim::foraging {
 namespace {
 
 void BM_Run(benchmark::State& state) {
-  EngineGlobalInit();
-  EngineThreadInit();
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
   ForagingRunConfig c;
   c.robot = DefaultRobotModel(RobotKind::kSBot);
   c.fidelity = state.range(0) ? Fidelity::kWheeled : Fidelity::kPlanar;

@@ -8,10 +8,10 @@
 #include <array>
 #include <vector>
 
-#include "dolsim/engine/foraging_run.h"
-#include "dolsim/engine/random.h"
-#include "dolsim/engine/sanet_run.h"
-#include "dolsim/engine/social_entropy.h"
+#include "dolsim/core/random.h"
+#include "dolsim/ode/ode_thread.h"
+#include "dolsim/sanet/sanet_run.h"
+#include "dolsim/sanet/social_entropy.h"
 #include "sanet/event_kernel.h"
 
 namespace {
@@ -52,8 +52,8 @@ void BM_EventKernelEventsPerSecond(benchmark::State& state) {
 BENCHMARK(BM_EventKernelEventsPerSecond)->Arg(64)->Arg(1024)->Arg(16384);
 
 void BM_SanetRun3600s12Robots(benchmark::State& state) {
-  dolsim::foraging::EngineGlobalInit();
-  dolsim::foraging::EngineThreadInit();
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
   dolsim::sanet::SanetRunConfig c;
   c.scenario.robots = 12;
   c.duration_s = 3600;
@@ -77,7 +77,7 @@ BENCHMARK(BM_SanetRun3600s12Robots)->Unit(benchmark::kSecond)->Iterations(3)->Us
 // Sec. 6.7's upper-bound estimate at the defaults (8 starts x 2000 iterations) for the 12-robot
 // scenario: 25 motes on a grid, 12 robots near the corners, uniform task probabilities.
 void BM_EntropyUpperBound37Agents(benchmark::State& state) {
-  using dolsim::analysis::AgentPoint;
+  using dolsim::sanet::AgentPoint;
   std::vector<AgentPoint> agents;
   const std::array<double, 4> uniform = {0.25, 0.25, 0.25, 0.25};
   for (int r = 0; r < 5; ++r)
@@ -91,7 +91,7 @@ void BM_EntropyUpperBound37Agents(benchmark::State& state) {
   uint64_t seed = 1;
   for (auto _ : state) {
     benchmark::DoNotOptimize(
-        dolsim::analysis::EstimateEntropyUpperBound(agents, method, 8, 2000, seed++).median);
+        dolsim::sanet::EstimateEntropyUpperBound(agents, method, 8, 2000, seed++).median);
   }
   state.SetLabel(state.range(0) == 0 ? "single linkage" : "Balch Cu");
 }

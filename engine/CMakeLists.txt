@@ -1,9 +1,15 @@
-# dolsim_engine: the simulation library. No gRPC, protobuf or SQLite here.
-file(GLOB DOLSIM_ENGINE_SOURCES CONFIGURE_DEPENDS
-     ${CMAKE_CURRENT_SOURCE_DIR}/foraging/*.cc
-     ${CMAKE_CURRENT_SOURCE_DIR}/sanet/*.cc
-     ${CMAKE_CURRENT_SOURCE_DIR}/analysis/*.cc)
-add_library(dolsim_engine STATIC ${DOLSIM_ENGINE_SOURCES})
-target_include_directories(dolsim_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
-                                         PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(dolsim_engine PUBLIC Threads::Threads ${CMAKE_DL_LIBS} PRIVATE PkgConfig::ODE Eigen3::Eigen Boost::headers dolsim_warnings)
+# The engine: simulation and statistics libraries. No gRPC, protobuf or SQLite anywhere here
+# (tests/layering_test.cc checks it). docs/architecture.md draws the layering:
+#   core/      dolsim_core (header-only): seeded random streams, run control
+#   ode/       dolsim_ode: ODE's thread-local RNG interposition and per-thread set-up
+#   stats/     dolsim_stats: the thesis's statistical tests, the efficiency model (Eq. 4.5) and
+#              the pairing of samples by instance; Eigen and Boost only, no ODE
+#   foraging/  dolsim_foraging_model (configuration, names, classes, division-of-labour measures;
+#              no ODE) and dolsim_foraging (the prey-retrieval simulation, on ODE)
+#   sanet/     dolsim_sanet_model (configuration, names; no ODE) and dolsim_sanet (the SANET
+#              simulation and the social entropy)
+# Each library's public headers are in its include/dolsim/<name>/; private sources include
+# "<name>/..." relative to engine/.
+foreach(dir core ode stats foraging sanet)
+  add_subdirectory(${dir})
+endforeach()

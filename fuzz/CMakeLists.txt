@@ -24,7 +24,7 @@ endfunction()
 dolsim_fuzzer(spec spec_fuzzer.cc dolsim_spec)
 dolsim_fuzzer(rest rest_fuzzer.cc dolsim_fuzz_rest)
 dolsim_fuzzer(page_token page_token_fuzzer.cc dolsim_fuzz_page_token)
-dolsim_fuzzer(engine engine_fuzzer.cc dolsim_spec dolsim_engine)
+dolsim_fuzzer(engine engine_fuzzer.cc dolsim_spec dolsim_foraging dolsim_sanet)
 add_custom_target(fuzzers DEPENDS fuzz_spec fuzz_rest fuzz_page_token fuzz_engine)
 
 # The only sources that include RapidJSON: sanitizer-ignorelist.txt says why.

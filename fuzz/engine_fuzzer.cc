@@ -42,8 +42,9 @@
 #include <string_view>
 #include <vector>
 
-#include "dolsim/engine/foraging_run.h"
-#include "dolsim/engine/sanet_run.h"
+#include "dolsim/foraging/foraging_run.h"
+#include "dolsim/ode/ode_thread.h"
+#include "dolsim/sanet/sanet_run.h"
 #include "dolsim/spec/cost.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/run_plan.h"
@@ -373,8 +374,8 @@ extern "C" size_t LLVMFuzzerCustomMutator(uint8_t* data, size_t size, size_t max
 }
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
-  dolsim::foraging::EngineGlobalInit();
-  dolsim::foraging::EngineThreadInit();
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
   std::atexit([] {
     std::fprintf(stderr, "engine runs: %lld foraging, %lld SANET, of %lld inputs (%.1f %%)\n",
                  static_cast<long long>(foraging_runs), static_cast<long long>(sanet_runs),

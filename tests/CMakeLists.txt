@@ -13,7 +13,7 @@ endfunction()
 
 file(GLOB ENGINE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/engine/*/*_test.cc)
 if(ENGINE_TEST_SOURCES)
-  dolsim_add_gtest(engine_tests SOURCES ${ENGINE_TEST_SOURCES} LIBS dolsim_engine PkgConfig::ODE
+  dolsim_add_gtest(engine_tests SOURCES ${ENGINE_TEST_SOURCES} LIBS dolsim_foraging dolsim_sanet dolsim_stats
                    LABELS unit)
   target_include_directories(engine_tests PRIVATE ${PROJECT_SOURCE_DIR}/engine)
 endif()
@@ -25,7 +25,7 @@ endif()
 
 file(GLOB SERVER_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/*_test.cc)
 if(SERVER_TEST_SOURCES)
-  dolsim_add_gtest(spec_tests SOURCES ${SERVER_TEST_SOURCES} LIBS dolsim_spec LABELS unit)
+  dolsim_add_gtest(spec_tests SOURCES ${SERVER_TEST_SOURCES} LIBS dolsim_spec dolsim_foraging dolsim_sanet LABELS unit)
   # spec_example_hashes_test.cc reads examples/ and tests/data/ (and may rewrite the latter).
   target_compile_definitions(spec_tests PRIVATE DOLSIM_SOURCE_DIR_PATH="${PROJECT_SOURCE_DIR}")
 endif()
@@ -40,7 +40,7 @@ endif()
 file(GLOB VALIDATION_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/validation/*_test.cc)
 if(VALIDATION_TEST_SOURCES)
   dolsim_add_gtest(validation_tests SOURCES ${VALIDATION_TEST_SOURCES}
-                   LIBS dolsim_engine Boost::headers LABELS validation)
+                   LIBS dolsim_foraging dolsim_sanet dolsim_stats Boost::headers LABELS validation)
 endif()
 
 # The service (issue 3): job manager and gRPC services; the REST gateway.
@@ -131,3 +131,13 @@ if(WORKER_TEST_SOURCES AND TARGET dolsimd)
   target_compile_definitions(worker_tests PRIVATE DOLSIM_DOLSIMD_PATH="$<TARGET_FILE:dolsimd>"
                                                   DOLSIM_CLI_PATH="$<TARGET_FILE:dolsim>")
 endif()
+
+# The layering of docs/architecture.md: includes per directory and the link graph (label unit).
+include(${CMAKE_CURRENT_SOURCE_DIR}/layering/link_closure.cmake)
+dolsim_write_link_closures(${CMAKE_CURRENT_BINARY_DIR}/link_closures.txt
+  dolsim_core dolsim_ode dolsim_stats dolsim_foraging_model dolsim_foraging dolsim_sanet_model
+  dolsim_sanet dolsim_common dolsim_storage dolsim_spec dolsim_analysis)
+dolsim_add_gtest(layering_tests SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/layering/layering_test.cc
+                 LABELS unit)
+target_compile_definitions(layering_tests PRIVATE DOLSIM_SOURCE_DIR_PATH="${PROJECT_SOURCE_DIR}"
+  DOLSIM_LINK_CLOSURES_PATH="${CMAKE_CURRENT_BINARY_DIR}/link_closures.txt")

@@ -32,7 +32,7 @@ file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/generated/reproduce_specs.inc
 add_library(dolsim_reproduce STATIC fidelity.cc reproduce_specs.cc thesis_comparisons.cc)
 target_include_directories(dolsim_reproduce PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
                                            PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
-target_link_libraries(dolsim_reproduce PUBLIC dolsim_spec dolsim_engine dolsim_grpc_proto
+target_link_libraries(dolsim_reproduce PUBLIC dolsim_spec dolsim_stats dolsim_grpc_proto
                                               absl::str_format
                                        PRIVATE Boost::headers dolsim_warnings)
 
@@ -69,5 +69,5 @@ add_executable(dolsim
   summary_table.cc
   watch.cc)
 target_link_libraries(dolsim PRIVATE dolsim_worker_wire dolsim_auth dolsim_export dolsim_reproduce dolsim_runner dolsim_summary dolsim_spec dolsim_storage
-                                     dolsim_engine dolsim_grpc_proto gRPC::grpc++
+                                     dolsim_foraging dolsim_sanet dolsim_grpc_proto gRPC::grpc++
                                      absl::str_format CLI11::CLI11 dolsim_warnings)

@@ -7,8 +7,9 @@
 #include <string>
 
 #include "commands.h"
-#include "dolsim/engine/calibration.h"
-#include "dolsim/engine/foraging_run.h"
+#include "dolsim/foraging/calibration.h"
+#include "dolsim/foraging/foraging_run.h"
+#include "dolsim/ode/ode_thread.h"
 
 namespace dolsim::cli {
 namespace {
@@ -26,8 +27,8 @@ struct CalibrateOptions {
 
 int RunCalibrate(const CalibrateOptions& o) {
   using namespace dolsim::foraging;
-  EngineGlobalInit();
-  EngineThreadInit();
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
   ForagingRunConfig c;
   c.robot = DefaultRobotModel(o.robot == "MINDSBOT" ? RobotKind::kMindSBot : RobotKind::kSBot);
   c.fidelity = o.physics == "WHEELED" ? Fidelity::kWheeled : Fidelity::kPlanar;
@@ -54,7 +55,7 @@ int RunCalibrate(const CalibrateOptions& o) {
                 stats.found, target);
     std::printf("ALLIANCE min_delay (prey just outside the nest): %.2f s\n", min_delay);
   }
-  EngineThreadCleanup();
+  dolsim::ode::ThreadCleanup();
   return kExitOk;
 }
 

@@ -12,7 +12,7 @@
 #include "absl/status/status.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
-#include "dolsim/engine/statistical_tests.h"
+#include "dolsim/stats/statistical_tests.h"
 #include "google/protobuf/struct.pb.h"
 #include "google/protobuf/util/json_util.h"
 #include "thesis_comparisons.h"
@@ -223,7 +223,7 @@ double ClassesDifferP(const std::array<double, 3>& a, const std::array<double, 3
       if (a[j] + b[j] > 0) table.push_back((*row)[j]);
     }
   }
-  const analysis::TestResult r = analysis::ChiSquaredIndependence(table, 2, cols, cols == 2);
+  const stats::TestResult r = stats::ChiSquaredIndependence(table, 2, cols, cols == 2);
   return r.ok() ? r.p_value : 1;
 }
 
@@ -382,7 +382,7 @@ RowOutcome Adaptation(const FidelityInputs& in, bool alliance) {
 // Paired Wilcoxon of S(t1) against scale x S(t0), per robot count: the row holds when the test is
 // significant (significant = true) or not (false) for every robot count. scale < 1 tests a fall
 // of more than (1 - scale), so "kept" tolerates a fall of up to that much.
-RowOutcome EntropyRow(const FidelityInputs& in, int t0, int t1, analysis::Alternative alt,
+RowOutcome EntropyRow(const FidelityInputs& in, int t0, int t1, stats::Alternative alt,
                       bool significant, double scale = 1.0) {
   if (!in.sanet) return NotEvaluated("ch6-sanet not run");
   std::map<int, std::pair<std::vector<double>, std::vector<double>>> by_robots;
@@ -401,7 +401,7 @@ RowOutcome EntropyRow(const FidelityInputs& in, int t0, int t1, analysis::Altern
     const auto& [x, y] = xy;
     std::vector<double> scaled = y;
     for (double& v : scaled) v *= scale;
-    const analysis::TestResult t = analysis::WilcoxonSignedRank(x, scaled, alt);
+    const stats::TestResult t = stats::WilcoxonSignedRank(x, scaled, alt);
     const double p = t.ok() ? t.p_value : 1;
     o.holds = o.holds && ((p < kLevel) == significant);
     auto median = [](std::vector<double> v) {
@@ -414,7 +414,7 @@ RowOutcome EntropyRow(const FidelityInputs& in, int t0, int t1, analysis::Altern
   }
   o.ours = absl::StrJoin(parts, "; ");
   o.note = absl::StrFormat("paired Wilcoxon signed-rank (%s) per robot count, help densities pooled",
-                           analysis::ToString(alt));
+                           stats::ToString(alt));
   if (scale != 1.0) {
     absl::StrAppend(&o.note, absl::StrFormat(", against %.2f S(%d)", scale, t0));
   }
@@ -828,7 +828,7 @@ std::vector<FidelityRow> BuildRows() {
                   "one-sided p < 0.05 for every robot count",
                   "single-linkage S of every ch6-sanet run at 120 and 1200 s",
                   [](const FidelityInputs& in) {
-                    return EntropyRow(in, 120, 1200, analysis::Alternative::kGreater, true);
+                    return EntropyRow(in, 120, 1200, stats::Alternative::kGreater, true);
                   }});
   rows.push_back({"fig6.9/kept-to-2400", kCh6, "Sec. 6.9 (Fig. 6.9)",
                   "S keeps its maximum till about 2400 s", RowKind::kQualitative,
@@ -839,14 +839,14 @@ std::vector<FidelityRow> BuildRows() {
                   "within 5 %: over 120 paired runs a 2 % fall is significant, and Fig. 6.9's "
                   "plateau is not flat to that",
                   [](const FidelityInputs& in) {
-                    return EntropyRow(in, 1200, 2400, analysis::Alternative::kLess, false, 0.95);
+                    return EntropyRow(in, 1200, 2400, stats::Alternative::kLess, false, 0.95);
                   }});
   rows.push_back({"fig6.9/falls-after", kCh6, "Sec. 6.9 (Fig. 6.9)",
                   "S slowly decreases after 2400 s", RowKind::kQualitative, "S(3600) < S(2400)",
                   NAN, NAN, NAN, "one-sided p < 0.05 for every robot count",
                   "single-linkage S of every ch6-sanet run at 2400 and 3600 s",
                   [](const FidelityInputs& in) {
-                    return EntropyRow(in, 2400, 3600, analysis::Alternative::kLess, true);
+                    return EntropyRow(in, 2400, 3600, stats::Alternative::kLess, true);
                   }});
   rows.push_back({"fig6.10-12/multimodal", kCh6, "Sec. 6.9 (Figs. 6.10-6.12)",
                   "every final task-probability distribution is multimodal, T4 included",

@@ -24,7 +24,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "commands.h"
-#include "dolsim/engine/foraging_run.h"
+#include "dolsim/foraging/foraging_run.h"
+#include "dolsim/ode/ode_thread.h"
 #include "dolsim/runner/execute_run.h"
 #include "dolsim/runner/isolated_run.h"
 #include "dolsim/spec/spec_json.h"
@@ -231,7 +232,7 @@ void Worker::SendFail(const Task& task, const std::string& reason, bool requeue)
 }
 
 void Worker::Execute(Task& task) {
-  foraging::EngineThreadInit();
+  ode::ThreadInit();
   const auto t0 = Clock::now();
   const dolsim::v1::LeasedRun& leased = task.leased;
   absl::StatusOr<dolsim::v1::ExperimentSpec> spec = spec::ParseSpecJson(leased.spec_json());
@@ -289,7 +290,7 @@ void Worker::Execute(Task& task) {
       }
     }
   }
-  foraging::EngineThreadCleanup();
+  ode::ThreadCleanup();
   task.finished.store(true);
   {
     std::lock_guard<std::mutex> lock(mu_);
@@ -299,7 +300,7 @@ void Worker::Execute(Task& task) {
 }
 
 int Worker::Run() {
-  foraging::EngineGlobalInit();
+  ode::GlobalInit();
   std::printf("dolsim worker: serving %s slots=%d host=%s pid=%lld\n", o_.server.c_str(), o_.slots,
               identity_.hostname().c_str(), static_cast<long long>(identity_.pid()));
   std::fflush(stdout);

@@ -1,10 +1,10 @@
-#include "dolsim/engine/calibration.h"
+#include "dolsim/foraging/calibration.h"
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
-#include "dolsim/engine/random.h"
+#include "dolsim/core/random.h"
 #include "foraging/simulation.h"
 
 namespace dolsim::foraging {

@@ -2,7 +2,7 @@
 // stored specs and the wire agree.
 #include <string_view>
 
-#include "dolsim/engine/foraging_config.h"
+#include "dolsim/foraging/foraging_config.h"
 
 namespace dolsim::foraging {
 

@@ -1,11 +1,11 @@
 // The prey schedule of an instance (Sec. 4.8, set-up in Sec. 4.7.1): where and when prey appear.
-#include "dolsim/engine/prey_schedule.h"
+#include "dolsim/foraging/prey_schedule.h"
 
 #include <cmath>
 #include <cstdint>
 #include <vector>
 
-#include "dolsim/engine/random.h"
+#include "dolsim/core/random.h"
 
 namespace dolsim::foraging {
 

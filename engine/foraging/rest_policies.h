@@ -6,9 +6,9 @@
 
 #include <cstdint>
 
-#include "dolsim/engine/foraging_config.h"
-#include "dolsim/engine/random.h"
-#include "dolsim/engine/rest_policy.h"
+#include "dolsim/foraging/foraging_config.h"
+#include "dolsim/core/random.h"
+#include "dolsim/foraging/rest_policy.h"
 
 namespace dolsim::foraging {
 

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <memory>
 
-#include "dolsim/engine/rest_policy.h"
+#include "dolsim/foraging/rest_policy.h"
 #include "foraging/rest_policies.h"
 
 namespace dolsim::foraging {

@@ -2,7 +2,7 @@
 // does not give were chosen and are documented in docs/robots.md. The prey sensing ranges are the
 // calibrated values (docs/calibration.md): with them a lone robot's median time to find one prey
 // equals the search timeout the thesis derived that way (Sec. 4.7.1).
-#include "dolsim/engine/foraging_config.h"
+#include "dolsim/foraging/foraging_config.h"
 
 namespace dolsim::foraging {
 

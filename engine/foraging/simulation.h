@@ -10,10 +10,10 @@
 #include <optional>
 #include <vector>
 
-#include "dolsim/engine/foraging_run.h"
-#include "dolsim/engine/prey_schedule.h"
-#include "dolsim/engine/random.h"
-#include "dolsim/engine/rest_policy.h"
+#include "dolsim/foraging/foraging_run.h"
+#include "dolsim/foraging/prey_schedule.h"
+#include "dolsim/core/random.h"
+#include "dolsim/foraging/rest_policy.h"
 #include "foraging/world.h"
 
 namespace dolsim::foraging {

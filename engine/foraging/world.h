@@ -20,7 +20,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "dolsim/engine/foraging_config.h"
+#include "dolsim/foraging/foraging_config.h"
 
 namespace dolsim::foraging {
 

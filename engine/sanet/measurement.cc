@@ -7,7 +7,7 @@
 namespace dolsim::sanet {
 
 void Measurement::OnEntropy() {
-  std::vector<analysis::AgentPoint>& pts = points_;
+  std::vector<sanet::AgentPoint>& pts = points_;
   pts.resize(static_cast<size_t>(ctx_.agents));
   const double side = ctx_.cfg.scenario.area_side_m;
   for (int a = 0; a < ctx_.agents; ++a) {
@@ -17,8 +17,8 @@ void Measurement::OnEntropy() {
     pts[a].mobile = ctx_.is_robot(a);
   }
   entropy_.push_back(EntropySample{ctx_.now_s(),
-                                   analysis::SocialEntropy(pts, EntropyMethod::kSingleLinkage),
-                                   analysis::SocialEntropy(pts, EntropyMethod::kBalchCu)});
+                                   sanet::SocialEntropy(pts, EntropyMethod::kSingleLinkage),
+                                   sanet::SocialEntropy(pts, EntropyMethod::kBalchCu)});
   ctx_.kernel.ScheduleIn(FromSeconds(ctx_.cfg.measurement.entropy_period_s), kEvEntropy, -1, 0, 100);
 }
 

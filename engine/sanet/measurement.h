@@ -5,7 +5,7 @@
 
 #include <vector>
 
-#include "dolsim/engine/social_entropy.h"
+#include "dolsim/sanet/social_entropy.h"
 #include "sanet/sanet_context.h"
 
 namespace dolsim::sanet {
@@ -29,7 +29,7 @@ class Measurement {
   const TaskAllocation* tasks_ = nullptr;
   std::vector<EntropySample> entropy_;
   std::vector<TaskSnapshot> snapshots_;
-  std::vector<analysis::AgentPoint> points_;  // scratch of the entropy samples
+  std::vector<sanet::AgentPoint> points_;  // scratch of the entropy samples
 };
 
 }  // namespace dolsim::sanet

@@ -12,8 +12,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "dolsim/engine/sanet_config.h"
-#include "dolsim/engine/sanet_run.h"
+#include "dolsim/sanet/sanet_config.h"
+#include "dolsim/sanet/sanet_run.h"
 #include "sanet/event_kernel.h"
 
 namespace dolsim::sanet {

@@ -28,7 +28,7 @@ double WheelAngle(int k) { return kPi / 2 + k * 2 * kPi / 3; }
 }  // namespace
 
 RobotWorld::RobotWorld(const RobotConfig& config, uint64_t run_seed, int robots) : cfg_(config) {
-  // dWorldQuickStep reorders constraints with dRand (thread-local, engine/foraging/ode_random.cc).
+  // dWorldQuickStep reorders constraints with dRand (thread-local, engine/ode/ode_random.cc).
   dRandSetSeed(static_cast<unsigned long>(run_seed & 0xFFFFFFFFu));
   world_ = dWorldCreate();
   threading_ = dThreadingAllocateSelfThreadedImplementation();

@@ -15,7 +15,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "dolsim/engine/sanet_config.h"
+#include "dolsim/sanet/sanet_config.h"
 
 namespace dolsim::sanet {
 

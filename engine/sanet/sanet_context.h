@@ -12,9 +12,9 @@
 #include <utility>
 #include <vector>
 
-#include "dolsim/engine/random.h"
-#include "dolsim/engine/sanet_config.h"
-#include "dolsim/engine/sanet_run.h"
+#include "dolsim/core/random.h"
+#include "dolsim/sanet/sanet_config.h"
+#include "dolsim/sanet/sanet_run.h"
 #include "sanet/event_kernel.h"
 #include "sanet/packet.h"
 

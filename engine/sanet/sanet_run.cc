@@ -1,52 +1,16 @@
 // RunSanet: one SANET simulation to its end, with the entropy bounds, traces through the sink
 // in batches and the run summary (thesis Sec. 6.7-6.9).
-#include "dolsim/engine/sanet_run.h"
+#include "dolsim/sanet/sanet_run.h"
 
 #include <algorithm>
 #include <cmath>
 #include <vector>
 
-#include "dolsim/engine/random.h"
-#include "dolsim/engine/social_entropy.h"
+#include "dolsim/core/random.h"
+#include "dolsim/sanet/social_entropy.h"
 #include "sanet/sanet_simulation.h"
 
 namespace dolsim::sanet {
-
-std::string_view ToString(PropagationModel m) {
-  switch (m) {
-    case PropagationModel::kUnitDisk: return "UNIT_DISK";
-    case PropagationModel::kLogDistance: return "LOG_DISTANCE";
-  }
-  return "?";
-}
-std::string_view ToString(EntropyMethod m) {
-  switch (m) {
-    case EntropyMethod::kSingleLinkage: return "SINGLE_LINKAGE";
-    case EntropyMethod::kBalchCu: return "BALCH_CU";
-  }
-  return "?";
-}
-std::string_view ToString(PacketType t) {
-  switch (t) {
-    case PacketType::kBaseHello: return "BASE_HELLO";
-    case PacketType::kTemperature: return "TEMPERATURE";
-    case PacketType::kSound: return "SOUND";
-    case PacketType::kVideo: return "VIDEO";
-    case PacketType::kHelpRequest: return "HELP_REQUEST";
-    case PacketType::kHello: return "HELLO";
-    case PacketType::kRouteDiscovery: return "ROUTE_DISCOVERY";
-    case PacketType::kRouteDiscoveryResponse: return "ROUTE_DISCOVERY_RESPONSE";
-    case PacketType::kRouteFailure: return "ROUTE_FAILURE";
-  }
-  return "?";
-}
-std::string_view ToString(AgentKind k) {
-  switch (k) {
-    case AgentKind::kMote: return "MOTE";
-    case AgentKind::kRobot: return "ROBOT";
-  }
-  return "?";
-}
 
 namespace {
 
@@ -83,7 +47,7 @@ SanetRunResult RunSanet(const SanetRunConfig& config, SanetSink* sink, const Run
   r.robots = sim.robots();
 
   // Sec. 6.9 bounds, by the configured method, from the t = 0 placement.
-  std::vector<analysis::AgentPoint> start(static_cast<size_t>(sim.agents()));
+  std::vector<sanet::AgentPoint> start(static_cast<size_t>(sim.agents()));
   const double side = config.scenario.area_side_m;
   for (int a = 0; a < sim.agents(); ++a) {
     start[a].p.fill(1.0 / kNumTasks);
@@ -92,10 +56,10 @@ SanetRunResult RunSanet(const SanetRunConfig& config, SanetSink* sink, const Run
     start[a].mobile = sim.is_robot(a);
   }
   const EntropyMethod method = config.measurement.entropy_method;
-  r.lower_bound = analysis::EntropyLowerBound(start, method);
+  r.lower_bound = sanet::EntropyLowerBound(start, method);
   if (config.measurement.upper_bound_starts > 0) {
     r.upper_bound_estimate =
-        analysis::EstimateEntropyUpperBound(start, method, config.measurement.upper_bound_starts,
+        sanet::EstimateEntropyUpperBound(start, method, config.measurement.upper_bound_starts,
                                             config.measurement.upper_bound_iterations,
                                             MixSeed({config.run_seed, 0x5550B0D5ull}))
             .median;

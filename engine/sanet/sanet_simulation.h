@@ -23,8 +23,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "dolsim/engine/sanet_config.h"
-#include "dolsim/engine/sanet_run.h"
+#include "dolsim/sanet/sanet_config.h"
+#include "dolsim/sanet/sanet_run.h"
 #include "sanet/anthocnet.h"
 #include "sanet/help_protocol.h"
 #include "sanet/measurement.h"

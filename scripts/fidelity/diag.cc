@@ -20,10 +20,11 @@
 #include <vector>
 #include <algorithm>
 
-#include "dolsim/engine/foraging_run.h"
-#include "dolsim/engine/prey_schedule.h"
-#include "dolsim/engine/random.h"
-#include "dolsim/engine/calibration.h"
+#include "dolsim/foraging/foraging_run.h"
+#include "dolsim/foraging/prey_schedule.h"
+#include "dolsim/core/random.h"
+#include "dolsim/foraging/calibration.h"
+#include "dolsim/ode/ode_thread.h"
 
 using namespace dolsim::foraging;
 
@@ -85,8 +86,8 @@ int main(int argc, char** argv) {
   const double change_at = std::atof(get("change_at", "0").c_str());
   const double change_to = std::atof(get("change_to", "0").c_str());
 
-  EngineGlobalInit();
-  EngineThreadInit();
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
   if (get("mode", "") == "lone") {
     ForagingRunConfig c;
     c.robot = DefaultRobotModel(robot == "SBOT" ? RobotKind::kSBot : RobotKind::kMindSBot);
@@ -217,6 +218,6 @@ int main(int argc, char** argv) {
       }
     }
   }
-  EngineThreadCleanup();
+  dolsim::ode::ThreadCleanup();
   return 0;
 }

@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """Aggregate diag TSV: per policy OLS of ln nu = a ln D - b ln G + d (one pass of 3.5 studentised
-outlier removal, like engine/analysis/efficiency_model.cc), per-cell medians, T_l histograms.
+outlier removal, like engine/stats/efficiency_model.cc), per-cell medians, T_l histograms.
 fit.py [--ch4] FILE.tsv...: --ch4 compares with Table 4.4 (s-bots) instead of Table 5.5."""
 import sys
 import numpy as np

@@ -9,15 +9,16 @@
 #include <cstdlib>
 #include <map>
 #include <vector>
+#include "dolsim/ode/ode_thread.h"
 #include "foraging/simulation.h"
-#include "dolsim/engine/prey_schedule.h"
-#include "dolsim/engine/random.h"
+#include "dolsim/foraging/prey_schedule.h"
+#include "dolsim/core/random.h"
 using namespace dolsim::foraging;
 int main(int argc, char** argv) {
   const int g = argc > 1 ? std::atoi(argv[1]) : 6;
   const double d = argc > 2 ? std::atof(argv[2]) : 0.005;
   const int world = argc > 3 ? std::atoi(argv[3]) : 1;
-  EngineGlobalInit(); EngineThreadInit();
+  dolsim::ode::GlobalInit(); dolsim::ode::ThreadInit();
   std::vector<double> hist(20, 0), nearest_state(6, 0);
   double near_hist[10][6] = {};
   double gu_ticks = 0, gu_inring = 0, stuck = 0;

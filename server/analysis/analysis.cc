@@ -11,10 +11,10 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
-#include "dolsim/engine/division_of_labour.h"
-#include "dolsim/engine/efficiency_model.h"
-#include "dolsim/engine/foraging_run.h"
-#include "dolsim/engine/statistical_tests.h"
+#include "dolsim/foraging/division_of_labour.h"
+#include "dolsim/stats/efficiency_model.h"
+#include "dolsim/foraging/foraging_run.h"
+#include "dolsim/stats/statistical_tests.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "server/analysis/experiment_data.h"
 
@@ -44,7 +44,7 @@ constexpr double kMaxGridPoints = 10000;
 
 // --- FitEfficiencyModel ---
 
-dolsim::v1::ParameterEstimate ToProto(const analysis::ParameterEstimate& p) {
+dolsim::v1::ParameterEstimate ToProto(const stats::ParameterEstimate& p) {
   dolsim::v1::ParameterEstimate o;
   o.set_value(p.value);
   o.set_lower(p.lower);
@@ -66,7 +66,7 @@ dolsim::v1::EfficiencyModelPoint PointOf(const RunData& r) {
 
 absl::StatusOr<dolsim::v1::EfficiencyModel> FitEfficiencyModel(
     service::ReaderPool& readers, const dolsim::v1::FitEfficiencyModelRequest& request) {
-  analysis::EfficiencyFitOptions options;
+  stats::EfficiencyFitOptions options;
   options.confidence = request.has_confidence() ? request.confidence() : kDefaultConfidence;
   if (!(options.confidence > 0 && options.confidence < 1)) {
     return absl::InvalidArgumentError(absl::StrCat(
@@ -131,10 +131,10 @@ absl::StatusOr<dolsim::v1::EfficiencyModel> FitEfficiencyModel(
                          options.outlier_passes == 1 ? " pass" : " passes",
                          "; runs with nu = 0 (no prey retrieved) are left out (ln 0)"));
 
-  std::map<std::string, analysis::EfficiencyModelFit> fits;
+  std::map<std::string, stats::EfficiencyModelFit> fits;
   for (const std::string& policy : policies) {
     std::vector<const RunData*> runs;
-    std::vector<analysis::EfficiencyPoint> points;
+    std::vector<stats::EfficiencyPoint> points;
     std::set<double> densities;
     std::set<int32_t> sizes;
     for (const RunData& r : data->runs) {
@@ -148,7 +148,7 @@ absl::StatusOr<dolsim::v1::EfficiencyModel> FitEfficiencyModel(
       return absl::FailedPreconditionError(absl::StrCat(
           "policy ", policy, ": experiment ", data->row.id, " has no SUCCEEDED runs of it yet"));
     }
-    analysis::EfficiencyModelFit fit = analysis::FitEfficiencyModel(points, options);
+    stats::EfficiencyModelFit fit = stats::FitEfficiencyModel(points, options);
     if (!fit.ok()) {
       return absl::FailedPreconditionError(absl::StrCat(
           "policy ", policy, ": the efficiency model cannot be fitted: ", fit.error,
@@ -173,7 +173,7 @@ absl::StatusOr<dolsim::v1::EfficiencyModel> FitEfficiencyModel(
     f->set_r_squared(fit.r_squared);
     f->set_adjusted_r_squared(fit.adjusted_r_squared);
     f->set_residual_std_error(fit.residual_std_error);
-    for (const analysis::QQPoint& q : fit.qq) {
+    for (const stats::QQPoint& q : fit.qq) {
       dolsim::v1::QuantilePoint* p = f->add_qq();
       p->set_theoretical(q.theoretical);
       p->set_sample(q.sample);
@@ -199,7 +199,7 @@ absl::StatusOr<dolsim::v1::EfficiencyModel> FitEfficiencyModel(
     a = policies[0] == "ALWAYS_OUT" ? policies[1] : policies[0];
   }
   if (!a.empty()) {
-    const analysis::EfficiencyCrossover c = analysis::CrossoverOf(fits.at(a), fits.at(b));
+    const stats::EfficiencyCrossover c = stats::CrossoverOf(fits.at(a), fits.at(b));
     if (!c.ok()) {
       if (request.crossover_size() == 2) {
         return absl::FailedPreconditionError(
@@ -419,7 +419,7 @@ std::vector<int> PoolPositions(const dolsim::v1::ExperimentSpec& spec,
 // Table 4.6's records over runs: group = speed-factor combination (or factor cell for
 // homogeneous groups) in run order, robot = pool position (or robot index).
 struct ForagerRecords {
-  std::vector<analysis::ForagerRecord> records;
+  std::vector<foraging::ForagerRecord> records;
   std::vector<std::string> group_labels;
   std::vector<double> robot_speeds;  // by robot id (pool position), heterogeneous only
 };
@@ -546,7 +546,7 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
       internal::LoadExperiment(**reader, request.experiment_id(), "CompareGroups");
   if (!data.ok()) return data.status();
 
-  std::vector<analysis::TestResult> results;
+  std::vector<stats::TestResult> results;
   std::vector<dolsim::v1::TestOutcome> outcomes;  // the rest of each result
   for (int i = 0; i < request.comparisons_size(); ++i) {
     const dolsim::v1::Comparison& c = request.comparisons(i);
@@ -554,10 +554,10 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
     const Shape shape = ShapeOf(c.test(), c.paired());
     const dolsim::v1::Metric metric =
         c.metric() == dolsim::v1::METRIC_UNSPECIFIED ? dolsim::v1::EFFICIENCY : c.metric();
-    const analysis::Alternative alt = c.alternative() == dolsim::v1::LESS ? analysis::Alternative::kLess
+    const stats::Alternative alt = c.alternative() == dolsim::v1::LESS ? stats::Alternative::kLess
                                       : c.alternative() == dolsim::v1::GREATER
-                                          ? analysis::Alternative::kGreater
-                                          : analysis::Alternative::kTwoSided;
+                                          ? stats::Alternative::kGreater
+                                          : stats::Alternative::kTwoSided;
     if (c.has_at_s() && c.at_s() > data->duration_s) {
       return absl::InvalidArgumentError(absl::StrCat(
           field, ".at_s: ", FormatDouble(c.at_s()), " is out of range; allowed [0, ",
@@ -592,14 +592,14 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
         at_values = *std::move(v);
       }
       const ForagerRecords rec = RecordsOf(*data, all.runs, forager_above, at ? &at_values : nullptr);
-      const analysis::ForagerMatrix m = analysis::ForagerCountsByGroupAndRobot(rec.records);
-      std::vector<std::pair<analysis::TestResult, std::string>> parts;
+      const foraging::ForagerMatrix m = foraging::ForagerCountsByGroupAndRobot(rec.records);
+      std::vector<std::pair<stats::TestResult, std::string>> parts;
       if (c.test() == dolsim::v1::CHI_SQUARED) {
-        parts.push_back({analysis::ForagerHomogeneityTest(m), ""});
+        parts.push_back({foraging::ForagerHomogeneityTest(m), ""});
       } else {
-        const analysis::TwoWayAnovaResult anova = analysis::ForagerCountAnova(m);
+        const stats::TwoWayAnovaResult anova = foraging::ForagerCountAnova(m);
         if (!anova.ok()) return Precondition(field, what, anova.error);
-        const std::vector<analysis::TestResult> tests = anova.AsTests();
+        const std::vector<stats::TestResult> tests = anova.AsTests();
         for (size_t t = 0; t < tests.size(); ++t) {
           parts.push_back({tests[t], t == 0 ? "group" : t == 1 ? "robot" : "group:robot"});
         }
@@ -646,25 +646,25 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
       *o.add_groups() = Describe(groups[k].label, v);
     }
 
-    analysis::TestResult r;
+    stats::TestResult r;
     if (shape == Shape::kUnpaired) {
       std::vector<double> x, y;
       for (const auto& [key, v] : samples[0].values) x.push_back(v);
       for (const auto& [key, v] : samples[1].values) y.push_back(v);
       switch (c.test()) {
         case dolsim::v1::RANK_SUM:
-          r = analysis::WilcoxonRankSum(x, y, alt);
+          r = stats::WilcoxonRankSum(x, y, alt);
           break;
         case dolsim::v1::KOLMOGOROV_SMIRNOV:
-          r = analysis::TwoSampleKolmogorovSmirnov(x, y, alt);
+          r = stats::TwoSampleKolmogorovSmirnov(x, y, alt);
           break;
         default: {  // PERMUTATION, relabelling
-          analysis::PermutationOptions po;
+          stats::PermutationOptions po;
           po.permutations = permutations;
           po.seed = request.seed() == 0 ? 1 : request.seed();
-          po.statistic = c.median() ? analysis::PermutationStatistic::kMedianDifference
-                                    : analysis::PermutationStatistic::kMeanDifference;
-          r = analysis::PermutationTest(x, y, alt, po);
+          po.statistic = c.median() ? stats::PermutationStatistic::kMedianDifference
+                                    : stats::PermutationStatistic::kMeanDifference;
+          r = stats::PermutationTest(x, y, alt, po);
         }
       }
     } else {
@@ -697,7 +697,7 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
         for (const Key& key : common) {
           for (size_t k = 0; k < groups.size(); ++k) y.push_back(by_key[k].at(key));
         }
-        r = analysis::FriedmanTest(y, static_cast<int>(common.size()),
+        r = stats::FriedmanTest(y, static_cast<int>(common.size()),
                                    static_cast<int>(groups.size()));
       } else {
         std::vector<double> x, y;
@@ -706,17 +706,17 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
           y.push_back(by_key[1].at(key));
         }
         if (c.test() == dolsim::v1::SIGN) {
-          r = analysis::SignTest(x, y, alt);
+          r = stats::SignTest(x, y, alt);
         } else if (c.test() == dolsim::v1::WILCOXON_SIGNED_RANK) {
-          r = analysis::WilcoxonSignedRank(x, y, alt);
+          r = stats::WilcoxonSignedRank(x, y, alt);
         } else {
-          analysis::PermutationOptions po;
+          stats::PermutationOptions po;
           po.permutations = permutations;
           po.seed = request.seed() == 0 ? 1 : request.seed();
           po.paired = true;
-          po.statistic = c.median() ? analysis::PermutationStatistic::kMedianDifference
-                                    : analysis::PermutationStatistic::kMeanDifference;
-          r = analysis::PermutationTest(x, y, alt, po);
+          po.statistic = c.median() ? stats::PermutationStatistic::kMedianDifference
+                                    : stats::PermutationStatistic::kMeanDifference;
+          r = stats::PermutationTest(x, y, alt, po);
         }
       }
     }
@@ -729,8 +729,8 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
                        (request.correction() == Request::CORRECTION_UNSPECIFIED &&
                         results.size() > 1);
   std::vector<double> unadjusted;
-  for (const analysis::TestResult& r : results) unadjusted.push_back(r.p_value);
-  if (correct) analysis::BonferroniAdjust(results);
+  for (const stats::TestResult& r : results) unadjusted.push_back(r.p_value);
+  if (correct) stats::BonferroniAdjust(results);
 
   dolsim::v1::GroupComparisons out;
   out.set_experiment_id(data->row.id);
@@ -863,7 +863,7 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
       for (const auto& [robot, value] : *v) {
         classes.push_back(foraging::Classify(kind, value.pl, value.tl_s, thresholds));
       }
-      const analysis::ActivityProportions a = analysis::CountClasses(classes);
+      const foraging::ActivityProportions a = foraging::CountClasses(classes);
       dolsim::v1::ClassProportions* p = cell->add_proportions();
       p->set_t_s(t);
       p->set_n(a.n);
@@ -902,7 +902,7 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
         if (std::isfinite(rr.final_mean_rest_s)) rest.push_back(rr.final_mean_rest_s);
       }
     }
-    const analysis::Histogram h = analysis::FixedWidthHistogram(rest, tl_bin, 0.0);
+    const foraging::Histogram h = foraging::FixedWidthHistogram(rest, tl_bin, 0.0);
     cell->set_tl_bin_s(tl_bin);
     for (int c : h.counts) {
       cell->add_tl_counts(c);
@@ -919,7 +919,7 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
       }
       if (runs.empty()) continue;
       const ForagerRecords rec = RecordsOf(*data, runs, table_above, nullptr);
-      const analysis::ForagerMatrix m = analysis::ForagerCountsByGroupAndRobot(rec.records);
+      const foraging::ForagerMatrix m = foraging::ForagerCountsByGroupAndRobot(rec.records);
       dolsim::v1::ForagerTable* t = out.add_forager_tables();
       t->set_policy(policy);
       t->set_forager_above(table_above);
@@ -936,15 +936,15 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
         }
       }
       std::vector<std::string> errors;
-      const analysis::TestResult chi = analysis::ForagerHomogeneityTest(m);
+      const stats::TestResult chi = foraging::ForagerHomogeneityTest(m);
       if (chi.ok()) {
         *t->mutable_chi_squared() = internal::ToProto(chi);
       } else {
         errors.push_back("chi-squared: " + chi.error);
       }
-      const analysis::TwoWayAnovaResult anova = analysis::ForagerCountAnova(m);
+      const stats::TwoWayAnovaResult anova = foraging::ForagerCountAnova(m);
       if (anova.ok()) {
-        const std::vector<analysis::TestResult> tests = anova.AsTests();
+        const std::vector<stats::TestResult> tests = anova.AsTests();
         for (size_t k = 0; k < tests.size(); ++k) {
           dolsim::v1::TestOutcome* o = t->add_anova();
           *o = internal::ToProto(tests[k]);

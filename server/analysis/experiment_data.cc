@@ -134,7 +134,7 @@ absl::StatusOr<std::map<std::pair<int64_t, int32_t>, RobotValue>> ValuesAt(
   return out;
 }
 
-dolsim::v1::TestOutcome ToProto(const analysis::TestResult& r) {
+dolsim::v1::TestOutcome ToProto(const stats::TestResult& r) {
   dolsim::v1::TestOutcome o;
   o.set_test(r.test);
   o.set_method(r.method);
@@ -143,7 +143,7 @@ dolsim::v1::TestOutcome ToProto(const analysis::TestResult& r) {
   o.set_p_value(r.p_value);
   o.set_p_value_unadjusted(r.p_value);
   o.set_n(r.n);
-  o.set_alternative(std::string(analysis::ToString(r.alternative)));
+  o.set_alternative(std::string(stats::ToString(r.alternative)));
   o.set_df(r.df);
   o.set_df2(r.df2);
   o.set_effect_size(r.effect_size);

@@ -12,7 +12,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
-#include "dolsim/engine/statistical_tests.h"
+#include "dolsim/stats/statistical_tests.h"
 #include "dolsim/storage/database.h"
 #include "dolsim/v1/analysis_service.pb.h"
 #include "dolsim/v1/spec.pb.h"
@@ -71,6 +71,6 @@ absl::StatusOr<std::map<std::pair<int64_t, int32_t>, RobotValue>> ValuesAt(
     double t_s);
 
 // A TestResult as a TestOutcome (p_value_unadjusted = p_value).
-dolsim::v1::TestOutcome ToProto(const analysis::TestResult& r);
+dolsim::v1::TestOutcome ToProto(const stats::TestResult& r);
 
 }  // namespace dolsim::analysis_service::internal

@@ -4,7 +4,7 @@
 #include <string>
 
 #include "absl/strings/str_cat.h"
-#include "dolsim/engine/sanet_run.h"
+#include "dolsim/sanet/sanet_run.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/sanet_adapter.h"
 #include "dolsim/spec/spec_json.h"

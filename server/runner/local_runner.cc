@@ -8,7 +8,8 @@
 #include <thread>
 #include <vector>
 
-#include "dolsim/engine/foraging_run.h"
+#include "dolsim/foraging/foraging_run.h"
+#include "dolsim/ode/ode_thread.h"
 #include "dolsim/runner/execute_run.h"
 #include "dolsim/runner/isolated_run.h"
 #include "absl/strings/str_cat.h"
@@ -50,11 +51,11 @@ absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::Experiment
   std::vector<std::atomic<double>> in_flight(static_cast<size_t>(threads));
   for (auto& f : in_flight) f.store(0);
 
-  foraging::EngineGlobalInit();
+  ode::GlobalInit();
   std::vector<std::thread> workers;
   for (int w = 0; w < threads; ++w) {
     workers.emplace_back([&, w] {
-      foraging::EngineThreadInit();
+      ode::ThreadInit();
       for (size_t i = next.fetch_add(1); i < plans.size(); i = next.fetch_add(1)) {
         Finished f;
         f.plan = i;
@@ -67,7 +68,7 @@ absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::Experiment
         }
         ready.notify_one();
       }
-      foraging::EngineThreadCleanup();
+      ode::ThreadCleanup();
     });
   }
 

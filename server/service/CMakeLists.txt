@@ -16,5 +16,5 @@ target_include_directories(dolsim_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/inc
                                           PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(dolsim_service
   PUBLIC dolsim_grpc_proto dolsim_auth dolsim_storage dolsim_runner dolsim_spec absl::status absl::statusor
-  PRIVATE dolsim_summary dolsim_engine spdlog::spdlog absl::strings
+  PRIVATE dolsim_summary dolsim_foraging dolsim_sanet dolsim_ode spdlog::spdlog absl::strings
           dolsim_warnings Threads::Threads)

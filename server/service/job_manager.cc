@@ -25,7 +25,8 @@
 
 #include "absl/base/thread_annotations.h"
 #include "absl/strings/str_cat.h"
-#include "dolsim/engine/foraging_run.h"
+#include "dolsim/foraging/foraging_run.h"
+#include "dolsim/ode/ode_thread.h"
 #include "dolsim/runner/execute_run.h"
 #include "dolsim/runner/isolated_run.h"
 #include "dolsim/spec/cost.h"
@@ -1105,7 +1106,7 @@ struct JobManager::State {
         spdlog::warn("event=worker_nice_failed nice={}", options.worker_nice);
       }
     }
-    foraging::EngineThreadInit();
+    ode::ThreadInit();
     while (std::shared_ptr<Job> job = work.Pop()) {
       RunDone done;
       done.job = job;
@@ -1120,7 +1121,7 @@ struct JobManager::State {
       }
       Post(std::move(done));
     }
-    foraging::EngineThreadCleanup();
+    ode::ThreadCleanup();
   }
 };
 
@@ -1194,7 +1195,7 @@ absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Start(const JobManagerOp
                options.db_path, options.workers, *queued, requeued->size(),
                recovered->leased.size(), options.lease_seconds);
 
-  foraging::EngineGlobalInit();
+  ode::GlobalInit();
   st.idle_workers = options.workers;
   for (int i = 0; i < options.workers; ++i) st.workers.emplace_back([&st] { st.WorkerLoop(); });
   st.writer = std::thread([&st] { st.WriterLoop(); });

@@ -8,7 +8,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
-#include "dolsim/engine/sanet_config.h"
+#include "dolsim/sanet/sanet_config.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/summary/experiment_summary.h"

@@ -11,5 +11,5 @@ add_library(dolsim_spec STATIC
 target_include_directories(dolsim_spec PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                        PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dolsim_spec
-  PUBLIC dolsim_proto dolsim_engine absl::status absl::statusor
+  PUBLIC dolsim_proto dolsim_core dolsim_foraging_model dolsim_sanet_model absl::status absl::statusor
   PRIVATE absl::strings dolsim_warnings)

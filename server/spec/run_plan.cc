@@ -5,7 +5,7 @@
 #include <cstdint>
 #include <iterator>
 
-#include "dolsim/engine/random.h"
+#include "dolsim/core/random.h"
 
 namespace dolsim::spec {
 namespace {

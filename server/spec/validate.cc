@@ -12,8 +12,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
-#include "dolsim/engine/foraging_config.h"
-#include "dolsim/engine/sanet_config.h"
+#include "dolsim/foraging/foraging_config.h"
+#include "dolsim/sanet/sanet_config.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/run_plan.h"
 #include "google/protobuf/descriptor.h"

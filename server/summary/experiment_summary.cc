@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
-#include "dolsim/engine/foraging_run.h"
+#include "dolsim/foraging/foraging_run.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/spec_json.h"
 

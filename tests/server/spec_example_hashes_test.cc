@@ -30,8 +30,9 @@
 
 #include <gtest/gtest.h>
 
-#include "dolsim/engine/foraging_run.h"
-#include "dolsim/engine/sanet_run.h"
+#include "dolsim/foraging/foraging_run.h"
+#include "dolsim/ode/ode_thread.h"
+#include "dolsim/sanet/sanet_run.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/spec/sanet_adapter.h"
@@ -235,8 +236,8 @@ std::string CellName(const RunPlan& p) {
 class ExampleHashes : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(ExampleHashes, EveryCellIsBitIdentical) {
-  foraging::EngineGlobalInit();
-  foraging::EngineThreadInit();
+  ode::GlobalInit();
+  ode::ThreadInit();
   const std::string name = GetParam();
   const v1::ExperimentSpec spec = LoadScaled(name);
   const std::vector<RunPlan> plans = ExpandRuns(spec, 1);
@@ -261,7 +262,7 @@ TEST_P(ExampleHashes, EveryCellIsBitIdentical) {
     EXPECT_EQ(Hex(hash), run->second) << name << " run " << plan.run_index << " (" << CellName(plan)
                                       << ") differs from " << HashesFile();
   }
-  foraging::EngineThreadCleanup();
+  ode::ThreadCleanup();
   if (!update) return;
   // Rewrite this example's lines, keeping the others'.
   std::vector<std::string> kept;

@@ -9,7 +9,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "dolsim/engine/random.h"
+#include "dolsim/core/random.h"
 #include "dolsim/spec/spec_json.h"
 #include "dolsim/spec/validate.h"
 

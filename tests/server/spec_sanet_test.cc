@@ -7,8 +7,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "dolsim/engine/random.h"
-#include "dolsim/engine/sanet_config.h"
+#include "dolsim/core/random.h"
+#include "dolsim/sanet/sanet_config.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/spec/sanet_adapter.h"
 #include "dolsim/spec/spec_json.h"

@@ -1,13 +1,14 @@
 // Tests server/runner/isolated_run.cc's resource limits (RunLimits: dolsimd's and `dolsim sim`'s
 // --run-memory-limit-mb and --run-cpu-limit-s): a run over its CPU or memory limit fails alone,
 // with an error naming the limit, and a run within the default limits is unchanged.
+#include "dolsim/ode/ode_thread.h"
 #include "dolsim/runner/isolated_run.h"
 
 #include <gtest/gtest.h>
 
 #include <string>
 
-#include "dolsim/engine/foraging_run.h"
+#include "dolsim/foraging/foraging_run.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/spec/spec_json.h"
 #include "dolsim/spec/validate.h"
@@ -25,8 +26,8 @@ dolsim::v1::ExperimentSpec Spec(const std::string& json) {
 class IsolatedRunLimitsTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    foraging::EngineGlobalInit();
-    foraging::EngineThreadInit();
+    ode::GlobalInit();
+    ode::ThreadInit();
   }
 };
 

@@ -6,14 +6,14 @@
 #include <thread>
 #include <vector>
 
-#include "dolsim/engine/foraging_run.h"
-#include "dolsim/engine/sanet_run.h"
+#include "dolsim/ode/ode_thread.h"
+#include "dolsim/sanet/sanet_run.h"
 
 namespace dolsim::sanet {
 namespace {
 
 TEST(SanetValidationTest, EntropyAt1200sExceedsLowerBoundAndDataReachTheBase) {
-  foraging::EngineGlobalInit();
+  ode::GlobalInit();
   struct Run {
     SanetRunConfig cfg;
     SanetRunResult result;
@@ -37,7 +37,7 @@ TEST(SanetValidationTest, EntropyAt1200sExceedsLowerBoundAndDataReachTheBase) {
   std::vector<std::thread> workers;
   for (int w = 0; w < 2; ++w) {
     workers.emplace_back([&, w] {
-      foraging::EngineThreadInit();
+      ode::ThreadInit();
       for (size_t i = static_cast<size_t>(w); i < runs.size(); i += 2) {
         runs[i].result = RunSanet(runs[i].cfg, nullptr);
       }

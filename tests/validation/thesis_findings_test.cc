@@ -20,8 +20,9 @@
 #include <thread>
 #include <vector>
 
-#include "dolsim/engine/foraging_run.h"
-#include "dolsim/engine/random.h"
+#include "dolsim/foraging/foraging_run.h"
+#include "dolsim/core/random.h"
+#include "dolsim/ode/ode_thread.h"
 
 namespace dolsim::foraging {
 namespace {
@@ -30,16 +31,16 @@ constexpr double kAlpha = 0.05;  // the thesis tests at 95 % confidence througho
 
 // Runs configs[i] for every i on all cores; results in input order.
 std::vector<RunResult> RunAll(const std::vector<ForagingRunConfig>& configs) {
-  EngineGlobalInit();
+  dolsim::ode::GlobalInit();
   std::vector<RunResult> results(configs.size());
   std::atomic<size_t> next{0};
   const unsigned threads = std::max(1u, std::thread::hardware_concurrency());
   std::vector<std::thread> pool;
   for (unsigned t = 0; t < threads; ++t) {
     pool.emplace_back([&] {
-      EngineThreadInit();
+      dolsim::ode::ThreadInit();
       for (size_t i = next++; i < configs.size(); i = next++) results[i] = RunForaging(configs[i], nullptr);
-      EngineThreadCleanup();
+      dolsim::ode::ThreadCleanup();
     });
   }
   for (auto& t : pool) t.join();

@@ -5,7 +5,8 @@
 #include <atomic>
 #include <cmath>
 
-#include "dolsim/engine/foraging_run.h"
+#include "dolsim/foraging/foraging_run.h"
+#include "dolsim/ode/ode_thread.h"
 #include "foraging/simulation.h"
 
 namespace dolsim::foraging {
@@ -33,8 +34,8 @@ double DistanceInOneCycle(const std::atomic<bool>* cancel) {
 }
 
 TEST(CancelTest, StopsBetweenPhysicsSteps) {
-  EngineGlobalInit();
-  EngineThreadInit();
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
   const std::atomic<bool> go{false}, stop{true};
   const double full = DistanceInOneCycle(&go);
   const double cancelled = DistanceInOneCycle(&stop);
@@ -45,8 +46,8 @@ TEST(CancelTest, StopsBetweenPhysicsSteps) {
 }
 
 TEST(CancelTest, RunForagingReturnsCancelledAfterOneCycleWhateverTheSubsteps) {
-  EngineGlobalInit();
-  EngineThreadInit();
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
   ForagingRunConfig c;
   c.robot = DefaultRobotModel(RobotKind::kSBot);
   c.group_size = 2;

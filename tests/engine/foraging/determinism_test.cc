@@ -8,8 +8,9 @@
 #include <thread>
 #include <vector>
 
-#include "dolsim/engine/foraging_run.h"
-#include "dolsim/engine/random.h"
+#include "dolsim/foraging/foraging_run.h"
+#include "dolsim/core/random.h"
+#include "dolsim/ode/ode_thread.h"
 #include "tests/common/fnv_hash.h"
 
 namespace dolsim::foraging {
@@ -78,9 +79,9 @@ std::vector<uint64_t> RunInThreads(const std::vector<ForagingRunConfig>& configs
   std::vector<std::thread> pool;
   for (int t = 0; t < threads; ++t) {
     pool.emplace_back([&] {
-      EngineThreadInit();
+      dolsim::ode::ThreadInit();
       for (size_t i = next++; i < configs.size(); i = next++) hashes[i] = RunHash(configs[i]);
-      EngineThreadCleanup();
+      dolsim::ode::ThreadCleanup();
     });
   }
   for (auto& t : pool) t.join();
@@ -88,8 +89,8 @@ std::vector<uint64_t> RunInThreads(const std::vector<ForagingRunConfig>& configs
 }
 
 TEST(Determinism, SameConfigSameBitsInOneThread) {
-  EngineGlobalInit();
-  EngineThreadInit();
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
   const auto configs = MixedConfigs(4, 300);
   const uint64_t first = RunHash(configs[0]);
   for (const auto& c : configs) (void)RunHash(c);  // whatever ran before...
@@ -97,8 +98,8 @@ TEST(Determinism, SameConfigSameBitsInOneThread) {
 }
 
 TEST(Determinism, DifferentSeedsDiffer) {
-  EngineGlobalInit();
-  EngineThreadInit();
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
   auto configs = MixedConfigs(2, 600);
   ForagingRunConfig other = configs[1];
   other.run_seed ^= 1;
@@ -106,7 +107,7 @@ TEST(Determinism, DifferentSeedsDiffer) {
 }
 
 TEST(Determinism, ManyWorldsInParallelThreadsMatchSingleThreadedRuns) {
-  EngineGlobalInit();
+  dolsim::ode::GlobalInit();
   const auto configs = MixedConfigs(16, 200);
   const std::vector<uint64_t> serial = RunInThreads(configs, 1);
   for (int threads : {2, 8}) {

@@ -1,5 +1,5 @@
 // The prey schedule of an instance (Sec. 4.7.1, 4.8): determinism, density, coupling, positions.
-#include "dolsim/engine/prey_schedule.h"
+#include "dolsim/foraging/prey_schedule.h"
 
 #include <cmath>
 #include <cstdint>
@@ -7,7 +7,7 @@
 
 #include <gtest/gtest.h>
 
-#include "dolsim/engine/foraging_config.h"
+#include "dolsim/foraging/foraging_config.h"
 
 namespace dolsim::foraging {
 namespace {

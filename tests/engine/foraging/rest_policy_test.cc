@@ -5,9 +5,9 @@
 
 #include <gtest/gtest.h>
 
-#include "dolsim/engine/foraging_config.h"
-#include "dolsim/engine/random.h"
-#include "dolsim/engine/rest_policy.h"
+#include "dolsim/foraging/foraging_config.h"
+#include "dolsim/core/random.h"
+#include "dolsim/foraging/rest_policy.h"
 #include "engine/foraging/rest_policies.h"
 
 namespace dolsim::foraging {

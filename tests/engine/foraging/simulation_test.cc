@@ -1,5 +1,6 @@
 // Controller: the transitions of Fig. 4.2 only, successes and failures where the thesis puts them,
 // duty time, and the outputs' bookkeeping.
+#include "dolsim/ode/ode_thread.h"
 #include "foraging/simulation.h"
 
 #include <gtest/gtest.h>
@@ -11,7 +12,7 @@
 #include <tuple>
 #include <vector>
 
-#include "dolsim/engine/foraging_run.h"
+#include "dolsim/foraging/foraging_run.h"
 
 namespace dolsim::foraging {
 namespace {
@@ -41,8 +42,8 @@ ForagingRunConfig Config(PolicyKind policy, RobotKind robot = RobotKind::kSBot) 
 class ControllerTest : public ::testing::TestWithParam<PolicyKind> {
  protected:
   void SetUp() override {
-    EngineGlobalInit();
-    EngineThreadInit();
+    dolsim::ode::GlobalInit();
+    dolsim::ode::ThreadInit();
   }
 };
 
@@ -125,8 +126,8 @@ TEST_P(ControllerTest, PlTraceStartsAtZeroAndChangesOnlyAtSuccessesAndFailures) 
 // Li starts at T_init = 30 s (P_l = 1/30 ~ 0.033): a forager by T_l (<= 100 s), where P_l would
 // make it undecided; the thresholds come from the config.
 TEST(Controller, TimeBasedRulesAreClassifiedByRestTime) {
-  EngineGlobalInit();
-  EngineThreadInit();
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
   ForagingRunConfig c = Config(PolicyKind::kLi);
   c.duration_s = 5;  // before the first exit: T_l is still T_init
   RunResult r = RunForaging(c, nullptr);
@@ -155,8 +156,8 @@ INSTANTIATE_TEST_SUITE_P(Policies, ControllerTest,
                          });
 
 TEST(Controller, TimeoutMakesAFailureAfterTheSearchTimeout) {
-  EngineGlobalInit();
-  EngineThreadInit();
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
   ForagingRunConfig c = ResolveDefaults(Config(PolicyKind::kVariableDelta));
   c.group_size = 1;
   ForagingSimulation sim(c, {});  // no prey at all
@@ -168,8 +169,8 @@ TEST(Controller, TimeoutMakesAFailureAfterTheSearchTimeout) {
 }
 
 TEST(Controller, AlwaysOutRobotsLeaveAfterOneSecondOfRest) {
-  EngineGlobalInit();
-  EngineThreadInit();
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
   ForagingRunConfig c = ResolveDefaults(Config(PolicyKind::kAlwaysOut));
   ForagingSimulation sim(c, {});
   for (int i = 0; i < 10; ++i) sim.Step();
@@ -182,8 +183,8 @@ TEST(Controller, AlwaysOutRobotsLeaveAfterOneSecondOfRest) {
 class RestingInWorldTest : public ::testing::TestWithParam<std::tuple<RobotKind, Fidelity>> {
  protected:
   void SetUp() override {
-    EngineGlobalInit();
-    EngineThreadInit();
+    dolsim::ode::GlobalInit();
+    dolsim::ode::ThreadInit();
   }
 };
 
@@ -236,8 +237,8 @@ INSTANTIATE_TEST_SUITE_P(
                        ::testing::Values(Fidelity::kPlanar, Fidelity::kWheeled)));
 
 TEST(Controller, RestingRobotsLeaveTheWorldByDefault) {
-  EngineGlobalInit();
-  EngineThreadInit();
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
   ForagingRunConfig c = ResolveDefaults(Config(PolicyKind::kVariableDelta));
   ForagingSimulation sim(c, {});
   for (int i = 0; i < c.group_size; ++i) EXPECT_FALSE(sim.world().RobotEnabled(i));
@@ -251,8 +252,8 @@ TEST(Controller, RestingRobotsLeaveTheWorldByDefault) {
 class SpreadRestPointsTest : public ::testing::TestWithParam<bool> {
  protected:
   void SetUp() override {
-    EngineGlobalInit();
-    EngineThreadInit();
+    dolsim::ode::GlobalInit();
+    dolsim::ode::ThreadInit();
   }
 };
 
@@ -316,8 +317,8 @@ std::unique_ptr<ForagingSimulation> TwoBodies(ForagingRunConfig c, double bearin
 // outside the front +-90 deg) and neither front nor back with a +-45 deg back sector; a body
 // straight behind is "back" either way.
 TEST(Controller, BackSectorDecidesWhatIsBehind) {
-  EngineGlobalInit();
-  EngineThreadInit();
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
   const double side = 1.75, behind = 3.0;  // rad from the heading: 80 and 8 deg from the rear
   for (const double half : {0.0, 0.785}) {
     ForagingRunConfig c = Config(PolicyKind::kVariableDelta);
@@ -332,8 +333,8 @@ TEST(Controller, BackSectorDecidesWhatIsBehind) {
 // robot.avoid_back_turn_rad: the forward move away from a body behind is straight by default and
 // an arc that turns the robot otherwise.
 TEST(Controller, BackAvoidanceArcTurnsTheRobot) {
-  EngineGlobalInit();
-  EngineThreadInit();
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
   for (const double turn : {0.0, 1.0}) {
     ForagingRunConfig c = Config(PolicyKind::kVariableDelta);
     c.robot.avoid_back_turn_rad = turn;

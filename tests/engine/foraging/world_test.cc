@@ -1,12 +1,13 @@
 // Physics sanity on both fidelity levels: drive straight, turn, grip and pull a prey into the
 // nest, and two robots collide instead of passing through each other.
+#include "dolsim/ode/ode_thread.h"
 #include "foraging/world.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-#include "dolsim/engine/foraging_run.h"
+#include "dolsim/foraging/foraging_run.h"
 #include "foraging/simulation.h"
 
 namespace dolsim::foraging {
@@ -15,8 +16,8 @@ namespace {
 class WorldTest : public ::testing::TestWithParam<std::tuple<RobotKind, Fidelity>> {
  protected:
   void SetUp() override {
-    EngineGlobalInit();
-    EngineThreadInit();
+    dolsim::ode::GlobalInit();
+    dolsim::ode::ThreadInit();
     config_.robot = DefaultRobotModel(std::get<0>(GetParam()));
     config_.fidelity = std::get<1>(GetParam());
     config_.group_size = 1;

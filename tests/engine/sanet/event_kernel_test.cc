@@ -5,7 +5,7 @@
 
 #include <vector>
 
-#include "dolsim/engine/random.h"
+#include "dolsim/core/random.h"
 
 namespace dolsim::sanet {
 namespace {

@@ -3,7 +3,7 @@
 
 #include <cmath>
 
-#include "dolsim/engine/foraging_run.h"
+#include "dolsim/ode/ode_thread.h"
 #include "sanet/sanet_simulation.h"
 
 namespace dolsim::sanet {
@@ -25,8 +25,8 @@ TEST(FilterTest, RouteProbabilityMatchesHandComputedValues) {
 class FilterSimTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    foraging::EngineGlobalInit();
-    foraging::EngineThreadInit();
+    ode::GlobalInit();
+    ode::ThreadInit();
   }
   static SanetScenario Line(int motes) {
     SanetScenario s;

@@ -4,7 +4,7 @@
 
 #include <cmath>
 
-#include "dolsim/engine/foraging_run.h"
+#include "dolsim/ode/ode_thread.h"
 #include "sanet/sanet_simulation.h"
 
 namespace dolsim::sanet {
@@ -15,8 +15,8 @@ constexpr int kMote = 0;  // the mote that needs help, at (0, 0)
 class HelpRequestTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    foraging::EngineGlobalInit();
-    foraging::EngineThreadInit();
+    ode::GlobalInit();
+    ode::ThreadInit();
     cfg_.scenario.robots = 0;
     cfg_.filter.enabled = false;
   }

@@ -1,7 +1,7 @@
 // Radio and MAC: range, collisions at a receiver (hidden terminals), queue measurements.
 #include <gtest/gtest.h>
 
-#include "dolsim/engine/foraging_run.h"
+#include "dolsim/ode/ode_thread.h"
 #include "sanet/sanet_simulation.h"
 
 namespace dolsim::sanet {
@@ -22,8 +22,8 @@ SanetScenario Quiet(std::vector<Vec2> motes, Vec2 base) {
 class RadioTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    foraging::EngineGlobalInit();
-    foraging::EngineThreadInit();
+    ode::GlobalInit();
+    ode::ThreadInit();
   }
 };
 

@@ -1,18 +1,18 @@
 // The ODE Robertino: three omni wheels with anisotropic friction move it in any direction.
+#include "dolsim/ode/ode_thread.h"
 #include "sanet/robot_world.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-#include "dolsim/engine/foraging_run.h"
 
 namespace dolsim::sanet {
 namespace {
 
 TEST(RobotWorldTest, OmniDriveMovesAlongTheCommandedDirection) {
-  foraging::EngineGlobalInit();
-  foraging::EngineThreadInit();
+  ode::GlobalInit();
+  ode::ThreadInit();
   RobotConfig rc;
   RobotWorld w(rc, 1, 2);
   w.Place(0, 10, 10);

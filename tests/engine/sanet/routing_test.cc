@@ -2,7 +2,7 @@
 // RouteFailure and rediscovery, per-class tables (Sec. 6.4, 6.5).
 #include <gtest/gtest.h>
 
-#include "dolsim/engine/foraging_run.h"
+#include "dolsim/ode/ode_thread.h"
 #include "sanet/sanet_simulation.h"
 
 namespace dolsim::sanet {
@@ -11,8 +11,8 @@ namespace {
 class RoutingTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    foraging::EngineGlobalInit();
-    foraging::EngineThreadInit();
+    ode::GlobalInit();
+    ode::ThreadInit();
   }
 };
 

@@ -10,8 +10,8 @@
 #include <cstring>
 #include <string>
 
-#include "dolsim/engine/foraging_run.h"
-#include "dolsim/engine/sanet_run.h"
+#include "dolsim/ode/ode_thread.h"
+#include "dolsim/sanet/sanet_run.h"
 #include "tests/common/fnv_hash.h"
 
 namespace dolsim::sanet {
@@ -90,8 +90,8 @@ SanetRunConfig Base(uint64_t seed, int robots, double duration_s) {
 class SanetGoldenTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    foraging::EngineGlobalInit();
-    foraging::EngineThreadInit();
+    ode::GlobalInit();
+    ode::ThreadInit();
   }
 };
 

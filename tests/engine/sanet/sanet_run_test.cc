@@ -7,8 +7,8 @@
 #include <thread>
 #include <vector>
 
-#include "dolsim/engine/foraging_run.h"
-#include "dolsim/engine/sanet_run.h"
+#include "dolsim/ode/ode_thread.h"
+#include "dolsim/sanet/sanet_run.h"
 #include "tests/common/fnv_hash.h"
 
 namespace dolsim::sanet {
@@ -77,8 +77,8 @@ uint64_t RunHash(const SanetRunConfig& c) {
 }
 
 TEST(SanetRunTest, ProducesTracesAndCounters) {
-  foraging::EngineGlobalInit();
-  foraging::EngineThreadInit();
+  ode::GlobalInit();
+  ode::ThreadInit();
   SanetRunConfig c = ShortConfig(3, 4);
   HashingSink sink;
   const SanetRunResult r = RunSanet(c, &sink);
@@ -104,8 +104,8 @@ TEST(SanetRunTest, ProducesTracesAndCounters) {
 }
 
 TEST(SanetRunTest, SameConfigSameBits) {
-  foraging::EngineGlobalInit();
-  foraging::EngineThreadInit();
+  ode::GlobalInit();
+  ode::ThreadInit();
   const SanetRunConfig c = ShortConfig(5, 8);
   EXPECT_EQ(RunHash(c), RunHash(c));
   SanetRunConfig other = c;
@@ -114,19 +114,19 @@ TEST(SanetRunTest, SameConfigSameBits) {
 }
 
 TEST(SanetRunTest, IdenticalOnOneAndFourThreads) {
-  foraging::EngineGlobalInit();
+  ode::GlobalInit();
   std::vector<SanetRunConfig> configs;
   for (int i = 0; i < 4; ++i) configs.push_back(ShortConfig(20 + i, 4 * (1 + i % 3)));
   std::vector<uint64_t> serial(configs.size()), parallel(configs.size());
   std::thread t([&] {
-    foraging::EngineThreadInit();
+    ode::ThreadInit();
     for (size_t i = 0; i < configs.size(); ++i) serial[i] = RunHash(configs[i]);
   });
   t.join();
   std::vector<std::thread> threads;
   for (size_t i = 0; i < configs.size(); ++i) {
     threads.emplace_back([&, i] {
-      foraging::EngineThreadInit();
+      ode::ThreadInit();
       parallel[i] = RunHash(configs[i]);
     });
   }
@@ -135,8 +135,8 @@ TEST(SanetRunTest, IdenticalOnOneAndFourThreads) {
 }
 
 TEST(SanetRunTest, CancelStopsEarly) {
-  foraging::EngineGlobalInit();
-  foraging::EngineThreadInit();
+  ode::GlobalInit();
+  ode::ThreadInit();
   std::atomic<bool> cancel{true};
   std::atomic<double> progress{0};
   SanetRunConfig c = ShortConfig(1, 4);

@@ -10,7 +10,7 @@
 #include <cstring>
 #include <string>
 
-#include "dolsim/engine/foraging_run.h"
+#include "dolsim/ode/ode_thread.h"
 #include "sanet/sanet_simulation.h"
 #include "tests/common/fnv_hash.h"
 
@@ -38,8 +38,8 @@ SanetRunConfig StressConfig() {
 }
 
 TEST(SanetStressTest, MoreThanTenThousandLivePackets) {
-  foraging::EngineGlobalInit();
-  foraging::EngineThreadInit();
+  ode::GlobalInit();
+  ode::ThreadInit();
   const SanetRunConfig c = StressConfig();
   SanetSimulation sim(c);
   while (sim.RunUntil(c.duration_s, 4096)) {
@@ -65,8 +65,8 @@ TEST(SanetStressTest, MoreThanTenThousandLivePackets) {
 // use-after-reallocation was fixed (the code before crashed on this run, so it has no earlier
 // value).
 TEST(SanetStressTest, DeterministicAndRecorded) {
-  foraging::EngineGlobalInit();
-  foraging::EngineThreadInit();
+  ode::GlobalInit();
+  ode::ThreadInit();
   auto hash = [] {
     const SanetRunResult r = RunSanet(StressConfig(), nullptr);
     test_hash::Fnv1a h;

@@ -1,5 +1,5 @@
 // dolsim.v1.AnalysisService: the calls as plain functions over the experiment store, and the
-// gRPC class over them. The statistics are engine/analysis/ (efficiency_model.h,
+// gRPC class over them. The statistics are engine/stats/ (efficiency_model.h,
 // statistical_tests.h, division_of_labour.h); this layer selects the SUCCEEDED runs, builds the
 // samples (paired by instance where a test is paired), and converts to and from the protos.
 // Errors: InvalidArgument naming the field, its value and what is allowed; NotFound for an

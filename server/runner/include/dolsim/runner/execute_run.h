@@ -11,9 +11,9 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "dolsim/engine/foraging_run.h"
-#include "dolsim/engine/run_control.h"
-#include "dolsim/engine/sanet_config.h"
+#include "dolsim/foraging/foraging_run.h"
+#include "dolsim/core/run_control.h"
+#include "dolsim/sanet/sanet_config.h"
 #include "dolsim/storage/database.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/storage/rows.h"
@@ -60,7 +60,7 @@ absl::Status StoreExecutedRun(storage::Database& db, int64_t run_id, const Execu
 // Runs one simulation in the calling thread and collects its outputs as storage rows.
 // REQUIRES: ValidateSpec(spec).ok(), spec.has_foraging(), plan from ExpandRuns(spec) or
 // RunPlanFromRow of one of its runs, and the calling thread has called
-// foraging::EngineThreadInit() (after foraging::EngineGlobalInit() once per process).
+// ode::ThreadInit() (after ode::GlobalInit() once per process).
 ExecutedRun ExecuteForagingRun(const dolsim::v1::ExperimentSpec& spec, const spec::RunPlan& plan,
                                const foraging::RunControl& control = {});
 

@@ -5,7 +5,7 @@
 //
 // How: the caller's thread computes the engine config (PrepareRun: protobuf is not touched after
 // the fork), forks, and the child - a copy of that thread, with its ODE thread data
-// (EngineThreadInit) and its address space - runs ExecutePrepared, writes the ExecutedRun into a
+// (ode::ThreadInit) and its address space - runs ExecutePrepared, writes the ExecutedRun into a
 // memfd and _exits. The parent waits on a pidfd, mirrors the cancel flag and the progress through a
 // shared page, and reads the output back. Both sides are the same binary image, so the output is
 // copied as plain bytes (trivially copyable rows) plus strings. The child dies with its parent

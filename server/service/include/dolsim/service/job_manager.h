@@ -123,7 +123,7 @@ class JobManager {
   // pid of a process that holds it), checks its integrity (DataLoss for a corrupt file, unless
   // check_integrity is false), opens (creates, migrates) it, puts runs left RUNNING by a crash
   // back to QUEUED (deleting any partial output), finishes experiments whose runs have all ended,
-  // calls foraging::EngineGlobalInit(), and starts the writer and the workers.
+  // calls ode::GlobalInit(), and starts the writer and the workers.
   //
   // Storage faults after the start (Unavailable or DataLoss from storage: disk full, I/O error,
   // lock timeout) never fail a run: a finished run's output stays in memory and is stored again

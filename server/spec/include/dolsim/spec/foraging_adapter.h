@@ -4,7 +4,7 @@
 
 #include <string>
 
-#include "dolsim/engine/foraging_config.h"
+#include "dolsim/foraging/foraging_config.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/v1/spec.pb.h"
 

@@ -2,7 +2,7 @@
 // foraging_adapter.h): the engine never sees protobuf.
 #pragma once
 
-#include "dolsim/engine/sanet_config.h"
+#include "dolsim/sanet/sanet_config.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/v1/spec.pb.h"
 

@@ -1,0 +1,206 @@
+// The layering of docs/architecture.md, checked on the sources and on the build's link graph:
+// - engine/ includes nothing of server/, storage/, proto/ (dolsim/v1), common/, gRPC, protobuf
+//   or SQLite; engine/core includes no other engine library; engine/stats and engine/core
+//   include nothing of ODE or of the simulations;
+// - storage/ includes nothing of server/, engine/ or proto/, gRPC or protobuf;
+// - common/ includes nothing above it (engine, storage, server, proto, gRPC, protobuf, SQLite);
+// - dolsim_stats, dolsim_core, the *_model libraries, dolsim_spec and dolsim_analysis link no ODE
+//   (nothing above engine/ links ODE unless it runs a simulation), and dolsim_storage and
+//   dolsim_common link no engine library, protobuf or gRPC.
+// Includes are read from every .h/.cc file (#include lines only); links from the transitive
+// closure CMake computed at configure time (link_closure.cmake -> DOLSIM_LINK_CLOSURES_PATH).
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <regex>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const fs::path kRoot = DOLSIM_SOURCE_DIR_PATH;
+
+struct Include {
+  std::string file;  // relative to the source root
+  int line = 0;
+  std::string target;  // what is between the quotes or angle brackets
+};
+
+std::vector<Include> IncludesUnder(const std::string& dir) {
+  static const std::regex kInclude(R"(^\s*#\s*include\s*[<"]([^">]+)[">])");
+  std::vector<Include> out;
+  const fs::path base = kRoot / dir;
+  if (!fs::exists(base)) return out;
+  for (const auto& entry : fs::recursive_directory_iterator(base)) {
+    if (!entry.is_regular_file()) continue;
+    const std::string ext = entry.path().extension().string();
+    if (ext != ".h" && ext != ".cc" && ext != ".hpp" && ext != ".cpp") continue;
+    std::ifstream in(entry.path());
+    std::string text;
+    int n = 0;
+    while (std::getline(in, text)) {
+      ++n;
+      std::smatch m;
+      if (std::regex_search(text, m, kInclude)) {
+        out.push_back({fs::relative(entry.path(), kRoot).string(), n, m[1].str()});
+      }
+    }
+  }
+  return out;
+}
+
+// Every include under `dir` whose target starts with one of `forbidden`.
+std::vector<std::string> Violations(const std::string& dir,
+                                    const std::vector<std::string>& forbidden) {
+  std::vector<std::string> out;
+  for (const Include& inc : IncludesUnder(dir)) {
+    for (const std::string& prefix : forbidden) {
+      if (inc.target.rfind(prefix, 0) == 0) {
+        out.push_back(inc.file + ":" + std::to_string(inc.line) + ": #include " + inc.target);
+      }
+    }
+  }
+  return out;
+}
+
+std::string Join(const std::vector<std::string>& v) {
+  std::string s;
+  for (const std::string& x : v) s += "  " + x + "\n";
+  return s;
+}
+
+const std::vector<std::string> kGrpcProtobufSqlite = {
+    "grpc/", "grpcpp/", "grpc++/", "google/protobuf/", "google/api/", "sqlite3.h"};
+const std::vector<std::string> kProject = {
+    "server/", "storage/", "proto/", "clients/", "common/", "dolsim/v1/", "dolsim/spec/",
+    "dolsim/storage/", "dolsim/service/", "dolsim/runner/", "dolsim/summary/", "dolsim/auth/",
+    "dolsim/rest/", "dolsim/analysis/", "dolsim/analysis_service/", "dolsim/common/"};
+const std::vector<std::string> kEngine = {"dolsim/core/", "dolsim/ode/", "dolsim/stats/",
+                                          "dolsim/foraging/", "dolsim/sanet/", "engine/",
+                                          "foraging/", "sanet/", "ode/"};
+
+std::vector<std::string> Concat(std::initializer_list<std::vector<std::string>> lists) {
+  std::vector<std::string> out;
+  for (const auto& l : lists) out.insert(out.end(), l.begin(), l.end());
+  return out;
+}
+
+TEST(Layering, EngineIncludesNothingAboveIt) {
+  const auto v = Violations("engine", Concat({kGrpcProtobufSqlite, kProject, {"absl/"}}));
+  EXPECT_TRUE(v.empty()) << "engine/ must stand alone:\n" << Join(v);
+}
+
+TEST(Layering, StatsAndCoreIncludeNoOdeNorSimulation) {
+  for (const char* dir : {"engine/stats", "engine/core"}) {
+    std::vector<std::string> forbidden = {"ode/", "dolsim/ode/", "dolsim/foraging/",
+                                          "dolsim/sanet/", "foraging/", "sanet/"};
+    const auto v = Violations(dir, forbidden);
+    EXPECT_TRUE(v.empty()) << dir << " must not include ODE or the simulations:\n" << Join(v);
+  }
+  const auto core = Violations("engine/core", {"dolsim/stats/", "Eigen/", "boost/"});
+  EXPECT_TRUE(core.empty()) << "engine/core is header-only with no dependencies:\n" << Join(core);
+  // The public headers of stats include neither Eigen nor Boost (server code includes them).
+  const auto headers = Violations("engine/stats/include", {"Eigen/", "boost/"});
+  EXPECT_TRUE(headers.empty()) << Join(headers);
+}
+
+TEST(Layering, ModelLibrariesIncludeNoOde) {
+  // dolsim_foraging_model and dolsim_sanet_model: their public headers and sources.
+  for (const char* file : {"engine/foraging/include", "engine/sanet/include"}) {
+    const auto v = Violations(file, {"ode/", "dolsim/ode/"});
+    EXPECT_TRUE(v.empty()) << Join(v);
+  }
+}
+
+TEST(Layering, StorageIncludesNoServerEngineOrProto) {
+  const auto v = Violations("storage", Concat({{"grpc/", "grpcpp/", "google/protobuf/", "server/",
+                                                "engine/", "proto/", "dolsim/v1/",
+                                                "dolsim/spec/", "dolsim/service/",
+                                                "dolsim/runner/", "dolsim/summary/",
+                                                "dolsim/analysis/", "dolsim/auth/"},
+                                               {"dolsim/core/", "dolsim/ode/", "dolsim/stats/",
+                                                "dolsim/foraging/", "dolsim/sanet/"}}));
+  EXPECT_TRUE(v.empty()) << "storage/ must stand alone:\n" << Join(v);
+}
+
+TEST(Layering, CommonIncludesNothingAboveIt) {
+  std::vector<std::string> forbidden = Concat({kGrpcProtobufSqlite, kEngine});
+  for (const std::string& p : kProject) {
+    if (p != "common/" && p != "dolsim/common/") forbidden.push_back(p);
+  }
+  const auto v = Violations("common", forbidden);
+  EXPECT_TRUE(v.empty()) << "common/ is below server/ and storage/:\n" << Join(v);
+}
+
+// target -> its transitive link closure.
+std::map<std::string, std::set<std::string>> LinkClosures() {
+  std::map<std::string, std::set<std::string>> out;
+  std::ifstream in(DOLSIM_LINK_CLOSURES_PATH);
+  std::string line;
+  while (std::getline(in, line)) {
+    const size_t colon = line.find(": ");
+    if (colon == std::string::npos) continue;
+    std::set<std::string>& deps = out[line.substr(0, colon)];
+    std::stringstream rest(line.substr(colon + 2));
+    std::string dep;
+    while (std::getline(rest, dep, ';')) {
+      if (!dep.empty()) deps.insert(dep);
+    }
+  }
+  return out;
+}
+
+bool LinksOde(const std::set<std::string>& deps) {
+  for (const std::string& d : deps) {
+    if (d == "dolsim_ode" || d == "PkgConfig::ODE" || d == "ode" || d == "dolsim_foraging" ||
+        d == "dolsim_sanet" || d.find("libode") != std::string::npos) {
+      return true;
+    }
+  }
+  return false;
+}
+
+TEST(Layering, LinkGraph) {
+  const auto closures = LinkClosures();
+  ASSERT_FALSE(closures.empty()) << "no link closures in " << DOLSIM_LINK_CLOSURES_PATH;
+  for (const char* t : {"dolsim_stats", "dolsim_foraging_model", "dolsim_sanet_model",
+                        "dolsim_spec", "dolsim_analysis", "dolsim_common", "dolsim_storage"}) {
+    auto it = closures.find(t);
+    if (it == closures.end()) continue;  // targets not built in this configuration
+    EXPECT_FALSE(LinksOde(it->second)) << t << " links ODE (it runs no simulation)";
+  }
+  for (const char* t : {"dolsim_stats", "dolsim_core", "dolsim_ode", "dolsim_foraging",
+                        "dolsim_sanet", "dolsim_foraging_model", "dolsim_sanet_model",
+                        "dolsim_storage", "dolsim_common"}) {
+    auto it = closures.find(t);
+    if (it == closures.end()) continue;
+    for (const std::string& d : it->second) {
+      EXPECT_TRUE(d.find("protobuf") == std::string::npos && d.find("gRPC") == std::string::npos &&
+                  d.find("dolsim_proto") == std::string::npos &&
+                  d.find("dolsim_grpc_proto") == std::string::npos)
+          << t << " links " << d;
+    }
+  }
+  for (const char* t : {"dolsim_storage", "dolsim_common"}) {
+    auto it = closures.find(t);
+    if (it == closures.end()) continue;
+    for (const char* engine : {"dolsim_core", "dolsim_stats", "dolsim_ode", "dolsim_foraging",
+                               "dolsim_sanet", "dolsim_foraging_model", "dolsim_sanet_model"}) {
+      EXPECT_EQ(it->second.count(engine), 0u) << t << " links " << engine;
+    }
+  }
+  for (const char* t : {"dolsim_stats", "dolsim_core", "dolsim_foraging", "dolsim_sanet",
+                        "dolsim_common"}) {
+    auto it = closures.find(t);
+    if (it == closures.end()) continue;
+    EXPECT_EQ(it->second.count("SQLite::SQLite3"), 0u) << t << " links SQLite";
+  }
+}
+
+}  // namespace
