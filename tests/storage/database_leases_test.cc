@@ -117,6 +117,33 @@ TEST_F(DatabaseLeasesTest, RecoveryLeavesLeasedRunsRunningWithoutACrash) {
   EXPECT_EQ(r.placement.host, "node1");
 }
 
+// A batch makes many calls one transaction: each call's own transaction is a savepoint (a refused
+// call changes nothing, the others stay), the commit makes them durable, a rollback drops them.
+TEST_F(DatabaseLeasesTest, BatchesCommitOrRollBackTogether) {
+  ASSERT_TRUE(db_->BeginBatch().ok());
+  EXPECT_EQ(db_->BeginBatch().code(), absl::StatusCode::kFailedPrecondition);
+  auto a = db_->ClaimQueuedRuns(1, Worker("node1", 7));
+  ASSERT_TRUE(a.ok()) << a.status();
+  RunOutput bad = MakeOutput(5, 2, 10, 10);
+  bad.result.prey_retrieved = -1;  // refused by a CHECK: its savepoint rolls back alone
+  EXPECT_FALSE(db_->StoreRunOutput(a->runs[0].id, bad).ok());
+  ASSERT_TRUE(db_->StoreRunOutput(a->runs[0].id, MakeOutput(5, 2, 10, 10)).ok());
+  db_->RollbackBatch();
+  EXPECT_EQ(db_->GetRun(a->runs[0].id)->state, RunState::kQueued);
+  EXPECT_EQ(*db_->CountQueuedRuns(), 4);
+
+  ASSERT_TRUE(db_->BeginBatch().ok());
+  auto b = db_->ClaimQueuedRuns(2, Worker("node1", 7));
+  ASSERT_TRUE(b.ok());
+  ASSERT_TRUE(db_->StoreRunOutput(b->runs[0].id, MakeOutput(6, 2, 10, 10)).ok());
+  ASSERT_TRUE(db_->CommitBatch().ok());
+  auto reader = Database::Open(path_.path(), {.read_only = true});
+  ASSERT_TRUE(reader.ok());
+  EXPECT_EQ((*reader)->GetRun(b->runs[0].id)->state, RunState::kSucceeded);
+  EXPECT_EQ((*reader)->GetRun(b->runs[1].id)->state, RunState::kRunning);
+  EXPECT_EQ(*(*reader)->CountQueuedRuns(), 2);
+}
+
 // A version 6 file keeps its runs: a RUNNING run of before version 7 has no lease (recovery
 // requeues it as before) and reads with an empty placement.
 TEST(DatabaseLeasesMigrationTest, Version6DatabaseMigratesWithoutLeases) {
