@@ -96,6 +96,7 @@ TEST(RouteTableTest, EveryAnnotatedMethodHasItsRoute) {
                   "POST /v1/experiments/{id}:cancel -> CancelExperiment body *",
                   "GET /v1/experiments/{id}:watch -> WatchExperiment",
                   "GET /v1/experiments/{experiment_id}/runs -> ListRuns",
+                  "GET /v1/experiments/{experiment_id}/results -> ListRunResults",
                   "GET /v1/runs/{run_id}/pl -> GetPlTrace",
                   "GET /v1/runs/{run_id}/result -> GetRunResult",
                   "GET /v1/experiments/{experiment_id}/summary -> GetExperimentSummary",
