@@ -688,30 +688,8 @@ struct JobManager::State {
       }
       std::vector<int64_t> touched;
       for (storage::RunRow& run : claimed->runs) {
-        if (touched.empty() || touched.back() != run.experiment_id) {
-          touched.push_back(run.experiment_id);
-          AnchorEta(run.experiment_id);
-        }
-        absl::StatusOr<std::shared_ptr<const dolsim::v1::ExperimentSpec>> spec =
-            SpecOf(run.experiment_id);
-        absl::StatusOr<spec::RunPlan> plan =
-            spec.ok() ? runner::RunPlanFromRow(run, **spec)
-                      : absl::StatusOr<spec::RunPlan>(spec.status());
-        if (!plan.ok()) {
-          // The run cannot run (its stored spec or row is refused): FAILED, through Apply so
-          // that a storage fault keeps it for a retry like a finished run.
-          RunDone failed;
-          failed.job = std::make_shared<Job>();
-          failed.job->run = run;
-          failed.error = plan.status().ToString();
-          if (!pending_done.empty() || !Apply(failed)) pending_done.push_back(std::move(failed));
-          continue;
-        }
-        auto job = std::make_shared<Job>();
-        job->run = run;
-        job->spec = *spec;
-        job->plan = *std::move(plan);
-        job->duration_s = spec::RunDurationS(**spec);
+        std::shared_ptr<Job> job = JobOfClaimed(run, touched);
+        if (job == nullptr) continue;
         LogRunState(run.experiment_id, run.id, RunState::kQueued, RunState::kRunning);
         {
           std::lock_guard<std::mutex> lock(flight_mu);
@@ -722,6 +700,36 @@ struct JobManager::State {
       }
       for (int64_t id : touched) Notify(id);
     }
+  }
+
+  // The job of a run just claimed (for a worker thread or a lease): its spec, plan and duration.
+  // Anchors the ETA of each experiment met first in `touched` (claims come in experiment order).
+  // nullptr when the run cannot run (its stored spec or row is refused): it is FAILED, through
+  // Apply so that a storage fault keeps it for a retry like a finished run.
+  std::shared_ptr<Job> JobOfClaimed(const storage::RunRow& run, std::vector<int64_t>& touched) {
+    if (touched.empty() || touched.back() != run.experiment_id) {
+      touched.push_back(run.experiment_id);
+      AnchorEta(run.experiment_id);
+    }
+    absl::StatusOr<std::shared_ptr<const dolsim::v1::ExperimentSpec>> spec =
+        SpecOf(run.experiment_id);
+    absl::StatusOr<spec::RunPlan> plan = spec.ok()
+                                             ? runner::RunPlanFromRow(run, **spec)
+                                             : absl::StatusOr<spec::RunPlan>(spec.status());
+    if (!plan.ok()) {
+      RunDone failed;
+      failed.job = std::make_shared<Job>();
+      failed.job->run = run;
+      failed.error = plan.status().ToString();
+      if (!pending_done.empty() || !Apply(failed)) pending_done.push_back(std::move(failed));
+      return nullptr;
+    }
+    auto job = std::make_shared<Job>();
+    job->run = run;
+    job->spec = *spec;
+    job->plan = *std::move(plan);
+    job->duration_s = spec::RunDurationS(**spec);
+    return job;
   }
 
   void AnchorEta(int64_t experiment_id) {
@@ -862,27 +870,8 @@ struct JobManager::State {
     std::vector<int64_t> touched;
     const auto expires = Clock::now() + LeaseDuration();
     for (storage::RunRow& run : claimed->runs) {
-      if (touched.empty() || touched.back() != run.experiment_id) {
-        touched.push_back(run.experiment_id);
-        AnchorEta(run.experiment_id);
-      }
-      absl::StatusOr<std::shared_ptr<const dolsim::v1::ExperimentSpec>> spec =
-          SpecOf(run.experiment_id);
-      absl::StatusOr<spec::RunPlan> plan =
-          spec.ok() ? runner::RunPlanFromRow(run, **spec)
-                    : absl::StatusOr<spec::RunPlan>(spec.status());
-      if (!plan.ok()) {
-        RunDone failed;
-        failed.job = std::make_shared<Job>();
-        failed.job->run = run;
-        failed.error = plan.status().ToString();
-        if (!pending_done.empty() || !Apply(failed)) pending_done.push_back(std::move(failed));
-        continue;
-      }
-      auto job = std::make_shared<Job>();
-      job->run = run;
-      job->spec = *spec;
-      job->duration_s = spec::RunDurationS(**spec);
+      std::shared_ptr<Job> job = JobOfClaimed(run, touched);
+      if (job == nullptr) continue;
       job->remote = true;
       job->lease_id = run.lease_id;
       job->expires = expires;
