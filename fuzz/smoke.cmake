@@ -1,13 +1,24 @@
 # The fuzzers' CI smoke: one ctest test per target (label fuzz), each scripts/fuzz.sh TARGET
-# --time 60 --no-build on the clang build in ${PROJECT_BINARY_DIR}-fuzz, which scripts/test.sh
-# builds before ctest runs (scripts/fuzz.sh --build-only). Registered only where clang++-14 is.
+# --runs N -- -seed=1 --no-build on the clang build in ${PROJECT_BINARY_DIR}-fuzz, which
+# scripts/test.sh builds before ctest runs (scripts/fuzz.sh --build-only). Registered only where
+# clang++-14 is.
+#
+# A fixed seed and a fixed number of executions, not a time budget: on a clean clone (an empty
+# working corpus) the smoke then executes the same inputs on every run, so a CI result belongs to
+# the commit, not to the machine's load (a 60 s budget once found a new input in one CI run and not
+# in the reruns). Finding new inputs is the long campaigns' job (scripts/fuzz.sh TARGET --time S,
+# fuzz/README.md). The counts take about 30-60 s per target on the 2-core CI machine.
 find_program(DOLSIM_CLANGXX_14 clang++-14)
-option(DOLSIM_FUZZ_SMOKE "Register the fuzzers' 60 s smoke tests (label fuzz)" ON)
+option(DOLSIM_FUZZ_SMOKE "Register the fuzzers' smoke tests (label fuzz)" ON)
 if(DOLSIM_FUZZ_SMOKE AND DOLSIM_CLANGXX_14)
+  set(_dolsim_fuzz_runs_spec 600000)
+  set(_dolsim_fuzz_runs_rest 500000)
+  set(_dolsim_fuzz_runs_page_token 400000)
+  set(_dolsim_fuzz_runs_engine 6000)
   foreach(target spec rest page_token engine)
     add_test(NAME Fuzz.${target}
-             COMMAND ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh ${target} --time 60 --no-build
-                     --build-dir ${PROJECT_BINARY_DIR}-fuzz)
-    set_tests_properties(Fuzz.${target} PROPERTIES LABELS fuzz TIMEOUT 400)
+             COMMAND ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh ${target} --runs ${_dolsim_fuzz_runs_${target}}
+                     --no-build --build-dir ${PROJECT_BINARY_DIR}-fuzz -- -seed=1)
+    set_tests_properties(Fuzz.${target} PROPERTIES LABELS fuzz TIMEOUT 600)
   endforeach()
 endif()

@@ -30,6 +30,9 @@ void AntHocNet::Init(RadioMac* mac, PacketFilter* filter, TaskAllocation* tasks,
   sent_count_.Assign(ctx_.nodes, 0);
   seq_.assign(n, 0);
   delivered_from_.assign(n, 0);
+  hop_values_.assign(n, 0);
+  hop_weights_.assign(n, 0);
+  hop_candidate_.assign(n, 0);
 }
 
 bool AntHocNet::NeighbourAlive(int node, int n) const {
@@ -96,13 +99,23 @@ bool AntHocNet::DiscoveryPending(int node, Task task, int dest) const {
 }
 
 // Eq. 6.6 with r(.) of Sec. 6.4.3 (packets) or of Sec. 6.6.2 (robot travel: 1/h).
+// The candidates are exactly HasRoute's (present, valid, live neighbour), so that a route HasRoute
+// sees is always chosen: Route relies on it (no route and our own packet: SendFromOrigin, which
+// routes again when HasRoute holds). At the edges of the spec's ranges (beta up to 100, H in
+// (0, 1e12]) v^beta under- or overflows; the weights are then taken relative to the largest v,
+// (v / v_max)^beta, which keeps their proportions; with no usable magnitude at all (every v zero,
+// infinite or NaN) the choice is uniform among the candidates. In range, the weights and the draw
+// are the plain v^beta ones.
 int AntHocNet::ChooseNextHop(int node, Task task, int dest, double beta, bool robot_travel) {
   const double H = ctx_.cfg.network.h_constant;
   double total = 0;
-  double weights[256];
-  const int n_max = std::min(ctx_.nodes, 256);
-  for (int n = 0; n < n_max; ++n) {
+  int candidates = 0;
+  double* const values = hop_values_.data();
+  double* const weights = hop_weights_.data();
+  uint8_t* const candidate = hop_candidate_.data();
+  for (int n = 0; n < ctx_.nodes; ++n) {
     weights[n] = 0;
+    candidate[n] = 0;
     const RouteTuple& r = route(node, task, dest, n);
     if (!r.present || !r.v || !NeighbourAlive(node, n)) continue;
     double v;
@@ -114,13 +127,44 @@ int AntHocNet::ChooseNextHop(int node, Task task, int dest, double beta, bool ro
       const double rt = r.t != 0 ? 1.0 / r.t : H;
       v = r.m ? rt / 2 : rt;
     }
+    values[n] = v;
+    candidate[n] = 1;
+    ++candidates;
     weights[n] = std::pow(v, beta);
     total += weights[n];
   }
-  if (total <= 0) return -1;
+  if (candidates == 0) return -1;
+  if (!(total > 0) || !std::isfinite(total)) {
+    double v_max = 0;
+    for (int n = 0; n < ctx_.nodes; ++n) {
+      if (candidate[n] && values[n] > v_max) v_max = values[n];
+    }
+    total = 0;
+    for (int n = 0; n < ctx_.nodes; ++n) {
+      if (!candidate[n] || !(values[n] >= 0)) {
+        weights[n] = 0;
+        continue;
+      }
+      if (std::isinf(v_max)) {  // 1/t of a denormal t: the infinite ones take it
+        weights[n] = std::isinf(values[n]) ? 1.0 : 0.0;
+      } else if (v_max > 0) {
+        weights[n] = std::pow(values[n] / v_max, beta);
+      } else {
+        weights[n] = 1.0;
+      }
+      total += weights[n];
+    }
+    if (!(total > 0) || !std::isfinite(total)) {  // e.g. every v NaN: uniform among candidates
+      total = 0;
+      for (int n = 0; n < ctx_.nodes; ++n) {
+        weights[n] = candidate[n];
+        total += weights[n];
+      }
+    }
+  }
   double u = ctx_.rng_route[node].Uniform() * total;
   int last = -1;
-  for (int n = 0; n < n_max; ++n) {
+  for (int n = 0; n < ctx_.nodes; ++n) {
     if (weights[n] <= 0) continue;
     last = n;
     if (u < weights[n]) return n;

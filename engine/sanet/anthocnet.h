@@ -129,6 +129,8 @@ class AntHocNet {
   NodeTaskDestTable<Discovery> discoveries_;
   std::vector<uint32_t> flood_seen_;   // [node][origin]: last help flood sequence seen
   NodeTaskDestTable<uint32_t> sent_count_;  // data packets originated
+  std::vector<double> hop_values_, hop_weights_;  // ChooseNextHop's scratch, one per node
+  std::vector<uint8_t> hop_candidate_;
   std::vector<uint32_t> seq_;          // per node
   std::vector<int64_t> delivered_from_;
 };

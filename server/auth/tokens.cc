@@ -69,13 +69,19 @@ std::string HashToken(std::string_view token) {
   return out;
 }
 
+// 32 random bytes, web-safe base64 (43 characters). A token starting with '-' (1 in 64 draws)
+// would read as an option on a command line (`dolsim admin hash-token TOKEN`, `--token TOKEN`), so
+// such a draw is replaced by a fresh one: the token keeps 256 - log2(64/63) bits of entropy.
 absl::StatusOr<std::string> GenerateToken() {
-  unsigned char bytes[32];
-  if (RAND_bytes(bytes, sizeof bytes) != 1) {
-    return absl::InternalError("the random generator failed (OpenSSL RAND_bytes)");
+  for (;;) {
+    unsigned char bytes[32];
+    if (RAND_bytes(bytes, sizeof bytes) != 1) {
+      return absl::InternalError("the random generator failed (OpenSSL RAND_bytes)");
+    }
+    std::string token = absl::WebSafeBase64Escape(
+        absl::string_view(reinterpret_cast<const char*>(bytes), sizeof bytes));
+    if (token.front() != '-') return token;
   }
-  return absl::WebSafeBase64Escape(
-      absl::string_view(reinterpret_cast<const char*>(bytes), sizeof bytes));
 }
 
 absl::Status CheckPrincipalName(std::string_view name) {

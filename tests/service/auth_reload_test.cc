@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <set>
 #include <string>
 #include <thread>
 
@@ -115,6 +116,21 @@ TEST(AuthenticatorReloadTest, OpenModeAndTablesWithoutFileDoNothing) {
   EXPECT_TRUE(fixed.enabled());
   EXPECT_TRUE(fixed.Reload().ok());
   EXPECT_EQ(fixed.generation(), 0u);
+}
+
+// Generated tokens never start with '-' (a web-safe base64 draw does 1 time in 64, and the CLI then
+// read it as an option: AuthHashTokenTest's --generate step failed that way once under ctest),
+// have 43 characters and do not repeat. 2 000 draws meet about 31 leading '-' before the redraw.
+TEST(GenerateTokenTest, NeverLooksLikeAnOption) {
+  std::set<std::string> seen;
+  for (int i = 0; i < 2000; ++i) {
+    const absl::StatusOr<std::string> t = auth::GenerateToken();
+    ASSERT_TRUE(t.ok()) << t.status();
+    ASSERT_EQ(t->size(), 43u) << *t;
+    ASSERT_NE(t->front(), '-') << *t;
+    seen.insert(*t);
+  }
+  EXPECT_EQ(seen.size(), 2000u);
 }
 
 }  // namespace
