@@ -58,7 +58,8 @@ endforeach()
 if(DOLSIM_BUILD_TESTS)
   find_package(GTest REQUIRED)
   add_subdirectory(tests)
-  # The fuzzers' CI smoke (label fuzz): 60 s per target, from the clang build next to this one.
+  # The fuzzers' CI smoke (label fuzz): a fixed seed and count per target, from the clang build
+  # next to this one.
   include(fuzz/smoke.cmake)
 endif()
 if(DOLSIM_BUILD_BENCH)

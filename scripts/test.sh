@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds everything and runs every test: unit, CLI end to end, the statistical validation
-# against the thesis (label "validation", a few minutes) and the fuzzers' 60 s smoke (label
+# against the thesis (label "validation", a few minutes) and the fuzzers' fixed-count smoke (label
 # "fuzz", from the clang build in BUILD_DIR-fuzz). `ctest -L unit` runs a subset.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
