@@ -574,6 +574,11 @@ Database::~Database() = default;
 
 absl::StatusOr<std::unique_ptr<Database>> Database::Open(const std::string& path,
                                                          const OpenOptions& options) {
+  // Before SQLite's first initialization in this process: no allocation statistics, so that
+  // every malloc of every connection does not take SQLite's global memory mutex (nothing here
+  // reads sqlite3_memory_used). Too late once initialized (SQLITE_MISUSE, ignored).
+  static const int memstatus_off = sqlite3_config(SQLITE_CONFIG_MEMSTATUS, 0);
+  (void)memstatus_off;
   auto impl = std::make_unique<Impl>();
   impl->read_only = options.read_only;
   // NOMUTEX: a connection is used by one thread at a time (see the class comment).
@@ -589,6 +594,7 @@ absl::StatusOr<std::unique_ptr<Database>> Database::Open(const std::string& path
   sqlite3_busy_timeout(impl->db, std::max(0, options.busy_timeout_ms));
   RETURN_IF_ERROR(Exec(impl->db, "PRAGMA foreign_keys = ON"));
   if (!options.read_only) RETURN_IF_ERROR(Exec(impl->db, "PRAGMA synchronous = NORMAL"));
+  if (!options.read_only) RETURN_IF_ERROR(Exec(impl->db, "PRAGMA temp_store = MEMORY"));
   return std::unique_ptr<Database>(new Database(std::move(impl)));
 }
 

@@ -144,6 +144,36 @@ TEST_F(DatabaseLeasesTest, BatchesCommitOrRollBackTogether) {
   EXPECT_EQ(*(*reader)->CountQueuedRuns(), 2);
 }
 
+// The writer's savepoint journals stay in memory (PRAGMA temp_store = MEMORY): the savepoint of
+// each call in a batch journals every page it touches, which spilled to a temporary file beyond
+// 64 KiB (two pwrites a page: the coordinator's largest cost under 1 000 workers). A call
+// refused after thousands of rows (hundreds of journaled pages) still rolls back alone.
+TEST_F(DatabaseLeasesTest, BatchSavepointsJournalInMemoryAndStillRollBackAlone) {
+  auto mode = DatabaseTestPeer::Query(*db_, "PRAGMA temp_store");
+  ASSERT_TRUE(mode.ok()) << mode.status();
+  EXPECT_EQ((*mode)[0][0], "2");  // MEMORY
+  ASSERT_TRUE(db_->BeginBatch().ok());
+  auto claimed = db_->ClaimQueuedRuns(2, Worker("node1", 7));
+  ASSERT_TRUE(claimed.ok()) << claimed.status();
+  RunOutput bad = MakeOutput(7, 2, 20000, 20000);
+  bad.transitions.back().from_state = 9;  // refused by a CHECK after 40 000 rows
+  EXPECT_FALSE(db_->StoreRunOutput(claimed->runs[0].id, bad).ok());
+  ASSERT_TRUE(db_->StoreRunOutput(claimed->runs[1].id, MakeOutput(8, 2, 20000, 20000)).ok());
+  ASSERT_TRUE(db_->CommitBatch().ok());
+  const auto count = [&](const std::string& sql) {
+    auto rows = DatabaseTestPeer::Query(*db_, sql);
+    EXPECT_TRUE(rows.ok()) << rows.status();
+    return rows.ok() ? (*rows)[0][0] : std::string();
+  };
+  const std::string first = std::to_string(claimed->runs[0].id);
+  const std::string second = std::to_string(claimed->runs[1].id);
+  EXPECT_EQ(count("SELECT count(*) FROM pl_changes WHERE run_id = " + first), "0");
+  EXPECT_EQ(count("SELECT count(*) FROM run_results WHERE run_id = " + first), "0");
+  EXPECT_EQ(db_->GetRun(claimed->runs[0].id)->state, RunState::kRunning);
+  EXPECT_EQ(count("SELECT count(*) FROM pl_changes WHERE run_id = " + second), "20000");
+  EXPECT_EQ(db_->GetRun(claimed->runs[1].id)->state, RunState::kSucceeded);
+}
+
 // A version 6 file keeps its runs: a RUNNING run of before version 7 has no lease (recovery
 // requeues it as before) and reads with an empty placement.
 TEST(DatabaseLeasesMigrationTest, Version6DatabaseMigratesWithoutLeases) {
