@@ -93,6 +93,7 @@ struct Flags {
   dolsim::dolsimd::ExecutorFlags executor;
   // Remote workers (issue 12; docs/workers.md).
   std::string worker_token_file;
+  int worker_max_calls = 4096;
 };
 
 // Who may call WorkerService: the tokens of --worker-token-file; without it loopback peers while
@@ -307,7 +308,8 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
       authenticator.get());
   dolsim::service::TraceServiceImpl traces(**jobs, authenticator.get());
   dolsim::analysis_service::AnalysisServiceImpl analysis((*jobs)->readers(), authenticator.get());
-  dolsim::workers::WorkerServiceImpl worker_service(**jobs, *worker_auth);
+  dolsim::workers::WorkerServiceImpl worker_service(
+      **jobs, *worker_auth, {.max_active_calls = flags.worker_max_calls});
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
@@ -468,6 +470,11 @@ int main(int argc, char** argv) {
                  "tokens of remote workers, in the --auth-tokens format (the role is ignored); "
                  "every WorkerService call then needs 'authorization: Bearer <token>'. Without it "
                  "WorkerService serves loopback peers only, and nobody with --auth-tokens");
+  app.add_option("--worker-max-calls", flags.worker_max_calls,
+                 "WorkerService calls in progress at once (a pending call holds no thread); "
+                 "beyond, UNAVAILABLE, which workers retry with backoff")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000000));
   app.add_option("--max-queued-runs", flags.max_queued_runs,
                  "at most this many queued runs; more is RESOURCE_EXHAUSTED")
       ->capture_default_str()

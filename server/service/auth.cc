@@ -26,7 +26,7 @@ bool IEquals(std::string_view a, std::string_view b) {
 
 }  // namespace
 
-std::string PeerClientKey(const grpc::ServerContext& context) {
+std::string PeerClientKey(const grpc::ServerContextBase& context) {
   const std::string peer = context.peer();
   const bool in_process = peer.empty() || peer == "unknown" || peer.rfind("inproc", 0) == 0;
   if (in_process) {
@@ -144,7 +144,7 @@ const Authenticator& Authenticator::Open() {
   return *open;
 }
 
-absl::StatusOr<Caller> Authenticator::Authorize(const grpc::ServerContext& context,
+absl::StatusOr<Caller> Authenticator::Authorize(const grpc::ServerContextBase& context,
                                                 auth::Role needed, std::string_view method) const {
   Caller caller;
   if (!enabled_) {
@@ -177,7 +177,7 @@ absl::StatusOr<Caller> Authenticator::Authorize(const grpc::ServerContext& conte
   return caller;
 }
 
-absl::StatusOr<Caller> Authenticator::Authenticate(const grpc::ServerContext& context,
+absl::StatusOr<Caller> Authenticator::Authenticate(const grpc::ServerContextBase& context,
                                                    const auth::TokenTable& tokens, bool* guessed) {
   Caller caller;
   const auto& metadata = context.client_metadata();

@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 #include <sys/resource.h>
+#include <pthread.h>
 #include <sys/syscall.h>
 #include <unistd.h>
 
@@ -119,21 +120,22 @@ struct RunDone {
   std::string error;  // non-empty: the run failed (an exception from the engine)
 };
 // Remote workers (issue 12).
+// Their replies are callbacks (JobManager::LeaseAsync and the others), called once.
 struct LeaseCmd {
   storage::Placement worker;
   int max_runs = 1;
-  std::promise<absl::StatusOr<std::vector<LeaseGrant>>> reply;
+  LeaseCallback reply;
 };
 struct CompleteCmd {
   std::string lease_id;
   runner::ExecutedRun executed;
-  std::promise<absl::StatusOr<CompleteAnswer>> reply;
+  CompleteCallback reply;
 };
 struct FailCmd {
   std::string lease_id;
   std::string reason;
   bool requeue = false;
-  std::promise<absl::Status> reply;
+  FailCallback reply;
 };
 using Message = std::variant<SubmitCmd, CancelCmd, RunDone, LeaseCmd, CompleteCmd, FailCmd>;
 
@@ -259,7 +261,9 @@ struct JobManager::State {
   bool shut_down ABSL_GUARDED_BY(shutdown_mu) = false;
 
   // Posts a message to the writer. Commands are refused after a stop request; RunDone never is.
-  bool Post(Message m) {
+  bool Post(Message m) { return TryPost(m); }
+  // The same; `m` is moved from only when it is accepted (a refused command keeps its reply).
+  bool TryPost(Message& m) {
     {
       std::lock_guard<std::mutex> lock(inbox_mu);
       if (stop_requested && !std::holds_alternative<RunDone>(m)) return false;
@@ -757,17 +761,17 @@ struct JobManager::State {
   }
   // Answers a Lease or Complete now, or after the batch's commit (UNAVAILABLE if it fails).
   template <typename T>
-  void Reply(std::promise<T>& promise, T value) {
+  void Reply(std::function<void(T)>& done, T value) {
     if (!batching) {
-      promise.set_value(std::move(value));
+      done(std::move(value));
       return;
     }
-    auto shared = std::make_shared<T>(std::move(value));
-    after_commit.push_back([&promise, shared](bool committed) {
+    after_commit.push_back([done = std::move(done), value = std::move(value)](
+                               bool committed) mutable {
       if (committed) {
-        promise.set_value(std::move(*shared));
+        done(std::move(value));
       } else {
-        promise.set_value(T(absl::UnavailableError(
+        done(T(absl::UnavailableError(
             "storage is failing (see the server log); nothing was stored: retry")));
       }
     });
@@ -958,16 +962,16 @@ struct JobManager::State {
     if (job == nullptr) {
       absl::Status s = NotHeld(cmd.lease_id, cmd.requeue ? RunState::kQueued : RunState::kFailed,
                                "Fail");
-      cmd.reply.set_value(s);
+      cmd.reply(s);
       return;
     }
     if (job->cancel.load()) {  // CANCELLED already: nothing to record
       DropLease(job->run.id);
-      cmd.reply.set_value(absl::OkStatus());
+      cmd.reply(absl::OkStatus());
       return;
     }
     if (storage_failing || !pending_done.empty()) {
-      cmd.reply.set_value(absl::UnavailableError(
+      cmd.reply(absl::UnavailableError(
           "storage is failing (see the server log); the lease is still held: retry"));
       return;
     }
@@ -976,9 +980,9 @@ struct JobManager::State {
       if (!released.ok()) {
         if (IsStorageFault(released.status())) {
           StorageFault(released.status(), "hand back lease");
-          cmd.reply.set_value(absl::UnavailableError(released.status().message()));
+          cmd.reply(absl::UnavailableError(released.status().message()));
         } else {
-          cmd.reply.set_value(released.status());
+          cmd.reply(released.status());
         }
         return;
       }
@@ -988,7 +992,7 @@ struct JobManager::State {
         LogRunState(job->run.experiment_id, job->run.id, RunState::kRunning, RunState::kQueued,
                     absl::StrCat("lease handed back: ", cmd.reason));
       }
-      cmd.reply.set_value(absl::OkStatus());
+      cmd.reply(absl::OkStatus());
       Notify(job->run.experiment_id);
       return;
     }
@@ -997,12 +1001,12 @@ struct JobManager::State {
     done.error = absl::StrCat("on worker ", job->run.placement.host, " (pid ",
                               job->run.placement.pid, "): ", cmd.reason.substr(0, 4096));
     if (!Apply(done)) {
-      cmd.reply.set_value(absl::UnavailableError(
+      cmd.reply(absl::UnavailableError(
           "storage is failing (see the server log); the lease is still held: retry"));
       return;
     }
     DropLease(job->run.id);
-    cmd.reply.set_value(absl::OkStatus());
+    cmd.reply(absl::OkStatus());
   }
 
   // Requeues the runs of expired leases; drops cancelled ones (writer thread).
@@ -1187,7 +1191,11 @@ absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Start(const JobManagerOp
   ode::GlobalInit();
   st.idle_workers = options.workers;
   for (int i = 0; i < options.workers; ++i) st.workers.emplace_back([&st] { st.WorkerLoop(); });
-  st.writer = std::thread([&st] { st.WriterLoop(); });
+  st.writer = std::thread([&st] {
+    // Named for top, perf and the coordinator benchmark (bench/workers/run.sh reads its CPU).
+    pthread_setname_np(pthread_self(), "dolsim-writer");
+    st.WriterLoop();
+  });
   return jm;
 }
 
@@ -1291,18 +1299,37 @@ void JobManager::RemoveListener(int handle) {
 
 int64_t JobManager::queued_runs() const { return state_->queued.load(); }
 
-absl::StatusOr<std::vector<LeaseGrant>> JobManager::Lease(const storage::Placement& worker,
-                                                          int max_runs) {
+namespace {
+// A synchronous call over its asynchronous form: waits for the callback.
+template <typename T, typename Start>
+T Await(Start start) {
+  std::promise<T> promise;
+  std::future<T> reply = promise.get_future();
+  start([&promise](T value) { promise.set_value(std::move(value)); });
+  return reply.get();
+}
+}  // namespace
+
+void JobManager::LeaseAsync(const storage::Placement& worker, int max_runs, LeaseCallback done) {
   if (max_runs < 1 || max_runs > 64) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("max_runs: ", max_runs, " is out of range; allowed [1, 64]"));
+    done(absl::InvalidArgumentError(
+        absl::StrCat("max_runs: ", max_runs, " is out of range; allowed [1, 64]")));
+    return;
   }
   LeaseCmd cmd;
   cmd.worker = worker;
   cmd.max_runs = max_runs;
-  auto reply = cmd.reply.get_future();
-  if (!state_->Post(std::move(cmd))) return absl::UnavailableError("the server is shutting down");
-  return reply.get();
+  cmd.reply = std::move(done);
+  Message m(std::move(cmd));
+  if (!state_->TryPost(m)) {
+    std::get<LeaseCmd>(m).reply(absl::UnavailableError("the server is shutting down"));
+  }
+}
+
+absl::StatusOr<std::vector<LeaseGrant>> JobManager::Lease(const storage::Placement& worker,
+                                                          int max_runs) {
+  return Await<absl::StatusOr<std::vector<LeaseGrant>>>(
+      [&](LeaseCallback done) { LeaseAsync(worker, max_runs, std::move(done)); });
 }
 
 HeartbeatAnswer JobManager::Heartbeat(
@@ -1310,28 +1337,47 @@ HeartbeatAnswer JobManager::Heartbeat(
   return state_->Heartbeat(leases);
 }
 
-absl::StatusOr<CompleteAnswer> JobManager::Complete(const std::string& lease_id,
-                                                    runner::ExecutedRun run) {
+void JobManager::CompleteAsync(const std::string& lease_id, runner::ExecutedRun run,
+                               CompleteCallback done) {
   if (run.cancelled) {
-    return absl::InvalidArgumentError("Complete: a cancelled run's partial output is not stored");
+    done(absl::InvalidArgumentError("Complete: a cancelled run's partial output is not stored"));
+    return;
   }
   CompleteCmd cmd;
   cmd.lease_id = lease_id;
   cmd.executed = std::move(run);
-  auto reply = cmd.reply.get_future();
-  if (!state_->Post(std::move(cmd))) return absl::UnavailableError("the server is shutting down");
-  return reply.get();
+  cmd.reply = std::move(done);
+  Message m(std::move(cmd));
+  if (!state_->TryPost(m)) {
+    std::get<CompleteCmd>(m).reply(absl::UnavailableError("the server is shutting down"));
+  }
 }
 
-absl::Status JobManager::Fail(const std::string& lease_id, const std::string& reason,
-                              bool requeue) {
+absl::StatusOr<CompleteAnswer> JobManager::Complete(const std::string& lease_id,
+                                                    runner::ExecutedRun run) {
+  return Await<absl::StatusOr<CompleteAnswer>>([&](CompleteCallback done) {
+    CompleteAsync(lease_id, std::move(run), std::move(done));
+  });
+}
+
+void JobManager::FailAsync(const std::string& lease_id, const std::string& reason, bool requeue,
+                           FailCallback done) {
   FailCmd cmd;
   cmd.lease_id = lease_id;
   cmd.reason = reason;
   cmd.requeue = requeue;
-  auto reply = cmd.reply.get_future();
-  if (!state_->Post(std::move(cmd))) return absl::UnavailableError("the server is shutting down");
-  return reply.get();
+  cmd.reply = std::move(done);
+  Message m(std::move(cmd));
+  if (!state_->TryPost(m)) {
+    std::get<FailCmd>(m).reply(absl::UnavailableError("the server is shutting down"));
+  }
+}
+
+absl::Status JobManager::Fail(const std::string& lease_id, const std::string& reason,
+                              bool requeue) {
+  return Await<absl::Status>([&](FailCallback done) {
+    FailAsync(lease_id, reason, requeue, std::move(done));
+  });
 }
 
 int64_t JobManager::leases_held() const {

@@ -90,7 +90,7 @@ const char* WorkerAuth::mode() const {
   return "closed";
 }
 
-absl::Status WorkerAuth::Check(const grpc::ServerContext& context) const {
+absl::Status WorkerAuth::Check(const grpc::ServerContextBase& context) const {
   switch (mode_) {
     case Mode::kTokens:
       // The same parsing, messages and failure limit as the other services' tokens.
@@ -109,48 +109,71 @@ absl::Status WorkerAuth::Check(const grpc::ServerContext& context) const {
   return absl::UnauthenticatedError("WorkerService is closed");
 }
 
-WorkerServiceImpl::WorkerServiceImpl(service::JobManager& jobs, WorkerAuth auth)
-    : jobs_(jobs), auth_(std::move(auth)) {}
+WorkerServiceImpl::WorkerServiceImpl(service::JobManager& jobs, WorkerAuth auth,
+                                     WorkerServiceOptions options)
+    : jobs_(jobs), auth_(std::move(auth)), options_(options) {}
 
-grpc::Status WorkerServiceImpl::Lease(grpc::ServerContext* context,
-                                      const dolsim::v1::LeaseRequest* request,
-                                      dolsim::v1::LeaseResponse* response) {
-  const auto start = Clock::now();
-  absl::Status status = auth_.Check(*context);
-  if (status.ok()) status = CheckIdentity(request->worker());
-  if (status.ok()) {
-    storage::Placement worker;
-    worker.host = request->worker().hostname();
-    worker.pid = request->worker().pid();
-    worker.slurm_job_id = request->worker().slurm_job_id();
-    worker.slurm_array_job_id = request->worker().slurm_array_job_id();
-    worker.slurm_array_task_id = request->worker().slurm_array_task_id();
-    absl::StatusOr<std::vector<service::LeaseGrant>> grants =
-        jobs_.Lease(worker, request->max_runs());
-    if (grants.ok()) {
-      response->set_lease_seconds(jobs_.options().lease_seconds);
-      response->set_retry_after_s(grants->empty() ? kRetryAfterS : 0);
-      for (const service::LeaseGrant& g : *grants) {
-        dolsim::v1::LeasedRun& run = *response->add_runs();
-        FillLeasedRun(g.run, &run);
-        run.set_lease_id(g.lease_id);
-        run.set_spec_json(g.spec_json);
-        run.set_expires_at_ms(g.expires_at_ms);
-      }
-    } else {
-      status = grants.status();
-    }
+absl::Status WorkerServiceImpl::Enter() {
+  if (active_.fetch_add(1) >= options_.max_active_calls) {
+    active_.fetch_sub(1);
+    return absl::UnavailableError(absl::StrCat(
+        "the coordinator is busy: ", options_.max_active_calls,
+        " WorkerService calls are in progress; retry with backoff"));
   }
-  if (!status.ok() || response->runs_size() > 0) {
-    service::LogRequest("Lease", context->peer(), status, start,
-                        absl::StrCat(" runs=", response->runs_size()));
-  }
-  return service::ToGrpcStatus(status);
+  return absl::OkStatus();
 }
 
-grpc::Status WorkerServiceImpl::Heartbeat(grpc::ServerContext* context,
-                                          const dolsim::v1::HeartbeatRequest* request,
-                                          dolsim::v1::HeartbeatResponse* response) {
+grpc::ServerUnaryReactor* WorkerServiceImpl::Lease(grpc::CallbackServerContext* context,
+                                                   const dolsim::v1::LeaseRequest* request,
+                                                   dolsim::v1::LeaseResponse* response) {
+  const auto start = Clock::now();
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  absl::Status status = auth_.Check(*context);
+  if (status.ok()) status = CheckIdentity(request->worker());
+  if (status.ok()) status = Enter();
+  if (!status.ok()) {
+    service::LogRequest("Lease", context->peer(), status, start, " runs=0");
+    reactor->Finish(service::ToGrpcStatus(status));
+    return reactor;
+  }
+  storage::Placement worker;
+  worker.host = request->worker().hostname();
+  worker.pid = request->worker().pid();
+  worker.slurm_job_id = request->worker().slurm_job_id();
+  worker.slurm_array_job_id = request->worker().slurm_array_job_id();
+  worker.slurm_array_task_id = request->worker().slurm_array_task_id();
+  // Answered on the writer thread after its commit (or here, refused at once).
+  jobs_.LeaseAsync(
+      worker, request->max_runs(),
+      [this, context, response, reactor,
+       start](absl::StatusOr<std::vector<service::LeaseGrant>> grants) {
+        absl::Status status = grants.status();
+        if (grants.ok()) {
+          response->set_lease_seconds(jobs_.options().lease_seconds);
+          response->set_retry_after_s(grants->empty() ? kRetryAfterS : 0);
+          for (service::LeaseGrant& g : *grants) {
+            dolsim::v1::LeasedRun& run = *response->add_runs();
+            FillLeasedRun(g.run, &run);
+            run.set_lease_id(std::move(g.lease_id));
+            run.set_spec_json(std::move(g.spec_json));
+            run.set_expires_at_ms(g.expires_at_ms);
+          }
+        }
+        if (!status.ok() || response->runs_size() > 0) {
+          service::LogRequest("Lease", context->peer(), status, start,
+                              absl::StrCat(" runs=", response->runs_size()));
+        }
+        Leave();
+        reactor->Finish(service::ToGrpcStatus(status));
+      });
+  return reactor;
+}
+
+// Heartbeat writes nothing (JobManager's flight table under its mutex): answered at once.
+grpc::ServerUnaryReactor* WorkerServiceImpl::Heartbeat(
+    grpc::CallbackServerContext* context, const dolsim::v1::HeartbeatRequest* request,
+    dolsim::v1::HeartbeatResponse* response) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   absl::Status status = auth_.Check(*context);
   if (status.ok() && request->leases_size() > kMaxHeartbeatLeases) {
     status = absl::InvalidArgumentError(absl::StrCat("leases: ", request->leases_size(),
@@ -178,58 +201,102 @@ grpc::Status WorkerServiceImpl::Heartbeat(grpc::ServerContext* context,
                         absl::StrCat(" leases=", request->leases_size(),
                                      " cancel=", response->cancel_size()));
   }
-  return service::ToGrpcStatus(status);
+  reactor->Finish(service::ToGrpcStatus(status));
+  return reactor;
 }
 
-grpc::Status WorkerServiceImpl::Complete(grpc::ServerContext* context,
-                                         grpc::ServerReader<dolsim::v1::CompleteChunk>* reader,
-                                         dolsim::v1::CompleteResponse* response) {
-  const auto start = Clock::now();
-  absl::Status status = auth_.Check(*context);
-  CompleteAssembler assembler;
-  int64_t chunks = 0;
-  if (status.ok()) {
-    dolsim::v1::CompleteChunk chunk;
-    while (reader->Read(&chunk)) {
-      ++chunks;
-      status = assembler.Add(chunk);
-      if (!status.ok()) break;
+// A Complete stream: chunks read one at a time into the assembler, then the run handed to the
+// writer; the answer is sent from the writer's callback. Deletes itself when gRPC is done.
+class WorkerServiceImpl::CompleteReactor final
+    : public grpc::ServerReadReactor<dolsim::v1::CompleteChunk> {
+ public:
+  CompleteReactor(WorkerServiceImpl& service, grpc::CallbackServerContext* context,
+                  dolsim::v1::CompleteResponse* response)
+      : service_(service), context_(context), response_(response), start_(Clock::now()) {
+    absl::Status status = service_.auth_.Check(*context_);
+    if (status.ok()) status = service_.Enter();
+    if (!status.ok()) {
+      End(status, /*entered=*/false);
+      return;
     }
+    StartRead(&chunk_);
   }
-  if (status.ok()) {
-    absl::StatusOr<runner::ExecutedRun> run = assembler.Finish();
-    if (run.ok()) {
-      absl::StatusOr<service::CompleteAnswer> answer =
-          jobs_.Complete(assembler.lease_id(), *std::move(run));
-      if (answer.ok()) {
-        response->set_run_id(answer->run_id);
-        response->set_duplicate(answer->duplicate);
-      } else {
-        status = answer.status();
+
+  void OnReadDone(bool ok) override {
+    if (ok) {
+      ++chunks_;
+      if (absl::Status status = assembler_.Add(chunk_); !status.ok()) {
+        End(status);
+        return;
       }
-    } else {
-      status = run.status();
+      StartRead(&chunk_);
+      return;
     }
+    // The end of the stream (or the call was cancelled: the counts then do not match).
+    absl::StatusOr<runner::ExecutedRun> run = assembler_.Finish();
+    if (!run.ok()) {
+      End(run.status());
+      return;
+    }
+    service_.jobs_.CompleteAsync(assembler_.lease_id(), *std::move(run),
+                                 [this](absl::StatusOr<service::CompleteAnswer> answer) {
+                                   if (answer.ok()) {
+                                     response_->set_run_id(answer->run_id);
+                                     response_->set_duplicate(answer->duplicate);
+                                   }
+                                   End(answer.status());
+                                 });
   }
-  service::LogRequest("Complete", context->peer(), status, start,
-                      absl::StrCat(" lease=", assembler.lease_id(), " chunks=", chunks,
-                                   response->duplicate() ? " duplicate=true" : ""));
-  return service::ToGrpcStatus(status);
+
+  void OnDone() override { delete this; }
+
+ private:
+  void End(const absl::Status& status, bool entered = true) {
+    service::LogRequest("Complete", context_->peer(), status, start_,
+                        absl::StrCat(" lease=", assembler_.lease_id(), " chunks=", chunks_,
+                                     response_->duplicate() ? " duplicate=true" : ""));
+    if (entered) service_.Leave();
+    Finish(service::ToGrpcStatus(status));
+  }
+
+  WorkerServiceImpl& service_;
+  grpc::CallbackServerContext* const context_;
+  dolsim::v1::CompleteResponse* const response_;
+  const Clock::time_point start_;
+  CompleteAssembler assembler_;
+  dolsim::v1::CompleteChunk chunk_;
+  int64_t chunks_ = 0;
+};
+
+grpc::ServerReadReactor<dolsim::v1::CompleteChunk>* WorkerServiceImpl::Complete(
+    grpc::CallbackServerContext* context, dolsim::v1::CompleteResponse* response) {
+  return new CompleteReactor(*this, context, response);
 }
 
-grpc::Status WorkerServiceImpl::Fail(grpc::ServerContext* context,
-                                     const dolsim::v1::FailRequest* request,
-                                     dolsim::v1::FailResponse* /*response*/) {
+grpc::ServerUnaryReactor* WorkerServiceImpl::Fail(grpc::CallbackServerContext* context,
+                                                  const dolsim::v1::FailRequest* request,
+                                                  dolsim::v1::FailResponse* /*response*/) {
   const auto start = Clock::now();
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   absl::Status status = auth_.Check(*context);
   if (status.ok() && request->lease_id().empty()) {
     status = absl::InvalidArgumentError("lease_id: empty");
   }
-  if (status.ok()) status = jobs_.Fail(request->lease_id(), request->reason(), request->requeue());
-  service::LogRequest("Fail", context->peer(), status, start,
-                      absl::StrCat(" lease=", request->lease_id(),
-                                   request->requeue() ? " requeue=true" : ""));
-  return service::ToGrpcStatus(status);
+  if (status.ok()) status = Enter();
+  const std::string extra =
+      absl::StrCat(" lease=", request->lease_id(), request->requeue() ? " requeue=true" : "");
+  if (!status.ok()) {
+    service::LogRequest("Fail", context->peer(), status, start, extra);
+    reactor->Finish(service::ToGrpcStatus(status));
+    return reactor;
+  }
+  jobs_.FailAsync(request->lease_id(), request->reason(), request->requeue(),
+                  [this, context, reactor, start, extra](absl::Status status) {
+                    service::LogRequest("Fail", context->peer(), status, start, extra);
+                    Leave();
+                    reactor->Finish(service::ToGrpcStatus(status));
+                  });
+  return reactor;
 }
 
 }  // namespace dolsim::workers

@@ -3,8 +3,10 @@
 // short leases (--lease-seconds) so that expiries take about a second.
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <set>
 
+#include "absl/strings/str_cat.h"
 #include "dolsim/v1/worker.grpc.pb.h"
 #include "dolsim/workers/wire.h"
 #include "tests/common/fnv_hash.h"
@@ -623,6 +625,70 @@ TEST_F(WorkerTest, CoordinatorRestartKeepsTheLeases) {
   EXPECT_EQ(StoredInt(db_path(), "SELECT count(*) FROM run_results"), 2);
   EXPECT_EQ(StoredInt(db_path(), "SELECT max(crashes) FROM runs"), 0);
   EXPECT_EQ(w.Wait(30).exit_code, 0) << w.Stderr();
+}
+
+// dolsimd's threads now (Threads: in /proc/PID/status); -1 when unreadable.
+int ThreadsOf(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("Threads:", 0) == 0) return std::atoi(line.c_str() + 8);
+  }
+  return -1;
+}
+
+// WorkerService calls waiting on the coordinator hold no thread (gRPC's callback API), and
+// --worker-max-calls bounds the calls in progress: with 200 Complete streams open (a header
+// sent, the stream not finished), dolsimd has far fewer than 200 threads, the next call is
+// UNAVAILABLE naming the bound, and every open stream is still answered once it ends.
+TEST_F(WorkerTest, OpenCallsHoldNoThreadAndAreBounded) {
+  constexpr int kChannels = 4, kPerChannel = 50, kOpen = kChannels * kPerChannel;
+  extra_ = {"--worker-max-calls", std::to_string(kOpen)};
+  server_.Terminate();
+  StartServer();
+  ConnectWorkerStub();
+  const int threads_before = ThreadsOf(server_.pid());
+  ASSERT_GT(threads_before, 0);
+  std::vector<std::unique_ptr<v1::WorkerService::Stub>> stubs;
+  for (int c = 0; c < kChannels; ++c) {
+    grpc::ChannelArguments args;
+    args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);  // a connection of its own
+    args.SetInt("test.channel", c);
+    stubs.push_back(v1::WorkerService::NewStub(
+        grpc::CreateCustomChannel(address(), grpc::InsecureChannelCredentials(), args)));
+  }
+  std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
+  std::vector<v1::CompleteResponse> responses(kOpen);
+  std::vector<std::unique_ptr<grpc::ClientWriter<v1::CompleteChunk>>> streams;
+  for (int i = 0; i < kOpen; ++i) {
+    contexts.push_back(Ctx());
+    streams.push_back(stubs[static_cast<size_t>(i / kPerChannel)]->Complete(
+        contexts.back().get(), &responses[static_cast<size_t>(i)]));
+    v1::CompleteChunk header;
+    header.mutable_header()->set_lease_id(absl::StrCat(900000 + i, "-0000000000000000"));
+    header.mutable_header()->mutable_foraging();
+    ASSERT_TRUE(streams.back()->Write(header)) << i;
+  }
+  // Once the server holds all of them, the next call is refused.
+  grpc::Status busy;
+  v1::LeaseResponse r;
+  for (int attempt = 0; attempt < 200; ++attempt) {
+    busy = Lease(1, &r);
+    if (!busy.ok()) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_EQ(busy.error_code(), grpc::StatusCode::UNAVAILABLE) << Describe(busy);
+  EXPECT_NE(busy.error_message().find("busy"), std::string::npos) << Describe(busy);
+  const int threads_open = ThreadsOf(server_.pid());
+  EXPECT_LT(threads_open, threads_before + kOpen / 4)
+      << "threads before " << threads_before << ", with " << kOpen << " calls open "
+      << threads_open;
+  for (int i = 0; i < kOpen; ++i) {
+    streams[static_cast<size_t>(i)]->WritesDone();
+    const grpc::Status s = streams[static_cast<size_t>(i)]->Finish();
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND) << i << ": " << Describe(s);
+  }
+  EXPECT_TRUE(Lease(1, &r).ok());  // the bound is free again
 }
 
 }  // namespace

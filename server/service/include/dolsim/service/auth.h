@@ -84,7 +84,7 @@ class Authenticator {
   // The caller of `context` if its role is at least `needed`; `method` names the call in the
   // PERMISSION_DENIED message. UNAUTHENTICATED for a missing or unknown token (a failure counted
   // against the peer), RESOURCE_EXHAUSTED while the peer has no failure budget left.
-  absl::StatusOr<Caller> Authorize(const grpc::ServerContext& context, auth::Role needed,
+  absl::StatusOr<Caller> Authorize(const grpc::ServerContextBase& context, auth::Role needed,
                                    std::string_view method) const;
 
   // Reads the token file again (dolsimd does on SIGHUP). On success the new table applies to
@@ -114,7 +114,7 @@ class Authenticator {
   static FileStamp Stamp(const std::string& path);
   // The caller a bearer token in `context` stands for (role not checked yet); *guessed is set
   // when a token was presented and is not in the table (what the failure limit counts).
-  static absl::StatusOr<Caller> Authenticate(const grpc::ServerContext& context,
+  static absl::StatusOr<Caller> Authenticate(const grpc::ServerContextBase& context,
                                              const auth::TokenTable& tokens, bool* guessed);
   std::shared_ptr<const auth::TokenTable> tokens() const;
 
@@ -131,6 +131,6 @@ class Authenticator {
 // The quota key of an unauthenticated caller: the peer's host, or for the REST gateway's
 // in-process calls the HTTP client's address from its x-forwarded-for metadata (trusted only on
 // that channel).
-std::string PeerClientKey(const grpc::ServerContext& context);
+std::string PeerClientKey(const grpc::ServerContextBase& context);
 
 }  // namespace dolsim::service

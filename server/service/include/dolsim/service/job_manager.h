@@ -105,6 +105,11 @@ struct CompleteAnswer {
   bool duplicate = false;  // already stored by this lease: nothing stored now
 };
 
+// The replies of JobManager's asynchronous calls (LeaseAsync, CompleteAsync, FailAsync).
+using LeaseCallback = std::function<void(absl::StatusOr<std::vector<LeaseGrant>>)>;
+using CompleteCallback = std::function<void(absl::StatusOr<CompleteAnswer>)>;
+using FailCallback = std::function<void(absl::Status)>;
+
 struct SubmitResult {
   int64_t experiment_id = 0;
   bool created = false;  // false: an earlier submission with the same request_id and spec
@@ -221,6 +226,15 @@ class JobManager {
   // A leased run failed: FAILED with `reason`, or with requeue back to QUEUED (the worker is
   // going away; nothing stored). Same refusals as Complete; a repeat is OK.
   absl::Status Fail(const std::string& lease_id, const std::string& reason, bool requeue);
+
+  // The same three without blocking (gRPC's callback API: no thread waits for the writer).
+  // `done` is called exactly once: on the writer thread once the answer is committed, or on
+  // the calling thread before the call returns when the request is refused at once (a bad
+  // max_runs, a shutdown). It must be quick and must not call JobManager's blocking calls.
+  void LeaseAsync(const storage::Placement& worker, int max_runs, LeaseCallback done);
+  void CompleteAsync(const std::string& lease_id, runner::ExecutedRun run, CompleteCallback done);
+  void FailAsync(const std::string& lease_id, const std::string& reason, bool requeue,
+                 FailCallback done);
 
   // Leases held now (tests, logs).
   int64_t leases_held() const;

@@ -2,8 +2,15 @@
 // docs/workers.md): Lease, Heartbeat, Complete (client streaming, reassembled by
 // CompleteAssembler) and Fail. Every call is authorized first (WorkerAuth) and logged like the
 // other services (event=request method=... status=... duration_ms=...).
+//
+// The service uses gRPC's callback API: a Lease, Complete or Fail waiting for the writer holds
+// no thread (JobManager::LeaseAsync and the others answer from the writer after its commit), so
+// 1 000 workers calling at once cost 1 000 pending calls, not 1 000 threads created and ended.
+// Calls in progress are bounded (WorkerServiceOptions::max_active_calls): beyond, UNAVAILABLE,
+// which workers retry with backoff.
 #pragma once
 
+#include <atomic>
 #include <memory>
 #include <string>
 
@@ -30,7 +37,7 @@ class WorkerAuth {
   static WorkerAuth LoopbackOnly();
   static WorkerAuth Closed();
   // OK, or UNAUTHENTICATED saying why.
-  absl::Status Check(const grpc::ServerContext& context) const;
+  absl::Status Check(const grpc::ServerContextBase& context) const;
   const char* mode() const;
 
  private:
@@ -42,24 +49,41 @@ class WorkerAuth {
 // Whether a gRPC peer string ("ipv4:127.0.0.1:5000", "ipv6:[::1]:5000", "unix:...") is local.
 bool IsLoopbackPeer(const std::string& peer);
 
-class WorkerServiceImpl final : public dolsim::v1::WorkerService::Service {
- public:
-  WorkerServiceImpl(service::JobManager& jobs, WorkerAuth auth);
+struct WorkerServiceOptions {
+  // WorkerService calls in progress at once (reading a Complete stream, or waiting for the
+  // writer); a call beyond is UNAVAILABLE ("busy", retried by workers). Default: 4096.
+  int max_active_calls = 4096;
+};
 
-  grpc::Status Lease(grpc::ServerContext* context, const dolsim::v1::LeaseRequest* request,
-                     dolsim::v1::LeaseResponse* response) override;
-  grpc::Status Heartbeat(grpc::ServerContext* context,
-                         const dolsim::v1::HeartbeatRequest* request,
-                         dolsim::v1::HeartbeatResponse* response) override;
-  grpc::Status Complete(grpc::ServerContext* context,
-                        grpc::ServerReader<dolsim::v1::CompleteChunk>* reader,
-                        dolsim::v1::CompleteResponse* response) override;
-  grpc::Status Fail(grpc::ServerContext* context, const dolsim::v1::FailRequest* request,
-                    dolsim::v1::FailResponse* response) override;
+class WorkerServiceImpl final : public dolsim::v1::WorkerService::CallbackService {
+ public:
+  WorkerServiceImpl(service::JobManager& jobs, WorkerAuth auth, WorkerServiceOptions options = {});
+
+  grpc::ServerUnaryReactor* Lease(grpc::CallbackServerContext* context,
+                                  const dolsim::v1::LeaseRequest* request,
+                                  dolsim::v1::LeaseResponse* response) override;
+  grpc::ServerUnaryReactor* Heartbeat(grpc::CallbackServerContext* context,
+                                      const dolsim::v1::HeartbeatRequest* request,
+                                      dolsim::v1::HeartbeatResponse* response) override;
+  grpc::ServerReadReactor<dolsim::v1::CompleteChunk>* Complete(
+      grpc::CallbackServerContext* context, dolsim::v1::CompleteResponse* response) override;
+  grpc::ServerUnaryReactor* Fail(grpc::CallbackServerContext* context,
+                                 const dolsim::v1::FailRequest* request,
+                                 dolsim::v1::FailResponse* response) override;
+
+  // Calls in progress now (tests).
+  int active_calls() const { return active_.load(); }
 
  private:
+  class CompleteReactor;
+  // Counts a call in; UNAVAILABLE when max_active_calls are in progress already.
+  absl::Status Enter();
+  void Leave() { active_.fetch_sub(1); }
+
   service::JobManager& jobs_;
   const WorkerAuth auth_;
+  const WorkerServiceOptions options_;
+  std::atomic<int> active_{0};
 };
 
 }  // namespace dolsim::workers
