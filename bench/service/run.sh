@@ -20,40 +20,11 @@
 #   SMAPS_DIR=DIR: dolsimd's /proc/PID/smaps before and after the load (bench/service/smaps.py)
 #   ONLY=slowloris: only the slowloris test (issue 10); SLOW_CONNECTIONS, SLOW_SECONDS
 set -euo pipefail
-here=$(cd "$(dirname "$0")/../.." && pwd)
-build=${1:-$here/build}
-dolsimd="$build/server/dolsimd/dolsimd"
-bench="$build/bench/service/service_bench"
-for f in "$dolsimd" "$bench"; do
-  [ -x "$f" ] || { echo "missing $f (cmake --build $build --target dolsimd service_bench)" >&2; exit 1; }
-done
+. "$(dirname "$0")/../lib/dolsimd.sh"
+bench_init bench/service/service_bench service_bench "${1:-}"
 
-tmp=$(mktemp -d)
-pids=()
-cleanup() {
-  for pid in "${pids[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
-  for pid in "${pids[@]}"; do wait "$pid" 2>/dev/null || true; done
-  rm -rf "$tmp"
-}
-trap cleanup EXIT
-
-# start NAME LOG_LEVEL ARGS...: starts dolsimd on a temp db; sets $addr and $pid.
-start() {
-  local name=$1 level=$2
-  shift 2
-  "$dolsimd" --db "$tmp/$name.db" --grpc-listen 127.0.0.1:0 --http-listen 127.0.0.1:0 \
-    --log-level "$level" "$@" >"$tmp/$name.out" 2>"$tmp/$name.err" &
-  pid=$!
-  pids+=("$pid")
-  for _ in $(seq 1 300); do
-    addr=$(sed -n 's/^dolsimd listening grpc=\([^ ]*\) .*/\1/p' "$tmp/$name.out")
-    [ -n "$addr" ] && return 0
-    kill -0 "$pid" 2>/dev/null || { cat "$tmp/$name.err" >&2; exit 1; }
-    sleep 0.05
-  done
-  echo "dolsimd $name did not start" >&2
-  exit 1
-}
+# start NAME LOG_LEVEL ARGS...: dolsimd with REST on an ephemeral port too; sets $addr and $pid.
+start() { dolsimd_start "$1" "$2" --http-listen 127.0.0.1:0 "${@:3}"; }
 
 # report NAME PID: peak and current RSS of a dolsimd, and its database size.
 report() {
@@ -65,7 +36,7 @@ report() {
   echo "database size ($name): $((bytes / 1024)) KiB (with WAL)"
 }
 
-echo "== dolsimd service figures ($(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg)) =="
+echo "== dolsimd service figures ($(bench_machine)) =="
 
 if [ -z "${ONLY:-}" ]; then  # ONLY=load or ONLY=slowloris runs that test alone
 echo "-- submissions: --workers 1 --max-queued-runs 100000000"

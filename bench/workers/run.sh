@@ -1,36 +1,30 @@
 #!/usr/bin/env bash
 # The coordinator benchmark (issue 12, item 5): dolsimd --workers 0 driven through WorkerService
-# by simulated workers (bench/workers/worker_bench.cc). Prints leases and completions per second
-# and the p50 / p99 latency of Lease, Heartbeat and Complete as the workers see them.
+# by simulated workers (bench/workers/worker_bench.cc). Prints leases and completions per second,
+# the p50 / p99 latency of Lease, Heartbeat and Complete as the workers see them, and dolsimd's
+# CPU time per completion (all its threads, and its one writer thread), which does not depend on
+# what else runs on the machine the way the rates do.
 #
 #   bench/workers/run.sh [BUILD_DIR]   (default: build)
-#   WORKERS=N (default 1000), RUNS=N (default 20000), TRACE_ROWS=N (default 20)
+#   WORKERS=N (default 1000), RUNS=N (default 20000), TRACE_ROWS=N (default 20),
+#   SLOTS=K (default 1): each simulated worker leases K runs per Lease, as `dolsim worker
+#   --slots K` does when K slots are free, and heartbeats them in one call
 set -euo pipefail
-here=$(cd "$(dirname "$0")/../.." && pwd)
-build=${1:-$here/build}
-dolsimd="$build/server/dolsimd/dolsimd"
-bench="$build/bench/workers/worker_bench"
-for f in "$dolsimd" "$bench"; do
-  [ -x "$f" ] || { echo "missing $f (cmake --build $build --target dolsimd worker_bench)" >&2; exit 1; }
-done
-tmp=$(mktemp -d)
-pid=
-cleanup() {
-  [ -n "$pid" ] && kill -TERM "$pid" 2>/dev/null && wait "$pid" 2>/dev/null || true
-  rm -rf "$tmp"
-}
-trap cleanup EXIT
-"$dolsimd" --db "$tmp/bench.db" --grpc-listen 127.0.0.1:0 --http-listen '' --workers 0 \
-  --lease-seconds 300 --log-level warn --max-queued-runs-per-client 0 \
-  >"$tmp/out" 2>"$tmp/err" &
-pid=$!
-for _ in $(seq 1 300); do
-  addr=$(sed -n 's/^dolsimd listening grpc=\([^ ]*\) .*/\1/p' "$tmp/out")
-  [ -n "$addr" ] && break
-  kill -0 "$pid" 2>/dev/null || { cat "$tmp/err" >&2; exit 1; }
-  sleep 0.05
-done
-echo "== coordinator benchmark ($(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg)) =="
+. "$(dirname "$0")/../lib/dolsimd.sh"
+bench_init bench/workers/worker_bench worker_bench "${1:-}"
+dolsimd_start coordinator warn --http-listen '' --workers 0 --lease-seconds 300 \
+  --max-queued-runs-per-client 0
+echo "== coordinator benchmark ($(bench_machine)) =="
 "$bench" "$addr" --workers "${WORKERS:-1000}" --runs "${RUNS:-20000}" \
-  --trace-rows "${TRACE_ROWS:-20}"
+  --trace-rows "${TRACE_ROWS:-20}" --slots "${SLOTS:-1}" | tee "$tmp/bench.txt"
+completed=$(sed -n 's/^overall: \([0-9]*\) completed.*/\1/p' "$tmp/bench.txt")
+hz=$(getconf CLK_TCK)
+# utime + stime (fields 14, 15 of /proc/PID/stat; the comm field has no space here).
+ticks() { awk '{print $14 + $15}' "$1"; }
+writer=0
+for t in /proc/"$pid"/task/*; do
+  [ "$(cat "$t/comm" 2>/dev/null)" = dolsim-writer ] && writer=$(ticks "$t/stat")
+done
+awk -v all="$(ticks "/proc/$pid/stat")" -v w="$writer" -v hz="$hz" -v n="${completed:-0}" \
+  'BEGIN {if (n > 0) printf "dolsimd CPU: %.2f s in all (%.3f ms per completion), writer thread %.2f s (%.3f ms per completion)\n", all / hz, 1000 * all / hz / n, w / hz, 1000 * w / hz / n}'
 awk '/^VmHWM/ {printf "dolsimd peak RSS: %.1f MiB\n", $2/1024}' "/proc/$pid/status"

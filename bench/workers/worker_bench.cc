@@ -1,13 +1,16 @@
-// worker_bench ADDR [--workers W] [--runs N] [--trace-rows R] [--channels C]: drives a dolsimd
-// (started with --workers 0) through WorkerService with W simulated workers, each a thread with
-// blocking calls: Lease(1), Heartbeat, Complete (a small made-up output: 4 robots, R P_l changes
-// and R transitions), again and again until N runs are done. Nothing is simulated, so the
+// worker_bench ADDR [--workers W] [--runs N] [--trace-rows R] [--channels C] [--slots K]: drives
+// a dolsimd (started with --workers 0) through WorkerService with W simulated workers, each a
+// thread with blocking calls: Lease(K), one Heartbeat of its leases, one Complete per run (a
+// small made-up output: 4 robots, R P_l changes and R transitions), again and again until N runs
+// are done. K = 1 (the default) is a worker with one slot; K > 1 is `dolsim worker --slots K`
+// with all its slots free at once. Nothing is simulated, so the
 // figures are the coordinator's: leases and completions per second and the latency of each call
 // (p50, p99, max) as the workers see it. A first "burst" phase has every worker lease one run,
 // then all of them complete at the same moment (runs finishing at once).
 // Not a test: it prints figures and asserts nothing. bench/workers/run.sh starts the server.
 #include <google/protobuf/util/json_util.h>
 #include <grpcpp/grpcpp.h>
+#include <sys/resource.h>
 
 #include <algorithm>
 #include <atomic>
@@ -37,6 +40,7 @@ struct Options {
   int runs = 20000;
   int trace_rows = 20;
   int channels = 16;
+  int slots = 1;
 };
 
 struct Latencies {
@@ -97,7 +101,7 @@ int main(int argc, char** argv) {
   Options o;
   if (argc < 2) {
     std::fprintf(stderr, "usage: worker_bench ADDR [--workers W] [--runs N] [--trace-rows R] "
-                         "[--channels C]\n");
+                         "[--channels C] [--slots K]\n");
     return 2;
   }
   o.address = argv[1];
@@ -108,6 +112,7 @@ int main(int argc, char** argv) {
     else if (flag == "--runs") o.runs = v;
     else if (flag == "--trace-rows") o.trace_rows = v;
     else if (flag == "--channels") o.channels = v;
+    else if (flag == "--slots") o.slots = std::clamp(v, 1, 64);
     else {
       std::fprintf(stderr, "unknown flag %s\n", flag.c_str());
       return 2;
@@ -150,37 +155,36 @@ int main(int argc, char** argv) {
   Clock::time_point burst_start, burst_end;
   std::atomic<int> burst_done{0};
 
-  const auto lease = [&](v1::WorkerService::Stub& stub, int w, v1::LeaseResponse* resp) {
+  // Leases up to `want` runs; returns how many were granted.
+  const auto lease = [&](v1::WorkerService::Stub& stub, int w, v1::LeaseResponse* resp,
+                         int want) {
     v1::LeaseRequest req;
     req.mutable_worker()->set_hostname("bench-" + std::to_string(w));
     req.mutable_worker()->set_pid(w + 1);
-    req.set_max_runs(1);
+    req.set_max_runs(want);
     const auto t0 = Clock::now();
     const grpc::Status s = stub.Lease(Ctx().get(), req, resp);
     lat.Add(lat.lease_ms, Ms(t0));
     if (!s.ok()) {
       errors.fetch_add(1);
       std::fprintf(stderr, "Lease: %s\n", s.error_message().c_str());
-      return false;
+      return 0;
     }
     if (resp->runs_size() == 0) {
       empty_leases.fetch_add(1);
-      return false;
+      return 0;
     }
-    leased.fetch_add(1);
-    return true;
+    leased.fetch_add(resp->runs_size());
+    return resp->runs_size();
   };
-  const auto heartbeat_and_complete = [&](v1::WorkerService::Stub& stub,
-                                          const std::string& lease_id) {
-    {
-      v1::HeartbeatRequest req;
-      req.add_leases()->set_lease_id(lease_id);
-      v1::HeartbeatResponse resp;
-      const auto t0 = Clock::now();
-      const grpc::Status s = stub.Heartbeat(Ctx().get(), req, &resp);
-      lat.Add(lat.heartbeat_ms, Ms(t0));
-      if (!s.ok() || resp.cancel_size() > 0) errors.fetch_add(1);
-    }
+  // Takes up to `slots` runs off the runs left to lease; 0 when none are left.
+  const auto take = [&](int slots) {
+    const int before = remaining.fetch_sub(slots);
+    const int want = std::min(slots, before);
+    if (want < slots) remaining.fetch_add(slots - std::max(want, 0));
+    return std::max(want, 0);
+  };
+  const auto complete = [&](v1::WorkerService::Stub& stub, const std::string& lease_id) {
     v1::CompleteResponse resp;
     auto ctx = Ctx();
     const auto t0 = Clock::now();
@@ -198,6 +202,19 @@ int main(int argc, char** argv) {
     }
     completed.fetch_add(1);
   };
+  const auto heartbeat_and_complete = [&](v1::WorkerService::Stub& stub,
+                                          const v1::LeaseResponse& leases) {
+    {
+      v1::HeartbeatRequest req;
+      for (const v1::LeasedRun& run : leases.runs()) req.add_leases()->set_lease_id(run.lease_id());
+      v1::HeartbeatResponse resp;
+      const auto t0 = Clock::now();
+      const grpc::Status s = stub.Heartbeat(Ctx().get(), req, &resp);
+      lat.Add(lat.heartbeat_ms, Ms(t0));
+      if (!s.ok() || resp.cancel_size() > 0) errors.fetch_add(1);
+    }
+    for (const v1::LeasedRun& run : leases.runs()) complete(stub, run.lease_id());
+  };
 
   const auto t_start = Clock::now();
   std::vector<std::thread> threads;
@@ -205,23 +222,27 @@ int main(int argc, char** argv) {
   for (int w = 0; w < o.workers; ++w) {
     threads.emplace_back([&, w] {
       auto stub = v1::WorkerService::NewStub(channels[static_cast<size_t>(w) % channels.size()]);
-      // Burst: lease one run each, wait for everybody, complete all at once.
+      // Burst: lease `slots` runs each, wait for everybody, complete all at once.
       v1::LeaseResponse first;
-      remaining.fetch_sub(1);
-      const bool got = lease(*stub, w, &first);
+      const int first_want = take(o.slots);
+      const int first_got = first_want > 0 ? lease(*stub, w, &first, first_want) : 0;
+      if (first_got < first_want) remaining.fetch_add(first_want - first_got);
       burst.arrive_and_wait();
-      if (got) heartbeat_and_complete(*stub, first.runs(0).lease_id());
+      if (first_got > 0) heartbeat_and_complete(*stub, first);
       if (burst_done.fetch_add(1) + 1 == o.workers) burst_end = Clock::now();
       // Steady state.
-      while (remaining.fetch_sub(1) > 0) {
+      for (;;) {
+        const int want = take(o.slots);
+        if (want == 0) break;
         v1::LeaseResponse resp;
-        if (!lease(*stub, w, &resp)) {
-          remaining.fetch_add(1);
+        const int got = lease(*stub, w, &resp, want);
+        if (got < want) remaining.fetch_add(want - got);
+        if (got == 0) {
           if (completed.load() + errors.load() >= o.runs) break;
           std::this_thread::sleep_for(std::chrono::milliseconds(20));
           continue;
         }
-        heartbeat_and_complete(*stub, resp.runs(0).lease_id());
+        heartbeat_and_complete(*stub, resp);
       }
     });
   }
@@ -233,17 +254,27 @@ int main(int argc, char** argv) {
   const double burst_s = std::chrono::duration<double>(burst_end - burst_start).count();
   const double first_leases_s = std::chrono::duration<double>(leases_done - t_start).count();
 
-  std::printf("simulated workers %d, runs %d, trace rows per run %d pl + %d transitions, "
-              "channels %d\n",
-              o.workers, o.runs, o.trace_rows, o.trace_rows, o.channels);
-  std::printf("burst: %d leases in %.2f s (%.0f leases/s, all workers asking at once), then %d "
-              "completions at once in %.2f s (%.0f completions/s)\n",
-              o.workers, first_leases_s, o.workers / first_leases_s, o.workers, burst_s,
-              o.workers / burst_s);
+  std::printf("simulated workers %d, slots %d, runs %d, trace rows per run %d pl + %d "
+              "transitions, channels %d\n",
+              o.workers, o.slots, o.runs, o.trace_rows, o.trace_rows, o.channels);
+  const int burst_runs = std::min(o.runs, o.workers * o.slots);
+  std::printf("burst: %d runs leased in %.2f s (%.0f leases/s, all workers asking at once), then "
+              "%d completions at once in %.2f s (%.0f completions/s)\n",
+              burst_runs, first_leases_s, burst_runs / first_leases_s, burst_runs, burst_s,
+              burst_runs / burst_s);
   std::printf("overall: %d completed in %.2f s: %.0f completions/s, %.0f leases/s "
-              "(each run: Lease + Heartbeat + Complete); %d empty leases, %d errors\n",
+              "(Lease calls: %zu, Heartbeat calls: %zu, Complete calls: %zu); %d empty leases, "
+              "%d errors\n",
               completed.load(), total_s, completed.load() / total_s, leased.load() / total_s,
+              lat.lease_ms.size(), lat.heartbeat_ms.size(), lat.complete_ms.size(),
               empty_leases.load(), errors.load());
+  rusage self{};
+  getrusage(RUSAGE_SELF, &self);
+  const double client_cpu_s = static_cast<double>(self.ru_utime.tv_sec + self.ru_stime.tv_sec) +
+                              1e-6 * static_cast<double>(self.ru_utime.tv_usec + self.ru_stime.tv_usec);
+  std::printf("the simulated workers' own CPU (this process, on the same cores): %.2f s "
+              "(%.3f ms per completion)\n",
+              client_cpu_s, 1000 * client_cpu_s / std::max(1, completed.load()));
   Print("Lease", lat.lease_ms);
   Print("Heartbeat", lat.heartbeat_ms);
   Print("Complete", lat.complete_ms);
