@@ -340,5 +340,52 @@ TEST(RunCommandTest, CapturesOutputExitCodeAndTimesOut) {
   EXPECT_FALSE(RunCommand({"no-such-command-dolsim"}, std::chrono::seconds(1)).ok());
 }
 
+// A stop request kills the command within 100 ms (Cancelled), and nothing starts once stopped;
+// a command that closed its output but still runs is waited for with the same deadline.
+TEST(RunCommandTest, AStopRequestKillsTheCommand) {
+  std::atomic<bool> stop{false};
+  std::thread stopper([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    stop.store(true);
+  });
+  const auto t0 = std::chrono::steady_clock::now();
+  auto r = RunCommand({"/bin/sleep", "30"}, std::chrono::seconds(60), &stop);
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  stopper.join();
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kCancelled) << r.status();
+  EXPECT_LT(s, 5.0);
+  EXPECT_EQ(RunCommand({"/bin/true"}, std::chrono::seconds(10), &stop).status().code(),
+            absl::StatusCode::kCancelled);
+  auto closed = RunCommand({"/bin/sh", "-c", "exec >&- 2>&-; sleep 30"},
+                           std::chrono::milliseconds(300));
+  ASSERT_FALSE(closed.ok());
+  EXPECT_NE(closed.status().message().find("did not finish within 300 ms"), std::string::npos)
+      << closed.status();
+}
+
+// A hung sbatch does not hold the executor's Shutdown (dolsimd's) for its 30 s timeout.
+TEST(SlurmExecutorTest, ShutdownKillsAHungSbatch) {
+  FakeSlurm fake;
+  TempDir dir("dolsim-slurm-exec");
+  // This sbatch answers --version (Start checks it), then hangs.
+  WriteFile(fake.bin("sbatch"), "#!/bin/sh\n[ \"$1\" = --version ] && { echo 'slurm 22.05.8'; "
+                                "exit 0; }\ntouch " + fake.file("sbatch.hung") + "\nexec sleep 60\n");
+  Demand demand;
+  demand.Set(/*queued=*/6, /*running=*/0);
+  SlurmExecutorOptions o = Options(fake, dir);
+  o.command_timeout = std::chrono::seconds(30);
+  auto e = SlurmExecutor::Start(o, demand.fn());
+  ASSERT_TRUE(e.ok()) << e.status();
+  for (int i = 0; i < 500 && !std::ifstream(fake.file("sbatch.hung")).good(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_TRUE(std::ifstream(fake.file("sbatch.hung")).good()) << "sbatch was not called";
+  const auto t0 = std::chrono::steady_clock::now();
+  (*e)->Shutdown();
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_LT(s, 5.0) << "Shutdown took " << s << " s";
+}
+
 }  // namespace
 }  // namespace dolsim::executors

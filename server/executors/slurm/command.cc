@@ -61,8 +61,13 @@ std::string FormatArgv(const std::vector<std::string>& argv) {
 }
 
 absl::StatusOr<CommandResult> RunCommand(const std::vector<std::string>& argv,
-                                         std::chrono::milliseconds timeout) {
+                                         std::chrono::milliseconds timeout,
+                                         const std::atomic<bool>* stop) {
   if (argv.empty() || argv[0].empty()) return absl::InvalidArgumentError("RunCommand: no command");
+  const auto stopped = [stop] { return stop != nullptr && stop->load(); };
+  if (stopped()) {
+    return absl::CancelledError(absl::StrCat("'", FormatArgv(argv), "' not run: stopping"));
+  }
   Pipe out, err;
   if (pipe2(out.fd, O_CLOEXEC) != 0 || pipe2(err.fd, O_CLOEXEC) != 0) {
     return absl::UnavailableError(absl::StrCat("pipe: ", std::strerror(errno)));
@@ -101,6 +106,9 @@ absl::StatusOr<CommandResult> RunCommand(const std::vector<std::string>& argv,
   CommandResult result;
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   bool timed_out = false;
+  bool cancelled = false;
+  // A stop request is looked at every 100 ms (every second without one).
+  const int64_t slice_ms = stop != nullptr ? 100 : 1000;
   pollfd fds[2] = {{out.fd[0], POLLIN, 0}, {err.fd[0], POLLIN, 0}};
   std::string* sinks[2] = {&result.out, &result.err};
   int open_fds = 2;
@@ -112,7 +120,11 @@ absl::StatusOr<CommandResult> RunCommand(const std::vector<std::string>& argv,
       timed_out = true;
       break;
     }
-    const int n = poll(fds, 2, static_cast<int>(std::min<int64_t>(left.count(), 1000)));
+    if (stopped()) {
+      cancelled = true;
+      break;
+    }
+    const int n = poll(fds, 2, static_cast<int>(std::min<int64_t>(left.count(), slice_ms)));
     if (n < 0 && errno != EINTR) break;
     for (int k = 0; k < 2; ++k) {
       if (fds[k].fd < 0 || (fds[k].revents & (POLLIN | POLLHUP | POLLERR)) == 0) continue;
@@ -126,9 +138,27 @@ absl::StatusOr<CommandResult> RunCommand(const std::vector<std::string>& argv,
       }
     }
   }
-  if (timed_out) kill(pid, SIGKILL);
   int status = 0;
-  while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  // Its output closed; it may still run (a child that closed both): the same deadline and stop.
+  while (!timed_out && !cancelled) {
+    const pid_t r = waitpid(pid, &status, WNOHANG);
+    if (r == pid || (r < 0 && errno != EINTR)) break;
+    if (std::chrono::steady_clock::now() >= deadline) {
+      timed_out = true;
+    } else if (stopped()) {
+      cancelled = true;
+    } else {
+      usleep(10000);
+    }
+  }
+  if (timed_out || cancelled) {
+    kill(pid, SIGKILL);  // our own child, by its pid
+    while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+    }
+  }
+  if (cancelled) {
+    return absl::CancelledError(
+        absl::StrCat("'", FormatArgv(argv), "' killed: the executor is stopping"));
   }
   if (timed_out) {
     return absl::UnavailableError(absl::StrCat("'", FormatArgv(argv), "' did not finish within ",

@@ -137,6 +137,7 @@ void SlurmExecutor::Poke() {
 }
 
 void SlurmExecutor::Shutdown() {
+  stopping_.store(true);  // a hung sbatch, squeue or scancel is killed within 100 ms
   {
     std::lock_guard<std::mutex> lock(mu_);
     stop_ = true;
@@ -198,7 +199,7 @@ absl::StatusOr<std::vector<SlurmTask>> SlurmExecutor::ListTasks() {
   absl::StatusOr<CommandResult> r = RunCommand(
       {options_.squeue, "--noheader", "--array", "--user=" + CurrentUser(),
        "--name=" + options_.job_name, "--format=%i|%F|%T"},
-      options_.command_timeout);
+      options_.command_timeout, &stopping_);
   if (!r.ok()) return r.status();
   if (r->exit_code != 0) {
     return absl::UnavailableError(absl::StrCat("squeue: exit code ", r->exit_code, ": ",
@@ -211,7 +212,7 @@ absl::Status SlurmExecutor::Cancel(const std::vector<std::string>& ids) {
   if (ids.empty()) return absl::OkStatus();
   std::vector<std::string> argv = {options_.scancel};
   argv.insert(argv.end(), ids.begin(), ids.end());
-  absl::StatusOr<CommandResult> r = RunCommand(argv, options_.command_timeout);
+  absl::StatusOr<CommandResult> r = RunCommand(argv, options_.command_timeout, &stopping_);
   if (!r.ok()) return r.status();
   // scancel of a job that ended meanwhile says so and exits 1; the next poll sees the truth.
   if (r->exit_code != 0) {
@@ -266,7 +267,7 @@ absl::Status SlurmExecutor::PollOnce() {
   if (now < next_submit_allowed_) return absl::OkStatus();
   const int tasks_to_submit = static_cast<int>(std::min<int64_t>(wanted - have, options_.max_array));
   const std::vector<std::string> argv = SbatchArgv(tasks_to_submit);
-  absl::StatusOr<CommandResult> r = RunCommand(argv, options_.command_timeout);
+  absl::StatusOr<CommandResult> r = RunCommand(argv, options_.command_timeout, &stopping_);
   if (!r.ok()) return r.status();
   if (r->exit_code != 0) {
     return absl::UnavailableError(absl::StrCat("sbatch: exit code ", r->exit_code, ": ",

@@ -20,6 +20,7 @@
 // fixed two-line batch script (`exec "$@"`) and the worker's argv as the script's arguments.
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
@@ -119,6 +120,8 @@ class SlurmExecutor {
   std::condition_variable wake_;
   bool stop_ = false;
   bool poked_ = false;
+  // Set by Shutdown() before it waits: the command running then is killed (RunCommand's stop).
+  std::atomic<bool> stopping_{false};
   Stats stats_;
   // Backoff against tasks that end without taking runs.
   int unproductive_submissions_ = 0;
