@@ -2,6 +2,7 @@
 # and its names, default robot models, the classes of robots and the division-of-labour measures
 # (Ch. 4-5). What spec validation and the analysis need.
 add_library(dolsim_foraging_model STATIC
+  arena_geometry.cc
   classes.cc
   division_of_labour.cc
   names.cc

@@ -14,6 +14,10 @@ constexpr double kHeadingGain = 3.0;       // rad/s per rad of heading error
 constexpr double kAlignTolerance = 0.35;   // rad: turn on the spot above this error
 constexpr uint64_t kRobotStreamBase = 0x524F424F54000000ull;  // "ROBOT"
 
+// Sense considers the robots whose edge is within the proximity range and this margin (the noise
+// of a reading may bring them in range).
+constexpr double kProximityMarginM = 0.05;
+
 double Wrap(double a) {
   a = std::fmod(a + kPi, kTwoPi);
   if (a < 0) a += kTwoPi;
@@ -200,13 +204,19 @@ Percept ForagingSimulation::Sense(int i) {
         p.object_back = true;
       }
     };
-    for (int j = 0; j < world_.robot_count(); ++j) {
-      if (j == i || !world_.RobotEnabled(j)) continue;
+    const auto robot = [&](int j) {
+      if (j == i || !world_.RobotEnabled(j)) return;
       const Pose2 o = world_.RobotPose(j);
       const double dx = o.x - pose.x, dy = o.y - pose.y;
       const double edge = std::hypot(dx, dy) - 2 * m.body_radius_m;
-      if (edge > m.proximity_range_m + 0.05) continue;
+      if (edge > m.proximity_range_m + kProximityMarginM) return;
       classify(edge, Wrap(std::atan2(dy, dx) - pose.heading));
+    };
+    if (grid_ready_) {
+      grid_.Candidates(i, candidates_);
+      for (int j : candidates_) robot(j);
+    } else {
+      for (int j = 0; j < world_.robot_count(); ++j) robot(j);
     }
     classify(arena.radius_m - lamp - m.body_radius_m,
              Wrap(std::atan2(pose.y, pose.x) - pose.heading));
@@ -470,13 +480,27 @@ void ForagingSimulation::ControlAndCount(int i) {
   if (agents_[i].state != RobotState::kRest) ++agents_[i].duty_ticks;
 }
 
+void ForagingSimulation::BuildNeighbourGrid() {
+  if (!grid_.initialised()) {
+    // A robot Sense considers is less than `reach` away centre to centre.
+    const RobotModel& m = cfg_.robot;
+    const double reach = 2 * m.body_radius_m + m.proximity_range_m + kProximityMarginM;
+    grid_.Init(cfg_.arena.radius_m + reach, reach, cfg_.group_size);
+    candidates_.reserve(static_cast<size_t>(cfg_.group_size));
+  }
+  grid_.Build([this](int j, double* x, double* y) { world_.RobotPosition(j, x, y); });
+  grid_ready_ = true;
+}
+
 void ForagingSimulation::Step() {
   const double now = time_s();
   while (next_prey_ < schedule_.size() && schedule_[next_prey_].t_s <= now + 1e-9) {
     AddPrey(schedule_[next_prey_].x_m, schedule_[next_prey_].y_m);
     ++next_prey_;
   }
+  if (!cfg_.robot.obstacles_by_contact) BuildNeighbourGrid();
   for (int i = 0; i < cfg_.group_size; ++i) ControlAndCount(i);
+  grid_ready_ = false;
   world_.ClearContactFlags();
   for (int s = 0; s < substeps_; ++s) {
     world_.Step();

@@ -14,6 +14,7 @@
 #include "dolsim/foraging/prey_schedule.h"
 #include "dolsim/core/random.h"
 #include "dolsim/foraging/rest_policy.h"
+#include "foraging/neighbour_grid.h"
 #include "foraging/world.h"
 
 namespace dolsim::foraging {
@@ -107,6 +108,16 @@ class ForagingSimulation {
   bool Settle(int i, const Percept& p);
   double MaxSpeed(int i) const { return cfg_.robot.max_speed_mps * agents_[i].speed_factor; }
   int64_t Ticks(double seconds) const;
+
+  // Sense's proximity scan over the other robots through a grid of their positions, built once
+  // per control cycle (positions do not change during it): O(G) a cycle instead of O(G^2)
+  // (issue 14, large groups). The candidates come in increasing robot index, as the plain loop
+  // visits them, so the noise draws and every result are the same bit for bit. Sense called
+  // outside Step (calibration, tests) takes the plain loop.
+  NeighbourGrid grid_;
+  bool grid_ready_ = false;
+  std::vector<int> candidates_;
+  void BuildNeighbourGrid();
 
   ForagingRunConfig cfg_;
   ForagingWorld world_;

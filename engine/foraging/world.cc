@@ -30,6 +30,7 @@ constexpr double kDrivenWheelMu = 1.0;
 constexpr double kWheelLateralMu = 0.05;  // tracks/wheels slip sideways when skid-steering
 // (at 0.2 the six-wheeled MindS-bot turned on the spot at 59 % of the commanded rate, at 0.05 87 %)
 constexpr int kMaxContacts = 4;
+constexpr int kSimpleSpaceMaxRobots = 20;  // the thesis's nest (Sec. 4.8.4)
 
 double Yaw(dBodyID body) {
   const dReal* R = dBodyGetRotation(body);
@@ -300,6 +301,12 @@ Pose2 ForagingWorld::RobotPose(int robot) const {
   return Pose2{p[0], p[1], Yaw(robots_[robot].body)};
 }
 
+void ForagingWorld::RobotPosition(int robot, double* x, double* y) const {
+  const dReal* p = dBodyGetPosition(robots_[robot].body);
+  *x = p[0];
+  *y = p[1];
+}
+
 void ForagingWorld::Grip(int robot, int prey) {
   Robot& r = robots_[robot];
   Prey& p = prey_[prey];
@@ -455,8 +462,45 @@ void ForagingWorld::WallContacts() {
   }
 }
 
+// Robot-robot pairs above kSimpleSpaceMaxRobots: chassis whose centres are closer than twice the
+// chassis's bounding radius, found through a grid of the robots' positions, then dCollide. The
+// thesis's groups keep ODE's simple space, whose all-pairs test is cheapest there and which every
+// stored result comes from (its pair order orders the contact joints, and so the solver's
+// result); all pairs would grow as G^2 (issue 14). Wheels collide only with the ground.
+void ForagingWorld::CollideRobotPairs() {
+  if (!pair_grid_.initialised()) {
+    const double rr = cfg_.robot.kind == RobotKind::kMindSBot && !planar_
+                          ? std::hypot(cfg_.robot.body_radius_m, 0.8 * cfg_.robot.body_radius_m)
+                          : cfg_.robot.body_radius_m;
+    const double reach = 2 * rr + 0.01;
+    pair_grid_.Init(cfg_.arena.radius_m + reach, reach, robot_count());
+    pair_candidates_.reserve(static_cast<size_t>(robot_count()));
+  }
+  pair_grid_.Build([this](int j, double* x, double* y) { RobotPosition(j, x, y); });
+  for (int i = 0; i < robot_count(); ++i) {
+    if (!robots_[i].enabled) continue;
+    pair_grid_.Candidates(i, pair_candidates_, /*above_only=*/true);
+    dReal a[6];
+    dGeomGetAABB(robots_[i].geom, a);
+    for (int j : pair_candidates_) {
+      if (!robots_[j].enabled) continue;
+      dReal b[6];
+      dGeomGetAABB(robots_[j].geom, b);
+      if (a[0] > b[1] || b[0] > a[1] || a[2] > b[3] || b[2] > a[3] || a[4] > b[5] ||
+          b[4] > a[5]) {
+        continue;
+      }
+      NearCallback(this, robots_[i].geom, robots_[j].geom);
+    }
+  }
+}
+
 void ForagingWorld::Collide() {
-  dSpaceCollide(robot_space_, this, &NearCallback);
+  if (robot_count() > kSimpleSpaceMaxRobots) {
+    CollideRobotPairs();
+  } else {
+    dSpaceCollide(robot_space_, this, &NearCallback);
+  }
   dSpaceCollide2(reinterpret_cast<dGeomID>(robot_space_), reinterpret_cast<dGeomID>(prey_space_),
                  this, &NearCallback);
   if (ground_) {

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "dolsim/foraging/foraging_config.h"
+#include "foraging/neighbour_grid.h"
 
 namespace dolsim::foraging {
 
@@ -51,6 +52,7 @@ class ForagingWorld {
   bool RobotEnabled(int robot) const { return robots_[robot].enabled; }
   void PlaceRobot(int robot, double x, double y, double heading);
   Pose2 RobotPose(int robot) const;
+  void RobotPosition(int robot, double* x, double* y) const;  // RobotPose without the heading
 
   // Gripper joint between a robot and a prey (MindS-miss: a temporary joint).
   void Grip(int robot, int prey);
@@ -92,6 +94,7 @@ class ForagingWorld {
   void BuildWheeledRobot(Robot& r, double x, double y);
   void ApplyDrive();
   void Collide();
+  void CollideRobotPairs();
   void WallContacts();
   void AddWallContact(dBodyID body, double x, double y, double radius, int robot);
   void PlanarFixup();
@@ -109,6 +112,8 @@ class ForagingWorld {
   std::vector<Robot> robots_;
   std::vector<Prey> prey_;
   std::vector<int> free_prey_;
+  NeighbourGrid pair_grid_;            // CollideRobotPairs
+  std::vector<int> pair_candidates_;
   double robot_z_ = 0;
   double prey_z_ = 0;
 };

@@ -52,6 +52,19 @@ double ForagingPhysicsStepS(const dolsim::v1::ForagingSpec& f) {
   return dolsim::foraging::DefaultPhysicsStepS(ToFidelity(f.physics()));
 }
 
+// A world step's cost grows with the robots in it (flat per robot-second, bench/README.md): a
+// step of G > kThesisNestRobots robots counts as G / kThesisNestRobots steps, so that the ceiling,
+// set for the thesis's groups, bounds the robot-steps of large groups too.
+constexpr int kThesisNestRobots = 20;
+int LargestGroup(const dolsim::v1::ForagingSpec& f) {
+  int g = 0;
+  for (int v : f.group_sizes()) g = std::max(g, v);
+  return g;
+}
+double ForagingGroupWeight(const dolsim::v1::ForagingSpec& f) {
+  return std::max(1.0, static_cast<double>(LargestGroup(f)) / kThesisNestRobots);
+}
+
 // The engine config of the spec's costliest SANET cell: its most robots and highest help density.
 dolsim::sanet::SanetRunConfig CostliestSanetConfig(const dolsim::v1::ExperimentSpec& spec) {
   RunPlan plan;
@@ -131,7 +144,7 @@ CostEstimate EstimateCost(const dolsim::v1::ExperimentSpec& spec) {
   }
   const dolsim::v1::ForagingSpec& f = spec.foraging();
   e.runs = static_cast<int64_t>(ForagingRuns(spec));
-  e.physics_steps_per_run = f.duration_s() / ForagingPhysicsStepS(f);
+  e.physics_steps_per_run = f.duration_s() / ForagingPhysicsStepS(f) * ForagingGroupWeight(f);
   return e;
 }
 
@@ -159,8 +172,13 @@ absl::Status CheckCost(const dolsim::v1::ExperimentSpec& spec, const CostLimits&
           "foraging.timing.physicsStepS: ", Number(ForagingPhysicsStepS(f)),
           f.timing().has_physics_step_s() ? "" : " (default)", " gives ",
           Number(e.physics_steps_per_run), " physics steps per run (durationS ",
-          Number(f.duration_s()), " / physicsStepS); allowed at most ",
-          Number(limits.max_physics_steps_per_run), " (--max-physics-steps-per-run)"));
+          Number(f.duration_s()), " / physicsStepS",
+          ForagingGroupWeight(f) > 1
+              ? absl::StrCat(" x ", LargestGroup(f), " / ", kThesisNestRobots,
+                             " for the largest group, foraging.groupSizes ", LargestGroup(f))
+              : "",
+          "); allowed at most ", Number(limits.max_physics_steps_per_run),
+          " (--max-physics-steps-per-run)"));
     }
   }
   if (e.events_per_run > limits.max_events_per_run) {

@@ -2,6 +2,8 @@
 
 #include <cassert>
 
+#include "dolsim/foraging/arena_geometry.h"
+
 namespace dolsim::spec {
 
 using dolsim::foraging::Fidelity;
@@ -153,6 +155,21 @@ void ApplyPolicies(const dolsim::v1::PolicyOverrides& o, dolsim::foraging::Polic
 
 }  // namespace
 
+dolsim::foraging::RobotModel ToRobotModel(const dolsim::v1::ForagingSpec& f) {
+  dolsim::foraging::RobotModel robot = dolsim::foraging::DefaultRobotModel(ToRobotKind(f.robot()));
+  ApplyRobot(f.robot_overrides(), robot);
+  return robot;
+}
+
+dolsim::foraging::ArenaParams ToArenaParams(const dolsim::v1::ForagingSpec& f, int group_size) {
+  dolsim::foraging::ArenaParams arena;
+  ApplyArena(f.arena_overrides(), arena);
+  if (f.arena_overrides().scale_arena_with_group()) {
+    arena = dolsim::foraging::ScaleArenaForGroup(arena, group_size);
+  }
+  return arena;
+}
+
 dolsim::foraging::ClassThresholds ToClassThresholds(const dolsim::v1::ClassThresholds& t) {
   dolsim::foraging::ClassThresholds out;
   DOLSIM_APPLY(t, out, forager_pl);
@@ -174,7 +191,7 @@ dolsim::foraging::ForagingRunConfig ToForagingRunConfig(const dolsim::v1::Experi
   config.robot = dolsim::foraging::DefaultRobotModel(ToRobotKind(plan.robot));
   ApplyRobot(f.robot_overrides(), config.robot);
   config.fidelity = ToFidelity(plan.physics);
-  ApplyArena(f.arena_overrides(), config.arena);
+  config.arena = ToArenaParams(f, plan.group_size);
   config.policy.kind = ToPolicyKind(plan.policy);
   ApplyPolicies(f.policy_overrides(), config.policy);
   config.thresholds = ToClassThresholds(f.class_thresholds());

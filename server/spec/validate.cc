@@ -5,6 +5,8 @@
 #include <cmath>
 #include <initializer_list>
 #include <limits>
+#include <optional>
+#include <algorithm>
 #include <span>
 #include <string>
 #include <string_view>
@@ -12,6 +14,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "dolsim/foraging/arena_geometry.h"
 #include "dolsim/foraging/foraging_config.h"
 #include "dolsim/sanet/sanet_config.h"
 #include "dolsim/spec/foraging_adapter.h"
@@ -439,6 +442,61 @@ void ValidatePolicyOverrides(Errors& errors, const ForagingSpec& f,
   }
 }
 
+// What the nest holds (dolsim/foraging/arena_geometry.h): the largest group that fits, when the
+// robot and arena overrides that set the nest's and the robots' sizes are in range (out of range,
+// they are refused on their own and the group sizes are checked against kMaxGroupSize only).
+struct NestLimit {
+  int largest_group = 0;  // in [0, kMaxGroupSize]
+  // " (the nest holds ...)": why group size g is refused.
+  std::string Explain(const ForagingSpec& f, int g) const {
+    const dolsim::foraging::ArenaParams arena = ToArenaParams(f, g);
+    const dolsim::foraging::RobotModel robot = ToRobotModel(f);
+    const dolsim::foraging::ArenaParams defaults;
+    const auto& a = f.arena_overrides();
+    const auto& r = f.robot_overrides();
+    std::string nest_radius = absl::StrCat(
+        "nestRadiusM ", FormatNumber(a.has_nest_radius_m() ? a.nest_radius_m() : defaults.nest_radius_m),
+        a.has_nest_radius_m() ? "" : " (default)");
+    if (a.scale_arena_with_group() && g > dolsim::foraging::kArenaReferenceGroupSize) {
+      absl::StrAppend(&nest_radius, " x sqrt(", g, " / ",
+                      dolsim::foraging::kArenaReferenceGroupSize, ") = ",
+                      FormatNumber(arena.nest_radius_m), " (scaleArenaWithGroup)");
+    }
+    return absl::StrCat(
+        " (the nest holds ", dolsim::foraging::NestCapacity(arena, robot), " robots of ",
+        g, ": floor(pi N_T^2 / ((sqrt(3) / 2) (2.2 r)^2)) with N_T = ", nest_radius,
+        ", r = robotOverrides.bodyRadiusM ", FormatNumber(robot.body_radius_m),
+        r.has_body_radius_m() ? "" : " (the robot model's)", ")");
+  }
+};
+
+bool OverridesInRange(const Message& overrides, std::span<const FieldRange> ranges,
+                      const std::string& path) {
+  Errors scratch;
+  CheckOverrideRanges(scratch, overrides, ranges, path);
+  return scratch.size() == 0;
+}
+
+std::optional<NestLimit> NestLimitOf(const ForagingSpec& f) {
+  if (!OverridesInRange(f.robot_overrides(), kRobotRanges, "") ||
+      !OverridesInRange(f.arena_overrides(), kArenaRanges, "")) {
+    return std::nullopt;
+  }
+  const dolsim::foraging::RobotModel robot = ToRobotModel(f);
+  // Without scaling the nest is the same for every group size. With it, it grows with G beyond
+  // kArenaReferenceGroupSize: floor(G / 8 x c) >= G for every G > 8 exactly when c >= 8 for the
+  // capacity c of the unscaled nest, so the groups that fit are again one interval.
+  const int capacity = dolsim::foraging::NestCapacity(ToArenaParams(f, 1), robot);
+  NestLimit limit;
+  if (f.arena_overrides().scale_arena_with_group() &&
+      capacity >= dolsim::foraging::kArenaReferenceGroupSize) {
+    limit.largest_group = kMaxGroupSize;
+  } else {
+    limit.largest_group = std::min(capacity, kMaxGroupSize);
+  }
+  return limit;
+}
+
 void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
   const google::protobuf::EnumDescriptor& policy_type = *dolsim::v1::RestPolicy_descriptor();
 
@@ -452,15 +510,22 @@ void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
             ZeroValue::kAllowed);  // PHYSICS_UNSPECIFIED means PLANAR
   const bool physics_ok = errors.size() == physics_errors;
 
-  // Factor lists.
+  // Factor lists. Group sizes: at most kMaxGroupSize, and at most what the nest holds.
   const std::string kGroupSizes = "foraging.groupSizes";
-  const Range group_range = Range::Closed(1, kMaxGroupSize);
+  const std::optional<NestLimit> nest =
+      robot_ok ? NestLimitOf(f) : std::optional<NestLimit>{};
+  const Range group_range = Range::Closed(1, nest ? nest->largest_group : kMaxGroupSize);
   if (f.group_sizes().empty()) {
     errors.Add(absl::StrCat(kGroupSizes, ": empty; give at least one group size in ",
                             group_range.ToString()));
   }
   for (int i = 0; i < f.group_sizes_size(); ++i) {
-    CheckRange(errors, Index(kGroupSizes, i), f.group_sizes(i), group_range);
+    const int g = f.group_sizes(i);
+    if (group_range.Contains(g)) continue;
+    std::string why;
+    if (nest && g >= 1 && g <= kMaxGroupSize) why = nest->Explain(f, g);
+    errors.Add(absl::StrCat(Index(kGroupSizes, i), ": ", g, " is out of range; allowed ",
+                            group_range.ToString(), why));
   }
   CheckNoDuplicates(errors, kGroupSizes, f.group_sizes());
 

@@ -45,6 +45,23 @@ TEST(CostTest, RunsAreCountedWithoutExpanding) {
   EXPECT_EQ(EstimateCost(sanet).runs, 3 * 3 * 40);  // the thesis's levels
 }
 
+// Above the thesis's 20 robots a step counts G / 20 steps (the cost per robot-second is flat,
+// bench/large_groups_bench.cc), so a large group cannot pass a ceiling set for 20 robots.
+TEST(CostTest, LargeGroupsCountTheirRobots) {
+  const std::string big = R"({"instances": 1, "foraging": {"robot": "SBOT",
+      "groupSizes": [8, 200], "densities": [0.01], "policies": ["ALWAYS_OUT"], "durationS": 10000,
+      "arenaOverrides": {"scaleArenaWithGroup": true}}})";
+  EXPECT_DOUBLE_EQ(EstimateCost(Parse(big)).physics_steps_per_run, 10000 / (0.1 / 3) * 10);
+  const std::string g20 = R"({"instances": 1, "foraging": {"robot": "SBOT",
+      "groupSizes": [20], "densities": [0.01], "policies": ["ALWAYS_OUT"], "durationS": 10000}})";
+  EXPECT_DOUBLE_EQ(EstimateCost(Parse(g20)).physics_steps_per_run, 10000 / (0.1 / 3));
+  const absl::Status refused = CheckCost(Parse(big), {.max_physics_steps_per_run = 1e6});
+  EXPECT_TRUE(absl::IsInvalidArgument(refused));
+  EXPECT_THAT(std::string(refused.message()),
+              HasSubstr("(durationS 10000 / physicsStepS x 200 / 20 for the largest group, "
+                        "foraging.groupSizes 200); allowed at most 1000000"));
+}
+
 TEST(CostTest, PhysicsStepsAreDurationOverStep) {
   EXPECT_DOUBLE_EQ(EstimateCost(Parse(Foraging(""))).physics_steps_per_run, 10000 / (0.1 / 3));
   EXPECT_DOUBLE_EQ(

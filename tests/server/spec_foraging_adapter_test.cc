@@ -10,6 +10,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "absl/strings/str_cat.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/spec/spec_json.h"
 #include "dolsim/spec/validate.h"
@@ -54,7 +55,8 @@ TEST(ForagingAdapterTest, EngineStructsHaveNoFieldTheSpecLacks) {
   // in server/spec/foraging_adapter.cc, and list it in the tables below.
   EXPECT_EQ(CountFields<fc::RobotModel>(), 1 + v1::RobotOverrides::descriptor()->field_count())
       << "RobotModel = kind + RobotOverrides";
-  EXPECT_EQ(CountFields<fc::ArenaParams>(), v1::ArenaOverrides::descriptor()->field_count());
+  // scaleArenaWithGroup is the adapter's: the engine gets the scaled lengths (ToArenaParams).
+  EXPECT_EQ(CountFields<fc::ArenaParams>() + 1, v1::ArenaOverrides::descriptor()->field_count());
   EXPECT_EQ(CountFields<fc::VariableDeltaParams>(),
             v1::VariableDeltaOverrides::descriptor()->field_count());
   EXPECT_EQ(CountFields<fc::FixedDeltaParams>(),
@@ -302,6 +304,38 @@ TEST(ForagingAdapterTest, AppliesEveryOverride) {
   EXPECT_EQ(c.solver_iterations, 37);
   EXPECT_EQ(c.policy.kind, fc::PolicyKind::kLi);
   EXPECT_EQ(next, 27 + 10 + 4 + 5 + 7 + 19 + 7 + 2);
+}
+
+TEST(ForagingAdapterTest, ScaleArenaWithGroupScalesTheLayoutBySqrtOfGOver8) {
+  const auto arena = [](int g, bool scale) {
+    const v1::ExperimentSpec spec = ValidSpec(absl::StrCat(
+        R"({"instances": 1, "foraging": {"robot": "SBOT", "groupSizes": [)", g,
+        R"(], "densities": [0.01], "policies": ["ALWAYS_OUT"], "durationS": 100,
+        "arenaOverrides": {"radiusM": 1.5, "preyMaxRM": 1.3, "scaleArenaWithGroup": )",
+        scale ? "true" : "false", "}}}"));
+    return ToForagingRunConfig(spec, ExpandRuns(spec)[0]).arena;
+  };
+  // Up to 8 robots, and without the option, the arena is the spec's, bit for bit.
+  for (int g : {1, 4, 8}) {
+    EXPECT_EQ(arena(g, true).radius_m, 1.5) << g;
+    EXPECT_EQ(arena(g, true).nest_radius_m, 0.30) << g;
+  }
+  EXPECT_EQ(arena(20, false).radius_m, 1.5);
+  // 200 robots: lengths x sqrt(200 / 8) = 5, so every area is 25 times the 8-robot one.
+  const fc::ArenaParams big = arena(200, true);
+  EXPECT_DOUBLE_EQ(big.radius_m, 7.5);
+  EXPECT_DOUBLE_EQ(big.nest_radius_m, 1.5);
+  EXPECT_DOUBLE_EQ(big.prey_min_r_m, 2.5);
+  EXPECT_DOUBLE_EQ(big.prey_max_r_m, 6.5);
+  EXPECT_EQ(big.prey_radius_m, 0.03);  // bodies keep their size
+  // Robots per area of the nest and of the foraging area equal those of 8 robots.
+  const fc::ArenaParams ref = arena(8, true), g32 = arena(32, true);
+  const auto area = [](double r) { return r * r; };
+  EXPECT_DOUBLE_EQ(32 / area(g32.nest_radius_m), 8 / area(ref.nest_radius_m));
+  EXPECT_DOUBLE_EQ(32 / (area(g32.radius_m) - area(g32.nest_radius_m)),
+                   8 / (area(ref.radius_m) - area(ref.nest_radius_m)));
+  EXPECT_DOUBLE_EQ(32 / (area(g32.prey_max_r_m) - area(g32.prey_min_r_m)),
+                   8 / (area(ref.prey_max_r_m) - area(ref.prey_min_r_m)));
 }
 
 TEST(ForagingAdapterTest, AllianceTaskTime) {

@@ -2,7 +2,8 @@
 // ceilings a server (dolsimd) or a local run (`dolsim sim`) refuses it beyond.
 //
 // The estimate is arithmetic on the spec: no run is expanded. Physics steps are ODE world steps of
-// one run (duration / physics step, both kinds). SANET events are the discrete-event kernel's events
+// one run (duration / physics step, both kinds); a foraging step of G > 20 robots (the thesis's
+// nest) counts G / 20 steps, its cost being flat per robot. SANET events are the discrete-event kernel's events
 // of one run, estimated from its periodic sources (hellos, task selections with the expected
 // task's packets over the grid, help requests, robot physics and control, measurements); the model
 // and its calibration against a measured run are in cost.cc (SanetEvents).
@@ -33,7 +34,7 @@ struct CostLimits {
 
 struct CostEstimate {
   int64_t runs = 0;                 // the expansion's size: factor levels x instances
-  double physics_steps_per_run = 0; // ODE world steps of one run
+  double physics_steps_per_run = 0; // ODE world steps of one run (x G / 20 above 20 robots)
   double events_per_run = 0;        // SANET: kernel events of one run (estimate); foraging: 0
   double table_bytes_per_run = 0;   // SANET: routing-table bytes of one run; foraging: 0
 };

@@ -16,6 +16,14 @@ namespace dolsim::spec {
 dolsim::foraging::ForagingRunConfig ToForagingRunConfig(const dolsim::v1::ExperimentSpec& spec,
                                                         const RunPlan& plan);
 
+// The robot model of the spec: DefaultRobotModel(f.robot()) with the robot overrides applied.
+// REQUIRES: f.robot() is SBOT or MINDSBOT.
+dolsim::foraging::RobotModel ToRobotModel(const dolsim::v1::ForagingSpec& f);
+
+// The arena a run of `group_size` robots gets: the struct defaults with the spec's arena
+// overrides, scaled by ScaleArenaForGroup when arenaOverrides.scaleArenaWithGroup is set.
+dolsim::foraging::ArenaParams ToArenaParams(const dolsim::v1::ForagingSpec& f, int group_size);
+
 // The spec's class thresholds over the engine's defaults (the classes and the most active robots
 // of the engine's result, the summary and the analysis service). REQUIRES: validated.
 dolsim::foraging::ClassThresholds ToClassThresholds(const dolsim::v1::ClassThresholds& thresholds);

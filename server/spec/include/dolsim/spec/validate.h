@@ -5,13 +5,16 @@
 #include <cstdint>
 
 #include "absl/status/status.h"
+#include "dolsim/foraging/arena_geometry.h"
 #include "dolsim/v1/spec.pb.h"
 
 namespace dolsim::spec {
 
 // Limits that are not physics: they keep an experiment to a size one machine can store.
 inline constexpr int kMaxInstances = 100000;
-inline constexpr int kMaxGroupSize = 20;          // robots that fit in the nest (N_T = 0.30 m)
+// Robots per run, whatever the arena; whether they fit in the nest is checked from its geometry
+// (dolsim::foraging::NestCapacity: 20 s-bots in the thesis's nest).
+inline constexpr int kMaxGroupSize = dolsim::foraging::kMaxRobotsPerRun;  // 200
 inline constexpr double kMaxDurationS = 1e6;
 inline constexpr int kMaxSpeedFactorPool = 20;
 inline constexpr int64_t kMaxRuns = 1000000;      // runs one spec may expand into
