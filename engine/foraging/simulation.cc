@@ -204,10 +204,16 @@ Percept ForagingSimulation::Sense(int i) {
         p.object_back = true;
       }
     };
+    // Centre distances beyond `reach` are out of range whatever the noise; the 1e-6 slack keeps
+    // the squared test from skipping a robot the exact test below would keep.
+    const double reach = m.proximity_range_m + kProximityMarginM + 2 * m.body_radius_m;
+    const double reach2 = reach * reach * (1 + 1e-6);
     const auto robot = [&](int j) {
       if (j == i || !world_.RobotEnabled(j)) return;
-      const Pose2 o = world_.RobotPose(j);
-      const double dx = o.x - pose.x, dy = o.y - pose.y;
+      double ox, oy;  // the position only: j's heading (an atan2) is not needed
+      world_.RobotPosition(j, &ox, &oy);
+      const double dx = ox - pose.x, dy = oy - pose.y;
+      if (dx * dx + dy * dy > reach2) return;
       const double edge = std::hypot(dx, dy) - 2 * m.body_radius_m;
       if (edge > m.proximity_range_m + kProximityMarginM) return;
       classify(edge, Wrap(std::atan2(dy, dx) - pose.heading));

@@ -1,5 +1,6 @@
 #include "dolsim/runner/local_runner.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -42,6 +43,18 @@ absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::Experiment
     return s;
   }
 
+  // Longest runs first (their robots; the duration is the spec's, the same for all): with the
+  // expansion's order the largest groups come last and the sweep ends on one of them alone while
+  // the other threads idle. Largest first keeps every thread busy to the end (LPT scheduling).
+  // The order changes only when a run executes, not what it stores.
+  std::vector<size_t> order(plans.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  const auto robots = [&](size_t i) {
+    return plans[i].kind == spec::RunKind::kSanet ? plans[i].robots : plans[i].group_size;
+  };
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return robots(a) > robots(b); });
+
   const auto start = Clock::now();
   const int threads = std::max(1, options.threads);
   std::atomic<size_t> next{0};
@@ -56,7 +69,8 @@ absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::Experiment
   for (int w = 0; w < threads; ++w) {
     workers.emplace_back([&, w] {
       ode::ThreadInit();
-      for (size_t i = next.fetch_add(1); i < plans.size(); i = next.fetch_add(1)) {
+      for (size_t k = next.fetch_add(1); k < plans.size(); k = next.fetch_add(1)) {
+        const size_t i = order[k];
         Finished f;
         f.plan = i;
         foraging::RunControl control{options.cancel, &in_flight[static_cast<size_t>(w)]};

@@ -5,7 +5,8 @@
 // into tests/data/example-hashes.txt.
 //
 // Scale: one instance (k = 0) of every factor cell. Foraging runs are cut to 600 s, with density
-// changes moved by the same factor so that they still happen; SANET runs keep their full duration
+// changes moved by the same factor so that they still happen, and groups larger than 20 robots
+// (large-groups.json, up to 200) to 600 x 20 / G s, the robot-seconds of 20 robots; SANET runs keep their full duration
 // (3600 s for ch6-sanet: help requests are rare, and the help protocol is what a shorter run would
 // miss). About 10 s on one core.
 //
@@ -44,6 +45,7 @@ namespace dolsim::spec {
 namespace {
 
 constexpr double kForagingDurationS = 600;
+constexpr int kFullDurationRobots = 20;  // larger groups run shorter (the same robot-seconds)
 
 std::filesystem::path SourceDir() {
 #ifdef DOLSIM_SOURCE_DIR_PATH
@@ -190,10 +192,17 @@ v1::ExperimentSpec LoadScaled(const std::string& name) {
   absl::StatusOr<v1::ExperimentSpec> spec = ParseSpecJson(text.str());
   EXPECT_TRUE(spec.ok()) << name << ": " << spec.status();
   if (!spec.ok()) return {};
-  if (spec->has_foraging() && spec->foraging().duration_s() > kForagingDurationS) {
+  int largest = 0;
+  if (spec->has_foraging()) {
+    for (int g : spec->foraging().group_sizes()) largest = std::max(largest, g);
+  }
+  const double duration =
+      largest > kFullDurationRobots ? kForagingDurationS * kFullDurationRobots / largest
+                                    : kForagingDurationS;
+  if (spec->has_foraging() && spec->foraging().duration_s() > duration) {
     v1::ForagingSpec& f = *spec->mutable_foraging();
-    const double factor = kForagingDurationS / f.duration_s();
-    f.set_duration_s(kForagingDurationS);
+    const double factor = duration / f.duration_s();
+    f.set_duration_s(duration);
     for (v1::DensityChange& c : *f.mutable_density_changes()) c.set_at_s(c.at_s() * factor);
   }
   const absl::Status valid = ValidateSpec(*spec);

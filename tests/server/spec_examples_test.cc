@@ -55,6 +55,17 @@ TEST(ExamplesTest, EveryExampleParsesAndValidates) {
   EXPECT_GE(count, 5);
 }
 
+// Issue 14: VD against always-out beyond the thesis's nest, in the arena scaled with the group.
+TEST(ExamplesTest, LargeGroupsGoTo200RobotsInAScaledArena) {
+  const v1::ExperimentSpec spec = LoadExample("large-groups.json");
+  EXPECT_TRUE(spec.foraging().arena_overrides().scale_arena_with_group());
+  const std::vector<RunPlan> runs = ExpandRuns(spec);
+  EXPECT_EQ(runs.size(), 6u * 2 * 10);
+  std::set<int> sizes;
+  for (const RunPlan& r : runs) sizes.insert(r.group_size);
+  EXPECT_EQ(sizes, (std::set<int>{8, 16, 32, 64, 128, 200}));
+}
+
 TEST(ExamplesTest, Ch4EfficiencyIs2000Runs) {
   const v1::ExperimentSpec spec = LoadExample("ch4-efficiency.json");
   const std::vector<RunPlan> runs = ExpandRuns(spec);
