@@ -265,6 +265,14 @@ void ApplyLimits(const RunLimits& limits, int64_t inherited_bytes) {
 [[noreturn]] void ChildMain(const PreparedRun& prepared, const spec::RunPlan& plan,
                             SharedControl* shared, pid_t parent, int out_fd, int err_fd,
                             const RunLimits& limits, int64_t inherited_bytes) {
+  // A session of its own, so a scheduling group of its own: with the kernel's autogroup
+  // (/proc/sys/kernel/sched_autogroup_enabled, on by default) CFS shares the CPU between sessions
+  // first, so the runs of every worker thread in dolsimd's or `dolsim sim`'s session shared one
+  // session's share, and on a loaded machine 2 threads were no faster than 1 (issue 14, item 3:
+  // T_2 / T_1 = 0.99 at load average 25; two 1-thread processes in sessions of their own, 0.57).
+  // Each run now competes as a process of its own would. Signals reach it through its supervisor:
+  // cancel and shutdown kill it by pid, and it dies with its supervising thread (below).
+  setsid();
   // Die with the supervising thread: a killed server leaves no run simulating on its own.
   prctl(PR_SET_PDEATHSIG, SIGKILL);
   if (getppid() != parent) _exit(kExitOrphan);
