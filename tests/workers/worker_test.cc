@@ -639,11 +639,12 @@ int ThreadsOf(pid_t pid) {
 
 // WorkerService calls waiting on the coordinator hold no thread (gRPC's callback API), and
 // --worker-max-calls bounds the calls in progress: with 200 Complete streams open (a header
-// sent, the stream not finished), dolsimd has far fewer than 200 threads, the next call is
-// UNAVAILABLE naming the bound, and every open stream is still answered once it ends.
+// sent, the stream not finished), dolsimd has far fewer than 200 threads; of 201 streams opened
+// with a bound of 200, exactly one is refused UNAVAILABLE naming the bound (whichever came
+// last), and every other one is answered once it ends.
 TEST_F(WorkerTest, OpenCallsHoldNoThreadAndAreBounded) {
-  constexpr int kChannels = 4, kPerChannel = 50, kOpen = kChannels * kPerChannel;
-  extra_ = {"--worker-max-calls", std::to_string(kOpen)};
+  constexpr int kChannels = 4, kPerChannel = 51, kOpen = kChannels * kPerChannel - 3;  // 201
+  extra_ = {"--worker-max-calls", std::to_string(kOpen - 1)};
   server_.Terminate();
   StartServer();
   ConnectWorkerStub();
@@ -667,27 +668,28 @@ TEST_F(WorkerTest, OpenCallsHoldNoThreadAndAreBounded) {
     v1::CompleteChunk header;
     header.mutable_header()->set_lease_id(absl::StrCat(900000 + i, "-0000000000000000"));
     header.mutable_header()->mutable_foraging();
-    ASSERT_TRUE(streams.back()->Write(header)) << i;
+    (void)streams.back()->Write(header);  // false for the one the server refused already
   }
-  // Once the server holds all of them, the next call is refused.
-  grpc::Status busy;
-  v1::LeaseResponse r;
-  for (int attempt = 0; attempt < 200; ++attempt) {
-    busy = Lease(1, &r);
-    if (!busy.ok()) break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  EXPECT_EQ(busy.error_code(), grpc::StatusCode::UNAVAILABLE) << Describe(busy);
-  EXPECT_NE(busy.error_message().find("busy"), std::string::npos) << Describe(busy);
+  std::this_thread::sleep_for(std::chrono::seconds(1));  // all of them reach the server
   const int threads_open = ThreadsOf(server_.pid());
   EXPECT_LT(threads_open, threads_before + kOpen / 4)
       << "threads before " << threads_before << ", with " << kOpen << " calls open "
       << threads_open;
+  int busy = 0, answered = 0;
   for (int i = 0; i < kOpen; ++i) {
     streams[static_cast<size_t>(i)]->WritesDone();
     const grpc::Status s = streams[static_cast<size_t>(i)]->Finish();
-    EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND) << i << ": " << Describe(s);
+    if (s.error_code() == grpc::StatusCode::UNAVAILABLE &&
+        s.error_message().find("busy") != std::string::npos) {
+      ++busy;
+    } else {
+      EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND) << i << ": " << Describe(s);
+      ++answered;
+    }
   }
+  EXPECT_EQ(busy, 1);
+  EXPECT_EQ(answered, kOpen - 1);
+  v1::LeaseResponse r;
   EXPECT_TRUE(Lease(1, &r).ok());  // the bound is free again
 }
 
