@@ -42,7 +42,8 @@ class NeighbourGrid {
     for (size_t c = 1; c < start_.size(); ++c) start_[c] += start_[c - 1];
     std::copy(start_.begin(), start_.end() - 1, cursor_.begin());
     for (int j = 0; j < robots; ++j) {  // counting sort, stable: ascending index in a cell
-      items_[static_cast<size_t>(cursor_[static_cast<size_t>(cell_of_[static_cast<size_t>(j)])]++)] = j;
+      int& at = cursor_[static_cast<size_t>(cell_of_[static_cast<size_t>(j)])];
+      items_[static_cast<size_t>(at++)] = j;
     }
   }
 

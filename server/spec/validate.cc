@@ -454,17 +454,21 @@ struct NestLimit {
     const dolsim::foraging::ArenaParams defaults;
     const auto& a = f.arena_overrides();
     const auto& r = f.robot_overrides();
+    const bool scaled =
+        a.scale_arena_with_group() && g > dolsim::foraging::kArenaReferenceGroupSize;
     std::string nest_radius = absl::StrCat(
-        "nestRadiusM ", FormatNumber(a.has_nest_radius_m() ? a.nest_radius_m() : defaults.nest_radius_m),
+        "nestRadiusM ",
+        FormatNumber(a.has_nest_radius_m() ? a.nest_radius_m() : defaults.nest_radius_m),
         a.has_nest_radius_m() ? "" : " (default)");
-    if (a.scale_arena_with_group() && g > dolsim::foraging::kArenaReferenceGroupSize) {
+    if (scaled) {
       absl::StrAppend(&nest_radius, " x sqrt(", g, " / ",
                       dolsim::foraging::kArenaReferenceGroupSize, ") = ",
                       FormatNumber(arena.nest_radius_m), " (scaleArenaWithGroup)");
     }
     return absl::StrCat(
-        " (the nest holds ", dolsim::foraging::NestCapacity(arena, robot), " robots of ",
-        g, ": floor(pi N_T^2 / ((sqrt(3) / 2) (2.2 r)^2)) with N_T = ", nest_radius,
+        " (the nest", scaled ? absl::StrCat(" scaled for ", g, " robots") : "", " holds ",
+        dolsim::foraging::NestCapacity(arena, robot),
+        " robots: floor(pi N_T^2 / ((sqrt(3) / 2) (2.2 r)^2)) with N_T = ", nest_radius,
         ", r = robotOverrides.bodyRadiusM ", FormatNumber(robot.body_radius_m),
         r.has_body_radius_m() ? "" : " (the robot model's)", ")");
   }

@@ -98,7 +98,7 @@ TEST(ValidateSpecTest, GroupSizeZeroNegativeOrTooBig) {
             "foraging.groupSizes[1]: -3 is out of range; allowed [1, 20]");
   EXPECT_EQ(Refusal(SpecJson(R"("groupSizes": [21])")),
             "foraging.groupSizes[0]: 21 is out of range; allowed [1, 20] (the nest holds 20 "
-            "robots of 21: floor(pi N_T^2 / ((sqrt(3) / 2) (2.2 r)^2)) with N_T = nestRadiusM "
+            "robots: floor(pi N_T^2 / ((sqrt(3) / 2) (2.2 r)^2)) with N_T = nestRadiusM "
             "0.3 (default), r = robotOverrides.bodyRadiusM 0.058 (the robot model's))");
   EXPECT_EQ(Refusal(SpecJson(R"("groupSizes": [201], "arenaOverrides": {"nestRadiusM": 1.1})")),
             "foraging.groupSizes[0]: 201 is out of range; allowed [1, 200]");
@@ -112,14 +112,14 @@ TEST(ValidateSpecTest, GroupSizesUpToWhatTheNestHolds) {
                   .ok());
   EXPECT_EQ(Refusal(SpecJson(R"("groupSizes": [81], "arenaOverrides": {"nestRadiusM": 0.6})")),
             "foraging.groupSizes[0]: 81 is out of range; allowed [1, 80] (the nest holds 80 "
-            "robots of 81: floor(pi N_T^2 / ((sqrt(3) / 2) (2.2 r)^2)) with N_T = nestRadiusM "
+            "robots: floor(pi N_T^2 / ((sqrt(3) / 2) (2.2 r)^2)) with N_T = nestRadiusM "
             "0.6, r = robotOverrides.bodyRadiusM 0.058 (the robot model's))");
   // A smaller robot too; a smaller nest holds fewer.
   EXPECT_TRUE(ValidateSpec(Parse(SpecJson(
                                R"("groupSizes": [30], "robotOverrides": {"bodyRadiusM": 0.04})")))
                   .ok());
   EXPECT_NE(Refusal(SpecJson(R"("groupSizes": [4], "arenaOverrides": {"nestRadiusM": 0.1})"))
-                .find("allowed [1, 2] (the nest holds 2 robots of 4"),
+                .find("allowed [1, 2] (the nest holds 2 robots:"),
             std::string::npos);
   // The thesis's Chapter 5 groups of 6 MindS-bots fit; 7 do not.
   const std::string mindsbots = R"({"instances": 1, "foraging": {"robot": "MINDSBOT",
@@ -128,7 +128,7 @@ TEST(ValidateSpecTest, GroupSizesUpToWhatTheNestHolds) {
   std::string seven = mindsbots;
   seven.replace(seven.find("[6]"), 3, "[7]");
   EXPECT_NE(Refusal(seven).find("foraging.groupSizes[0]: 7 is out of range; allowed [1, 6] (the "
-                                "nest holds 6 robots of 7"),
+                                "nest holds 6 robots:"),
             std::string::npos);
 }
 
@@ -137,16 +137,17 @@ TEST(ValidateSpecTest, ScaleArenaWithGroupAllowsUpTo200) {
                                R"("groupSizes": [8, 21, 100, 200],
                                   "arenaOverrides": {"scaleArenaWithGroup": true})")))
                   .ok());
-  EXPECT_EQ(Refusal(SpecJson(R"("groupSizes": [201], "arenaOverrides": {"scaleArenaWithGroup": true})")),
+  EXPECT_EQ(Refusal(SpecJson(
+                R"("groupSizes": [201], "arenaOverrides": {"scaleArenaWithGroup": true})")),
             "foraging.groupSizes[0]: 201 is out of range; allowed [1, 200]");
   // A nest that holds fewer than 8 at G = 8 holds fewer than G at every G > 8: of robots of
   // radius 0.1 m it holds 6, and scaled for 9 robots (N_T x sqrt(9 / 8)) 7.
   EXPECT_EQ(Refusal(SpecJson(R"("groupSizes": [4, 9], "robotOverrides": {"bodyRadiusM": 0.1},
                                 "arenaOverrides": {"scaleArenaWithGroup": true})")),
-            "foraging.groupSizes[1]: 9 is out of range; allowed [1, 6] (the nest holds 7 robots "
-            "of 9: floor(pi N_T^2 / ((sqrt(3) / 2) (2.2 r)^2)) with N_T = nestRadiusM 0.3 "
-            "(default) x sqrt(9 / 8) = 0.31819805153394637 (scaleArenaWithGroup), r = "
-            "robotOverrides.bodyRadiusM 0.1)");
+            "foraging.groupSizes[1]: 9 is out of range; allowed [1, 6] (the nest scaled for 9 "
+            "robots holds 7 robots: floor(pi N_T^2 / ((sqrt(3) / 2) (2.2 r)^2)) with N_T = "
+            "nestRadiusM 0.3 (default) x sqrt(9 / 8) = 0.31819805153394637 "
+            "(scaleArenaWithGroup), r = robotOverrides.bodyRadiusM 0.1)");
 }
 
 TEST(ValidateSpecTest, DuplicateFactorValues) {
