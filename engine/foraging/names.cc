@@ -33,4 +33,12 @@ std::string_view ToString(PolicyKind kind) {
   return "UNKNOWN";
 }
 
+std::string_view ToString(WheeledDrive drive) {
+  switch (drive) {
+    case WheeledDrive::kDrivenContacts: return "DRIVEN_CONTACTS";
+    case WheeledDrive::kHingedWheels: return "HINGED_WHEELS";
+  }
+  return "UNKNOWN";
+}
+
 }  // namespace dolsim::foraging

@@ -40,7 +40,9 @@ double Yaw(dBodyID body) {
 }  // namespace
 
 ForagingWorld::ForagingWorld(const ForagingRunConfig& config)
-    : cfg_(config), planar_(config.fidelity == Fidelity::kPlanar) {
+    : cfg_(config),
+      planar_(config.fidelity == Fidelity::kPlanar),
+      driven_contacts_(!planar_ && config.robot.wheeled_drive == WheeledDrive::kDrivenContacts) {
   // dWorldQuickStep reorders constraints with ODE's dRand; ode_random.cc makes that stream
   // thread-local, and each world starts it from its run seed.
   dRandSetSeed(static_cast<unsigned long>(config.run_seed & 0xFFFFFFFFu));
@@ -66,6 +68,8 @@ ForagingWorld::ForagingWorld(const ForagingRunConfig& config)
     dGeomSetCollideBits(ground_, kCatWheel | kCatPrey | kCatChassis);
   }
   prey_z_ = planar_ ? 0.0 : cfg_.arena.prey_height_m / 2;
+  drive_force_per_wheel_n_ =
+      cfg_.robot.motor_force_n / (cfg_.robot.kind == RobotKind::kMindSBot ? 3 : 1);
   robots_.resize(static_cast<size_t>(config.group_size));
   for (int i = 0; i < config.group_size; ++i) {
     if (planar_) {
@@ -117,10 +121,11 @@ void ForagingWorld::BuildWheeledRobot(Robot& r, double x, double y) {
   const double wr = m.wheel_radius_m;
   // MindS-miss: a box chassis on six wheels (three per side, all driven). s-bot: a cylinder on
   // two driven wheels (its tracks) with two frictionless casters front and back.
-  int per_side = minds ? 3 : 1;
+  int per_side = minds ? 3 : 1;  // drive_force_per_wheel_n_ divides by it too
   int casters = minds ? 0 : 2;
   int n_wheels = 2 * per_side + casters;
-  double chassis_mass = m.body_mass_kg - kWheelMassKg * n_wheels;
+  // Hinged wheels are bodies of their own; fixed ones are part of the chassis's mass.
+  double chassis_mass = m.body_mass_kg - (driven_contacts_ ? 0.0 : kWheelMassKg * n_wheels);
   double h = m.body_height_m;
   double cz = 0.5 * wr + h / 2;  // chassis bottom half a wheel radius above the floor
   r.body = dBodyCreate(world_);
@@ -140,16 +145,23 @@ void ForagingWorld::BuildWheeledRobot(Robot& r, double x, double y) {
   dGeomSetCategoryBits(r.geom, kCatChassis);
   dGeomSetCollideBits(r.geom, kCatChassis | kCatPrey | kCatGround);
   auto add_wheel = [&](double dx, double dy, int side) {
+    dGeomID g = dCreateSphere(robot_space_, wr);
+    dGeomSetCategoryBits(g, kCatWheel);
+    dGeomSetCollideBits(g, kCatGround);
+    r.wheel_geoms.push_back(g);
+    r.wheel_side.push_back(static_cast<int8_t>(side));
+    if (driven_contacts_) {  // part of the chassis: its contacts carry the drive (NearCallback)
+      dGeomSetBody(g, r.body);
+      dGeomSetOffsetPosition(g, dx, dy, wr - cz);
+      return;
+    }
     dBodyID w = dBodyCreate(world_);
     dMass wm;
     dMassSetSphereTotal(&wm, kWheelMassKg, wr);
     dBodySetMass(w, &wm);
     dBodySetPosition(w, x + dx, y + dy, wr);
     dBodySetAutoDisableFlag(w, 0);
-    dGeomID g = dCreateSphere(robot_space_, wr);
     dGeomSetBody(g, w);
-    dGeomSetCategoryBits(g, kCatWheel);
-    dGeomSetCollideBits(g, kCatGround);
     dJointID j = dJointCreateHinge(world_, nullptr);
     dJointAttach(j, r.body, w);
     dJointSetHingeAnchor(j, x + dx, y + dy, wr);
@@ -158,9 +170,7 @@ void ForagingWorld::BuildWheeledRobot(Robot& r, double x, double y) {
       dJointSetHingeParam(j, dParamFMax, m.motor_force_n * wr / per_side);
     }
     r.wheels.push_back(w);
-    r.wheel_geoms.push_back(g);
     r.hinges.push_back(j);
-    r.wheel_side.push_back(static_cast<int8_t>(side));
   };
   const double half_base = m.wheel_base_m / 2;
   for (int k = 0; k < per_side; ++k) {
@@ -356,7 +366,7 @@ void ForagingWorld::ApplyDrive() {
       dJointSetPlane2DXParam(r.plane, dParamVel, v * std::cos(h));
       dJointSetPlane2DYParam(r.plane, dParamVel, v * std::sin(h));
       dJointSetPlane2DAngleParam(r.plane, dParamVel, w);
-    } else {
+    } else if (!driven_contacts_) {  // driven contacts take the speeds in NearCallback
       const double wr = cfg_.robot.wheel_radius_m;
       for (size_t k = 0; k < r.hinges.size(); ++k) {
         if (r.wheel_side[k] == 0) continue;
@@ -400,8 +410,20 @@ void ForagingWorld::NearCallback(void* data, dGeomID a, dGeomID b) {
         contact[i].fdir1[0] = R[0];
         contact[i].fdir1[1] = R[4];
         contact[i].fdir1[2] = 0;
-        s.mu = kDrivenWheelMu;
         s.mu2 = kWheelLateralMu;
+        if (self->driven_contacts_) {
+          // The contact moves at the wheel's surface speed, pushing with at most the motor's
+          // force (per wheel), whatever the wheel's share of the load: a rigid chassis on more
+          // than three contacts shares its weight arbitrarily (and a gripped prey on the floor
+          // takes much of it), so mu N would leave a robot unable to pull its prey home.
+          // Sideways the contact still slips at mu2 N (dContactApprox1_2 only).
+          s.mode = dContactApprox1_2 | dContactSoftCFM | dContactSoftERP | dContactMu2 |
+                   dContactFDir1 | dContactMotion1;
+          s.motion1 = r.wheel_side[w] < 0 ? r.left_mps : r.right_mps;
+          s.mu = self->drive_force_per_wheel_n_;
+        } else {
+          s.mu = kDrivenWheelMu;
+        }
       }
     } else if (ka == kPrey && kb == kGround) {
       s.mu = arena.prey_friction_mu;

@@ -9,8 +9,12 @@
 //            turned into linear/angular velocity motors of its Plane2D joint (force-limited, so
 //            robots push but cannot pass through each other); prey slide against floor friction
 //            modelled by zero-velocity Plane2D motors limited to mu m g (Coulomb).
-//  WHEELED - gravity, a ground plane, a chassis on hinge-jointed wheels driven by velocity motors;
-//            friction at the wheel contacts moves the robot (MindS-miss: six wheels).
+//  WHEELED - gravity, a ground plane, a chassis on wheels (MindS-miss: six; s-bot: two for its
+//            tracks and two casters); friction at the wheel contacts moves the robot. The wheels
+//            are spheres fixed to the chassis whose driven ground contacts move at the wheel's
+//            surface speed (RobotModel::wheeled_drive kDrivenContacts: one body and 3 constraint
+//            rows per driven wheel), or bodies on hinges driven by velocity motors
+//            (kHingedWheels: 6 rows per wheel more, and one body each).
 // Resting robots are disabled (body and geoms): they rest inside the nest and take no part in the
 // physics until they leave.
 #pragma once
@@ -72,10 +76,10 @@ class ForagingWorld {
     dBodyID body = nullptr;
     dGeomID geom = nullptr;
     dJointID plane = nullptr;            // PLANAR
-    std::vector<dBodyID> wheels;         // WHEELED
-    std::vector<dGeomID> wheel_geoms;
-    std::vector<dJointID> hinges;
-    std::vector<int8_t> wheel_side;      // -1 left, +1 right, 0 passive caster
+    std::vector<dBodyID> wheels;         // WHEELED, hinged wheels (parallel to wheel_geoms)
+    std::vector<dGeomID> wheel_geoms;    // WHEELED
+    std::vector<dJointID> hinges;        // WHEELED, hinged wheels
+    std::vector<int8_t> wheel_side;      // of each wheel geom: -1 left, +1 right, 0 passive caster
     double left_mps = 0, right_mps = 0;
     bool enabled = true;
     int held_prey = -1;
@@ -103,6 +107,7 @@ class ForagingWorld {
 
   const ForagingRunConfig& cfg_;
   bool planar_;
+  bool driven_contacts_;  // WHEELED with WheeledDrive::kDrivenContacts
   dWorldID world_ = nullptr;
   dThreadingImplementationID threading_ = nullptr;
   dSpaceID robot_space_ = nullptr;
@@ -116,6 +121,7 @@ class ForagingWorld {
   std::vector<int> pair_candidates_;
   double robot_z_ = 0;
   double prey_z_ = 0;
+  double drive_force_per_wheel_n_ = 0;  // driven contacts: the motor force of one wheel
 };
 
 }  // namespace dolsim::foraging

@@ -9,6 +9,7 @@ namespace dolsim::spec {
 using dolsim::foraging::Fidelity;
 using dolsim::foraging::PolicyKind;
 using dolsim::foraging::RobotKind;
+using dolsim::foraging::WheeledDrive;
 
 // Copies optional field `field` of the overrides message `from` into the same-named member of the
 // engine struct `to` when the spec sets it. spec.proto names override fields after the engine's.
@@ -34,6 +35,17 @@ Fidelity ToFidelity(dolsim::v1::Physics physics) {
   }
   assert(false && "physics not validated");
   return Fidelity::kPlanar;
+}
+
+WheeledDrive ToWheeledDrive(dolsim::v1::WheeledDrive drive) {
+  switch (drive) {
+    case dolsim::v1::WHEELED_DRIVE_UNSPECIFIED:
+    case dolsim::v1::DRIVEN_CONTACTS: return WheeledDrive::kDrivenContacts;
+    case dolsim::v1::HINGED_WHEELS: return WheeledDrive::kHingedWheels;
+    default: break;
+  }
+  assert(false && "wheeled drive not validated");
+  return WheeledDrive::kDrivenContacts;
 }
 
 PolicyKind ToPolicyKind(dolsim::v1::RestPolicy policy) {
@@ -66,6 +78,7 @@ void ApplyRobot(const dolsim::v1::RobotOverrides& o, dolsim::foraging::RobotMode
   DOLSIM_APPLY(o, r, max_speed_mps);
   DOLSIM_APPLY(o, r, wheel_base_m);
   DOLSIM_APPLY(o, r, wheel_radius_m);
+  if (o.has_wheeled_drive()) r.wheeled_drive = ToWheeledDrive(o.wheeled_drive());
   DOLSIM_APPLY(o, r, motor_force_n);
   DOLSIM_APPLY(o, r, prey_sense_range_m);
   DOLSIM_APPLY(o, r, prey_sense_half_angle_rad);

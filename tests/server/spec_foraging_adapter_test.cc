@@ -123,6 +123,9 @@ TEST(ForagingAdapterTest, PolicyAndPhysicsMapping) {
   EXPECT_EQ(ToFidelity(v1::PHYSICS_UNSPECIFIED), fc::Fidelity::kPlanar);
   EXPECT_EQ(ToFidelity(v1::PLANAR), fc::Fidelity::kPlanar);
   EXPECT_EQ(ToFidelity(v1::WHEELED), fc::Fidelity::kWheeled);
+  EXPECT_EQ(ToWheeledDrive(v1::WHEELED_DRIVE_UNSPECIFIED), fc::WheeledDrive::kDrivenContacts);
+  EXPECT_EQ(ToWheeledDrive(v1::DRIVEN_CONTACTS), fc::WheeledDrive::kDrivenContacts);
+  EXPECT_EQ(ToWheeledDrive(v1::HINGED_WHEELS), fc::WheeledDrive::kHingedWheels);
 }
 
 TEST(ForagingAdapterTest, SpeedFactorsComeFromThePlan) {
@@ -275,6 +278,7 @@ TEST(ForagingAdapterTest, AppliesEveryOverride) {
   int next = 0;
   SetEveryDouble(*f.mutable_robot_overrides(), next);
   f.mutable_robot_overrides()->set_obstacles_by_contact(true);
+  f.mutable_robot_overrides()->set_wheeled_drive(v1::HINGED_WHEELS);
   f.mutable_arena_overrides()->set_resting_robots_in_world(true);
   f.mutable_arena_overrides()->set_spread_rest_points(true);
   SetEveryDouble(*f.mutable_arena_overrides(), next);
@@ -290,6 +294,7 @@ TEST(ForagingAdapterTest, AppliesEveryOverride) {
   const fc::ForagingRunConfig c = ToForagingRunConfig(spec, plan);
   ExpectApplied(f.robot_overrides(), kRobotMembers, c.robot);
   EXPECT_TRUE(c.robot.obstacles_by_contact);
+  EXPECT_EQ(c.robot.wheeled_drive, fc::WheeledDrive::kHingedWheels);
   EXPECT_TRUE(c.arena.resting_robots_in_world);
   EXPECT_TRUE(c.arena.spread_rest_points);
   EXPECT_EQ(c.robot.kind, fc::RobotKind::kSBot);
@@ -348,6 +353,18 @@ TEST(ForagingAdapterTest, AllianceTaskTime) {
   EXPECT_EQ(task_time(""), fc::AllianceTaskTime::kSearchTime);  // Alg. 3, the default
   EXPECT_EQ(task_time(R"("taskTime": "SEARCH_TIME")"), fc::AllianceTaskTime::kSearchTime);
   EXPECT_EQ(task_time(R"("taskTime": "TRIP_TIME")"), fc::AllianceTaskTime::kTripTime);
+}
+
+TEST(ForagingAdapterTest, WheeledDrive) {
+  const auto drive = [](const char* overrides) {
+    const v1::ExperimentSpec spec = ValidSpec(std::string(R"({"instances": 1, "foraging": {
+        "robot": "SBOT", "physics": "WHEELED", "groupSizes": [2], "densities": [0.01],
+        "policies": ["ALWAYS_OUT"], "durationS": 100, "robotOverrides": {)") + overrides + "}}}");
+    return ToForagingRunConfig(spec, ExpandRuns(spec)[0]).robot.wheeled_drive;
+  };
+  EXPECT_EQ(drive(""), fc::WheeledDrive::kDrivenContacts);  // the default since issue 14
+  EXPECT_EQ(drive(R"("wheeledDrive": "DRIVEN_CONTACTS")"), fc::WheeledDrive::kDrivenContacts);
+  EXPECT_EQ(drive(R"("wheeledDrive": "HINGED_WHEELS")"), fc::WheeledDrive::kHingedWheels);
 }
 
 TEST(ForagingAdapterTest, UnsetOverridesKeepTheModelDefaults) {

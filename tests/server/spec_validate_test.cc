@@ -351,7 +351,7 @@ TEST(ValidateSpecTest, EveryOverrideFieldIsRangeChecked) {
       ++checked;
     }
   }
-  EXPECT_EQ(checked, 4 + 5 + 8 + 19 + 27 + 10 + 7 + 3);
+  EXPECT_EQ(checked, 4 + 5 + 8 + 19 + 28 + 10 + 7 + 3);
 }
 
 TEST(ValidateSpecTest, ProbabilityBoundsMustBeOrdered) {
@@ -414,6 +414,15 @@ TEST(ValidateSpecTest, AllianceTaskTimeMustBeKnown) {
   EXPECT_EQ(Refusal(SpecJson(al + R"("policyOverrides": {"alliance": {"taskTime": 7}})")),
             "foraging.policyOverrides.alliance.taskTime: 7 is not a AllianceTaskTime; allowed "
             "SEARCH_TIME, TRIP_TIME");
+}
+
+TEST(ValidateSpecTest, WheeledDriveMustBeKnown) {
+  EXPECT_TRUE(ValidateSpec(Parse(SpecJson(
+                  R"("physics": "WHEELED", "robotOverrides": {"wheeledDrive": "HINGED_WHEELS"})")))
+                  .ok());
+  EXPECT_EQ(Refusal(SpecJson(R"("robotOverrides": {"wheeledDrive": 3})")),
+            "foraging.robotOverrides.wheeledDrive: 3 is not a WheeledDrive; allowed "
+            "DRIVEN_CONTACTS, HINGED_WHEELS");
 }
 
 TEST(ValidateSpecTest, AllianceDelaysUseTheRobotsSearchTimeout) {

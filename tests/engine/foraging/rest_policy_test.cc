@@ -573,6 +573,8 @@ TEST(NamesTest, MatchTheProtobufEnumSpellings) {
   EXPECT_EQ(ToString(RobotKind::kMindSBot), "MINDSBOT");
   EXPECT_EQ(ToString(Fidelity::kPlanar), "PLANAR");
   EXPECT_EQ(ToString(Fidelity::kWheeled), "WHEELED");
+  EXPECT_EQ(ToString(WheeledDrive::kDrivenContacts), "DRIVEN_CONTACTS");
+  EXPECT_EQ(ToString(WheeledDrive::kHingedWheels), "HINGED_WHEELS");
   EXPECT_EQ(ToString(PolicyKind::kVariableDelta), "VARIABLE_DELTA");
   EXPECT_EQ(ToString(PolicyKind::kFixedDelta), "FIXED_DELTA");
   EXPECT_EQ(ToString(PolicyKind::kAlliance), "ALLIANCE");

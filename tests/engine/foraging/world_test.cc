@@ -13,13 +13,15 @@
 namespace dolsim::foraging {
 namespace {
 
-class WorldTest : public ::testing::TestWithParam<std::tuple<RobotKind, Fidelity>> {
+class WorldTest
+    : public ::testing::TestWithParam<std::tuple<RobotKind, Fidelity, WheeledDrive>> {
  protected:
   void SetUp() override {
     dolsim::ode::GlobalInit();
     dolsim::ode::ThreadInit();
     config_.robot = DefaultRobotModel(std::get<0>(GetParam()));
     config_.fidelity = std::get<1>(GetParam());
+    config_.robot.wheeled_drive = std::get<2>(GetParam());
     config_.group_size = 1;
     config_ = ResolveDefaults(config_);
   }
@@ -101,14 +103,29 @@ TEST_P(WorldTest, GripsAPreyAndPullsItIntoTheNest) {
   EXPECT_EQ(sim.state(0), RobotState::kRest);
 }
 
+std::string ParamName(
+    const ::testing::TestParamInfo<std::tuple<RobotKind, Fidelity, WheeledDrive>>& param_info) {
+  std::string name = std::string(ToString(std::get<0>(param_info.param))) + "_" +
+                     std::string(ToString(std::get<1>(param_info.param)));
+  if (std::get<2>(param_info.param) != WheeledDrive::kDrivenContacts) {
+    name += "_" + std::string(ToString(std::get<2>(param_info.param)));
+  }
+  return name;
+}
+
 INSTANTIATE_TEST_SUITE_P(
     RobotsAndFidelities, WorldTest,
     ::testing::Combine(::testing::Values(RobotKind::kSBot, RobotKind::kMindSBot),
-                       ::testing::Values(Fidelity::kPlanar, Fidelity::kWheeled)),
-    [](const ::testing::TestParamInfo<std::tuple<RobotKind, Fidelity>>& param_info) {
-      return std::string(ToString(std::get<0>(param_info.param))) + "_" +
-             std::string(ToString(std::get<1>(param_info.param)));
-    });
+                       ::testing::Values(Fidelity::kPlanar, Fidelity::kWheeled),
+                       ::testing::Values(WheeledDrive::kDrivenContacts)),
+    ParamName);
+// The WHEELED model before issue 14 (RobotModel::wheeled_drive), still a spec option.
+INSTANTIATE_TEST_SUITE_P(
+    HingedWheels, WorldTest,
+    ::testing::Combine(::testing::Values(RobotKind::kSBot, RobotKind::kMindSBot),
+                       ::testing::Values(Fidelity::kWheeled),
+                       ::testing::Values(WheeledDrive::kHingedWheels)),
+    ParamName);
 
 }  // namespace
 }  // namespace dolsim::foraging

@@ -14,11 +14,22 @@ enum class Fidelity : uint8_t {
   kPlanar,   // bodies held in the plane by dJointPlane2D; wheel speeds become body velocity motors.
   kWheeled,  // differential drive through wheels on a ground plane with friction (MindS-miss).
 };
+// How a WHEELED robot's wheels move it (docs/model.md; docs/performance.md has the costs).
+enum class WheeledDrive : uint8_t {
+  // The wheels are spheres fixed to the chassis, one rigid body: each driven wheel's ground
+  // contact moves at the wheel's surface speed (ODE's contact surface motion, as for a track or a
+  // conveyor), its traction bounded by the motor's force; casters are frictionless contacts.
+  kDrivenContacts,
+  // The wheels are bodies on hinges driven by velocity motors limited to the motor's torque; their
+  // traction is mu times their share of the load (the model before issue 14; 3x the cost).
+  kHingedWheels,
+};
 enum class PolicyKind : uint8_t { kVariableDelta, kFixedDelta, kAlliance, kLi, kAlwaysOut };
 
 std::string_view ToString(RobotKind kind);
 std::string_view ToString(Fidelity fidelity);
 std::string_view ToString(PolicyKind kind);
+std::string_view ToString(WheeledDrive drive);
 
 // A robot model with its sensors (Tables 4.1, 4.2; Sec. 3.2.1). Obtain one from DefaultRobotModel()
 // and override fields; the sensing ranges are calibrated (see docs/calibration.md) so that a lone
@@ -31,6 +42,7 @@ struct RobotModel {
   double max_speed_mps = 0.15;       // forward speed at speed factor 1
   double wheel_base_m = 0.09;        // distance between left and right wheels/tracks
   double wheel_radius_m = 0.022;     // WHEELED only
+  WheeledDrive wheeled_drive = WheeledDrive::kDrivenContacts;  // WHEELED only
   double motor_force_n = 5.0;        // max force of the planar velocity motors / wheel torque scale
   // Prey perception. s-bot: omnidirectional camera (half angle pi); MindS-bot: front light sensor.
   double prey_sense_range_m = 0.25;  // from the body edge to the prey edge

@@ -31,6 +31,8 @@ dolsim::foraging::ClassThresholds ToClassThresholds(const dolsim::v1::ClassThres
 // Enum mappings (REQUIRES: a valid, specified value; PHYSICS_UNSPECIFIED maps to kPlanar).
 dolsim::foraging::RobotKind ToRobotKind(dolsim::v1::RobotModel robot);
 dolsim::foraging::Fidelity ToFidelity(dolsim::v1::Physics physics);
+// WHEELED_DRIVE_UNSPECIFIED maps to kDrivenContacts.
+dolsim::foraging::WheeledDrive ToWheeledDrive(dolsim::v1::WheeledDrive drive);
 dolsim::foraging::PolicyKind ToPolicyKind(dolsim::v1::RestPolicy policy);
 // The kind of a policy by its RestPolicy name, as storage holds it ("ALLIANCE"); an unknown name
 // (never stored from a valid spec) maps to kVariableDelta.
