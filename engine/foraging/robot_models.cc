@@ -42,6 +42,9 @@ RobotModel DefaultRobotModel(RobotKind kind) {
     m.deposit_time_s = 4.0;                   // turn 90 deg, open, realign (LeavePrey)
     m.search_timeout_s = 228.0;
     m.scan_rate_per_s = 1.0 / 30.0;           // random stop-and-turn scans
+    // Six hinged wheels in WHEELED: with driven contacts its ALLIANCE retrieved no longer
+    // significantly fewer prey than Li (Sec. 5.6; p = 0.13 over 12 instances, docs/performance.md).
+    m.wheeled_drive = WheeledDrive::kHingedWheels;
   }
   return m;
 }

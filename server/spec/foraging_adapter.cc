@@ -39,7 +39,6 @@ Fidelity ToFidelity(dolsim::v1::Physics physics) {
 
 WheeledDrive ToWheeledDrive(dolsim::v1::WheeledDrive drive) {
   switch (drive) {
-    case dolsim::v1::WHEELED_DRIVE_UNSPECIFIED:
     case dolsim::v1::DRIVEN_CONTACTS: return WheeledDrive::kDrivenContacts;
     case dolsim::v1::HINGED_WHEELS: return WheeledDrive::kHingedWheels;
     default: break;
@@ -78,7 +77,9 @@ void ApplyRobot(const dolsim::v1::RobotOverrides& o, dolsim::foraging::RobotMode
   DOLSIM_APPLY(o, r, max_speed_mps);
   DOLSIM_APPLY(o, r, wheel_base_m);
   DOLSIM_APPLY(o, r, wheel_radius_m);
-  if (o.has_wheeled_drive()) r.wheeled_drive = ToWheeledDrive(o.wheeled_drive());
+  if (o.has_wheeled_drive() && o.wheeled_drive() != dolsim::v1::WHEELED_DRIVE_UNSPECIFIED) {
+    r.wheeled_drive = ToWheeledDrive(o.wheeled_drive());  // unspecified: the model's default
+  }
   DOLSIM_APPLY(o, r, motor_force_n);
   DOLSIM_APPLY(o, r, prey_sense_range_m);
   DOLSIM_APPLY(o, r, prey_sense_half_angle_rad);

@@ -123,7 +123,6 @@ TEST(ForagingAdapterTest, PolicyAndPhysicsMapping) {
   EXPECT_EQ(ToFidelity(v1::PHYSICS_UNSPECIFIED), fc::Fidelity::kPlanar);
   EXPECT_EQ(ToFidelity(v1::PLANAR), fc::Fidelity::kPlanar);
   EXPECT_EQ(ToFidelity(v1::WHEELED), fc::Fidelity::kWheeled);
-  EXPECT_EQ(ToWheeledDrive(v1::WHEELED_DRIVE_UNSPECIFIED), fc::WheeledDrive::kDrivenContacts);
   EXPECT_EQ(ToWheeledDrive(v1::DRIVEN_CONTACTS), fc::WheeledDrive::kDrivenContacts);
   EXPECT_EQ(ToWheeledDrive(v1::HINGED_WHEELS), fc::WheeledDrive::kHingedWheels);
 }
@@ -356,15 +355,21 @@ TEST(ForagingAdapterTest, AllianceTaskTime) {
 }
 
 TEST(ForagingAdapterTest, WheeledDrive) {
-  const auto drive = [](const char* overrides) {
+  const auto drive = [](const char* robot, const char* overrides) {
     const v1::ExperimentSpec spec = ValidSpec(std::string(R"({"instances": 1, "foraging": {
-        "robot": "SBOT", "physics": "WHEELED", "groupSizes": [2], "densities": [0.01],
-        "policies": ["ALWAYS_OUT"], "durationS": 100, "robotOverrides": {)") + overrides + "}}}");
+        "robot": ")") + robot + R"(", "physics": "WHEELED", "groupSizes": [2],
+        "densities": [0.01], "policies": ["ALWAYS_OUT"], "durationS": 100,
+        "robotOverrides": {)" + overrides + "}}}");
     return ToForagingRunConfig(spec, ExpandRuns(spec)[0]).robot.wheeled_drive;
   };
-  EXPECT_EQ(drive(""), fc::WheeledDrive::kDrivenContacts);  // the default since issue 14
-  EXPECT_EQ(drive(R"("wheeledDrive": "DRIVEN_CONTACTS")"), fc::WheeledDrive::kDrivenContacts);
-  EXPECT_EQ(drive(R"("wheeledDrive": "HINGED_WHEELS")"), fc::WheeledDrive::kHingedWheels);
+  // The defaults since issue 14: the s-bot on driven contacts, the MindS-bot on hinged wheels.
+  EXPECT_EQ(drive("SBOT", ""), fc::WheeledDrive::kDrivenContacts);
+  EXPECT_EQ(drive("MINDSBOT", ""), fc::WheeledDrive::kHingedWheels);
+  EXPECT_EQ(drive("MINDSBOT", R"("wheeledDrive": "WHEELED_DRIVE_UNSPECIFIED")"),
+            fc::WheeledDrive::kHingedWheels);
+  EXPECT_EQ(drive("SBOT", R"("wheeledDrive": "HINGED_WHEELS")"), fc::WheeledDrive::kHingedWheels);
+  EXPECT_EQ(drive("MINDSBOT", R"("wheeledDrive": "DRIVEN_CONTACTS")"),
+            fc::WheeledDrive::kDrivenContacts);
 }
 
 TEST(ForagingAdapterTest, UnsetOverridesKeepTheModelDefaults) {

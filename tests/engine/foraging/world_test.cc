@@ -107,7 +107,7 @@ std::string ParamName(
     const ::testing::TestParamInfo<std::tuple<RobotKind, Fidelity, WheeledDrive>>& param_info) {
   std::string name = std::string(ToString(std::get<0>(param_info.param))) + "_" +
                      std::string(ToString(std::get<1>(param_info.param)));
-  if (std::get<2>(param_info.param) != WheeledDrive::kDrivenContacts) {
+  if (std::get<1>(param_info.param) == Fidelity::kWheeled) {
     name += "_" + std::string(ToString(std::get<2>(param_info.param)));
   }
   return name;
@@ -119,7 +119,8 @@ INSTANTIATE_TEST_SUITE_P(
                        ::testing::Values(Fidelity::kPlanar, Fidelity::kWheeled),
                        ::testing::Values(WheeledDrive::kDrivenContacts)),
     ParamName);
-// The WHEELED model before issue 14 (RobotModel::wheeled_drive), still a spec option.
+// With the other WHEELED drive (RobotModel::wheeled_drive: the s-bot's default is driven
+// contacts, the MindS-bot's hinged wheels), so both robots are tested on both.
 INSTANTIATE_TEST_SUITE_P(
     HingedWheels, WorldTest,
     ::testing::Combine(::testing::Values(RobotKind::kSBot, RobotKind::kMindSBot),

@@ -31,7 +31,7 @@ dolsim::foraging::ClassThresholds ToClassThresholds(const dolsim::v1::ClassThres
 // Enum mappings (REQUIRES: a valid, specified value; PHYSICS_UNSPECIFIED maps to kPlanar).
 dolsim::foraging::RobotKind ToRobotKind(dolsim::v1::RobotModel robot);
 dolsim::foraging::Fidelity ToFidelity(dolsim::v1::Physics physics);
-// WHEELED_DRIVE_UNSPECIFIED maps to kDrivenContacts.
+// Not WHEELED_DRIVE_UNSPECIFIED (the robot model's default; ToForagingRunConfig keeps it).
 dolsim::foraging::WheeledDrive ToWheeledDrive(dolsim::v1::WheeledDrive drive);
 dolsim::foraging::PolicyKind ToPolicyKind(dolsim::v1::RestPolicy policy);
 // The kind of a policy by its RestPolicy name, as storage holds it ("ALLIANCE"); an unknown name
