@@ -7,7 +7,7 @@ add_library(dolsim_fuzz_rest STATIC
   ${PROJECT_SOURCE_DIR}/server/rest/request_binder.cc
   ${PROJECT_SOURCE_DIR}/server/rest/route_table.cc)
 target_include_directories(dolsim_fuzz_rest PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(dolsim_fuzz_rest PUBLIC dolsim_grpc_proto dolsim_spec gRPC::grpc++
+target_link_libraries(dolsim_fuzz_rest PUBLIC dolsim_grpc_proto dolsim_spec dolsim_common gRPC::grpc++
                                               absl::status absl::statusor absl::strings)
 
 add_library(dolsim_fuzz_page_token STATIC ${PROJECT_SOURCE_DIR}/server/service/page_token.cc)

@@ -141,3 +141,7 @@ dolsim_add_gtest(layering_tests SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/layering/lay
                  LABELS unit)
 target_compile_definitions(layering_tests PRIVATE DOLSIM_SOURCE_DIR_PATH="${PROJECT_SOURCE_DIR}"
   DOLSIM_LINK_CLOSURES_PATH="${CMAKE_CURRENT_BINARY_DIR}/link_closures.txt")
+
+# common/ (dolsim_common).
+dolsim_add_gtest(common_tests SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/common/common_lib_test.cc
+                 LIBS dolsim_common LABELS unit)

@@ -70,4 +70,4 @@ add_executable(dolsim
   watch.cc)
 target_link_libraries(dolsim PRIVATE dolsim_worker_wire dolsim_auth dolsim_export dolsim_reproduce dolsim_runner dolsim_summary dolsim_spec dolsim_storage
                                      dolsim_foraging dolsim_sanet dolsim_grpc_proto gRPC::grpc++
-                                     absl::str_format CLI11::CLI11 dolsim_warnings)
+                                     dolsim_common absl::str_format CLI11::CLI11 dolsim_warnings)

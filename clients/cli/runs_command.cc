@@ -10,6 +10,7 @@
 #include <string>
 
 #include "commands.h"
+#include "dolsim/common/json.h"
 #include "dolsim/export/run_metrics.h"
 #include "experiment_format.h"
 #include "rpc.h"
@@ -29,28 +30,6 @@ struct RunsOptions {
   std::string format = "table";
   std::string server;
 };
-
-std::string JsonString(const std::string& s) {
-  std::string out = "\"";
-  for (unsigned char c : s) {
-    switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\r': out += "\\r"; break;
-      case '\t': out += "\\t"; break;
-      default:
-        if (c < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof buf, "\\u%04x", c);
-          out += buf;
-        } else {
-          out += static_cast<char>(c);
-        }
-    }
-  }
-  return out + "\"";
-}
 
 void PrintTable(const std::vector<RunRow>& rows) {
   std::printf("%8s %5s  %-9s  %-15s %3s %8s %4s %9s %8s  %9s %5s %8s %9s\n", "id", "index",
@@ -112,11 +91,11 @@ int RunRuns(const RunsOptions& o) {
     out += i ? ",\n {" : "\n {";
     for (size_t c = 0; c < columns.size(); ++c) {
       if (c) out += ", ";
-      out += JsonString(columns[c].name) + ": ";
+      out += JsonQuote(columns[c].name) + ": ";
       if (RunColumnIsNumber(c)) {
         out += values[c].empty() ? "null" : values[c];
       } else {
-        out += JsonString(values[c]);
+        out += JsonQuote(values[c]);
       }
     }
     out += "}";

@@ -65,7 +65,7 @@ dolsim::v1::EfficiencyModelPoint PointOf(const RunData& r) {
 }  // namespace
 
 absl::StatusOr<dolsim::v1::EfficiencyModel> FitEfficiencyModel(
-    service::ReaderPool& readers, const dolsim::v1::FitEfficiencyModelRequest& request) {
+    storage::ReaderPool& readers, const dolsim::v1::FitEfficiencyModelRequest& request) {
   stats::EfficiencyFitOptions options;
   options.confidence = request.has_confidence() ? request.confidence() : kDefaultConfidence;
   if (!(options.confidence > 0 && options.confidence < 1)) {
@@ -91,7 +91,7 @@ absl::StatusOr<dolsim::v1::EfficiencyModel> FitEfficiencyModel(
         "crossover: ", request.crossover_size(), " policies given; allowed exactly 2 (A, B)"));
   }
 
-  absl::StatusOr<service::ReaderPool::Lease> reader = readers.Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = readers.Acquire();
   if (!reader.ok()) return reader.status();
   absl::StatusOr<ExperimentData> data =
       internal::LoadExperiment(**reader, request.experiment_id(), "FitEfficiencyModel");
@@ -466,7 +466,7 @@ absl::Status Precondition(const std::string& field, const std::string& what,
 }  // namespace
 
 absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
-    service::ReaderPool& readers, const dolsim::v1::CompareGroupsRequest& request) {
+    storage::ReaderPool& readers, const dolsim::v1::CompareGroupsRequest& request) {
   using Request = dolsim::v1::CompareGroupsRequest;
   if (request.comparisons_size() < 1 || request.comparisons_size() > kMaxComparisons) {
     return absl::InvalidArgumentError(absl::StrCat("comparisons: ", request.comparisons_size(),
@@ -540,7 +540,7 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
     }
   }
 
-  absl::StatusOr<service::ReaderPool::Lease> reader = readers.Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = readers.Acquire();
   if (!reader.ok()) return reader.status();
   absl::StatusOr<ExperimentData> data =
       internal::LoadExperiment(**reader, request.experiment_id(), "CompareGroups");
@@ -747,7 +747,7 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
 // --- GetDivisionOfLabour ---
 
 absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
-    service::ReaderPool& readers, const dolsim::v1::GetDivisionOfLabourRequest& request) {
+    storage::ReaderPool& readers, const dolsim::v1::GetDivisionOfLabourRequest& request) {
   if (request.times_s_size() > kMaxTimes) {
     return absl::InvalidArgumentError(absl::StrCat("times_s: ", request.times_s_size(),
                                                    " times given; allowed at most ", kMaxTimes));
@@ -776,7 +776,7 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
         absl::StrCat("tl_bin_s: ", FormatDouble(tl_bin), " is out of range; allowed > 0 (s)"));
   }
 
-  absl::StatusOr<service::ReaderPool::Lease> reader = readers.Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = readers.Acquire();
   if (!reader.ok()) return reader.status();
   absl::StatusOr<ExperimentData> data =
       internal::LoadExperiment(**reader, request.experiment_id(), "GetDivisionOfLabour");

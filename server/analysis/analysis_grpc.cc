@@ -1,5 +1,5 @@
 // AnalysisServiceImpl: each handler runs the plain function, logs one line, maps the status.
-#include "dolsim/analysis_service/analysis.h"
+#include "dolsim/analysis_service/analysis_grpc.h"
 #include "dolsim/service/grpc_services.h"
 
 namespace dolsim::analysis_service {

@@ -14,14 +14,6 @@
 
 namespace dolsim::analysis_service::internal {
 
-std::string FormatDouble(double v) {
-  if (std::isnan(v)) return "nan";
-  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
-  char buf[64];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
-}
-
 absl::StatusOr<ExperimentData> LoadExperiment(storage::Database& db, int64_t experiment_id,
                                               std::string_view call) {
   if (experiment_id < 1) {

@@ -12,6 +12,8 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
+#include "dolsim/common/format.h"
+#include "dolsim/common/strings.h"
 #include "dolsim/stats/statistical_tests.h"
 #include "dolsim/storage/database.h"
 #include "dolsim/v1/analysis_service.pb.h"
@@ -19,11 +21,9 @@
 
 namespace dolsim::analysis_service::internal {
 
-// Debian's Abseil has its own absl::string_view: std::string_view does not convert.
-inline absl::string_view ToAbsl(std::string_view s) { return {s.data(), s.size()}; }
-
-// Shortest text that reads back as the same double.
-std::string FormatDouble(double v);
+// ToAbsl (Debian's Abseil has its own absl::string_view) and FormatDouble come from common/.
+using dolsim::FormatDouble;
+using dolsim::ToAbsl;
 
 struct RunData {
   storage::RunRow run;

@@ -80,7 +80,7 @@ bool WorkersDefaultToZero(const CLI::App& app, const ExecutorFlags& flags) {
 
 absl::StatusOr<std::unique_ptr<executors::SlurmExecutor>> StartExecutor(
     const ExecutorFlags& flags, const std::string& db_path, const std::string& bound_grpc,
-    service::ReaderPool& readers) {
+    storage::ReaderPool& readers) {
   if (flags.executor != "slurm") return nullptr;
   executors::SlurmExecutorOptions o;
   o.advertise = flags.advertise.empty() ? bound_grpc : flags.advertise;
@@ -115,7 +115,7 @@ absl::StatusOr<std::unique_ptr<executors::SlurmExecutor>> StartExecutor(
   // The demand: QUEUED and RUNNING runs of the unfinished experiments, from a read-only
   // connection (never the writer's).
   executors::DemandFn demand = [&readers]() -> absl::StatusOr<executors::QueueDemand> {
-    absl::StatusOr<service::ReaderPool::Lease> db = readers.Acquire();
+    absl::StatusOr<storage::ReaderPool::Lease> db = readers.Acquire();
     if (!db.ok()) return db.status();
     absl::StatusOr<std::vector<storage::ExperimentRow>> open = (*db)->ListUnfinishedExperiments();
     if (!open.ok()) return open.status();

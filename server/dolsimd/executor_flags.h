@@ -9,7 +9,7 @@
 
 #include "absl/status/statusor.h"
 #include "dolsim/executors/slurm_executor.h"
-#include "dolsim/service/reader_pool.h"
+#include "dolsim/storage/reader_pool.h"
 
 namespace dolsim::dolsimd {
 
@@ -39,6 +39,6 @@ bool WorkersDefaultToZero(const CLI::App& app, const ExecutorFlags& flags);
 // FailedPrecondition when Slurm cannot be used (exit code 1).
 absl::StatusOr<std::unique_ptr<executors::SlurmExecutor>> StartExecutor(
     const ExecutorFlags& flags, const std::string& db_path, const std::string& bound_grpc,
-    service::ReaderPool& readers);
+    storage::ReaderPool& readers);
 
 }  // namespace dolsim::dolsimd

@@ -30,7 +30,7 @@
 #include <thread>
 #include <vector>
 
-#include "dolsim/analysis_service/analysis.h"
+#include "dolsim/analysis_service/analysis_grpc.h"
 #include "dolsim/auth/tls.h"
 #include "dolsim/auth/tokens.h"
 #include "dolsim/service/auth.h"

@@ -50,4 +50,4 @@ target_include_directories(dolsim_rest PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/includ
                                        PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dolsim_rest
   PUBLIC gRPC::grpc++ absl::statusor dolsim_auth
-  PRIVATE dolsim_grpc_proto dolsim_export dolsim_spec PkgConfig::HTTPLIB OpenSSL::SSL absl::status absl::strings dolsim_warnings)
+  PRIVATE dolsim_grpc_proto dolsim_export dolsim_spec dolsim_common PkgConfig::HTTPLIB OpenSSL::SSL absl::status absl::strings dolsim_warnings)

@@ -23,6 +23,8 @@
 #include <unordered_map>
 #include <vector>
 
+#include "dolsim/common/strings.h"
+
 namespace dolsim::rest {
 
 // One HTTPS connection: its SSL object (on the connection's fd, which is non-blocking) and the
@@ -77,17 +79,6 @@ constexpr std::string_view k431 =
     "HTTP/1.1 431 Request Header Fields Too Large\r\nConnection: close\r\n"
     "Content-Type: application/json\r\nContent-Length: 79\r\n\r\n"
     "{\"code\":3,\"status\":\"INVALID_ARGUMENT\",\"message\":\"request header over 64 kB\"}";
-
-bool EqualsIgnoreCase(std::string_view a, std::string_view b) {
-  if (a.size() != b.size()) return false;
-  for (size_t i = 0; i < a.size(); ++i) {
-    if (std::tolower(static_cast<unsigned char>(a[i])) !=
-        std::tolower(static_cast<unsigned char>(b[i]))) {
-      return false;
-    }
-  }
-  return true;
-}
 
 std::string_view Trim(std::string_view s) {
   while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);

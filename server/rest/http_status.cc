@@ -3,6 +3,7 @@
 #include <cstdio>
 
 #include "absl/strings/str_cat.h"
+#include "dolsim/common/json.h"
 #include "google/protobuf/stubs/common.h"
 
 namespace dolsim::rest {
@@ -69,26 +70,7 @@ std::string JsonQuote(std::string_view text) {
     }
     text = valid;
   }
-  std::string out = "\"";
-  for (char c : text) {
-    switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\r': out += "\\r"; break;
-      case '\t': out += "\\t"; break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof buf, "\\u%04x", static_cast<unsigned char>(c));
-          out += buf;
-        } else {
-          out += c;  // UTF-8 passes through
-        }
-    }
-  }
-  out += '"';
-  return out;
+  return dolsim::JsonQuote(text);
 }
 
 std::string ErrorJson(grpc::StatusCode code, std::string_view message) {

@@ -20,7 +20,8 @@ const char* StatusCodeName(grpc::StatusCode code);
 // {"code":3,"status":"INVALID_ARGUMENT","message":"..."} with the gRPC message unchanged.
 std::string ErrorJson(grpc::StatusCode code, std::string_view message);
 
-// `text` as a JSON string literal, quotes included.
+// `text` as a JSON string literal, quotes included (dolsim::JsonQuote after bytes that are not
+// UTF-8 became U+FFFD).
 std::string JsonQuote(std::string_view text);
 
 }  // namespace dolsim::rest

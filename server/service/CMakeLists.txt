@@ -8,13 +8,12 @@ add_library(dolsim_service STATIC
   job_manager.cc
   logging.cc
   page_token.cc
-  reader_pool.cc
   request_parse_errors.cc
   service_util.cc
   traces.cc)
 target_include_directories(dolsim_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                           PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(dolsim_service
-  PUBLIC dolsim_grpc_proto dolsim_auth dolsim_storage dolsim_runner dolsim_spec absl::status absl::statusor
+  PUBLIC dolsim_grpc_proto dolsim_auth dolsim_storage dolsim_runner dolsim_spec dolsim_common absl::status absl::statusor
   PRIVATE dolsim_summary dolsim_foraging dolsim_sanet dolsim_ode spdlog::spdlog absl::strings
           dolsim_warnings Threads::Threads)

@@ -7,24 +7,11 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "dolsim/common/strings.h"
 #include "dolsim/service/experiments.h"
 #include "spdlog/spdlog.h"
 
 namespace dolsim::service {
-namespace {
-
-bool IEquals(std::string_view a, std::string_view b) {
-  if (a.size() != b.size()) return false;
-  for (size_t i = 0; i < a.size(); ++i) {
-    if (std::tolower(static_cast<unsigned char>(a[i])) !=
-        std::tolower(static_cast<unsigned char>(b[i]))) {
-      return false;
-    }
-  }
-  return true;
-}
-
-}  // namespace
 
 std::string PeerClientKey(const grpc::ServerContextBase& context) {
   const std::string peer = context.peer();
@@ -192,7 +179,7 @@ absl::StatusOr<Caller> Authenticator::Authenticate(const grpc::ServerContextBase
   }
   const std::string_view value(range.first->second.data(), range.first->second.size());
   const size_t space = value.find(' ');
-  if (space == std::string_view::npos || !IEquals(value.substr(0, space), "Bearer")) {
+  if (space == std::string_view::npos || !EqualsIgnoreCase(value.substr(0, space), "Bearer")) {
     return absl::UnauthenticatedError(
         "the authorization value must be 'Bearer <token>' (no other scheme is accepted)");
   }

@@ -16,7 +16,7 @@ using internal::RequireId;
 namespace {
 
 absl::StatusOr<dolsim::v1::Experiment> ReadExperiment(JobManager& jobs, int64_t id) {
-  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
   if (!reader.ok()) return reader.status();
   absl::StatusOr<storage::ExperimentRow> row = internal::FindExperiment(**reader, id);
   if (!row.ok()) return row.status();
@@ -72,7 +72,7 @@ absl::StatusOr<dolsim::v1::ListExperimentsResponse> ListExperiments(
     if (!after.ok()) return after.status();
     after_id = *after;
   }
-  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
   if (!reader.ok()) return reader.status();
   // One row more than the page: whether a next page exists.
   absl::StatusOr<std::vector<storage::ExperimentRow>> rows =
@@ -97,7 +97,7 @@ absl::StatusOr<dolsim::v1::Experiment> CancelExperiment(
     JobManager& jobs, const dolsim::v1::CancelExperimentRequest& request, const Caller* caller) {
   if (absl::Status s = RequireId(request.id(), "id"); !s.ok()) return s;
   if (caller != nullptr && caller->role != auth::Role::kAdmin) {
-    absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+    absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
     if (!reader.ok()) return reader.status();
     absl::StatusOr<storage::ExperimentRow> row = internal::FindExperiment(**reader, request.id());
     if (!row.ok()) return row.status();
@@ -141,7 +141,7 @@ absl::StatusOr<dolsim::v1::ListRunsResponse> ListRuns(JobManager& jobs,
     }
     after_index = *after;
   }
-  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
   if (!reader.ok()) return reader.status();
   absl::StatusOr<storage::ExperimentRow> experiment =
       internal::FindExperiment(**reader, request.experiment_id());

@@ -1120,7 +1120,7 @@ struct JobManager::State {
 
 JobManager::JobManager(const JobManagerOptions& options)
     : options_(options),
-      readers_(std::make_unique<ReaderPool>(options.db_path, options.busy_timeout_ms,
+      readers_(std::make_unique<storage::ReaderPool>(options.db_path, options.busy_timeout_ms,
                                             options.max_idle_readers)),
       state_(std::make_unique<State>(options_)) {}
 

@@ -13,14 +13,6 @@
 
 namespace dolsim::service::internal {
 
-std::string FormatDouble(double v) {
-  if (std::isnan(v)) return "nan";
-  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
-  char buf[32];
-  const auto [end, ec] = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, ec == std::errc() ? end : buf);
-}
-
 absl::StatusOr<int> PageSize(int32_t requested, int default_size, int max_size,
                              std::string_view field) {
   if (requested < 0) {

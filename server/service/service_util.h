@@ -10,6 +10,8 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
+#include "dolsim/common/format.h"
+#include "dolsim/common/strings.h"
 #include "dolsim/service/job_manager.h"
 #include "dolsim/storage/database.h"
 #include "dolsim/v1/service.pb.h"
@@ -17,13 +19,9 @@
 
 namespace dolsim::service::internal {
 
-// Debian's Abseil has its own absl::string_view: std::string_view does not convert.
-inline absl::string_view ToAbsl(std::string_view s) {
-  return absl::string_view(s.data(), s.size());
-}
-
-// Shortest text that reads back as the same double ("nan", "inf", "-inf" for the rest).
-std::string FormatDouble(double v);
+// ToAbsl (Debian's Abseil has its own absl::string_view) and FormatDouble come from common/.
+using dolsim::FormatDouble;
+using dolsim::ToAbsl;
 
 // The effective page size: default when 0, at most max; InvalidArgument when negative.
 absl::StatusOr<int> PageSize(int32_t requested, int default_size, int max_size,

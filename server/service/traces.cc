@@ -103,7 +103,7 @@ bool AppendPoints(std::vector<Row>& rows, int want, dolsim::v1::PlTraceChunk* ch
 absl::StatusOr<std::unique_ptr<PlTraceCursor>> PlTraceCursor::Open(
     JobManager& jobs, const dolsim::v1::GetPlTraceRequest& request) {
   if (absl::Status s = RequireId(request.run_id(), "run_id"); !s.ok()) return s;
-  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
   if (!reader.ok()) return reader.status();
   absl::StatusOr<RunAndSpec> found = FindRun(**reader, request.run_id());
   if (!found.ok()) return found.status();
@@ -203,7 +203,7 @@ absl::StatusOr<bool> PlTraceCursor::Next(dolsim::v1::PlTraceChunk* chunk) {
   chunk->Clear();
   if (done_) return false;
   const int want = std::min(kMaxPlTraceChunk, page_size_ - sent_);
-  absl::StatusOr<ReaderPool::Lease> reader = jobs_.readers().Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs_.readers().Acquire();
   if (!reader.ok()) return reader.status();
   bool more = false;
   if (step_s_ > 0) {
@@ -251,7 +251,7 @@ absl::StatusOr<std::unique_ptr<TraceCsvCursor>> TraceCsvCursor::Open(
     return absl::InvalidArgumentError(absl::StrCat(
         "kind: ", request.kind(), " is not a trace kind; allowed PL, TRANSITIONS, ENTROPY, TASKS"));
   }
-  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
   if (!reader.ok()) return reader.status();
   absl::StatusOr<storage::RunRow> run = (*reader)->GetRun(request.run_id());
   if (!run.ok()) {
@@ -279,7 +279,7 @@ absl::StatusOr<bool> TraceCsvCursor::Next(std::string* csv) {
                         : "robot,t_s,pl,tl_s\n";
   }
   if (entropy_) {  // a few hundred samples at most: one read
-    absl::StatusOr<ReaderPool::Lease> reader = jobs_.readers().Acquire();
+    absl::StatusOr<storage::ReaderPool::Lease> reader = jobs_.readers().Acquire();
     if (!reader.ok()) return reader.status();
     absl::StatusOr<std::vector<storage::EntropyRow>> rows = (*reader)->GetEntropyTrace(run_id_);
     if (!rows.ok()) return rows.status();
@@ -291,7 +291,7 @@ absl::StatusOr<bool> TraceCsvCursor::Next(std::string* csv) {
     return true;
   }
   if (tasks_) {
-    absl::StatusOr<ReaderPool::Lease> reader = jobs_.readers().Acquire();
+    absl::StatusOr<storage::ReaderPool::Lease> reader = jobs_.readers().Acquire();
     if (!reader.ok()) return reader.status();
     storage::SnapshotQuery q;
     q.run_id = run_id_;
@@ -311,7 +311,7 @@ absl::StatusOr<bool> TraceCsvCursor::Next(std::string* csv) {
   }
   if (transitions_) {
     if (next_transition_ == 0 && transitions_rows_.empty()) {
-      absl::StatusOr<ReaderPool::Lease> reader = jobs_.readers().Acquire();
+      absl::StatusOr<storage::ReaderPool::Lease> reader = jobs_.readers().Acquire();
       if (!reader.ok()) return reader.status();
       absl::StatusOr<std::vector<storage::TransitionRow>> rows =
           (*reader)->GetTransitions(run_id_, std::nullopt);
@@ -329,7 +329,7 @@ absl::StatusOr<bool> TraceCsvCursor::Next(std::string* csv) {
     if (next_transition_ >= transitions_rows_.size()) done_ = true;
     return true;
   }
-  absl::StatusOr<ReaderPool::Lease> reader = jobs_.readers().Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs_.readers().Acquire();
   if (!reader.ok()) return reader.status();
   storage::PlQuery q;
   q.run_id = run_id_;
@@ -423,7 +423,7 @@ absl::StatusOr<dolsim::v1::RunResult> StoredRunResult(storage::Database& reader,
 absl::StatusOr<dolsim::v1::RunResult> GetRunResult(JobManager& jobs,
                                                    const dolsim::v1::GetRunResultRequest& request) {
   if (absl::Status s = RequireId(request.run_id(), "run_id"); !s.ok()) return s;
-  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
   if (!reader.ok()) return reader.status();
   absl::StatusOr<storage::RunRow> run = (*reader)->GetRun(request.run_id());
   if (!run.ok()) {
@@ -464,7 +464,7 @@ absl::StatusOr<dolsim::v1::ListRunResultsResponse> ListRunResults(
     }
     after_index = *after;
   }
-  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
   if (!reader.ok()) return reader.status();
   absl::StatusOr<storage::ExperimentRow> experiment =
       internal::FindExperiment(**reader, request.experiment_id());
@@ -494,7 +494,7 @@ absl::StatusOr<dolsim::v1::ListRunResultsResponse> ListRunResults(
 absl::StatusOr<dolsim::v1::ExperimentSummary> GetExperimentSummary(
     JobManager& jobs, const dolsim::v1::GetExperimentSummaryRequest& request) {
   if (absl::Status s = RequireId(request.experiment_id(), "experiment_id"); !s.ok()) return s;
-  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
   if (!reader.ok()) return reader.status();
   absl::StatusOr<storage::ExperimentRow> e =
       internal::FindExperiment(**reader, request.experiment_id());
@@ -547,7 +547,7 @@ absl::StatusOr<dolsim::v1::PlDistribution> GetPlDistribution(
     JobManager& jobs, const dolsim::v1::GetPlDistributionRequest& request) {
   using Request = dolsim::v1::GetPlDistributionRequest;
   if (absl::Status s = RequireId(request.experiment_id(), "experiment_id"); !s.ok()) return s;
-  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
   if (!reader.ok()) return reader.status();
   absl::StatusOr<storage::ExperimentRow> e =
       internal::FindExperiment(**reader, request.experiment_id());
@@ -697,7 +697,7 @@ absl::StatusOr<dolsim::v1::EntropyTrace> GetEntropyTrace(
   const std::optional<double> to_s =
       request.has_to_s() ? std::optional<double>(request.to_s()) : std::nullopt;
   if (absl::Status s = CheckWindow(from_s, to_s); !s.ok()) return s;
-  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
   if (!reader.ok()) return reader.status();
   absl::StatusOr<RunAndSpec> found = FindRun(**reader, request.run_id());
   if (!found.ok()) return found.status();
@@ -728,7 +728,7 @@ absl::StatusOr<dolsim::v1::TaskSnapshots> GetTaskSnapshots(
   absl::StatusOr<int> page_size =
       internal::PageSize(request.page_size(), kMaxTaskSnapshotsPageSize, kMaxTaskSnapshotsPageSize);
   if (!page_size.ok()) return page_size.status();
-  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
   if (!reader.ok()) return reader.status();
   absl::StatusOr<RunAndSpec> found = FindRun(**reader, request.run_id());
   if (!found.ok()) return found.status();
@@ -795,7 +795,7 @@ absl::StatusOr<dolsim::v1::TaskDistribution> GetTaskDistribution(
     JobManager& jobs, const dolsim::v1::GetTaskDistributionRequest& request) {
   using Request = dolsim::v1::GetTaskDistributionRequest;
   if (absl::Status s = RequireId(request.experiment_id(), "experiment_id"); !s.ok()) return s;
-  absl::StatusOr<ReaderPool::Lease> reader = jobs.readers().Acquire();
+  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
   if (!reader.ok()) return reader.status();
   absl::StatusOr<storage::ExperimentRow> e =
       internal::FindExperiment(**reader, request.experiment_id());

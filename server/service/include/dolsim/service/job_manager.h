@@ -24,7 +24,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "dolsim/runner/isolated_run.h"
-#include "dolsim/service/reader_pool.h"
+#include "dolsim/storage/reader_pool.h"
 #include "dolsim/spec/cost.h"
 #include "dolsim/v1/spec.pb.h"
 
@@ -170,7 +170,7 @@ class JobManager {
   void Shutdown();
 
   // Read-only connections for queries. Thread-safe.
-  ReaderPool& readers() { return *readers_; }
+  storage::ReaderPool& readers() { return *readers_; }
 
   // The runs of an experiment executing now. Thread-safe.
   InFlightProgress Progress(int64_t experiment_id) const;
@@ -244,7 +244,7 @@ class JobManager {
   explicit JobManager(const JobManagerOptions& options);
 
   const JobManagerOptions options_;
-  std::unique_ptr<ReaderPool> readers_;
+  std::unique_ptr<storage::ReaderPool> readers_;
   std::unique_ptr<State> state_;
 };
 

@@ -21,7 +21,7 @@
 #include "absl/status/statusor.h"
 #include "dolsim/storage/database.h"
 
-namespace dolsim::service {
+namespace dolsim::storage {
 
 class ReaderPool {
  public:
@@ -37,15 +37,15 @@ class ReaderPool {
     Lease(Lease&& other) noexcept : pool_(other.pool_), db_(std::move(other.db_)) {}
     Lease& operator=(Lease&&) = delete;
     ~Lease();
-    storage::Database& operator*() const { return *db_; }
-    storage::Database* operator->() const { return db_.get(); }
+    Database& operator*() const { return *db_; }
+    Database* operator->() const { return db_.get(); }
 
    private:
     friend class ReaderPool;
-    Lease(ReaderPool* pool, std::unique_ptr<storage::Database> db)
+    Lease(ReaderPool* pool, std::unique_ptr<Database> db)
         : pool_(pool), db_(std::move(db)) {}
     ReaderPool* pool_;
-    std::unique_ptr<storage::Database> db_;
+    std::unique_ptr<Database> db_;
   };
 
   // An idle connection, a new one while fewer than max_open exist, or the first one returned
@@ -59,7 +59,7 @@ class ReaderPool {
  private:
   // Idle connections that keep their page caches; the others release theirs when returned.
   static constexpr size_t kWarmIdle = 2;
-  void Return(std::unique_ptr<storage::Database> db);
+  void Return(std::unique_ptr<Database> db);
 
   // Constant after construction.
   const std::string db_path_;
@@ -69,8 +69,8 @@ class ReaderPool {
 
   mutable std::mutex mu_;
   std::condition_variable returned_;
-  std::vector<std::unique_ptr<storage::Database>> idle_ ABSL_GUARDED_BY(mu_);
+  std::vector<std::unique_ptr<Database>> idle_ ABSL_GUARDED_BY(mu_);
   size_t open_ ABSL_GUARDED_BY(mu_) = 0;  // idle + leased + being opened
 };
 
-}  // namespace dolsim::service
+}  // namespace dolsim::storage

@@ -1,5 +1,5 @@
 // ReaderPool (server/service/reader_pool.cc): a fixed ceiling of read-only connections.
-#include "dolsim/service/reader_pool.h"
+#include "dolsim/storage/reader_pool.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -13,7 +13,7 @@
 
 #include "tests/common/temp_files.h"
 
-namespace dolsim::service {
+namespace dolsim::storage {
 namespace {
 
 namespace fs = std::filesystem;
@@ -117,4 +117,4 @@ TEST_F(ReaderPoolTest, ManyConcurrentReadersNeverOpenMoreThanTheCeiling) {
 }
 
 }  // namespace
-}  // namespace dolsim::service
+}  // namespace dolsim::storage

@@ -1,11 +1,11 @@
-#include "dolsim/service/reader_pool.h"
+#include "dolsim/storage/reader_pool.h"
 
 #include <algorithm>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
 
-namespace dolsim::service {
+namespace dolsim::storage {
 
 ReaderPool::ReaderPool(std::string db_path, int busy_timeout_ms, size_t max_open,
                        std::chrono::milliseconds acquire_timeout)
@@ -29,14 +29,14 @@ absl::StatusOr<ReaderPool::Lease> ReaderPool::Acquire() {
                                                  acquire_timeout_.count(), " ms; retry"));
     }
     if (!idle_.empty()) {
-      std::unique_ptr<storage::Database> db = std::move(idle_.back());
+      std::unique_ptr<Database> db = std::move(idle_.back());
       idle_.pop_back();
       return Lease(this, std::move(db));
     }
     ++open_;  // reserved while it opens, outside the lock
   }
-  absl::StatusOr<std::unique_ptr<storage::Database>> db =
-      storage::Database::Open(db_path_, {.read_only = true, .busy_timeout_ms = busy_timeout_ms_});
+  absl::StatusOr<std::unique_ptr<Database>> db =
+      Database::Open(db_path_, {.read_only = true, .busy_timeout_ms = busy_timeout_ms_});
   if (!db.ok()) {
     {
       std::lock_guard<std::mutex> lock(mu_);
@@ -48,7 +48,7 @@ absl::StatusOr<ReaderPool::Lease> ReaderPool::Acquire() {
   return Lease(this, *std::move(db));
 }
 
-void ReaderPool::Return(std::unique_ptr<storage::Database> db) {
+void ReaderPool::Return(std::unique_ptr<Database> db) {
   bool spare;
   {
     std::lock_guard<std::mutex> lock(mu_);
@@ -70,4 +70,4 @@ size_t ReaderPool::open() const {
   return open_;
 }
 
-}  // namespace dolsim::service
+}  // namespace dolsim::storage
