@@ -11,6 +11,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "dolsim/common/status_macros.h"
 #include "dolsim/foraging/division_of_labour.h"
 #include "dolsim/stats/efficiency_model.h"
 #include "dolsim/foraging/foraging_run.h"
@@ -91,20 +92,15 @@ absl::StatusOr<dolsim::v1::EfficiencyModel> FitEfficiencyModel(
         "crossover: ", request.crossover_size(), " policies given; allowed exactly 2 (A, B)"));
   }
 
-  absl::StatusOr<storage::ReaderPool::Lease> reader = readers.Acquire();
-  if (!reader.ok()) return reader.status();
-  absl::StatusOr<ExperimentData> data =
-      internal::LoadExperiment(**reader, request.experiment_id(), "FitEfficiencyModel");
-  if (!data.ok()) return data.status();
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, readers.Acquire());
+  ASSIGN_OR_RETURN(ExperimentData data,
+      internal::LoadExperiment(*reader, request.experiment_id(), "FitEfficiencyModel"));
 
   std::vector<std::string> policies(request.policies().begin(), request.policies().end());
   for (size_t i = 0; i < policies.size(); ++i) {
-    if (absl::Status s = internal::RequirePolicy(*data, policies[i], absl::StrCat("policies[", i, "]"));
-        !s.ok()) {
-      return s;
-    }
+    RETURN_IF_ERROR(internal::RequirePolicy(data, policies[i], absl::StrCat("policies[", i, "]")));
   }
-  if (policies.empty()) policies = data->policies;
+  if (policies.empty()) policies = data.policies;
   for (int i = 0; i < request.crossover_size(); ++i) {
     if (std::find(policies.begin(), policies.end(), request.crossover(i)) == policies.end()) {
       return absl::InvalidArgumentError(
@@ -118,7 +114,7 @@ absl::StatusOr<dolsim::v1::EfficiencyModel> FitEfficiencyModel(
   }
 
   dolsim::v1::EfficiencyModel out;
-  out.set_experiment_id(data->row.id);
+  out.set_experiment_id(data.row.id);
   out.set_confidence(options.confidence);
   out.set_outlier_threshold(options.outlier_threshold);
   out.set_outlier_passes(options.outlier_passes);
@@ -137,7 +133,7 @@ absl::StatusOr<dolsim::v1::EfficiencyModel> FitEfficiencyModel(
     std::vector<stats::EfficiencyPoint> points;
     std::set<double> densities;
     std::set<int32_t> sizes;
-    for (const RunData& r : data->runs) {
+    for (const RunData& r : data.runs) {
       if (r.run.policy != policy) continue;
       runs.push_back(&r);
       points.push_back({r.run.density, static_cast<double>(r.run.group_size), r.result.efficiency});
@@ -146,15 +142,15 @@ absl::StatusOr<dolsim::v1::EfficiencyModel> FitEfficiencyModel(
     }
     if (runs.empty()) {
       return absl::FailedPreconditionError(absl::StrCat(
-          "policy ", policy, ": experiment ", data->row.id, " has no SUCCEEDED runs of it yet"));
+          "policy ", policy, ": experiment ", data.row.id, " has no SUCCEEDED runs of it yet"));
     }
     stats::EfficiencyModelFit fit = stats::FitEfficiencyModel(points, options);
     if (!fit.ok()) {
       return absl::FailedPreconditionError(absl::StrCat(
           "policy ", policy, ": the efficiency model cannot be fitted: ", fit.error,
           " (", runs.size(), " SUCCEEDED runs over ", densities.size(), " densities ",
-          internal::DensityLevels(data->spec), " and ", sizes.size(), " group sizes ",
-          internal::GroupSizeLevels(data->spec),
+          internal::DensityLevels(data.spec), " and ", sizes.size(), " group sizes ",
+          internal::GroupSizeLevels(data.spec),
           "; Eq. 4.5 needs at least 2 densities, 2 group sizes and 4 runs with nu > 0)"));
     }
     dolsim::v1::PolicyEfficiencyFit* f = out.add_fits();
@@ -267,9 +263,7 @@ absl::StatusOr<Group> ResolveGroup(const ExperimentData& data,
         absl::StrCat(field, ": empty; name a policy, a group_size or a density"));
   }
   if (!sel.policy().empty()) {
-    if (absl::Status s = internal::RequirePolicy(data, sel.policy(), field + ".policy"); !s.ok()) {
-      return s;
-    }
+    RETURN_IF_ERROR(internal::RequirePolicy(data, sel.policy(), field + ".policy"));
     parts.push_back(sel.policy());
   }
   if (sel.has_group_size()) {
@@ -322,10 +316,8 @@ absl::StatusOr<Sample> SampleOf(storage::Database& db, const ExperimentData& dat
   Sample s;
   std::map<std::pair<int64_t, int32_t>, internal::RobotValue> at_values;
   if (at.has_value() && (PerRobot(metric) || metric == dolsim::v1::FORAGERS)) {
-    absl::StatusOr<std::map<std::pair<int64_t, int32_t>, internal::RobotValue>> v =
-        internal::ValuesAt(db, data, g.runs, *at);
-    if (!v.ok()) return v.status();
-    at_values = *std::move(v);
+    ASSIGN_OR_RETURN(auto v, internal::ValuesAt(db, data, g.runs, *at));
+    at_values = std::move(v);
   }
   for (const RunData* r : g.runs) {
     const std::string sf = absl::StrJoin(r->run.speed_factors, ",");
@@ -540,11 +532,9 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
     }
   }
 
-  absl::StatusOr<storage::ReaderPool::Lease> reader = readers.Acquire();
-  if (!reader.ok()) return reader.status();
-  absl::StatusOr<ExperimentData> data =
-      internal::LoadExperiment(**reader, request.experiment_id(), "CompareGroups");
-  if (!data.ok()) return data.status();
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, readers.Acquire());
+  ASSIGN_OR_RETURN(ExperimentData data,
+      internal::LoadExperiment(*reader, request.experiment_id(), "CompareGroups"));
 
   std::vector<stats::TestResult> results;
   std::vector<dolsim::v1::TestOutcome> outcomes;  // the rest of each result
@@ -558,20 +548,19 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
                                       : c.alternative() == dolsim::v1::GREATER
                                           ? stats::Alternative::kGreater
                                           : stats::Alternative::kTwoSided;
-    if (c.has_at_s() && c.at_s() > data->duration_s) {
+    if (c.has_at_s() && c.at_s() > data.duration_s) {
       return absl::InvalidArgumentError(absl::StrCat(
           field, ".at_s: ", FormatDouble(c.at_s()), " is out of range; allowed [0, ",
-          FormatDouble(data->duration_s), "] (the duration of experiment ", data->row.id, ")"));
+          FormatDouble(data.duration_s), "] (the duration of experiment ", data.row.id, ")"));
     }
     const std::optional<double> at = c.has_at_s() ? std::optional<double>(c.at_s()) : std::nullopt;
     const double forager_above = c.has_forager_above() ? c.forager_above() : kTableForagerAbove;
 
     std::vector<Group> groups;
     for (int k = 0; k < c.groups_size(); ++k) {
-      absl::StatusOr<Group> g =
-          ResolveGroup(*data, c.groups(k), absl::StrCat(field, ".groups[", k, "]"));
-      if (!g.ok()) return g.status();
-      groups.push_back(*std::move(g));
+      ASSIGN_OR_RETURN(Group g,
+          ResolveGroup(data, c.groups(k), absl::StrCat(field, ".groups[", k, "]")));
+      groups.push_back(std::move(g));
     }
     const std::string what = absl::StrCat(dolsim::v1::StatisticalTest_Name(c.test()), " on ",
                                           MetricName(metric));
@@ -580,18 +569,16 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
       Group all;
       if (groups.empty()) {
         all.label = "every run";
-        for (const RunData& r : data->runs) all.runs.push_back(&r);
+        for (const RunData& r : data.runs) all.runs.push_back(&r);
       } else {
         all = groups[0];
       }
       std::map<std::pair<int64_t, int32_t>, internal::RobotValue> at_values;
       if (at) {
-        absl::StatusOr<std::map<std::pair<int64_t, int32_t>, internal::RobotValue>> v =
-            internal::ValuesAt(**reader, *data, all.runs, *at);
-        if (!v.ok()) return v.status();
-        at_values = *std::move(v);
+        ASSIGN_OR_RETURN(auto v, internal::ValuesAt(*reader, data, all.runs, *at));
+        at_values = std::move(v);
       }
-      const ForagerRecords rec = RecordsOf(*data, all.runs, forager_above, at ? &at_values : nullptr);
+      const ForagerRecords rec = RecordsOf(data, all.runs, forager_above, at ? &at_values : nullptr);
       const foraging::ForagerMatrix m = foraging::ForagerCountsByGroupAndRobot(rec.records);
       std::vector<std::pair<stats::TestResult, std::string>> parts;
       if (c.test() == dolsim::v1::CHI_SQUARED) {
@@ -627,14 +614,14 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
     }
     std::vector<Sample> samples;
     for (const Group& g : groups) {
-      absl::StatusOr<Sample> s = SampleOf(**reader, *data, g, metric, at, forager_above,
-                                          key_policy, key_size, key_density);
-      if (!s.ok()) return s.status();
-      if (s->values.empty()) {
+      ASSIGN_OR_RETURN(Sample s,
+          SampleOf(*reader, data, g, metric, at, forager_above,
+                                          key_policy, key_size, key_density));
+      if (s.values.empty()) {
         return Precondition(field, what, absl::StrCat("group '", g.label, "' has no values of ",
                                                       MetricName(metric)));
       }
-      samples.push_back(*std::move(s));
+      samples.push_back(std::move(s));
     }
 
     dolsim::v1::TestOutcome o;
@@ -733,7 +720,7 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
   if (correct) stats::BonferroniAdjust(results);
 
   dolsim::v1::GroupComparisons out;
-  out.set_experiment_id(data->row.id);
+  out.set_experiment_id(data.row.id);
   out.set_correction(correct ? absl::StrCat("bonferroni (m = ", results.size(), ")") : "none");
   for (size_t i = 0; i < results.size(); ++i) {
     dolsim::v1::TestOutcome* o = out.add_results();
@@ -776,13 +763,11 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
         absl::StrCat("tl_bin_s: ", FormatDouble(tl_bin), " is out of range; allowed > 0 (s)"));
   }
 
-  absl::StatusOr<storage::ReaderPool::Lease> reader = readers.Acquire();
-  if (!reader.ok()) return reader.status();
-  absl::StatusOr<ExperimentData> data =
-      internal::LoadExperiment(**reader, request.experiment_id(), "GetDivisionOfLabour");
-  if (!data.ok()) return data.status();
-  const dolsim::v1::ForagingSpec& f = data->spec.foraging();
-  const double duration = data->duration_s;
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, readers.Acquire());
+  ASSIGN_OR_RETURN(ExperimentData data,
+      internal::LoadExperiment(*reader, request.experiment_id(), "GetDivisionOfLabour"));
+  const dolsim::v1::ForagingSpec& f = data.spec.foraging();
+  const double duration = data.duration_s;
 
   foraging::ClassThresholds thresholds = spec::ToClassThresholds(f.class_thresholds());
   if (request.has_loafer_below()) thresholds.loafer_pl = request.loafer_below();
@@ -830,7 +815,7 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
       request.has_table_forager_above() ? request.table_forager_above() : kTableForagerAbove;
 
   dolsim::v1::DivisionOfLabour out;
-  out.set_experiment_id(data->row.id);
+  out.set_experiment_id(data.row.id);
   out.set_loafer_below(thresholds.loafer_pl);
   out.set_forager_above(thresholds.forager_pl);
   out.set_forager_tl_s(thresholds.forager_tl_s);
@@ -839,7 +824,7 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
   // Cells in run order of first appearance.
   std::vector<std::tuple<std::string, int32_t, double>> cell_keys;
   std::map<std::tuple<std::string, int32_t, double>, std::vector<const RunData*>> cells;
-  for (const RunData& r : data->runs) {
+  for (const RunData& r : data.runs) {
     const auto key = std::make_tuple(r.run.policy, r.run.group_size, r.run.density);
     auto [it, inserted] = cells.try_emplace(key);
     if (inserted) cell_keys.push_back(key);
@@ -856,11 +841,9 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
     const foraging::PolicyKind kind = spec::ToPolicyKind(policy);
     cell->set_classified_by(foraging::TimeBased(kind) ? "T_L" : "P_L");
     for (double t : times) {
-      absl::StatusOr<std::map<std::pair<int64_t, int32_t>, internal::RobotValue>> v =
-          internal::ValuesAt(**reader, *data, runs, t);
-      if (!v.ok()) return v.status();
+      ASSIGN_OR_RETURN(auto v, internal::ValuesAt(*reader, data, runs, t));
       std::vector<foraging::RobotClass> classes;
-      for (const auto& [robot, value] : *v) {
+      for (const auto& [robot, value] : v) {
         classes.push_back(foraging::Classify(kind, value.pl, value.tl_s, thresholds));
       }
       const foraging::ActivityProportions a = foraging::CountClasses(classes);
@@ -882,11 +865,9 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
     for (int k = 0;; ++k) {
       const double t = k * step;
       if (t > duration + 1e-9 * step) break;
-      absl::StatusOr<std::map<std::pair<int64_t, int32_t>, internal::RobotValue>> v =
-          internal::ValuesAt(**reader, *data, runs, t);
-      if (!v.ok()) return v.status();
+      ASSIGN_OR_RETURN(auto v, internal::ValuesAt(*reader, data, runs, t));
       int n = 0, in = 0;
-      for (const auto& [robot, value] : *v) {
+      for (const auto& [robot, value] : v) {
         ++n;
         in += foraging::MostActive(kind, internal::MeanRestS(value.pl, value.tl_s), thresholds);
       }
@@ -912,13 +893,13 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
 
   // Table 4.6: heterogeneous experiments only.
   if (f.speed_factor_pool_size() > 0) {
-    for (const std::string& policy : data->policies) {
+    for (const std::string& policy : data.policies) {
       std::vector<const RunData*> runs;
-      for (const RunData& r : data->runs) {
+      for (const RunData& r : data.runs) {
         if (r.run.policy == policy) runs.push_back(&r);
       }
       if (runs.empty()) continue;
-      const ForagerRecords rec = RecordsOf(*data, runs, table_above, nullptr);
+      const ForagerRecords rec = RecordsOf(data, runs, table_above, nullptr);
       const foraging::ForagerMatrix m = foraging::ForagerCountsByGroupAndRobot(rec.records);
       dolsim::v1::ForagerTable* t = out.add_forager_tables();
       t->set_policy(policy);

@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "dolsim/common/status_macros.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/spec/spec_json.h"
 
@@ -45,14 +46,12 @@ absl::StatusOr<ExperimentData> LoadExperiment(storage::Database& db, int64_t exp
   for (int p : data.spec.foraging().policies()) {
     data.policies.push_back(dolsim::v1::RestPolicy_Name(static_cast<dolsim::v1::RestPolicy>(p)));
   }
-  absl::StatusOr<std::vector<storage::RunRow>> runs = db.ListRuns(experiment_id);
-  if (!runs.ok()) return runs.status();
-  data.runs_total = static_cast<int64_t>(runs->size());
-  for (storage::RunRow& run : *runs) {
+  ASSIGN_OR_RETURN(std::vector<storage::RunRow> runs, db.ListRuns(experiment_id));
+  data.runs_total = static_cast<int64_t>(runs.size());
+  for (storage::RunRow& run : runs) {
     if (run.state != storage::RunState::kSucceeded) continue;
-    absl::StatusOr<storage::RunResultRow> result = db.GetRunResult(run.id);
-    if (!result.ok()) return result.status();
-    data.runs.push_back({std::move(run), *std::move(result)});
+    ASSIGN_OR_RETURN(storage::RunResultRow result, db.GetRunResult(run.id));
+    data.runs.push_back({std::move(run), std::move(result)});
   }
   if (data.runs.empty()) {
     return absl::FailedPreconditionError(absl::StrCat(
@@ -115,10 +114,8 @@ absl::StatusOr<std::map<std::pair<int64_t, int32_t>, RobotValue>> ValuesAt(
     key.robot_kind = dolsim::v1::RobotModel_Name(data.spec.foraging().robot());
     key.group_size = group_size;
     key.density = density;
-    absl::StatusOr<std::vector<storage::CellSample>> samples =
-        db.PlAtTime(data.row.id, key, t_s);
-    if (!samples.ok()) return samples.status();
-    for (const storage::CellSample& s : *samples) {
+    ASSIGN_OR_RETURN(std::vector<storage::CellSample> samples, db.PlAtTime(data.row.id, key, t_s));
+    for (const storage::CellSample& s : samples) {
       if (wanted.count(s.run_id) == 0) continue;
       out[{s.run_id, s.robot}] = RobotValue{s.pl, s.tl_s};
     }

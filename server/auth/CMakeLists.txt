@@ -4,4 +4,4 @@ add_library(dolsim_auth STATIC tokens.cc tls.cc)
 target_include_directories(dolsim_auth PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(dolsim_auth
   PUBLIC absl::status absl::statusor
-  PRIVATE OpenSSL::SSL OpenSSL::Crypto absl::strings dolsim_warnings)
+  PRIVATE OpenSSL::SSL OpenSSL::Crypto absl::strings dolsim_common dolsim_warnings)

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "absl/strings/str_cat.h"
+#include "dolsim/common/status_macros.h"
 
 namespace dolsim::auth {
 namespace {
@@ -99,16 +100,13 @@ absl::StatusOr<TlsServerMaterial> LoadServerTls(const TlsServerFiles& files) {
     return ctx.status();
   }
   TlsServerMaterial m;
-  absl::StatusOr<std::string> cert = ReadPemFile(files.cert_path, "--tls-cert");
-  if (!cert.ok()) return cert.status();
-  absl::StatusOr<std::string> key = ReadPemFile(files.key_path, "--tls-key");
-  if (!key.ok()) return key.status();
-  m.cert_pem = *std::move(cert);
-  m.key_pem = *std::move(key);
+  ASSIGN_OR_RETURN(std::string cert, ReadPemFile(files.cert_path, "--tls-cert"));
+  ASSIGN_OR_RETURN(std::string key, ReadPemFile(files.key_path, "--tls-key"));
+  m.cert_pem = std::move(cert);
+  m.key_pem = std::move(key);
   if (!files.client_ca_path.empty()) {
-    absl::StatusOr<std::string> ca = ReadPemFile(files.client_ca_path, "--tls-client-ca");
-    if (!ca.ok()) return ca.status();
-    m.client_ca_pem = *std::move(ca);
+    ASSIGN_OR_RETURN(std::string ca, ReadPemFile(files.client_ca_path, "--tls-client-ca"));
+    m.client_ca_pem = std::move(ca);
   }
   return m;
 }

@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
+#include "dolsim/common/status_macros.h"
 #include "dolsim/executors/shell_words.h"
 
 namespace dolsim::dolsimd {
@@ -115,16 +116,13 @@ absl::StatusOr<std::unique_ptr<executors::SlurmExecutor>> StartExecutor(
   // The demand: QUEUED and RUNNING runs of the unfinished experiments, from a read-only
   // connection (never the writer's).
   executors::DemandFn demand = [&readers]() -> absl::StatusOr<executors::QueueDemand> {
-    absl::StatusOr<storage::ReaderPool::Lease> db = readers.Acquire();
-    if (!db.ok()) return db.status();
-    absl::StatusOr<std::vector<storage::ExperimentRow>> open = (*db)->ListUnfinishedExperiments();
-    if (!open.ok()) return open.status();
+    ASSIGN_OR_RETURN(storage::ReaderPool::Lease db, readers.Acquire());
+    ASSIGN_OR_RETURN(std::vector<storage::ExperimentRow> open, db->ListUnfinishedExperiments());
     executors::QueueDemand d;
-    for (const storage::ExperimentRow& e : *open) {
-      absl::StatusOr<storage::RunCounts> c = (*db)->CountRuns(e.id);
-      if (!c.ok()) return c.status();
-      d.queued += c->queued;
-      d.running += c->running;
+    for (const storage::ExperimentRow& e : open) {
+      ASSIGN_OR_RETURN(storage::RunCounts c, db->CountRuns(e.id));
+      d.queued += c.queued;
+      d.running += c.running;
     }
     return d;
   };

@@ -12,6 +12,7 @@
 #include "absl/strings/escaping.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "dolsim/common/status_macros.h"
 #include "dolsim/spec/spec_json.h"
 #include "dolsim/spec/strict_json.h"
 #include "google/protobuf/descriptor.h"
@@ -265,7 +266,7 @@ QueryParams ParseQueryString(std::string_view query) {
 
 absl::Status BindRequest(std::string_view body_field, std::string_view body,
                          const QueryParams& query, const PathBindings& path, Message* request) {
-  if (absl::Status s = BindBody(body_field, body, request); !s.ok()) return s;
+  RETURN_IF_ERROR(BindBody(body_field, body, request));
 
   std::set<std::string> path_fields;
   for (const auto& [field_path, value] : path) {
@@ -292,9 +293,7 @@ absl::Status BindRequest(std::string_view body_field, std::string_view body,
     Message* owner;
     const FieldDescriptor* f;
     std::string canonical;
-    if (absl::Status s = ResolveField(request, name, where, &owner, &f, &canonical); !s.ok()) {
-      return s;
-    }
+    RETURN_IF_ERROR(ResolveField(request, name, where, &owner, &f, &canonical));
     const std::string top = canonical.substr(0, canonical.find('.'));
     if (!body_field.empty() && top == body_field) {
       return absl::InvalidArgumentError(absl::StrCat(where, ": is set by the JSON body"));
@@ -305,7 +304,7 @@ absl::Status BindRequest(std::string_view body_field, std::string_view body,
     if (!f->is_repeated() && !seen.insert(canonical).second) {
       return absl::InvalidArgumentError(absl::StrCat(where, ": given more than once"));
     }
-    if (absl::Status s = SetScalar(owner, f, value, where); !s.ok()) return s;
+    RETURN_IF_ERROR(SetScalar(owner, f, value, where));
   }
   return absl::OkStatus();
 }

@@ -22,6 +22,7 @@
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
+#include "dolsim/common/status_macros.h"
 #include "dolsim/export/archive_writer.h"
 #include "dolsim/export/experiment_export.h"
 #include "dolsim/v1/service.pb.h"
@@ -901,21 +902,19 @@ absl::StatusOr<std::unique_ptr<RestGateway>> RestGateway::Start(
     }
     services.push_back(s);
   }
-  absl::StatusOr<RouteTable> routes = RouteTable::FromServices(services);
-  if (!routes.ok()) return routes.status();
+  ASSIGN_OR_RETURN(RouteTable routes, RouteTable::FromServices(services));
   if (options.threads < 2 || options.max_open_streams < 0 ||
       options.max_open_streams >= options.threads) {
     return absl::InvalidArgumentError("RestGateway needs max_open_streams < threads");
   }
   std::shared_ptr<ssl_ctx_st> ssl_ctx;
   if (options.tls) {
-    absl::StatusOr<std::shared_ptr<ssl_ctx_st>> ctx = auth::NewServerSslContext(*options.tls);
-    if (!ctx.ok()) return ctx.status();
-    ssl_ctx = *std::move(ctx);
+    ASSIGN_OR_RETURN(std::shared_ptr<ssl_ctx_st> ctx, auth::NewServerSslContext(*options.tls));
+    ssl_ctx = std::move(ctx);
   }
-  auto impl = std::make_unique<Impl>(std::move(channel), *std::move(routes), options,
+  auto impl = std::make_unique<Impl>(std::move(channel), std::move(routes), options,
                                      std::move(ssl_ctx));
-  if (absl::Status s = impl->Listen(listen_addr); !s.ok()) return s;
+  RETURN_IF_ERROR(impl->Listen(listen_addr));
   return std::unique_ptr<RestGateway>(new RestGateway(std::move(impl)));
 }
 

@@ -9,6 +9,7 @@
 #include <thread>
 #include <vector>
 
+#include "dolsim/common/status_macros.h"
 #include "dolsim/foraging/foraging_run.h"
 #include "dolsim/ode/ode_thread.h"
 #include "dolsim/runner/execute_run.h"
@@ -37,11 +38,8 @@ absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::Experiment
 
   const storage::NewExperiment experiment = MakeNewExperiment(spec);
   std::vector<storage::RunRow> rows = ToRunRows(plans);
-  absl::StatusOr<int64_t> experiment_id = db.CreateExperiment(experiment, rows);
-  if (!experiment_id.ok()) return experiment_id.status();
-  if (absl::Status s = db.SetExperimentState(*experiment_id, storage::RunState::kRunning); !s.ok()) {
-    return s;
-  }
+  ASSIGN_OR_RETURN(int64_t experiment_id, db.CreateExperiment(experiment, rows));
+  RETURN_IF_ERROR(db.SetExperimentState(experiment_id, storage::RunState::kRunning));
 
   // Longest runs first (their robots; the duration is the spec's, the same for all): with the
   // expansion's order the largest groups come last and the sweep ends on one of them alone while
@@ -88,7 +86,7 @@ absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::Experiment
 
   // The writer: this thread stores finished runs and reports progress.
   LocalRunReport report;
-  report.experiment_id = *experiment_id;
+  report.experiment_id = experiment_id;
   const double total_sim = spec::RunDurationS(spec) * static_cast<double>(plans.size());
   double finished_sim = 0;
   absl::Status status;
@@ -149,13 +147,10 @@ absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::Experiment
   report.runs = static_cast<int64_t>(plans.size());
   report.wall_seconds = std::chrono::duration<double>(Clock::now() - start).count();
   report.simulated_seconds = finished_sim;
-  if (absl::Status s = db.SetExperimentState(
-          *experiment_id, report.failed > 0  ? storage::RunState::kFailed
-                          : report.cancelled ? storage::RunState::kCancelled
-                                             : storage::RunState::kSucceeded);
-      !s.ok()) {
-    return s;
-  }
+  RETURN_IF_ERROR(db.SetExperimentState(
+      experiment_id, report.failed > 0  ? storage::RunState::kFailed
+                     : report.cancelled ? storage::RunState::kCancelled
+                                        : storage::RunState::kSucceeded));
   return report;
 }
 

@@ -5,6 +5,7 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "dolsim/common/status_macros.h"
 #include "dolsim/spec/run_plan.h"
 #include "server/service/service_util.h"
 
@@ -16,11 +17,9 @@ using internal::RequireId;
 namespace {
 
 absl::StatusOr<dolsim::v1::Experiment> ReadExperiment(JobManager& jobs, int64_t id) {
-  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
-  if (!reader.ok()) return reader.status();
-  absl::StatusOr<storage::ExperimentRow> row = internal::FindExperiment(**reader, id);
-  if (!row.ok()) return row.status();
-  return ExperimentProto(jobs, **reader, *row);
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
+  ASSIGN_OR_RETURN(storage::ExperimentRow row, internal::FindExperiment(*reader, id));
+  return ExperimentProto(jobs, *reader, row);
 }
 
 }  // namespace
@@ -29,10 +28,9 @@ absl::StatusOr<dolsim::v1::Experiment> SubmitExperiment(
     JobManager& jobs, const dolsim::v1::SubmitExperimentRequest& request,
     const std::string& client, const std::string& owner) {
   if (!request.has_spec()) return absl::InvalidArgumentError("spec: required");
-  absl::StatusOr<SubmitResult> submitted =
-      jobs.Submit(request.spec(), request.request_id(), client, owner);
-  if (!submitted.ok()) return submitted.status();
-  return ReadExperiment(jobs, submitted->experiment_id);
+  ASSIGN_OR_RETURN(SubmitResult submitted,
+      jobs.Submit(request.spec(), request.request_id(), client, owner));
+  return ReadExperiment(jobs, submitted.experiment_id);
 }
 
 std::string ClientKeyFromPeer(std::string_view peer) {
@@ -54,58 +52,51 @@ std::string ClientKeyFromPeer(std::string_view peer) {
 
 absl::StatusOr<dolsim::v1::Experiment> GetExperiment(
     JobManager& jobs, const dolsim::v1::GetExperimentRequest& request) {
-  if (absl::Status s = RequireId(request.id(), "id"); !s.ok()) return s;
+  RETURN_IF_ERROR(RequireId(request.id(), "id"));
   return ReadExperiment(jobs, request.id());
 }
 
 absl::StatusOr<dolsim::v1::ListExperimentsResponse> ListExperiments(
     JobManager& jobs, const dolsim::v1::ListExperimentsRequest& request) {
-  absl::StatusOr<int> page_size =
-      internal::PageSize(request.page_size(), kDefaultExperimentsPageSize, kMaxExperimentsPageSize);
-  if (!page_size.ok()) return page_size.status();
+  ASSIGN_OR_RETURN(int page_size, internal::PageSize(request.page_size(),
+                                                    kDefaultExperimentsPageSize,
+                                                    kMaxExperimentsPageSize));
   int64_t after_id = 0;
   if (!request.page_token().empty()) {
-    absl::StatusOr<std::vector<std::string>> fields =
-        internal::DecodePageToken(request.page_token(), "experiments", 1);
-    if (!fields.ok()) return fields.status();
-    absl::StatusOr<int64_t> after = internal::ParseInt64Field((*fields)[0]);
-    if (!after.ok()) return after.status();
-    after_id = *after;
+    ASSIGN_OR_RETURN(std::vector<std::string> fields,
+        internal::DecodePageToken(request.page_token(), "experiments", 1));
+    ASSIGN_OR_RETURN(int64_t after, internal::ParseInt64Field(fields[0]));
+    after_id = after;
   }
-  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
-  if (!reader.ok()) return reader.status();
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
   // One row more than the page: whether a next page exists.
-  absl::StatusOr<std::vector<storage::ExperimentRow>> rows =
-      (*reader)->ListExperiments(after_id, *page_size + 1);
-  if (!rows.ok()) return rows.status();
+  ASSIGN_OR_RETURN(std::vector<storage::ExperimentRow> rows,
+      reader->ListExperiments(after_id, page_size + 1));
   dolsim::v1::ListExperimentsResponse response;
-  const bool more = rows->size() > static_cast<size_t>(*page_size);
-  if (more) rows->resize(static_cast<size_t>(*page_size));
-  for (const storage::ExperimentRow& row : *rows) {
-    absl::StatusOr<dolsim::v1::Experiment> e = ExperimentProto(jobs, **reader, row);
-    if (!e.ok()) return e.status();
-    *response.add_experiments() = *std::move(e);
+  const bool more = rows.size() > static_cast<size_t>(page_size);
+  if (more) rows.resize(static_cast<size_t>(page_size));
+  for (const storage::ExperimentRow& row : rows) {
+    ASSIGN_OR_RETURN(dolsim::v1::Experiment e, ExperimentProto(jobs, *reader, row));
+    *response.add_experiments() = std::move(e);
   }
   if (more) {
     response.set_next_page_token(
-        internal::EncodePageToken("experiments", {absl::StrCat(rows->back().id)}));
+        internal::EncodePageToken("experiments", {absl::StrCat(rows.back().id)}));
   }
   return response;
 }
 
 absl::StatusOr<dolsim::v1::Experiment> CancelExperiment(
     JobManager& jobs, const dolsim::v1::CancelExperimentRequest& request, const Caller* caller) {
-  if (absl::Status s = RequireId(request.id(), "id"); !s.ok()) return s;
+  RETURN_IF_ERROR(RequireId(request.id(), "id"));
   if (caller != nullptr && caller->role != auth::Role::kAdmin) {
-    absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
-    if (!reader.ok()) return reader.status();
-    absl::StatusOr<storage::ExperimentRow> row = internal::FindExperiment(**reader, request.id());
-    if (!row.ok()) return row.status();
-    if (!caller->MayCancel(row->owner)) {
+    ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
+    ASSIGN_OR_RETURN(storage::ExperimentRow row, internal::FindExperiment(*reader, request.id()));
+    if (!caller->MayCancel(row.owner)) {
       return absl::PermissionDeniedError(absl::StrCat(
           "experiment ", request.id(), " is owned by ",
-          row->owner.empty() ? std::string("no principal (submitted without authentication)")
-                             : absl::StrCat("'", row->owner, "'"),
+          row.owner.empty() ? std::string("no principal (submitted without authentication)")
+                             : absl::StrCat("'", row.owner, "'"),
           "; only its owner or an admin may cancel it (caller '", caller->principal, "', role ",
           auth::RoleName(caller->role), ")"));
     }
@@ -121,17 +112,15 @@ absl::StatusOr<dolsim::v1::Experiment> CancelExperiment(
 
 absl::StatusOr<dolsim::v1::ListRunsResponse> ListRuns(JobManager& jobs,
                                                       const dolsim::v1::ListRunsRequest& request) {
-  if (absl::Status s = RequireId(request.experiment_id(), "experiment_id"); !s.ok()) return s;
-  absl::StatusOr<int> page_size =
-      internal::PageSize(request.page_size(), kDefaultRunsPageSize, kMaxRunsPageSize);
-  if (!page_size.ok()) return page_size.status();
+  RETURN_IF_ERROR(RequireId(request.experiment_id(), "experiment_id"));
+  ASSIGN_OR_RETURN(int page_size,
+      internal::PageSize(request.page_size(), kDefaultRunsPageSize, kMaxRunsPageSize));
   int64_t after_index = -1;
   if (!request.page_token().empty()) {
-    absl::StatusOr<std::vector<std::string>> fields =
-        internal::DecodePageToken(request.page_token(), "runs", 2);
-    if (!fields.ok()) return fields.status();
-    absl::StatusOr<int64_t> experiment = internal::ParseInt64Field((*fields)[0]);
-    absl::StatusOr<int64_t> after = internal::ParseInt64Field((*fields)[1]);
+    ASSIGN_OR_RETURN(std::vector<std::string> fields,
+        internal::DecodePageToken(request.page_token(), "runs", 2));
+    absl::StatusOr<int64_t> experiment = internal::ParseInt64Field(fields[0]);
+    absl::StatusOr<int64_t> after = internal::ParseInt64Field(fields[1]);
     if (!experiment.ok()) return experiment.status();
     if (!after.ok()) return after.status();
     if (*experiment != request.experiment_id()) {
@@ -141,33 +130,29 @@ absl::StatusOr<dolsim::v1::ListRunsResponse> ListRuns(JobManager& jobs,
     }
     after_index = *after;
   }
-  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
-  if (!reader.ok()) return reader.status();
-  absl::StatusOr<storage::ExperimentRow> experiment =
-      internal::FindExperiment(**reader, request.experiment_id());
-  if (!experiment.ok()) return experiment.status();
-  absl::StatusOr<dolsim::v1::ExperimentSpec> spec = internal::SpecOf(*experiment);
-  if (!spec.ok()) return spec.status();
-  const double duration_s = spec::RunDurationS(*spec);
-  const bool sanet = spec->has_sanet();
-  absl::StatusOr<std::vector<storage::RunRow>> rows =
-      (*reader)->ListRuns(request.experiment_id(), after_index, *page_size + 1);
-  if (!rows.ok()) return rows.status();
-  const bool more = rows->size() > static_cast<size_t>(*page_size);
-  if (more) rows->resize(static_cast<size_t>(*page_size));
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
+  ASSIGN_OR_RETURN(storage::ExperimentRow experiment,
+      internal::FindExperiment(*reader, request.experiment_id()));
+  ASSIGN_OR_RETURN(dolsim::v1::ExperimentSpec spec, internal::SpecOf(experiment));
+  const double duration_s = spec::RunDurationS(spec);
+  const bool sanet = spec.has_sanet();
+  ASSIGN_OR_RETURN(std::vector<storage::RunRow> rows,
+      reader->ListRuns(request.experiment_id(), after_index, page_size + 1));
+  const bool more = rows.size() > static_cast<size_t>(page_size);
+  if (more) rows.resize(static_cast<size_t>(page_size));
 
   std::map<int64_t, double> reached;  // runs in flight: simulated seconds so far
   for (const auto& [run_id, s] : jobs.Progress(request.experiment_id()).simulated_s) {
     reached[run_id] = s;
   }
   dolsim::v1::ListRunsResponse response;
-  for (const storage::RunRow& r : *rows) {
+  for (const storage::RunRow& r : rows) {
     dolsim::v1::Run* run = response.add_runs();
     run->set_id(r.id);
     run->set_experiment_id(r.experiment_id);
     run->set_run_index(r.run_index);
     run->set_state(internal::ToProto(r.state));
-    run->set_kind(spec::KindName(*spec));
+    run->set_kind(spec::KindName(spec));
     if (sanet) {  // robots and help density are stored as group_size and density
       run->set_robots(r.group_size);
       run->set_help_density(r.density);
@@ -195,21 +180,20 @@ absl::StatusOr<dolsim::v1::ListRunsResponse> ListRuns(JobManager& jobs,
   }
   if (more) {
     response.set_next_page_token(internal::EncodePageToken(
-        "runs", {absl::StrCat(request.experiment_id()), absl::StrCat(rows->back().run_index)}));
+        "runs", {absl::StrCat(request.experiment_id()), absl::StrCat(rows.back().run_index)}));
   }
   return response;
 }
 
 absl::StatusOr<dolsim::v1::ExperimentEvent> ExperimentEventNow(JobManager& jobs,
                                                                int64_t experiment_id) {
-  if (absl::Status s = RequireId(experiment_id, "id"); !s.ok()) return s;
-  absl::StatusOr<dolsim::v1::Experiment> e = ReadExperiment(jobs, experiment_id);
-  if (!e.ok()) return e.status();
+  RETURN_IF_ERROR(RequireId(experiment_id, "id"));
+  ASSIGN_OR_RETURN(dolsim::v1::Experiment e, ReadExperiment(jobs, experiment_id));
   dolsim::v1::ExperimentEvent event;
-  if (e->state() == dolsim::v1::RUNNING || e->state() == dolsim::v1::QUEUED) {
-    event.set_eta_s(jobs.EtaSeconds(experiment_id, e->progress()));
+  if (e.state() == dolsim::v1::RUNNING || e.state() == dolsim::v1::QUEUED) {
+    event.set_eta_s(jobs.EtaSeconds(experiment_id, e.progress()));
   }
-  *event.mutable_experiment() = *std::move(e);
+  *event.mutable_experiment() = std::move(e);
   return event;
 }
 

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "absl/base/thread_annotations.h"
+#include "dolsim/common/status_macros.h"
 #include "dolsim/service/experiments.h"
 #include "dolsim/service/traces.h"
 #include "server/service/service_util.h"
@@ -155,9 +156,8 @@ class WatchHub {
     if (e.event && e.event_generation == generation && now - e.built_at < kWatchEventMaxAge) {
       return *e.event;
     }
-    absl::StatusOr<dolsim::v1::ExperimentEvent> event = ExperimentEventNow(jobs_, w.experiment_id);
-    if (!event.ok()) return event.status();
-    e.event = *event;
+    ASSIGN_OR_RETURN(dolsim::v1::ExperimentEvent event, ExperimentEventNow(jobs_, w.experiment_id));
+    e.event = event;
     e.event_generation = generation;
     e.built_at = now;
     return event;
@@ -235,17 +235,16 @@ absl::Status ServeWatch(WatchHub& hub, Watch& w, const Authenticator& auth,
       }
       w.dirty = false;
     }
-    absl::StatusOr<dolsim::v1::ExperimentEvent> event = hub.EventFor(w);
-    if (!event.ok()) return event.status();
+    ASSIGN_OR_RETURN(dolsim::v1::ExperimentEvent event, hub.EventFor(w));
     // Progress never goes back within a stream (in-flight progress is read apart from the
     // counts, so a run finishing in between may be counted twice for a moment).
-    dolsim::v1::Experiment* e = event->mutable_experiment();
+    dolsim::v1::Experiment* e = event.mutable_experiment();
     e->set_progress(std::max(e->progress(), last_progress));
     last_progress = e->progress();
     const bool terminal = internal::IsTerminal(e->state());
     last_sent = Clock::now();
     ++*events;
-    if (!writer->Write(*event)) return absl::CancelledError("the client went away");
+    if (!writer->Write(event)) return absl::CancelledError("the client went away");
     if (terminal) return absl::OkStatus();
   }
 }
@@ -270,11 +269,8 @@ absl::Status CheckRepeatedFieldsIn(const google::protobuf::Message& m, size_t ma
       }
       if (f->cpp_type() == google::protobuf::FieldDescriptor::CPPTYPE_MESSAGE) {
         for (int i = 0; i < n; ++i) {
-          if (absl::Status s = CheckRepeatedFieldsIn(r.GetRepeatedMessage(m, f, i), max_elements,
-                                                     absl::StrCat(here, "[", i, "]"), depth + 1);
-              !s.ok()) {
-            return s;
-          }
+          RETURN_IF_ERROR(CheckRepeatedFieldsIn(r.GetRepeatedMessage(m, f, i), max_elements,
+                                                absl::StrCat(here, "[", i, "]"), depth + 1));
         }
       }
     } else if (f->cpp_type() == google::protobuf::FieldDescriptor::CPPTYPE_MESSAGE) {
@@ -316,10 +312,7 @@ grpc::Status ExperimentServiceImpl::SubmitExperiment(
     dolsim::v1::Experiment* response) {
   return RespondAs("SubmitExperiment", &auth_, auth::Role::kSubmitter, context, response,
                    [&](const Caller& caller) -> absl::StatusOr<dolsim::v1::Experiment> {
-                     if (absl::Status s = CheckRepeatedFieldSizes(*request, kMaxRepeatedElements);
-                         !s.ok()) {
-                       return s;
-                     }
+                     RETURN_IF_ERROR(CheckRepeatedFieldSizes(*request, kMaxRepeatedElements));
                      return service::SubmitExperiment(jobs_, *request, caller.client_key,
                                                       caller.principal);
                    });

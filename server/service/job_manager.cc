@@ -26,6 +26,7 @@
 
 #include "absl/base/thread_annotations.h"
 #include "absl/strings/str_cat.h"
+#include "dolsim/common/status_macros.h"
 #include "dolsim/foraging/foraging_run.h"
 #include "dolsim/ode/ode_thread.h"
 #include "dolsim/runner/execute_run.h"
@@ -651,18 +652,16 @@ struct JobManager::State {
 
   absl::StatusOr<std::shared_ptr<const dolsim::v1::ExperimentSpec>> SpecOf(int64_t experiment_id) {
     if (auto it = specs.find(experiment_id); it != specs.end()) return it->second;
-    absl::StatusOr<storage::ExperimentRow> e = db->GetExperiment(experiment_id);
-    if (!e.ok()) return e.status();
-    if (e->kind != "foraging" && e->kind != "sanet") {
+    ASSIGN_OR_RETURN(storage::ExperimentRow e, db->GetExperiment(experiment_id));
+    if (e.kind != "foraging" && e.kind != "sanet") {
       return absl::UnimplementedError(
-          absl::StrCat("experiment kind '", e->kind, "' does not run on this server"));
+          absl::StrCat("experiment kind '", e.kind, "' does not run on this server"));
     }
-    absl::StatusOr<dolsim::v1::ExperimentSpec> spec = spec::ParseSpecJson(e->spec_json);
-    if (!spec.ok()) return spec.status();
-    if (absl::Status s = spec::ValidateSpec(*spec); !s.ok()) return s;
-    auto shared = std::make_shared<const dolsim::v1::ExperimentSpec>(*std::move(spec));
+    ASSIGN_OR_RETURN(dolsim::v1::ExperimentSpec spec, spec::ParseSpecJson(e.spec_json));
+    RETURN_IF_ERROR(spec::ValidateSpec(spec));
+    auto shared = std::make_shared<const dolsim::v1::ExperimentSpec>(std::move(spec));
     specs.emplace(experiment_id, shared);
-    spec_jsons[experiment_id] = e->spec_json;
+    spec_jsons[experiment_id] = e.spec_json;
     return shared;
   }
 
@@ -1135,14 +1134,12 @@ absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Start(const JobManagerOp
   std::unique_ptr<JobManager> jm(new JobManager(options));
   State& st = *jm->state_;
   // One writer per file: a second dolsimd's recovery would requeue this one's runs in flight.
-  absl::StatusOr<std::unique_ptr<storage::DatabaseLock>> lock =
-      storage::DatabaseLock::Acquire(options.db_path, options.lock_holder);
-  if (!lock.ok()) return lock.status();
-  st.db_lock = *std::move(lock);
-  absl::StatusOr<std::unique_ptr<storage::Database>> db =
-      storage::Database::Open(options.db_path, {.busy_timeout_ms = options.busy_timeout_ms});
-  if (!db.ok()) return db.status();
-  st.db = *std::move(db);
+  ASSIGN_OR_RETURN(std::unique_ptr<storage::DatabaseLock> lock,
+      storage::DatabaseLock::Acquire(options.db_path, options.lock_holder));
+  st.db_lock = std::move(lock);
+  ASSIGN_OR_RETURN(std::unique_ptr<storage::Database> db,
+      storage::Database::Open(options.db_path, {.busy_timeout_ms = options.busy_timeout_ms}));
+  st.db = std::move(db);
   if (options.check_integrity) {
     const auto t0 = Clock::now();
     if (absl::Status s = st.db->QuickCheck(); !s.ok()) {
@@ -1154,18 +1151,17 @@ absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Start(const JobManagerOp
     spdlog::info("event=integrity_check db=\"{}\" result=ok duration_ms={}", options.db_path,
                  std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - t0).count());
   }
-  if (absl::Status s = st.db->Migrate(); !s.ok()) return s;
+  RETURN_IF_ERROR(st.db->Migrate());
 
   // Recovery: runs a crash left RUNNING never stored their output; queue them again, unless this
   // is the quarantine_after_crashes-th time: then the run itself may be what kills the server.
-  absl::StatusOr<storage::Database::RecoveredRuns> recovered =
-      st.db->RecoverRunningRuns(options.quarantine_after_crashes);
-  if (!recovered.ok()) return recovered.status();
-  const std::vector<storage::RunRow>* requeued = &recovered->requeued;
+  ASSIGN_OR_RETURN(storage::Database::RecoveredRuns recovered,
+      st.db->RecoverRunningRuns(options.quarantine_after_crashes));
+  const std::vector<storage::RunRow>* requeued = &recovered.requeued;
   for (const storage::RunRow& r : *requeued) {
     LogRunState(r.experiment_id, r.id, RunState::kRunning, RunState::kQueued, "recovered");
   }
-  for (const storage::RunRow& r : recovered->quarantined) {
+  for (const storage::RunRow& r : recovered.quarantined) {
     spdlog::warn("event=run_quarantined experiment={} run={} error=\"{}\"", r.experiment_id, r.id,
                  r.error);
     LogRunState(r.experiment_id, r.id, RunState::kRunning, RunState::kFailed, "quarantined");
@@ -1173,20 +1169,18 @@ absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Start(const JobManagerOp
   st.thread_placement.kind = "THREAD";
   st.thread_placement.host = HostName();
   st.thread_placement.pid = getpid();
-  st.RestoreLeases(recovered->leased);
-  absl::StatusOr<std::vector<storage::ExperimentRow>> unfinished =
-      st.db->ListUnfinishedExperiments();
-  if (!unfinished.ok()) return unfinished.status();
-  for (const storage::ExperimentRow& e : *unfinished) {
+  st.RestoreLeases(recovered.leased);
+  ASSIGN_OR_RETURN(std::vector<storage::ExperimentRow> unfinished,
+                   st.db->ListUnfinishedExperiments());
+  for (const storage::ExperimentRow& e : unfinished) {
     if (!st.MaybeFinishExperiment(e.id)) st.pending_finish.insert(e.id);
   }
-  absl::StatusOr<int64_t> queued = st.db->CountQueuedRuns();
-  if (!queued.ok()) return queued.status();
-  st.queued.store(*queued);
+  ASSIGN_OR_RETURN(int64_t queued, st.db->CountQueuedRuns());
+  st.queued.store(queued);
   spdlog::info("event=jobs_start db=\"{}\" workers={} queued_runs={} recovered_runs={} "
                "leases_restored={} lease_seconds={}",
-               options.db_path, options.workers, *queued, requeued->size(),
-               recovered->leased.size(), options.lease_seconds);
+               options.db_path, options.workers, queued, requeued->size(),
+               recovered.leased.size(), options.lease_seconds);
 
   ode::GlobalInit();
   st.idle_workers = options.workers;
@@ -1225,8 +1219,8 @@ absl::StatusOr<SubmitResult> JobManager::Submit(const dolsim::v1::ExperimentSpec
                                                 const std::string& request_id,
                                                 const std::string& client,
                                                 const std::string& owner) {
-  if (absl::Status s = spec::ValidateSpec(spec); !s.ok()) return s;
-  if (absl::Status s = spec::CheckCost(spec, options_.cost_limits); !s.ok()) return s;
+  RETURN_IF_ERROR(spec::ValidateSpec(spec));
+  RETURN_IF_ERROR(spec::CheckCost(spec, options_.cost_limits));
   if (request_id.size() > kMaxRequestIdBytes) {
     return absl::InvalidArgumentError(absl::StrCat("request_id: ", request_id.size(),
                                                    " bytes is too long; allowed at most ",

@@ -9,6 +9,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "dolsim/common/status_macros.h"
 #include "dolsim/spec/spec_json.h"
 
 namespace dolsim::service::internal {
@@ -64,37 +65,34 @@ absl::StatusOr<dolsim::v1::ExperimentSpec> SpecOf(const storage::ExperimentRow& 
 
 absl::StatusOr<dolsim::v1::Experiment> ExperimentProto(JobManager& jobs, storage::Database& reader,
                                                        const storage::ExperimentRow& row) {
-  absl::StatusOr<storage::RunCounts> counts = reader.CountRuns(row.id);
-  if (!counts.ok()) return counts.status();
-  absl::StatusOr<dolsim::v1::ExperimentSpec> spec = SpecOf(row);
-  if (!spec.ok()) return spec.status();
+  ASSIGN_OR_RETURN(storage::RunCounts counts, reader.CountRuns(row.id));
+  ASSIGN_OR_RETURN(dolsim::v1::ExperimentSpec spec, SpecOf(row));
   dolsim::v1::Experiment e;
   e.set_id(row.id);
   e.set_name(row.name);
   e.set_state(ToProto(row.state));
-  *e.mutable_spec() = *std::move(spec);
+  *e.mutable_spec() = std::move(spec);
   e.set_request_id(row.request_id.value_or(""));
-  e.set_runs_total(static_cast<int32_t>(counts->total()));
-  e.set_runs_succeeded(static_cast<int32_t>(counts->succeeded));
-  e.set_runs_failed(static_cast<int32_t>(counts->failed));
-  e.set_runs_cancelled(static_cast<int32_t>(counts->cancelled));
-  e.set_runs_running(static_cast<int32_t>(counts->running));
+  e.set_runs_total(static_cast<int32_t>(counts.total()));
+  e.set_runs_succeeded(static_cast<int32_t>(counts.succeeded));
+  e.set_runs_failed(static_cast<int32_t>(counts.failed));
+  e.set_runs_cancelled(static_cast<int32_t>(counts.cancelled));
+  e.set_runs_running(static_cast<int32_t>(counts.running));
   double progress = 1;
-  if (counts->total() > 0) {
-    const double done = static_cast<double>(counts->succeeded + counts->failed + counts->cancelled);
-    const double in_flight = counts->running > 0 ? jobs.Progress(row.id).runs_fraction : 0;
-    progress = std::clamp((done + in_flight) / static_cast<double>(counts->total()), 0.0, 1.0);
+  if (counts.total() > 0) {
+    const double done = static_cast<double>(counts.succeeded + counts.failed + counts.cancelled);
+    const double in_flight = counts.running > 0 ? jobs.Progress(row.id).runs_fraction : 0;
+    progress = std::clamp((done + in_flight) / static_cast<double>(counts.total()), 0.0, 1.0);
   }
   if (storage::IsTerminal(row.state)) progress = 1;
   e.set_progress(progress);
   e.set_created_at_ms(row.created_at_ms);
   e.set_finished_at_ms(row.finished_at_ms.value_or(0));
   e.set_owner(row.owner);
-  if (counts->running > 0) {
-    absl::StatusOr<std::vector<storage::PlacementCount>> where =
-        reader.ListRunningPlacements(row.id);
-    if (!where.ok()) return where.status();
-    for (const storage::PlacementCount& c : *where) {
+  if (counts.running > 0) {
+    ASSIGN_OR_RETURN(std::vector<storage::PlacementCount> where,
+                     reader.ListRunningPlacements(row.id));
+    for (const storage::PlacementCount& c : where) {
       dolsim::v1::PlacementCount& out = *e.add_running_on();
       FillPlacement(c.placement, out.mutable_placement());
       out.set_runs(static_cast<int32_t>(c.runs));

@@ -8,6 +8,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "dolsim/common/status_macros.h"
 #include "dolsim/sanet/sanet_config.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/run_plan.h"
@@ -42,11 +43,9 @@ absl::StatusOr<RunAndSpec> FindRun(storage::Database& reader, int64_t run_id) {
     }
     return run.status();
   }
-  absl::StatusOr<storage::ExperimentRow> experiment = reader.GetExperiment(run->experiment_id);
-  if (!experiment.ok()) return experiment.status();
-  absl::StatusOr<dolsim::v1::ExperimentSpec> spec = internal::SpecOf(*experiment);
-  if (!spec.ok()) return spec.status();
-  return RunAndSpec{*std::move(run), *std::move(spec)};
+  ASSIGN_OR_RETURN(storage::ExperimentRow experiment, reader.GetExperiment(run->experiment_id));
+  ASSIGN_OR_RETURN(dolsim::v1::ExperimentSpec spec, internal::SpecOf(experiment));
+  return RunAndSpec{*std::move(run), std::move(spec)};
 }
 
 // InvalidArgument naming run_id unless the run's experiment is of the kind the call serves.
@@ -102,13 +101,11 @@ bool AppendPoints(std::vector<Row>& rows, int want, dolsim::v1::PlTraceChunk* ch
 
 absl::StatusOr<std::unique_ptr<PlTraceCursor>> PlTraceCursor::Open(
     JobManager& jobs, const dolsim::v1::GetPlTraceRequest& request) {
-  if (absl::Status s = RequireId(request.run_id(), "run_id"); !s.ok()) return s;
-  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
-  if (!reader.ok()) return reader.status();
-  absl::StatusOr<RunAndSpec> found = FindRun(**reader, request.run_id());
-  if (!found.ok()) return found.status();
-  if (absl::Status st = RequireKind(*found, false, "GetPlTrace"); !st.ok()) return st;
-  const storage::RunRow& run = found->run;
+  RETURN_IF_ERROR(RequireId(request.run_id(), "run_id"));
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
+  ASSIGN_OR_RETURN(RunAndSpec found, FindRun(*reader, request.run_id()));
+  RETURN_IF_ERROR(RequireKind(found, false, "GetPlTrace"));
+  const storage::RunRow& run = found.run;
 
   std::unique_ptr<PlTraceCursor> c(new PlTraceCursor(jobs));
   c->run_id_ = run.id;
@@ -127,7 +124,7 @@ absl::StatusOr<std::unique_ptr<PlTraceCursor>> PlTraceCursor::Open(
         " is out of range; allowed >= 0 (0 = the change points, > 0 = resampling step in s)"));
   }
   c->step_s_ = step;
-  const double duration = spec::RunDurationS(found->spec);
+  const double duration = spec::RunDurationS(found.spec);
   const double inf = std::numeric_limits<double>::infinity();
   c->from_s_ = request.has_from_s() ? request.from_s() : (step > 0 ? 0.0 : -inf);
   c->to_s_ = request.has_to_s() ? request.to_s() : (step > 0 ? duration : inf);
@@ -150,16 +147,14 @@ absl::StatusOr<std::unique_ptr<PlTraceCursor>> PlTraceCursor::Open(
           " grid points over [", FormatDouble(c->from_s_), ", ", FormatDouble(c->to_s_), "]"));
     }
   }
-  absl::StatusOr<int> page_size =
-      internal::PageSize(request.page_size(), kMaxPlTracePageSize, kMaxPlTracePageSize);
-  if (!page_size.ok()) return page_size.status();
-  c->page_size_ = *page_size;
+  ASSIGN_OR_RETURN(int page_size,
+      internal::PageSize(request.page_size(), kMaxPlTracePageSize, kMaxPlTracePageSize));
+  c->page_size_ = page_size;
 
   if (!request.page_token().empty()) {
-    absl::StatusOr<std::vector<std::string>> f =
-        internal::DecodePageToken(request.page_token(), "pl", 8);
-    if (!f.ok()) return f.status();
-    const std::vector<std::string>& v = *f;
+    ASSIGN_OR_RETURN(std::vector<std::string> f,
+        internal::DecodePageToken(request.page_token(), "pl", 8));
+    const std::vector<std::string>& v = f;
     if (v[0] != absl::StrCat(c->run_id_) || v[1] != RobotField(c->robot_) ||
         v[2] != FormatDouble(c->from_s_) || v[3] != FormatDouble(c->to_s_) ||
         v[4] != FormatDouble(c->step_s_)) {
@@ -167,18 +162,16 @@ absl::StatusOr<std::unique_ptr<PlTraceCursor>> PlTraceCursor::Open(
           "page_token: was issued for another request (run_id, robot, from_s, to_s and step_s "
           "must stay the same across pages)");
     }
-    absl::StatusOr<int64_t> robot = internal::ParseInt64Field(v[5]);
-    if (!robot.ok()) return robot.status();
+    ASSIGN_OR_RETURN(int64_t robot, internal::ParseInt64Field(v[5]));
     if (step > 0) {
-      absl::StatusOr<int64_t> index = internal::ParseInt64Field(v[6]);
-      if (!index.ok()) return index.status();
-      c->after_grid_ = storage::PlGridKey{static_cast<int32_t>(*robot), *index};
+      ASSIGN_OR_RETURN(int64_t index, internal::ParseInt64Field(v[6]));
+      c->after_grid_ = storage::PlGridKey{static_cast<int32_t>(robot), index};
     } else {
       absl::StatusOr<double> t = internal::ParseDoubleField(v[6]);
       absl::StatusOr<int64_t> seq = internal::ParseInt64Field(v[7]);
       if (!t.ok()) return t.status();
       if (!seq.ok()) return seq.status();
-      c->after_change_ = storage::PlKey{static_cast<int32_t>(*robot), *t, *seq};
+      c->after_change_ = storage::PlKey{static_cast<int32_t>(robot), *t, *seq};
     }
   }
   return c;
@@ -203,8 +196,7 @@ absl::StatusOr<bool> PlTraceCursor::Next(dolsim::v1::PlTraceChunk* chunk) {
   chunk->Clear();
   if (done_) return false;
   const int want = std::min(kMaxPlTraceChunk, page_size_ - sent_);
-  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs_.readers().Acquire();
-  if (!reader.ok()) return reader.status();
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs_.readers().Acquire());
   bool more = false;
   if (step_s_ > 0) {
     storage::ResampleQuery q;
@@ -215,10 +207,9 @@ absl::StatusOr<bool> PlTraceCursor::Next(dolsim::v1::PlTraceChunk* chunk) {
     q.step_s = step_s_;
     q.after = after_grid_;
     q.limit = want + 1;  // one more: whether anything follows
-    absl::StatusOr<std::vector<storage::PlSample>> rows = (*reader)->ResamplePlPage(q);
-    if (!rows.ok()) return rows.status();
-    more = AppendPoints(*rows, want, chunk);
-    if (!rows->empty()) after_grid_ = storage::KeyOf(rows->back());
+    ASSIGN_OR_RETURN(std::vector<storage::PlSample> rows, reader->ResamplePlPage(q));
+    more = AppendPoints(rows, want, chunk);
+    if (!rows.empty()) after_grid_ = storage::KeyOf(rows.back());
   } else {
     storage::PlQuery q;
     q.run_id = run_id_;
@@ -227,10 +218,9 @@ absl::StatusOr<bool> PlTraceCursor::Next(dolsim::v1::PlTraceChunk* chunk) {
     q.to_s = to_s_;
     q.after = after_change_;
     q.limit = want + 1;
-    absl::StatusOr<std::vector<storage::PlChangeRow>> rows = (*reader)->GetPlChanges(q);
-    if (!rows.ok()) return rows.status();
-    more = AppendPoints(*rows, want, chunk);
-    if (!rows->empty()) after_change_ = storage::KeyOf(rows->back());
+    ASSIGN_OR_RETURN(std::vector<storage::PlChangeRow> rows, reader->GetPlChanges(q));
+    more = AppendPoints(rows, want, chunk);
+    if (!rows.empty()) after_change_ = storage::KeyOf(rows.back());
   }
   sent_ += chunk->points_size();
   if (!more) {
@@ -246,14 +236,13 @@ absl::StatusOr<bool> PlTraceCursor::Next(dolsim::v1::PlTraceChunk* chunk) {
 
 absl::StatusOr<std::unique_ptr<TraceCsvCursor>> TraceCsvCursor::Open(
     JobManager& jobs, const dolsim::v1::ExportTraceRequest& request) {
-  if (absl::Status s = RequireId(request.run_id(), "run_id"); !s.ok()) return s;
+  RETURN_IF_ERROR(RequireId(request.run_id(), "run_id"));
   if (!dolsim::v1::ExportTraceRequest::Kind_IsValid(request.kind())) {
     return absl::InvalidArgumentError(absl::StrCat(
         "kind: ", request.kind(), " is not a trace kind; allowed PL, TRANSITIONS, ENTROPY, TASKS"));
   }
-  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
-  if (!reader.ok()) return reader.status();
-  absl::StatusOr<storage::RunRow> run = (*reader)->GetRun(request.run_id());
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
+  absl::StatusOr<storage::RunRow> run = reader->GetRun(request.run_id());
   if (!run.ok()) {
     if (run.status().code() == absl::StatusCode::kNotFound) {
       return absl::NotFoundError(absl::StrCat("run ", request.run_id(), " not found"));
@@ -279,11 +268,9 @@ absl::StatusOr<bool> TraceCsvCursor::Next(std::string* csv) {
                         : "robot,t_s,pl,tl_s\n";
   }
   if (entropy_) {  // a few hundred samples at most: one read
-    absl::StatusOr<storage::ReaderPool::Lease> reader = jobs_.readers().Acquire();
-    if (!reader.ok()) return reader.status();
-    absl::StatusOr<std::vector<storage::EntropyRow>> rows = (*reader)->GetEntropyTrace(run_id_);
-    if (!rows.ok()) return rows.status();
-    for (const storage::EntropyRow& e : *rows) {
+    ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs_.readers().Acquire());
+    ASSIGN_OR_RETURN(std::vector<storage::EntropyRow> rows, reader->GetEntropyTrace(run_id_));
+    for (const storage::EntropyRow& e : rows) {
       absl::StrAppend(csv, FormatDouble(e.t_s), ",", FormatDouble(e.single_linkage), ",",
                       FormatDouble(e.balch_cu), "\n");
     }
@@ -291,32 +278,28 @@ absl::StatusOr<bool> TraceCsvCursor::Next(std::string* csv) {
     return true;
   }
   if (tasks_) {
-    absl::StatusOr<storage::ReaderPool::Lease> reader = jobs_.readers().Acquire();
-    if (!reader.ok()) return reader.status();
+    ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs_.readers().Acquire());
     storage::SnapshotQuery q;
     q.run_id = run_id_;
     q.after = after_snapshot_;
     q.limit = kCsvChunkRows;
-    absl::StatusOr<std::vector<storage::TaskSnapshotRow>> rows = (*reader)->GetTaskSnapshots(q);
-    if (!rows.ok()) return rows.status();
-    for (const storage::TaskSnapshotRow& t : *rows) {
+    ASSIGN_OR_RETURN(std::vector<storage::TaskSnapshotRow> rows, reader->GetTaskSnapshots(q));
+    for (const storage::TaskSnapshotRow& t : rows) {
       absl::StrAppend(csv, FormatDouble(t.t_s), ",", t.agent, ",", t.kind == 1 ? "ROBOT" : "MOTE",
                       ",", FormatDouble(t.x_m), ",", FormatDouble(t.y_m));
       for (double p : t.p) absl::StrAppend(csv, ",", FormatDouble(p));
       absl::StrAppend(csv, "\n");
     }
-    if (!rows->empty()) after_snapshot_ = storage::KeyOf(rows->back());
-    if (rows->size() < static_cast<size_t>(kCsvChunkRows)) done_ = true;
+    if (!rows.empty()) after_snapshot_ = storage::KeyOf(rows.back());
+    if (rows.size() < static_cast<size_t>(kCsvChunkRows)) done_ = true;
     return true;
   }
   if (transitions_) {
     if (next_transition_ == 0 && transitions_rows_.empty()) {
-      absl::StatusOr<storage::ReaderPool::Lease> reader = jobs_.readers().Acquire();
-      if (!reader.ok()) return reader.status();
-      absl::StatusOr<std::vector<storage::TransitionRow>> rows =
-          (*reader)->GetTransitions(run_id_, std::nullopt);
-      if (!rows.ok()) return rows.status();
-      transitions_rows_ = *std::move(rows);
+      ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs_.readers().Acquire());
+      ASSIGN_OR_RETURN(std::vector<storage::TransitionRow> rows,
+          reader->GetTransitions(run_id_, std::nullopt));
+      transitions_rows_ = std::move(rows);
     }
     const size_t end =
         std::min(transitions_rows_.size(), next_transition_ + static_cast<size_t>(kCsvChunkRows));
@@ -329,20 +312,18 @@ absl::StatusOr<bool> TraceCsvCursor::Next(std::string* csv) {
     if (next_transition_ >= transitions_rows_.size()) done_ = true;
     return true;
   }
-  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs_.readers().Acquire();
-  if (!reader.ok()) return reader.status();
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs_.readers().Acquire());
   storage::PlQuery q;
   q.run_id = run_id_;
   q.after = after_;
   q.limit = kCsvChunkRows;
-  absl::StatusOr<std::vector<storage::PlChangeRow>> rows = (*reader)->GetPlChanges(q);
-  if (!rows.ok()) return rows.status();
-  for (const storage::PlChangeRow& r : *rows) {
+  ASSIGN_OR_RETURN(std::vector<storage::PlChangeRow> rows, reader->GetPlChanges(q));
+  for (const storage::PlChangeRow& r : rows) {
     absl::StrAppend(csv, r.robot, ",", FormatDouble(r.t_s), ",", FormatDouble(r.pl), ",",
                     std::isnan(r.tl_s) ? std::string() : FormatDouble(r.tl_s), "\n");
   }
-  if (!rows->empty()) after_ = storage::KeyOf(rows->back());
-  if (rows->size() < static_cast<size_t>(kCsvChunkRows)) done_ = true;
+  if (!rows.empty()) after_ = storage::KeyOf(rows.back());
+  if (rows.size() < static_cast<size_t>(kCsvChunkRows)) done_ = true;
   return true;
 }
 
@@ -352,13 +333,12 @@ namespace {
 absl::StatusOr<dolsim::v1::RunResult> StoredRunResult(storage::Database& reader,
                                                       const storage::RunRow& run, bool sanet) {
   if (sanet) {
-    absl::StatusOr<storage::SanetRunResultRow> r = reader.GetSanetRunResult(run.id);
-    if (!r.ok()) return r.status();
+    ASSIGN_OR_RETURN(storage::SanetRunResultRow r, reader.GetSanetRunResult(run.id));
     dolsim::v1::RunResult out;
     out.set_run_id(run.id);
-    out.set_simulated_s(r->result.simulated_s);
+    out.set_simulated_s(r.result.simulated_s);
     dolsim::v1::SanetRunResult* sr = out.mutable_sanet();
-    const storage::SanetResultRow& x = r->result;
+    const storage::SanetResultRow& x = r.result;
     sr->set_motes(x.motes);
     sr->set_robots(x.robots);
     sr->set_events(static_cast<uint64_t>(x.events));
@@ -373,7 +353,7 @@ absl::StatusOr<dolsim::v1::RunResult> StoredRunResult(storage::Database& reader,
     if (!std::isnan(x.median_time_to_serve_s)) {
       sr->set_median_time_to_serve_s(x.median_time_to_serve_s);
     }
-    for (const storage::PacketCounterRow& p : r->packets) {
+    for (const storage::PacketCounterRow& p : r.packets) {
       dolsim::v1::PacketCounters* c = sr->add_packets();
       c->set_type(p.type);
       c->set_originated(p.originated);
@@ -384,7 +364,7 @@ absl::StatusOr<dolsim::v1::RunResult> StoredRunResult(storage::Database& reader,
       c->set_mac_drops(p.mac_drops);
       c->set_collisions(p.collisions);
     }
-    for (const storage::HelpRow& h : r->help) {
+    for (const storage::HelpRow& h : r.help) {
       dolsim::v1::HelpRecord* hr = sr->add_help();
       hr->set_mote(h.mote);
       hr->set_raised_s(h.raised_s);
@@ -393,16 +373,15 @@ absl::StatusOr<dolsim::v1::RunResult> StoredRunResult(storage::Database& reader,
     }
     return out;
   }
-  absl::StatusOr<storage::RunResultRow> r = reader.GetRunResult(run.id);
-  if (!r.ok()) return r.status();
+  ASSIGN_OR_RETURN(storage::RunResultRow r, reader.GetRunResult(run.id));
   dolsim::v1::RunResult out;
   out.set_run_id(run.id);
-  out.set_prey_appeared(r->prey_appeared);
-  out.set_prey_retrieved(r->prey_retrieved);
-  out.set_group_duty_time_s(r->group_duty_time_s);
-  out.set_efficiency(r->efficiency);
-  out.set_simulated_s(r->simulated_s);
-  for (const storage::RobotResultRow& rr : r->robots) {
+  out.set_prey_appeared(r.prey_appeared);
+  out.set_prey_retrieved(r.prey_retrieved);
+  out.set_group_duty_time_s(r.group_duty_time_s);
+  out.set_efficiency(r.efficiency);
+  out.set_simulated_s(r.simulated_s);
+  for (const storage::RobotResultRow& rr : r.robots) {
     dolsim::v1::RobotResult* p = out.add_robots();
     p->set_robot(rr.robot);
     p->set_speed_factor(rr.speed_factor);
@@ -422,10 +401,9 @@ absl::StatusOr<dolsim::v1::RunResult> StoredRunResult(storage::Database& reader,
 
 absl::StatusOr<dolsim::v1::RunResult> GetRunResult(JobManager& jobs,
                                                    const dolsim::v1::GetRunResultRequest& request) {
-  if (absl::Status s = RequireId(request.run_id(), "run_id"); !s.ok()) return s;
-  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
-  if (!reader.ok()) return reader.status();
-  absl::StatusOr<storage::RunRow> run = (*reader)->GetRun(request.run_id());
+  RETURN_IF_ERROR(RequireId(request.run_id(), "run_id"));
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
+  absl::StatusOr<storage::RunRow> run = reader->GetRun(request.run_id());
   if (!run.ok()) {
     if (run.status().code() == absl::StatusCode::kNotFound) {
       return absl::NotFoundError(absl::StrCat("run ", request.run_id(), " not found"));
@@ -437,54 +415,44 @@ absl::StatusOr<dolsim::v1::RunResult> GetRunResult(JobManager& jobs,
         absl::StrCat("run ", run->id, " is ", internal::ToAbsl(storage::ToString(run->state)),
                      ": a result exists once it has SUCCEEDED"));
   }
-  absl::StatusOr<storage::ExperimentRow> experiment = (*reader)->GetExperiment(run->experiment_id);
-  if (!experiment.ok()) return experiment.status();
-  return StoredRunResult(**reader, *run, experiment->kind == "sanet");
+  ASSIGN_OR_RETURN(storage::ExperimentRow experiment, reader->GetExperiment(run->experiment_id));
+  return StoredRunResult(*reader, *run, experiment.kind == "sanet");
 }
 
 absl::StatusOr<dolsim::v1::ListRunResultsResponse> ListRunResults(
     JobManager& jobs, const dolsim::v1::ListRunResultsRequest& request) {
-  if (absl::Status s = RequireId(request.experiment_id(), "experiment_id"); !s.ok()) return s;
-  absl::StatusOr<int> page_size =
-      internal::PageSize(request.page_size(), kDefaultResultsPageSize, kMaxResultsPageSize);
-  if (!page_size.ok()) return page_size.status();
+  RETURN_IF_ERROR(RequireId(request.experiment_id(), "experiment_id"));
+  ASSIGN_OR_RETURN(int page_size, internal::PageSize(request.page_size(), kDefaultResultsPageSize,
+                                                     kMaxResultsPageSize));
   int64_t after_index = -1;
   if (!request.page_token().empty()) {
-    absl::StatusOr<std::vector<std::string>> fields =
-        internal::DecodePageToken(request.page_token(), "results", 2);
-    if (!fields.ok()) return fields.status();
-    absl::StatusOr<int64_t> experiment = internal::ParseInt64Field((*fields)[0]);
-    absl::StatusOr<int64_t> after = internal::ParseInt64Field((*fields)[1]);
-    if (!experiment.ok()) return experiment.status();
-    if (!after.ok()) return after.status();
-    if (*experiment != request.experiment_id()) {
+    ASSIGN_OR_RETURN(std::vector<std::string> fields,
+                     internal::DecodePageToken(request.page_token(), "results", 2));
+    ASSIGN_OR_RETURN(int64_t experiment, internal::ParseInt64Field(fields[0]));
+    ASSIGN_OR_RETURN(int64_t after, internal::ParseInt64Field(fields[1]));
+    if (experiment != request.experiment_id()) {
       return absl::InvalidArgumentError(
-          absl::StrCat("page_token: was issued for the results of experiment ", *experiment,
+          absl::StrCat("page_token: was issued for the results of experiment ", experiment,
                        ", not ", request.experiment_id()));
     }
-    after_index = *after;
+    after_index = after;
   }
-  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
-  if (!reader.ok()) return reader.status();
-  absl::StatusOr<storage::ExperimentRow> experiment =
-      internal::FindExperiment(**reader, request.experiment_id());
-  if (!experiment.ok()) return experiment.status();
-  absl::StatusOr<std::vector<storage::RunRow>> rows =
-      (*reader)->ListRuns(request.experiment_id(), after_index, *page_size + 1);
-  if (!rows.ok()) return rows.status();
-  const bool more = rows->size() > static_cast<size_t>(*page_size);
-  if (more) rows->resize(static_cast<size_t>(*page_size));
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
+  ASSIGN_OR_RETURN(storage::ExperimentRow experiment,
+                   internal::FindExperiment(*reader, request.experiment_id()));
+  ASSIGN_OR_RETURN(std::vector<storage::RunRow> rows,
+                   reader->ListRuns(request.experiment_id(), after_index, page_size + 1));
+  const bool more = rows.size() > static_cast<size_t>(page_size);
+  if (more) rows.resize(static_cast<size_t>(page_size));
   dolsim::v1::ListRunResultsResponse response;
-  for (const storage::RunRow& r : *rows) {
+  for (const storage::RunRow& r : rows) {
     if (r.state != storage::RunState::kSucceeded) continue;
-    absl::StatusOr<dolsim::v1::RunResult> result =
-        StoredRunResult(**reader, r, experiment->kind == "sanet");
-    if (!result.ok()) return result.status();
-    *response.add_results() = *std::move(result);
+    ASSIGN_OR_RETURN(*response.add_results(),
+                     StoredRunResult(*reader, r, experiment.kind == "sanet"));
   }
   if (more) {
     response.set_next_page_token(internal::EncodePageToken(
-        "results", {absl::StrCat(request.experiment_id()), absl::StrCat(rows->back().run_index)}));
+        "results", {absl::StrCat(request.experiment_id()), absl::StrCat(rows.back().run_index)}));
   }
   return response;
 }
@@ -493,13 +461,11 @@ absl::StatusOr<dolsim::v1::ListRunResultsResponse> ListRunResults(
 
 absl::StatusOr<dolsim::v1::ExperimentSummary> GetExperimentSummary(
     JobManager& jobs, const dolsim::v1::GetExperimentSummaryRequest& request) {
-  if (absl::Status s = RequireId(request.experiment_id(), "experiment_id"); !s.ok()) return s;
-  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
-  if (!reader.ok()) return reader.status();
-  absl::StatusOr<storage::ExperimentRow> e =
-      internal::FindExperiment(**reader, request.experiment_id());
-  if (!e.ok()) return e.status();
-  return summary::SummarizeExperiment(**reader, e->id);
+  RETURN_IF_ERROR(RequireId(request.experiment_id(), "experiment_id"));
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
+  ASSIGN_OR_RETURN(storage::ExperimentRow e,
+      internal::FindExperiment(*reader, request.experiment_id()));
+  return summary::SummarizeExperiment(*reader, e.id);
 }
 
 namespace {
@@ -546,20 +512,17 @@ absl::StatusOr<HistogramBins> ParseHistogramBins(double requested_time_bin_s,
 absl::StatusOr<dolsim::v1::PlDistribution> GetPlDistribution(
     JobManager& jobs, const dolsim::v1::GetPlDistributionRequest& request) {
   using Request = dolsim::v1::GetPlDistributionRequest;
-  if (absl::Status s = RequireId(request.experiment_id(), "experiment_id"); !s.ok()) return s;
-  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
-  if (!reader.ok()) return reader.status();
-  absl::StatusOr<storage::ExperimentRow> e =
-      internal::FindExperiment(**reader, request.experiment_id());
-  if (!e.ok()) return e.status();
-  absl::StatusOr<dolsim::v1::ExperimentSpec> spec = internal::SpecOf(*e);
-  if (!spec.ok()) return spec.status();
-  if (spec->has_sanet()) {
+  RETURN_IF_ERROR(RequireId(request.experiment_id(), "experiment_id"));
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
+  ASSIGN_OR_RETURN(storage::ExperimentRow e,
+      internal::FindExperiment(*reader, request.experiment_id()));
+  ASSIGN_OR_RETURN(dolsim::v1::ExperimentSpec spec, internal::SpecOf(e));
+  if (spec.has_sanet()) {
     return absl::InvalidArgumentError(absl::StrCat(
-        "experiment_id: experiment ", e->id,
+        "experiment_id: experiment ", e.id,
         " is a sanet experiment; GetPlDistribution serves prey retrieval (use GetTaskDistribution)"));
   }
-  const dolsim::v1::ForagingSpec& f = spec->foraging();
+  const dolsim::v1::ForagingSpec& f = spec.foraging();
 
   // The cell: each factor must be one of the experiment's levels.
   dolsim::v1::RestPolicy policy = dolsim::v1::REST_POLICY_UNSPECIFIED;
@@ -570,13 +533,13 @@ absl::StatusOr<dolsim::v1::PlDistribution> GetPlDistribution(
   if (!dolsim::v1::RestPolicy_Parse(request.policy(), &policy) ||
       std::find(f.policies().begin(), f.policies().end(), policy) == f.policies().end()) {
     return absl::InvalidArgumentError(
-        absl::StrCat("policy: '", request.policy(), "' is not a level of experiment ", e->id,
+        absl::StrCat("policy: '", request.policy(), "' is not a level of experiment ", e.id,
                      "; allowed [", absl::StrJoin(policies, ", "), "]"));
   }
   if (std::find(f.group_sizes().begin(), f.group_sizes().end(), request.group_size()) ==
       f.group_sizes().end()) {
     return absl::InvalidArgumentError(
-        absl::StrCat("group_size: ", request.group_size(), " is not a level of experiment ", e->id,
+        absl::StrCat("group_size: ", request.group_size(), " is not a level of experiment ", e.id,
                      "; allowed [", absl::StrJoin(f.group_sizes(), ", "), "]"));
   }
   std::optional<double> density;
@@ -588,7 +551,7 @@ absl::StatusOr<dolsim::v1::PlDistribution> GetPlDistribution(
     for (double d : f.densities()) levels.push_back(FormatDouble(d));
     return absl::InvalidArgumentError(
         absl::StrCat("density: ", FormatDouble(request.density()), " is not a level of experiment ",
-                     e->id, "; allowed [", absl::StrJoin(levels, ", "), "]"));
+                     e.id, "; allowed [", absl::StrJoin(levels, ", "), "]"));
   }
   if (!Request::Value_IsValid(request.value())) {
     return absl::InvalidArgumentError(
@@ -596,22 +559,22 @@ absl::StatusOr<dolsim::v1::PlDistribution> GetPlDistribution(
   }
   const bool mean_rest = request.value() == Request::MEAN_REST_S;
 
-  absl::StatusOr<HistogramBins> bins = ParseHistogramBins(
-      request.time_bin_s(), kDefaultTimeBinS, f.duration_s(), request.value_bins());
-  if (!bins.ok()) return bins.status();
-  const double time_bin = bins->time_bin_s;
-  const double duration = bins->duration_s;
-  const int time_bins = bins->time_bins;
-  const int value_bins = bins->value_bins;
+  ASSIGN_OR_RETURN(HistogramBins bins,
+      ParseHistogramBins(
+      request.time_bin_s(), kDefaultTimeBinS, f.duration_s(), request.value_bins()));
+  const double time_bin = bins.time_bin_s;
+  const double duration = bins.duration_s;
+  const int time_bins = bins.time_bins;
+  const int value_bins = bins.value_bins;
   // Default value range: P_min .. P_max of the cell's rule (the variable-delta bounds for rules
   // without them), or 0 .. 700 s for the mean rest time.
   double value_min = 0, value_max = kDefaultMeanRestMaxS;
   if (!mean_rest) {
-    std::vector<spec::RunPlan> plans = spec::ExpandRuns(*spec, 1);
+    std::vector<spec::RunPlan> plans = spec::ExpandRuns(spec, 1);
     const auto plan = std::find_if(plans.begin(), plans.end(), [&](const spec::RunPlan& p) {
       return p.policy == policy && p.group_size == request.group_size() && p.density == *density;
     });
-    foraging::ForagingRunConfig config = spec::ToForagingRunConfig(*spec, *plan);
+    foraging::ForagingRunConfig config = spec::ToForagingRunConfig(spec, *plan);
     value_min = config.policy.variable_delta.p_min;
     value_max = config.policy.variable_delta.p_max;
     if (policy == dolsim::v1::FIXED_DELTA) {
@@ -642,11 +605,10 @@ absl::StatusOr<dolsim::v1::PlDistribution> GetPlDistribution(
   std::set<int64_t> runs;
   std::vector<int32_t> counts(static_cast<size_t>(value_bins));
   for (int k = 0; k < time_bins; ++k) {
-    absl::StatusOr<std::vector<storage::CellSample>> samples =
-        (*reader)->PlAtTime(e->id, cell, k * time_bin);
-    if (!samples.ok()) return samples.status();
+    ASSIGN_OR_RETURN(std::vector<storage::CellSample> samples,
+        reader->PlAtTime(e.id, cell, k * time_bin));
     std::fill(counts.begin(), counts.end(), 0);
-    for (const storage::CellSample& s : *samples) {
+    for (const storage::CellSample& s : samples) {
       runs.insert(s.run_id);
       double v = s.pl;
       if (mean_rest) {
@@ -691,24 +653,21 @@ absl::Status CheckWindow(const std::optional<double>& from_s, const std::optiona
 
 absl::StatusOr<dolsim::v1::EntropyTrace> GetEntropyTrace(
     JobManager& jobs, const dolsim::v1::GetEntropyTraceRequest& request) {
-  if (absl::Status s = RequireId(request.run_id(), "run_id"); !s.ok()) return s;
+  RETURN_IF_ERROR(RequireId(request.run_id(), "run_id"));
   const std::optional<double> from_s =
       request.has_from_s() ? std::optional<double>(request.from_s()) : std::nullopt;
   const std::optional<double> to_s =
       request.has_to_s() ? std::optional<double>(request.to_s()) : std::nullopt;
-  if (absl::Status s = CheckWindow(from_s, to_s); !s.ok()) return s;
-  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
-  if (!reader.ok()) return reader.status();
-  absl::StatusOr<RunAndSpec> found = FindRun(**reader, request.run_id());
-  if (!found.ok()) return found.status();
-  if (absl::Status s = RequireKind(*found, true, "GetEntropyTrace"); !s.ok()) return s;
+  RETURN_IF_ERROR(CheckWindow(from_s, to_s));
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
+  ASSIGN_OR_RETURN(RunAndSpec found, FindRun(*reader, request.run_id()));
+  RETURN_IF_ERROR(RequireKind(found, true, "GetEntropyTrace"));
   const double inf = std::numeric_limits<double>::infinity();
-  absl::StatusOr<std::vector<storage::EntropyRow>> rows =
-      (*reader)->GetEntropyTrace(found->run.id, from_s.value_or(-inf), to_s.value_or(inf));
-  if (!rows.ok()) return rows.status();
+  ASSIGN_OR_RETURN(std::vector<storage::EntropyRow> rows,
+      reader->GetEntropyTrace(found.run.id, from_s.value_or(-inf), to_s.value_or(inf)));
   dolsim::v1::EntropyTrace out;
-  out.set_run_id(found->run.id);
-  for (const storage::EntropyRow& e : *rows) {
+  out.set_run_id(found.run.id);
+  for (const storage::EntropyRow& e : rows) {
     dolsim::v1::EntropyPoint* p = out.add_points();
     p->set_t_s(e.t_s);
     p->set_single_linkage(e.single_linkage);
@@ -719,24 +678,22 @@ absl::StatusOr<dolsim::v1::EntropyTrace> GetEntropyTrace(
 
 absl::StatusOr<dolsim::v1::TaskSnapshots> GetTaskSnapshots(
     JobManager& jobs, const dolsim::v1::GetTaskSnapshotsRequest& request) {
-  if (absl::Status s = RequireId(request.run_id(), "run_id"); !s.ok()) return s;
+  RETURN_IF_ERROR(RequireId(request.run_id(), "run_id"));
   const std::optional<double> from_s =
       request.has_from_s() ? std::optional<double>(request.from_s()) : std::nullopt;
   const std::optional<double> to_s =
       request.has_to_s() ? std::optional<double>(request.to_s()) : std::nullopt;
-  if (absl::Status s = CheckWindow(from_s, to_s); !s.ok()) return s;
-  absl::StatusOr<int> page_size =
-      internal::PageSize(request.page_size(), kMaxTaskSnapshotsPageSize, kMaxTaskSnapshotsPageSize);
-  if (!page_size.ok()) return page_size.status();
-  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
-  if (!reader.ok()) return reader.status();
-  absl::StatusOr<RunAndSpec> found = FindRun(**reader, request.run_id());
-  if (!found.ok()) return found.status();
-  if (absl::Status s = RequireKind(*found, true, "GetTaskSnapshots"); !s.ok()) return s;
-  const storage::RunRow& run = found->run;
+  RETURN_IF_ERROR(CheckWindow(from_s, to_s));
+  ASSIGN_OR_RETURN(int page_size, internal::PageSize(request.page_size(),
+                                                    kMaxTaskSnapshotsPageSize,
+                                                    kMaxTaskSnapshotsPageSize));
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
+  ASSIGN_OR_RETURN(RunAndSpec found, FindRun(*reader, request.run_id()));
+  RETURN_IF_ERROR(RequireKind(found, true, "GetTaskSnapshots"));
+  const storage::RunRow& run = found.run;
   if (request.has_agent()) {
-    const int grid = found->spec.sanet().scenario().has_mote_grid_n()
-                         ? found->spec.sanet().scenario().mote_grid_n()
+    const int grid = found.spec.sanet().scenario().has_mote_grid_n()
+                         ? found.spec.sanet().scenario().mote_grid_n()
                          : sanet::ScenarioConfig{}.mote_grid_n;
     const int agents = grid * grid + run.group_size;
     if (request.agent() < 0 || request.agent() >= agents) {
@@ -751,31 +708,29 @@ absl::StatusOr<dolsim::v1::TaskSnapshots> GetTaskSnapshots(
   if (request.has_agent()) q.agent = request.agent();
   q.from_s = from_s.value_or(-inf);
   q.to_s = to_s.value_or(inf);
-  q.limit = *page_size + 1;  // one more: whether a next page exists
+  q.limit = page_size + 1;  // one more: whether a next page exists
   const std::string request_key =
       absl::StrCat(run.id, ",", request.has_agent() ? absl::StrCat(request.agent()) : "", ",",
                    FormatDouble(q.from_s), ",", FormatDouble(q.to_s));
   if (!request.page_token().empty()) {
-    absl::StatusOr<std::vector<std::string>> f =
-        internal::DecodePageToken(request.page_token(), "tasks", 3);
-    if (!f.ok()) return f.status();
-    if ((*f)[0] != request_key) {
+    ASSIGN_OR_RETURN(std::vector<std::string> f,
+        internal::DecodePageToken(request.page_token(), "tasks", 3));
+    if (f[0] != request_key) {
       return absl::InvalidArgumentError(
           "page_token: was issued for another request (run_id, agent, from_s and to_s must stay "
           "the same across pages)");
     }
-    absl::StatusOr<double> t = internal::ParseDoubleField((*f)[1]);
-    absl::StatusOr<int64_t> agent = internal::ParseInt64Field((*f)[2]);
+    absl::StatusOr<double> t = internal::ParseDoubleField(f[1]);
+    absl::StatusOr<int64_t> agent = internal::ParseInt64Field(f[2]);
     if (!t.ok()) return t.status();
     if (!agent.ok()) return agent.status();
     q.after = storage::SnapshotKey{*t, static_cast<int32_t>(*agent)};
   }
-  absl::StatusOr<std::vector<storage::TaskSnapshotRow>> rows = (*reader)->GetTaskSnapshots(q);
-  if (!rows.ok()) return rows.status();
-  const bool more = rows->size() > static_cast<size_t>(*page_size);
-  if (more) rows->resize(static_cast<size_t>(*page_size));
+  ASSIGN_OR_RETURN(std::vector<storage::TaskSnapshotRow> rows, reader->GetTaskSnapshots(q));
+  const bool more = rows.size() > static_cast<size_t>(page_size);
+  if (more) rows.resize(static_cast<size_t>(page_size));
   dolsim::v1::TaskSnapshots out;
-  for (const storage::TaskSnapshotRow& t : *rows) {
+  for (const storage::TaskSnapshotRow& t : rows) {
     dolsim::v1::TaskSnapshot* p = out.add_snapshots();
     p->set_t_s(t.t_s);
     p->set_agent(t.agent);
@@ -786,7 +741,7 @@ absl::StatusOr<dolsim::v1::TaskSnapshots> GetTaskSnapshots(
   }
   if (more) {
     out.set_next_page_token(internal::EncodePageToken(
-        "tasks", {request_key, FormatDouble(rows->back().t_s), absl::StrCat(rows->back().agent)}));
+        "tasks", {request_key, FormatDouble(rows.back().t_s), absl::StrCat(rows.back().agent)}));
   }
   return out;
 }
@@ -794,30 +749,27 @@ absl::StatusOr<dolsim::v1::TaskSnapshots> GetTaskSnapshots(
 absl::StatusOr<dolsim::v1::TaskDistribution> GetTaskDistribution(
     JobManager& jobs, const dolsim::v1::GetTaskDistributionRequest& request) {
   using Request = dolsim::v1::GetTaskDistributionRequest;
-  if (absl::Status s = RequireId(request.experiment_id(), "experiment_id"); !s.ok()) return s;
-  absl::StatusOr<storage::ReaderPool::Lease> reader = jobs.readers().Acquire();
-  if (!reader.ok()) return reader.status();
-  absl::StatusOr<storage::ExperimentRow> e =
-      internal::FindExperiment(**reader, request.experiment_id());
-  if (!e.ok()) return e.status();
-  absl::StatusOr<dolsim::v1::ExperimentSpec> spec = internal::SpecOf(*e);
-  if (!spec.ok()) return spec.status();
-  if (!spec->has_sanet()) {
+  RETURN_IF_ERROR(RequireId(request.experiment_id(), "experiment_id"));
+  ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
+  ASSIGN_OR_RETURN(storage::ExperimentRow e,
+      internal::FindExperiment(*reader, request.experiment_id()));
+  ASSIGN_OR_RETURN(dolsim::v1::ExperimentSpec spec, internal::SpecOf(e));
+  if (!spec.has_sanet()) {
     return absl::InvalidArgumentError(absl::StrCat(
-        "experiment_id: experiment ", e->id, " is a ", spec::KindName(*spec),
+        "experiment_id: experiment ", e.id, " is a ", spec::KindName(spec),
         " experiment; GetTaskDistribution serves SANET (use GetPlDistribution)"));
   }
   // The cell: each factor must be one of the experiment's levels.
-  const std::vector<int> robot_levels = spec::SanetRobotLevels(spec->sanet());
+  const std::vector<int> robot_levels = spec::SanetRobotLevels(spec.sanet());
   if (std::find(robot_levels.begin(), robot_levels.end(), request.robots()) ==
       robot_levels.end()) {
     return absl::InvalidArgumentError(
-        absl::StrCat("robots: ", request.robots(), " is not a level of experiment ", e->id,
+        absl::StrCat("robots: ", request.robots(), " is not a level of experiment ", e.id,
                      "; allowed [", absl::StrJoin(robot_levels, ", "), "]"));
   }
   std::optional<double> help_density;
   std::vector<std::string> levels;
-  for (double d : spec::SanetHelpDensityLevels(spec->sanet())) {
+  for (double d : spec::SanetHelpDensityLevels(spec.sanet())) {
     levels.push_back(FormatDouble(d));
     if (std::abs(d - request.help_density()) <= 1e-12 * std::max(1e-6, std::abs(d))) {
       help_density = d;
@@ -826,19 +778,19 @@ absl::StatusOr<dolsim::v1::TaskDistribution> GetTaskDistribution(
   if (!help_density.has_value()) {
     return absl::InvalidArgumentError(absl::StrCat(
         "help_density: ", FormatDouble(request.help_density()), " is not a level of experiment ",
-        e->id, "; allowed [", absl::StrJoin(levels, ", "), "]"));
+        e.id, "; allowed [", absl::StrJoin(levels, ", "), "]"));
   }
   if (!Request::Agents_IsValid(request.agents())) {
     return absl::InvalidArgumentError(absl::StrCat(
         "agents: ", request.agents(), " is not an agent kind; allowed ALL, MOTES, ROBOTS"));
   }
-  absl::StatusOr<HistogramBins> bins = ParseHistogramBins(
-      request.time_bin_s(), kDefaultTaskTimeBinS, spec::RunDurationS(*spec), request.value_bins());
-  if (!bins.ok()) return bins.status();
-  const double time_bin = bins->time_bin_s;
-  const double duration = bins->duration_s;
-  const int time_bins = bins->time_bins;
-  const int value_bins = bins->value_bins;
+  ASSIGN_OR_RETURN(HistogramBins bins,
+      ParseHistogramBins(
+      request.time_bin_s(), kDefaultTaskTimeBinS, spec::RunDurationS(spec), request.value_bins()));
+  const double time_bin = bins.time_bin_s;
+  const double duration = bins.duration_s;
+  const int time_bins = bins.time_bins;
+  const int value_bins = bins.value_bins;
   if (static_cast<int64_t>(time_bins) * value_bins > 10'000'000) {
     return absl::InvalidArgumentError(absl::StrCat(
         "value_bins: ", value_bins, " x ", time_bins, " time bins is more than 10000000 cells"));
@@ -852,7 +804,7 @@ absl::StatusOr<dolsim::v1::TaskDistribution> GetTaskDistribution(
   }
 
   storage::TaskHistogramQuery q;
-  q.experiment_id = e->id;
+  q.experiment_id = e.id;
   q.robots = request.robots();
   q.help_density = *help_density;
   if (request.agents() == Request::MOTES) q.kind = 0;
@@ -862,8 +814,7 @@ absl::StatusOr<dolsim::v1::TaskDistribution> GetTaskDistribution(
   q.value_min = value_min;
   q.value_max = value_max;
   q.value_bins = value_bins;
-  absl::StatusOr<storage::TaskHistograms> h = (*reader)->GetTaskHistograms(q);
-  if (!h.ok()) return h.status();
+  ASSIGN_OR_RETURN(storage::TaskHistograms h, reader->GetTaskHistograms(q));
 
   dolsim::v1::TaskDistribution out;
   for (int k = 0; k < time_bins; ++k) out.add_time_edges_s(k * time_bin);
@@ -876,7 +827,7 @@ absl::StatusOr<dolsim::v1::TaskDistribution> GetTaskDistribution(
   for (int task = 0; task < storage::kSanetTasks; ++task) {
     dolsim::v1::TaskDistribution::Task* t = out.add_tasks();
     t->set_task(kTaskNames[task]);
-    const std::vector<int32_t>& c = h->counts[static_cast<size_t>(task)];
+    const std::vector<int32_t>& c = h.counts[static_cast<size_t>(task)];
     for (int k = 0; k < time_bins; ++k) {
       dolsim::v1::TaskDistribution::Row* row = t->add_counts();
       for (int v = 0; v < value_bins; ++v) {
@@ -885,7 +836,7 @@ absl::StatusOr<dolsim::v1::TaskDistribution> GetTaskDistribution(
       }
     }
   }
-  out.set_runs(h->runs);
+  out.set_runs(h.runs);
   return out;
 }
 

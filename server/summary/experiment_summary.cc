@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "dolsim/common/status_macros.h"
 #include "dolsim/foraging/foraging_run.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/spec_json.h"
@@ -81,13 +82,11 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeSanet(
   int32_t finished = 0;
   for (const storage::RunRow& run : runs) {
     if (run.state != storage::RunState::kSucceeded) continue;
-    absl::StatusOr<storage::SanetRunResultRow> result = db.GetSanetRunResult(run.id);
-    if (!result.ok()) return result.status();
-    absl::StatusOr<std::vector<storage::EntropyRow>> trace = db.GetEntropyTrace(run.id);
-    if (!trace.ok()) return trace.status();
+    ASSIGN_OR_RETURN(storage::SanetRunResultRow result, db.GetSanetRunResult(run.id));
+    ASSIGN_OR_RETURN(std::vector<storage::EntropyRow> trace, db.GetEntropyTrace(run.id));
     ++finished;
     wall += run.wall_seconds.value_or(0);
-    const storage::SanetResultRow& r = result->result;
+    const storage::SanetResultRow& r = result.result;
     simulated += r.simulated_s;
     auto [it, inserted] = cells.try_emplace({run.group_size, run.density});
     SanetCell& cell = it->second;
@@ -98,7 +97,7 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeSanet(
       order.push_back(&cell);
     }
     cell.duration_s = std::max(cell.duration_s, r.simulated_s);
-    cell.entropy.push_back(*std::move(trace));
+    cell.entropy.push_back(std::move(trace));
     cell.balch.push_back(r.entropy_method == "BALCH_CU");
     cell.lower.push_back(r.lower_bound);
     cell.upper.push_back(r.upper_bound_estimate);
@@ -133,13 +132,11 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeSanet(
 
 absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeExperiment(storage::Database& db,
                                                                   int64_t experiment_id) {
-  absl::StatusOr<storage::ExperimentRow> experiment = db.GetExperiment(experiment_id);
-  if (!experiment.ok()) return experiment.status();
-  absl::StatusOr<std::vector<storage::RunRow>> runs = db.ListRuns(experiment_id);
-  if (!runs.ok()) return runs.status();
-  if (experiment->kind == "sanet") return SummarizeSanet(db, *experiment, *runs);
+  ASSIGN_OR_RETURN(storage::ExperimentRow experiment, db.GetExperiment(experiment_id));
+  ASSIGN_OR_RETURN(std::vector<storage::RunRow> runs, db.ListRuns(experiment_id));
+  if (experiment.kind == "sanet") return SummarizeSanet(db, experiment, runs);
 
-  absl::StatusOr<dolsim::v1::ExperimentSpec> spec = spec::ParseSpecJson(experiment->spec_json);
+  absl::StatusOr<dolsim::v1::ExperimentSpec> spec = spec::ParseSpecJson(experiment.spec_json);
   if (!spec.ok()) {
     return absl::InternalError(absl::StrCat("experiment ", experiment_id,
                                             ": stored spec does not parse: ",
@@ -150,19 +147,18 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeExperiment(storage::Datab
 
   dolsim::v1::ExperimentSummary summary;
   summary.set_experiment_id(experiment_id);
-  summary.set_name(experiment->name);
+  summary.set_name(experiment.name);
   using Key = std::tuple<std::string, std::string, int32_t, double>;
   std::map<Key, Cell> cells;
   std::vector<Cell*> order;
   double wall = 0, simulated = 0;
   int32_t finished = 0;
-  for (const storage::RunRow& run : *runs) {
+  for (const storage::RunRow& run : runs) {
     if (run.state != storage::RunState::kSucceeded) continue;
-    absl::StatusOr<storage::RunResultRow> result = db.GetRunResult(run.id);
-    if (!result.ok()) return result.status();
+    ASSIGN_OR_RETURN(storage::RunResultRow result, db.GetRunResult(run.id));
     ++finished;
     wall += run.wall_seconds.value_or(0);
-    simulated += result->simulated_s;
+    simulated += result.simulated_s;
     auto [it, inserted] =
         cells.try_emplace(Key{run.policy, run.robot_kind, run.group_size, run.density});
     Cell& cell = it->second;
@@ -176,13 +172,13 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeExperiment(storage::Datab
       cell.row->set_classified_by(foraging::TimeBased(cell.kind) ? "T_L" : "P_L");
       order.push_back(&cell);
     }
-    cell.efficiency.push_back(result->efficiency);
-    cell.performance.push_back(result->prey_retrieved);
-    if (result->prey_appeared > 0) {
-      cell.relative.push_back(static_cast<double>(result->prey_retrieved) / result->prey_appeared);
+    cell.efficiency.push_back(result.efficiency);
+    cell.performance.push_back(result.prey_retrieved);
+    if (result.prey_appeared > 0) {
+      cell.relative.push_back(static_cast<double>(result.prey_retrieved) / result.prey_appeared);
     }
     cell.heterogeneous |= !run.speed_factors.empty();
-    for (const storage::RobotResultRow& robot : result->robots) {
+    for (const storage::RobotResultRow& robot : result.robots) {
       ++cell.robots;
       const bool forager = robot.final_class == storage::RobotClass::kForager;
       cell.foragers += forager;

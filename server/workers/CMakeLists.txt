@@ -7,7 +7,7 @@ add_library(dolsim_worker_wire STATIC wire.cc)
 target_include_directories(dolsim_worker_wire PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(dolsim_worker_wire PUBLIC dolsim_grpc_proto dolsim_runner dolsim_storage
                                                 absl::status absl::statusor
-                                         PRIVATE absl::strings dolsim_warnings)
+                                         PRIVATE absl::strings dolsim_common dolsim_warnings)
 
 add_library(dolsim_workers STATIC worker_service.cc)
 target_include_directories(dolsim_workers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -4,6 +4,7 @@
 #include <string_view>
 
 #include "absl/strings/str_cat.h"
+#include "dolsim/common/status_macros.h"
 
 namespace dolsim::workers {
 namespace {
@@ -163,7 +164,7 @@ absl::Status CompleteAssembler::Add(const CompleteChunk& chunk) {
                            {"transitions", h.transitions()},
                            {"entropy", h.entropy()},
                            {"task_snapshots", h.task_snapshots()}}) {
-      if (absl::Status s = CheckCount(what, n); !s.ok()) return s;
+      RETURN_IF_ERROR(CheckCount(what, n));
     }
     if (h.outcome_case() == dolsim::v1::CompleteHeader::OUTCOME_NOT_SET) {
       return absl::InvalidArgumentError("Complete: header has no outcome (foraging or sanet)");

@@ -4,4 +4,4 @@
 add_library(dolsim_slurm_executor STATIC command.cc shell_words.cc slurm_executor.cc)
 target_include_directories(dolsim_slurm_executor PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(dolsim_slurm_executor PUBLIC absl::status absl::statusor
-                      PRIVATE absl::strings spdlog::spdlog dolsim_warnings Threads::Threads)
+                      PRIVATE absl::strings spdlog::spdlog dolsim_common dolsim_warnings Threads::Threads)

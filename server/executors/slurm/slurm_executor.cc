@@ -13,6 +13,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "dolsim/common/status_macros.h"
 #include "dolsim/executors/command.h"
 
 namespace dolsim::executors {
@@ -196,28 +197,26 @@ void SlurmExecutor::Loop() {
 }
 
 absl::StatusOr<std::vector<SlurmTask>> SlurmExecutor::ListTasks() {
-  absl::StatusOr<CommandResult> r = RunCommand(
-      {options_.squeue, "--noheader", "--array", "--user=" + CurrentUser(),
-       "--name=" + options_.job_name, "--format=%i|%F|%T"},
-      options_.command_timeout, &stopping_);
-  if (!r.ok()) return r.status();
-  if (r->exit_code != 0) {
-    return absl::UnavailableError(absl::StrCat("squeue: exit code ", r->exit_code, ": ",
-                                               absl::StripAsciiWhitespace(r->err)));
+  ASSIGN_OR_RETURN(CommandResult r,
+                   RunCommand({options_.squeue, "--noheader", "--array", "--user=" + CurrentUser(),
+                               "--name=" + options_.job_name, "--format=%i|%F|%T"},
+                              options_.command_timeout, &stopping_));
+  if (r.exit_code != 0) {
+    return absl::UnavailableError(absl::StrCat("squeue: exit code ", r.exit_code, ": ",
+                                               absl::StripAsciiWhitespace(r.err)));
   }
-  return ParseSqueue(r->out);
+  return ParseSqueue(r.out);
 }
 
 absl::Status SlurmExecutor::Cancel(const std::vector<std::string>& ids) {
   if (ids.empty()) return absl::OkStatus();
   std::vector<std::string> argv = {options_.scancel};
   argv.insert(argv.end(), ids.begin(), ids.end());
-  absl::StatusOr<CommandResult> r = RunCommand(argv, options_.command_timeout, &stopping_);
-  if (!r.ok()) return r.status();
+  ASSIGN_OR_RETURN(CommandResult r, RunCommand(argv, options_.command_timeout, &stopping_));
   // scancel of a job that ended meanwhile says so and exits 1; the next poll sees the truth.
-  if (r->exit_code != 0) {
-    spdlog::warn("event=slurm_scancel exit_code={} error=\"{}\"", r->exit_code,
-                 std::string(absl::StripAsciiWhitespace(r->err)));
+  if (r.exit_code != 0) {
+    spdlog::warn("event=slurm_scancel exit_code={} error=\"{}\"", r.exit_code,
+                 std::string(absl::StripAsciiWhitespace(r.err)));
   }
   std::lock_guard<std::mutex> lock(mu_);
   ++stats_.cancels;
@@ -225,22 +224,21 @@ absl::Status SlurmExecutor::Cancel(const std::vector<std::string>& ids) {
 }
 
 absl::Status SlurmExecutor::PollOnce() {
-  absl::StatusOr<QueueDemand> demand = demand_();
-  if (!demand.ok()) return demand.status();
-  absl::StatusOr<std::vector<SlurmTask>> tasks = ListTasks();
-  if (!tasks.ok()) return tasks.status();  // never submit blind: it could double the jobs
+  ASSIGN_OR_RETURN(const QueueDemand demand, demand_());
+  // never submit blind: it could double the jobs
+  ASSIGN_OR_RETURN(const std::vector<SlurmTask> tasks, ListTasks());
   std::vector<const SlurmTask*> live;
-  for (const SlurmTask& t : *tasks) {
+  for (const SlurmTask& t : tasks) {
     if (IsLive(t.state)) live.push_back(&t);
   }
   {
     std::lock_guard<std::mutex> lock(mu_);
     stats_.live_tasks = static_cast<int>(live.size());
   }
-  if (demand->running > 0 && demand->running != last_running_seen_) unproductive_submissions_ = 0;
-  last_running_seen_ = demand->running;
+  if (demand.running > 0 && demand.running != last_running_seen_) unproductive_submissions_ = 0;
+  last_running_seen_ = demand.running;
 
-  if (demand->queued == 0 && demand->running == 0) {
+  if (demand.queued == 0 && demand.running == 0) {
     std::set<std::string> jobs;
     for (const SlurmTask* t : live) jobs.insert(t->array_job);
     if (jobs.empty()) return absl::OkStatus();
@@ -250,7 +248,7 @@ absl::Status SlurmExecutor::PollOnce() {
   }
   const int64_t per_task = options_.runs_per_task;
   const int64_t wanted = std::min<int64_t>(
-      options_.max_array, demand->running + (demand->queued + per_task - 1) / per_task);
+      options_.max_array, demand.running + (demand.queued + per_task - 1) / per_task);
   const int64_t have = static_cast<int64_t>(live.size());
   if (wanted < have) {
     std::vector<std::string> pending;
@@ -259,22 +257,20 @@ absl::Status SlurmExecutor::PollOnce() {
     }
     if (pending.empty()) return absl::OkStatus();
     spdlog::info("event=slurm_cancel reason=surplus tasks={} queued={} running={}",
-                 absl::StrJoin(pending, ","), demand->queued, demand->running);
+                 absl::StrJoin(pending, ","), demand.queued, demand.running);
     return Cancel(pending);
   }
-  if (wanted == have || demand->queued == 0) return absl::OkStatus();
+  if (wanted == have || demand.queued == 0) return absl::OkStatus();
   const auto now = std::chrono::steady_clock::now();
   if (now < next_submit_allowed_) return absl::OkStatus();
   const int tasks_to_submit = static_cast<int>(std::min<int64_t>(wanted - have, options_.max_array));
   const std::vector<std::string> argv = SbatchArgv(tasks_to_submit);
-  absl::StatusOr<CommandResult> r = RunCommand(argv, options_.command_timeout, &stopping_);
-  if (!r.ok()) return r.status();
-  if (r->exit_code != 0) {
-    return absl::UnavailableError(absl::StrCat("sbatch: exit code ", r->exit_code, ": ",
-                                               absl::StripAsciiWhitespace(r->err)));
+  ASSIGN_OR_RETURN(CommandResult r, RunCommand(argv, options_.command_timeout, &stopping_));
+  if (r.exit_code != 0) {
+    return absl::UnavailableError(absl::StrCat("sbatch: exit code ", r.exit_code, ": ",
+                                               absl::StripAsciiWhitespace(r.err)));
   }
-  absl::StatusOr<std::string> job = ParseSbatchJobId(r->out);
-  if (!job.ok()) return job.status();
+  ASSIGN_OR_RETURN(const std::string job, ParseSbatchJobId(r.out));
   ++unproductive_submissions_;
   if (unproductive_submissions_ >= 3) {
     const int doublings = std::min(unproductive_submissions_ - 2, 10);
@@ -292,7 +288,7 @@ absl::Status SlurmExecutor::PollOnce() {
     stats_.tasks_submitted += tasks_to_submit;
   }
   spdlog::info("event=slurm_submit job={} tasks={} queued={} running={} live_before={} argv=\"{}\"",
-               *job, tasks_to_submit, demand->queued, demand->running, have, FormatArgv(argv));
+               job, tasks_to_submit, demand.queued, demand.running, have, FormatArgv(argv));
   return absl::OkStatus();
 }
 
