@@ -6,7 +6,8 @@ add_library(dolsim_foraging_model STATIC
   classes.cc
   division_of_labour.cc
   names.cc
-  robot_models.cc)
+  robot_models.cc
+  samples.cc)
 target_include_directories(dolsim_foraging_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(dolsim_foraging_model PUBLIC dolsim_core dolsim_stats
                                             PRIVATE dolsim_warnings)

@@ -5,6 +5,7 @@
 #include <map>
 #include <numeric>
 #include <set>
+#include <span>
 #include <tuple>
 #include <utility>
 
@@ -12,11 +13,13 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "dolsim/common/status_macros.h"
+#include "dolsim/foraging/classes.h"
 #include "dolsim/foraging/division_of_labour.h"
-#include "dolsim/stats/efficiency_model.h"
-#include "dolsim/foraging/foraging_run.h"
-#include "dolsim/stats/statistical_tests.h"
+#include "dolsim/foraging/samples.h"
 #include "dolsim/spec/foraging_adapter.h"
+#include "dolsim/stats/efficiency_model.h"
+#include "dolsim/stats/samples.h"
+#include "dolsim/stats/statistical_tests.h"
 #include "server/analysis/experiment_data.h"
 
 namespace dolsim::analysis_service {
@@ -238,8 +241,16 @@ Shape ShapeOf(dolsim::v1::StatisticalTest t, bool paired_permutation) {
   }
 }
 
-bool PerRobot(dolsim::v1::Metric m) {
-  return m == dolsim::v1::FINAL_PL || m == dolsim::v1::FINAL_MEAN_REST;
+foraging::Metric MetricOf(dolsim::v1::Metric m) {
+  switch (m) {
+    case dolsim::v1::PREY_RETRIEVED: return foraging::Metric::kPreyRetrieved;
+    case dolsim::v1::RELATIVE_PERFORMANCE: return foraging::Metric::kRelativePerformance;
+    case dolsim::v1::GROUP_DUTY_TIME: return foraging::Metric::kGroupDutyTime;
+    case dolsim::v1::FINAL_PL: return foraging::Metric::kFinalPl;
+    case dolsim::v1::FINAL_MEAN_REST: return foraging::Metric::kFinalMeanRest;
+    case dolsim::v1::FORAGERS: return foraging::Metric::kForagers;
+    default: return foraging::Metric::kEfficiency;
+  }
 }
 
 std::string MetricName(dolsim::v1::Metric m) {
@@ -299,82 +310,46 @@ absl::StatusOr<Group> ResolveGroup(const ExperimentData& data,
   return g;
 }
 
-// The pairing key of a value: the instance, the factors some group leaves free, the speed-factor
-// combination, and the robot for per-robot metrics. Instance k shares its prey schedule across
-// policies, group sizes and speed groups (spec/run_plan.h), so equal keys are paired.
-using Key = std::tuple<int32_t, std::string, int32_t, double, std::string, int32_t>;
-
-struct Sample {
-  std::vector<std::pair<Key, double>> values;  // in run order
-};
-
-// Values of `metric` for a group's runs (and robots). per-robot values at `at` when set.
-absl::StatusOr<Sample> SampleOf(storage::Database& db, const ExperimentData& data,
-                                const Group& g, dolsim::v1::Metric metric,
-                                std::optional<double> at, double forager_above, bool key_policy,
-                                bool key_size, bool key_density) {
-  Sample s;
+// A group's runs as the plain records foraging::SampleOf reads: the robots' P_l and mean rest
+// time at `at` when set (the values holding then; robots without one are left out), else their
+// final ones. Robots are read only for the metrics that need them.
+absl::StatusOr<std::vector<foraging::RunRecord>> RunRecordsOf(storage::Database& db,
+                                                              const ExperimentData& data,
+                                                              const Group& g,
+                                                              foraging::Metric metric,
+                                                              std::optional<double> at) {
   std::map<std::pair<int64_t, int32_t>, internal::RobotValue> at_values;
-  if (at.has_value() && (PerRobot(metric) || metric == dolsim::v1::FORAGERS)) {
-    ASSIGN_OR_RETURN(auto v, internal::ValuesAt(db, data, g.runs, *at));
-    at_values = std::move(v);
+  const bool robots = foraging::ReadsRobots(metric);
+  if (at.has_value() && robots) {
+    ASSIGN_OR_RETURN(at_values, internal::ValuesAt(db, data, g.runs, *at));
   }
+  std::vector<foraging::RunRecord> out;
+  out.reserve(g.runs.size());
   for (const RunData* r : g.runs) {
-    const std::string sf = absl::StrJoin(r->run.speed_factors, ",");
-    auto key = [&](int32_t robot) {
-      return Key{r->run.instance, key_policy ? r->run.policy : std::string(),
-                 key_size ? r->run.group_size : 0, key_density ? r->run.density : 0.0, sf, robot};
-    };
-    // P_l and T_l of each robot at the time asked (or the end).
-    std::vector<std::tuple<int32_t, double, double>> robots;  // (robot, pl, tl_s)
-    if (PerRobot(metric) || metric == dolsim::v1::FORAGERS) {
-      for (const storage::RobotResultRow& rr : r->result.robots) {
-        if (at.has_value()) {
-          auto it = at_values.find({r->run.id, rr.robot});
-          if (it == at_values.end()) continue;
-          robots.push_back({rr.robot, it->second.pl, it->second.tl_s});
-        } else {
-          // final_mean_rest_s is 1 / P_l or T_l already; keep it as the T_l.
-          robots.push_back({rr.robot, rr.final_pl, rr.final_mean_rest_s});
-        }
+    foraging::RunRecord& rec = out.emplace_back();
+    rec.instance = r->run.instance;
+    rec.policy = r->run.policy;
+    rec.group_size = r->run.group_size;
+    rec.density = r->run.density;
+    rec.speed_factors = absl::StrJoin(r->run.speed_factors, ",");
+    rec.efficiency = r->result.efficiency;
+    rec.prey_appeared = r->result.prey_appeared;
+    rec.prey_retrieved = r->result.prey_retrieved;
+    rec.group_duty_time_s = r->result.group_duty_time_s;
+    if (!robots) continue;
+    for (const storage::RobotResultRow& rr : r->result.robots) {
+      if (at.has_value()) {
+        auto it = at_values.find({r->run.id, rr.robot});
+        if (it == at_values.end()) continue;
+        rec.robots.push_back(
+            {rr.robot, it->second.pl, internal::MeanRestS(it->second.pl, it->second.tl_s)});
+      } else {
+        // final_mean_rest_s is 1 / P_l or T_l already.
+        rec.robots.push_back({rr.robot, rr.final_pl, rr.final_mean_rest_s});
       }
-    }
-    switch (metric) {
-      case dolsim::v1::METRIC_UNSPECIFIED:
-      case dolsim::v1::EFFICIENCY:
-        s.values.push_back({key(-1), r->result.efficiency});
-        break;
-      case dolsim::v1::PREY_RETRIEVED:
-        s.values.push_back({key(-1), static_cast<double>(r->result.prey_retrieved)});
-        break;
-      case dolsim::v1::RELATIVE_PERFORMANCE:
-        if (r->result.prey_appeared > 0) {
-          s.values.push_back({key(-1), static_cast<double>(r->result.prey_retrieved) /
-                                           r->result.prey_appeared});
-        }
-        break;
-      case dolsim::v1::GROUP_DUTY_TIME:
-        s.values.push_back({key(-1), r->result.group_duty_time_s});
-        break;
-      case dolsim::v1::FINAL_PL:
-        for (const auto& [robot, pl, tl] : robots) s.values.push_back({key(robot), pl});
-        break;
-      case dolsim::v1::FINAL_MEAN_REST:
-        for (const auto& [robot, pl, tl] : robots) {
-          s.values.push_back({key(robot), at.has_value() ? internal::MeanRestS(pl, tl) : tl});
-        }
-        break;
-      case dolsim::v1::FORAGERS: {
-        int n = 0;
-        for (const auto& [robot, pl, tl] : robots) n += pl > forager_above ? 1 : 0;
-        s.values.push_back({key(-1), static_cast<double>(n)});
-        break;
-      }
-      default:
-        break;
     }
   }
-  return s;
+  return out;
 }
 
 dolsim::v1::GroupValues Describe(const std::string& label, const std::vector<double>& v) {
@@ -382,30 +357,18 @@ dolsim::v1::GroupValues Describe(const std::string& label, const std::vector<dou
   g.set_label(label);
   g.set_n(static_cast<int32_t>(v.size()));
   if (!v.empty()) {
-    std::vector<double> sorted = v;
-    std::sort(sorted.begin(), sorted.end());
-    const size_t n = sorted.size();
-    g.set_median(n % 2 ? sorted[n / 2] : 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]));
-    g.set_mean(std::accumulate(sorted.begin(), sorted.end(), 0.0) / static_cast<double>(n));
+    const stats::Description d = stats::Describe(v);
+    g.set_median(d.median);
+    g.set_mean(d.mean);
   }
   return g;
 }
 
-// Sec. 4.10: the identity of each robot of a heterogeneous run is its position in the pool (two
-// robots of equal speed stay apart); a run's speed factors list its robots in pool order.
+// Sec. 4.10: robots of a heterogeneous run are identified by their position in the pool.
 std::vector<int> PoolPositions(const dolsim::v1::ExperimentSpec& spec,
                                const std::vector<double>& factors) {
   const auto& pool = spec.foraging().speed_factor_pool();
-  std::vector<int> pos;
-  int next = 0;
-  for (double f : factors) {
-    int j = next;
-    while (j < pool.size() && pool[j] != f) ++j;
-    if (j >= pool.size()) return {};
-    pos.push_back(j);
-    next = j + 1;
-  }
-  return pos;
+  return foraging::PoolPositions(std::span<const double>(pool.data(), pool.size()), factors);
 }
 
 // Table 4.6's records over runs: group = speed-factor combination (or factor cell for
@@ -606,18 +569,18 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
     }
 
     // Which factors identify a pair: those some group leaves free.
-    bool key_policy = false, key_size = false, key_density = false;
+    foraging::FreeFactors free;
     for (const Group& g : groups) {
-      key_policy |= g.selector.policy().empty();
-      key_size |= !g.selector.has_group_size();
-      key_density |= !g.selector.has_density();
+      free.policy |= g.selector.policy().empty();
+      free.group_size |= !g.selector.has_group_size();
+      free.density |= !g.selector.has_density();
     }
-    std::vector<Sample> samples;
+    std::vector<stats::Sample> samples;
     for (const Group& g : groups) {
-      ASSIGN_OR_RETURN(Sample s,
-          SampleOf(*reader, data, g, metric, at, forager_above,
-                                          key_policy, key_size, key_density));
-      if (s.values.empty()) {
+      ASSIGN_OR_RETURN(std::vector<foraging::RunRecord> records,
+                       RunRecordsOf(*reader, data, g, MetricOf(metric), at));
+      stats::Sample s = foraging::SampleOf(records, MetricOf(metric), forager_above, free);
+      if (s.empty()) {
         return Precondition(field, what, absl::StrCat("group '", g.label, "' has no values of ",
                                                       MetricName(metric)));
       }
@@ -628,16 +591,17 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
     o.set_label(c.label());
     o.set_metric(MetricName(metric) + (at ? absl::StrCat(" at ", FormatDouble(*at), " s") : ""));
     for (size_t k = 0; k < groups.size(); ++k) {
-      std::vector<double> v;
-      for (const auto& [key, x] : samples[k].values) v.push_back(x);
-      *o.add_groups() = Describe(groups[k].label, v);
+      *o.add_groups() = Describe(groups[k].label, stats::ValuesOf(samples[k]));
     }
 
     stats::TestResult r;
+    const uint64_t seed = request.seed() == 0 ? 1 : request.seed();
+    const stats::PermutationStatistic statistic =
+        c.median() ? stats::PermutationStatistic::kMedianDifference
+                   : stats::PermutationStatistic::kMeanDifference;
     if (shape == Shape::kUnpaired) {
-      std::vector<double> x, y;
-      for (const auto& [key, v] : samples[0].values) x.push_back(v);
-      for (const auto& [key, v] : samples[1].values) y.push_back(v);
+      const std::vector<double> x = stats::ValuesOf(samples[0]);
+      const std::vector<double> y = stats::ValuesOf(samples[1]);
       switch (c.test()) {
         case dolsim::v1::RANK_SUM:
           r = stats::WilcoxonRankSum(x, y, alt);
@@ -648,50 +612,32 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
         default: {  // PERMUTATION, relabelling
           stats::PermutationOptions po;
           po.permutations = permutations;
-          po.seed = request.seed() == 0 ? 1 : request.seed();
-          po.statistic = c.median() ? stats::PermutationStatistic::kMedianDifference
-                                    : stats::PermutationStatistic::kMeanDifference;
+          po.seed = seed;
+          po.statistic = statistic;
           r = stats::PermutationTest(x, y, alt, po);
         }
       }
     } else {
       // Paired / blocked: keys present in every group; a key twice in a group is ambiguous.
-      std::vector<std::map<Key, double>> by_key(groups.size());
-      for (size_t k = 0; k < groups.size(); ++k) {
-        for (const auto& [key, v] : samples[k].values) {
-          if (!by_key[k].emplace(key, v).second) {
-            return Precondition(field, what,
-                                absl::StrCat("group '", groups[k].label,
-                                             "' has two runs of instance ", std::get<0>(key),
-                                             " in the same factor cell; cannot pair"));
-          }
-        }
+      const stats::PairedSamples paired = stats::PairByKey(samples);
+      if (!paired.ok()) {
+        return Precondition(field, what,
+                            absl::StrCat("group '", groups[paired.duplicate_sample].label,
+                                         "' has two runs of instance ", paired.duplicate.instance,
+                                         " in the same factor cell; cannot pair"));
       }
-      std::vector<Key> common;
-      for (const auto& [key, v] : by_key[0]) {
-        bool everywhere = true;
-        for (size_t k = 1; k < groups.size(); ++k) everywhere &= by_key[k].count(key) > 0;
-        if (everywhere) common.push_back(key);
-      }
-      o.set_pairs(static_cast<int32_t>(common.size()));
-      if (common.empty()) {
+      o.set_pairs(static_cast<int32_t>(paired.keys.size()));
+      if (paired.keys.empty()) {
         return Precondition(field, what,
                             "no instance is present in every group: nothing to pair (pairs are "
                             "runs of the same instance in the factors the groups leave free)");
       }
       if (shape == Shape::kBlocks) {
-        std::vector<double> y;
-        for (const Key& key : common) {
-          for (size_t k = 0; k < groups.size(); ++k) y.push_back(by_key[k].at(key));
-        }
-        r = stats::FriedmanTest(y, static_cast<int>(common.size()),
-                                   static_cast<int>(groups.size()));
+        r = stats::FriedmanTest(stats::BlocksOf(paired), static_cast<int>(paired.keys.size()),
+                                static_cast<int>(groups.size()));
       } else {
-        std::vector<double> x, y;
-        for (const Key& key : common) {
-          x.push_back(by_key[0].at(key));
-          y.push_back(by_key[1].at(key));
-        }
+        const std::vector<double>& x = paired.values[0];
+        const std::vector<double>& y = paired.values[1];
         if (c.test() == dolsim::v1::SIGN) {
           r = stats::SignTest(x, y, alt);
         } else if (c.test() == dolsim::v1::WILCOXON_SIGNED_RANK) {
@@ -699,10 +645,9 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
         } else {
           stats::PermutationOptions po;
           po.permutations = permutations;
-          po.seed = request.seed() == 0 ? 1 : request.seed();
+          po.seed = seed;
           po.paired = true;
-          po.statistic = c.median() ? stats::PermutationStatistic::kMedianDifference
-                                    : stats::PermutationStatistic::kMeanDifference;
+          po.statistic = statistic;
           r = stats::PermutationTest(x, y, alt, po);
         }
       }
