@@ -2,6 +2,7 @@
 
 #include <cassert>
 
+#include "adapter_binders.h"
 #include "dolsim/foraging/arena_geometry.h"
 
 namespace dolsim::spec {
@@ -11,10 +12,12 @@ using dolsim::foraging::PolicyKind;
 using dolsim::foraging::RobotKind;
 using dolsim::foraging::WheeledDrive;
 
-// Copies optional field `field` of the overrides message `from` into the same-named member of the
-// engine struct `to` when the spec sets it. spec.proto names override fields after the engine's.
+// One line per override field binds optional field `field` of the overrides message `from` to
+// the same-named member of the engine struct `to` (spec.proto names override fields after the
+// engine's). The binder `b` decides what a line does: Apply copies the value when the spec sets
+// it; CollectDefaults (EngineDefaults, the test of the declared defaults) reads the member.
 #define DOLSIM_APPLY(from, to, field) \
-  if ((from).has_##field()) (to).field = (from).field()
+  b(from, #field, (from).has_##field(), (from).field(), (to).field)
 
 RobotKind ToRobotKind(dolsim::v1::RobotModel robot) {
   switch (robot) {
@@ -70,7 +73,8 @@ PolicyKind ToPolicyKind(const std::string& name) {
 
 namespace {
 
-void ApplyRobot(const dolsim::v1::RobotOverrides& o, dolsim::foraging::RobotModel& r) {
+template <typename Binder>
+void ApplyRobot(Binder& b, const dolsim::v1::RobotOverrides& o, dolsim::foraging::RobotModel& r) {
   DOLSIM_APPLY(o, r, body_radius_m);
   DOLSIM_APPLY(o, r, body_height_m);
   DOLSIM_APPLY(o, r, body_mass_kg);
@@ -104,7 +108,8 @@ void ApplyRobot(const dolsim::v1::RobotOverrides& o, dolsim::foraging::RobotMode
   DOLSIM_APPLY(o, r, light_noise_rel_sd);
 }
 
-void ApplyArena(const dolsim::v1::ArenaOverrides& o, dolsim::foraging::ArenaParams& a) {
+template <typename Binder>
+void ApplyArena(Binder& b, const dolsim::v1::ArenaOverrides& o, dolsim::foraging::ArenaParams& a) {
   DOLSIM_APPLY(o, a, radius_m);
   DOLSIM_APPLY(o, a, nest_radius_m);
   DOLSIM_APPLY(o, a, prey_min_r_m);
@@ -119,7 +124,8 @@ void ApplyArena(const dolsim::v1::ArenaOverrides& o, dolsim::foraging::ArenaPara
   DOLSIM_APPLY(o, a, spread_rest_points);
 }
 
-void ApplyPolicies(const dolsim::v1::PolicyOverrides& o, dolsim::foraging::PolicyParams& p) {
+template <typename Binder>
+void ApplyPolicies(Binder& b, const dolsim::v1::PolicyOverrides& o, dolsim::foraging::PolicyParams& p) {
   const auto& vd = o.variable_delta();
   DOLSIM_APPLY(vd, p.variable_delta, delta);
   DOLSIM_APPLY(vd, p.variable_delta, p_min);
@@ -167,17 +173,39 @@ void ApplyPolicies(const dolsim::v1::PolicyOverrides& o, dolsim::foraging::Polic
   DOLSIM_APPLY(li, p.li, factor_minus_max);
 }
 
+template <typename Binder>
+void ApplyThresholds(Binder& b, const dolsim::v1::ClassThresholds& t,
+                     dolsim::foraging::ClassThresholds& out) {
+  DOLSIM_APPLY(t, out, forager_pl);
+  DOLSIM_APPLY(t, out, loafer_pl);
+  DOLSIM_APPLY(t, out, forager_tl_s);
+  DOLSIM_APPLY(t, out, loafer_tl_s);
+  DOLSIM_APPLY(t, out, most_active_max_s);
+  DOLSIM_APPLY(t, out, alliance_most_active_min_s);
+  DOLSIM_APPLY(t, out, alliance_most_active_max_s);
+}
+
+template <typename Binder>
+void ApplyTiming(Binder& b, const dolsim::v1::SimulationTiming& t,
+                 dolsim::foraging::ForagingRunConfig& config) {
+  DOLSIM_APPLY(t, config, control_step_s);
+  DOLSIM_APPLY(t, config, physics_step_s);
+  DOLSIM_APPLY(t, config, solver_iterations);
+}
+
 }  // namespace
 
 dolsim::foraging::RobotModel ToRobotModel(const dolsim::v1::ForagingSpec& f) {
+  Apply b;
   dolsim::foraging::RobotModel robot = dolsim::foraging::DefaultRobotModel(ToRobotKind(f.robot()));
-  ApplyRobot(f.robot_overrides(), robot);
+  ApplyRobot(b, f.robot_overrides(), robot);
   return robot;
 }
 
 dolsim::foraging::ArenaParams ToArenaParams(const dolsim::v1::ForagingSpec& f, int group_size) {
+  Apply b;
   dolsim::foraging::ArenaParams arena;
-  ApplyArena(f.arena_overrides(), arena);
+  ApplyArena(b, f.arena_overrides(), arena);
   if (f.arena_overrides().scale_arena_with_group()) {
     arena = dolsim::foraging::ScaleArenaForGroup(arena, group_size);
   }
@@ -186,13 +214,8 @@ dolsim::foraging::ArenaParams ToArenaParams(const dolsim::v1::ForagingSpec& f, i
 
 dolsim::foraging::ClassThresholds ToClassThresholds(const dolsim::v1::ClassThresholds& t) {
   dolsim::foraging::ClassThresholds out;
-  DOLSIM_APPLY(t, out, forager_pl);
-  DOLSIM_APPLY(t, out, loafer_pl);
-  DOLSIM_APPLY(t, out, forager_tl_s);
-  DOLSIM_APPLY(t, out, loafer_tl_s);
-  DOLSIM_APPLY(t, out, most_active_max_s);
-  DOLSIM_APPLY(t, out, alliance_most_active_min_s);
-  DOLSIM_APPLY(t, out, alliance_most_active_max_s);
+  Apply b;
+  ApplyThresholds(b, t, out);
   return out;
 }
 
@@ -202,12 +225,13 @@ dolsim::foraging::ForagingRunConfig ToForagingRunConfig(const dolsim::v1::Experi
   const dolsim::v1::ForagingSpec& f = spec.foraging();
   dolsim::foraging::ForagingRunConfig config;
 
+  Apply b;
   config.robot = dolsim::foraging::DefaultRobotModel(ToRobotKind(plan.robot));
-  ApplyRobot(f.robot_overrides(), config.robot);
+  ApplyRobot(b, f.robot_overrides(), config.robot);
   config.fidelity = ToFidelity(plan.physics);
   config.arena = ToArenaParams(f, plan.group_size);
   config.policy.kind = ToPolicyKind(plan.policy);
-  ApplyPolicies(f.policy_overrides(), config.policy);
+  ApplyPolicies(b, f.policy_overrides(), config.policy);
   config.thresholds = ToClassThresholds(f.class_thresholds());
 
   config.group_size = plan.group_size;
@@ -218,12 +242,26 @@ dolsim::foraging::ForagingRunConfig ToForagingRunConfig(const dolsim::v1::Experi
     config.density_changes.push_back({.at_s = c.at_s(), .density = c.density()});
   }
   config.duration_s = f.duration_s();
-  DOLSIM_APPLY(f.timing(), config, control_step_s);
-  DOLSIM_APPLY(f.timing(), config, physics_step_s);
-  DOLSIM_APPLY(f.timing(), config, solver_iterations);
+  ApplyTiming(b, f.timing(), config);
   config.instance_seed = plan.instance_seed;
   config.run_seed = plan.run_seed;
   return config;
+}
+
+void AppendForagingDefaults(std::vector<EngineDefault>& out) {
+  CollectDefaults b{out, ""};
+  for (const dolsim::v1::RobotModel model : {dolsim::v1::SBOT, dolsim::v1::MINDSBOT}) {
+    b.context = dolsim::v1::RobotModel_Name(model);
+    dolsim::foraging::RobotModel robot = dolsim::foraging::DefaultRobotModel(ToRobotKind(model));
+    ApplyRobot(b, dolsim::v1::RobotOverrides::default_instance(), robot);
+  }
+  b.context = "";
+  dolsim::foraging::ForagingRunConfig config;
+  ApplyArena(b, dolsim::v1::ArenaOverrides::default_instance(), config.arena);
+  ApplyPolicies(b, dolsim::v1::PolicyOverrides::default_instance(), config.policy);
+  dolsim::foraging::ClassThresholds thresholds;
+  ApplyThresholds(b, dolsim::v1::ClassThresholds::default_instance(), thresholds);
+  ApplyTiming(b, dolsim::v1::SimulationTiming::default_instance(), config);
 }
 
 #undef DOLSIM_APPLY

@@ -2,15 +2,18 @@
 
 #include <cassert>
 
+#include "adapter_binders.h"
+
 namespace dolsim::spec {
 
 using dolsim::sanet::EntropyMethod;
 using dolsim::sanet::PropagationModel;
 
-// Copies optional field `field` of the spec message `from` into the same-named member of the
-// engine struct `to` when the spec sets it. spec.proto names SANET fields after the engine's.
+// One line per override field binds optional field `field` of the spec message `from` to the
+// same-named member of the engine struct `to` (spec.proto names SANET fields after the engine's);
+// the binder `b` (adapter_binders.h) applies a set value or reads the engine's default.
 #define DOLSIM_APPLY(from, to, field) \
-  if ((from).has_##field()) (to).field = (from).field()
+  b(from, #field, (from).has_##field(), (from).field(), (to).field)
 
 PropagationModel ToPropagationModel(dolsim::v1::PropagationModel m) {
   switch (m) {
@@ -36,7 +39,8 @@ EntropyMethod ToEntropyMethod(dolsim::v1::EntropyMethod m) {
 
 namespace {
 
-void ApplyScenario(const dolsim::v1::SanetScenario& o, dolsim::sanet::ScenarioConfig& c) {
+template <typename Binder>
+void ApplyScenario(Binder& b, const dolsim::v1::SanetScenario& o, dolsim::sanet::ScenarioConfig& c) {
   DOLSIM_APPLY(o, c, area_side_m);
   DOLSIM_APPLY(o, c, mote_grid_n);
   DOLSIM_APPLY(o, c, mote_jitter_m);
@@ -45,7 +49,8 @@ void ApplyScenario(const dolsim::v1::SanetScenario& o, dolsim::sanet::ScenarioCo
   DOLSIM_APPLY(o, c, base_hello_period_s);
 }
 
-void ApplyRadio(const dolsim::v1::SanetRadio& o, dolsim::sanet::RadioConfig& c) {
+template <typename Binder>
+void ApplyRadio(Binder& b, const dolsim::v1::SanetRadio& o, dolsim::sanet::RadioConfig& c) {
   if (o.has_propagation()) c.propagation = ToPropagationModel(o.propagation());
   DOLSIM_APPLY(o, c, range_m);
   DOLSIM_APPLY(o, c, path_loss_exponent);
@@ -63,7 +68,8 @@ void ApplyRadio(const dolsim::v1::SanetRadio& o, dolsim::sanet::RadioConfig& c) 
   DOLSIM_APPLY(o, c, propagation_speed_mps);
 }
 
-void ApplyNetwork(const dolsim::v1::SanetNetwork& o, dolsim::sanet::NetworkConfig& c) {
+template <typename Binder>
+void ApplyNetwork(Binder& b, const dolsim::v1::SanetNetwork& o, dolsim::sanet::NetworkConfig& c) {
   DOLSIM_APPLY(o, c, beta_disc);
   DOLSIM_APPLY(o, c, beta_rout);
   DOLSIM_APPLY(o, c, a1);
@@ -85,7 +91,8 @@ void ApplyNetwork(const dolsim::v1::SanetNetwork& o, dolsim::sanet::NetworkConfi
   DOLSIM_APPLY(o, c, hello_on_base_learned);
 }
 
-void ApplyFilter(const dolsim::v1::SanetFilter& o, dolsim::sanet::FilterConfig& c) {
+template <typename Binder>
+void ApplyFilter(Binder& b, const dolsim::v1::SanetFilter& o, dolsim::sanet::FilterConfig& c) {
   DOLSIM_APPLY(o, c, enabled);
   DOLSIM_APPLY(o, c, q_min);
   DOLSIM_APPLY(o, c, q_max);
@@ -96,7 +103,8 @@ void ApplyFilter(const dolsim::v1::SanetFilter& o, dolsim::sanet::FilterConfig& 
   DOLSIM_APPLY(o, c, remember_every_packet);
 }
 
-void ApplyApp(const dolsim::v1::SanetApp& o, dolsim::sanet::AppConfig& c) {
+template <typename Binder>
+void ApplyApp(Binder& b, const dolsim::v1::SanetApp& o, dolsim::sanet::AppConfig& c) {
   DOLSIM_APPLY(o, c, beta_task);
   DOLSIM_APPLY(o, c, tau_min);
   DOLSIM_APPLY(o, c, tau_max);
@@ -120,7 +128,8 @@ void ApplyApp(const dolsim::v1::SanetApp& o, dolsim::sanet::AppConfig& c) {
   DOLSIM_APPLY(o, c, help_buffer_lifetime_s);
 }
 
-void ApplyRobot(const dolsim::v1::SanetRobot& o, dolsim::sanet::RobotConfig& c) {
+template <typename Binder>
+void ApplyRobot(Binder& b, const dolsim::v1::SanetRobot& o, dolsim::sanet::RobotConfig& c) {
   DOLSIM_APPLY(o, c, max_speed_mps);
   DOLSIM_APPLY(o, c, body_radius_m);
   DOLSIM_APPLY(o, c, body_height_m);
@@ -134,12 +143,24 @@ void ApplyRobot(const dolsim::v1::SanetRobot& o, dolsim::sanet::RobotConfig& c) 
   DOLSIM_APPLY(o, c, control_period_s);
 }
 
-void ApplyMeasurement(const dolsim::v1::SanetMeasurement& o, dolsim::sanet::MeasurementConfig& c) {
+template <typename Binder>
+void ApplyMeasurement(Binder& b, const dolsim::v1::SanetMeasurement& o, dolsim::sanet::MeasurementConfig& c) {
   DOLSIM_APPLY(o, c, entropy_period_s);
   DOLSIM_APPLY(o, c, snapshot_period_s);
   if (o.has_entropy_method()) c.entropy_method = ToEntropyMethod(o.entropy_method());
   DOLSIM_APPLY(o, c, upper_bound_starts);
   DOLSIM_APPLY(o, c, upper_bound_iterations);
+}
+
+template <typename Binder>
+void ApplyAll(Binder& b, const dolsim::v1::SanetSpec& s, dolsim::sanet::SanetRunConfig& config) {
+  ApplyScenario(b, s.scenario(), config.scenario);
+  ApplyRadio(b, s.radio(), config.radio);
+  ApplyNetwork(b, s.network(), config.network);
+  ApplyFilter(b, s.filter(), config.filter);
+  ApplyApp(b, s.app(), config.app);
+  ApplyRobot(b, s.robot(), config.robot);
+  ApplyMeasurement(b, s.measurement(), config.measurement);
 }
 
 }  // namespace
@@ -150,19 +171,20 @@ dolsim::sanet::SanetRunConfig ToSanetRunConfig(const dolsim::v1::ExperimentSpec&
   assert(plan.kind == RunKind::kSanet);
   const dolsim::v1::SanetSpec& s = spec.sanet();
   dolsim::sanet::SanetRunConfig config;
-  ApplyScenario(s.scenario(), config.scenario);
-  ApplyRadio(s.radio(), config.radio);
-  ApplyNetwork(s.network(), config.network);
-  ApplyFilter(s.filter(), config.filter);
-  ApplyApp(s.app(), config.app);
-  ApplyRobot(s.robot(), config.robot);
-  ApplyMeasurement(s.measurement(), config.measurement);
+  Apply b;
+  ApplyAll(b, s, config);
   config.scenario.robots = plan.robots;
   config.scenario.help_density_per_s = plan.help_density;
   config.duration_s = RunDurationS(spec);
   config.instance_seed = plan.instance_seed;
   config.run_seed = plan.run_seed;
   return config;
+}
+
+void AppendSanetDefaults(std::vector<EngineDefault>& out) {
+  CollectDefaults b{out, ""};
+  dolsim::sanet::SanetRunConfig config;
+  ApplyAll(b, dolsim::v1::SanetSpec::default_instance(), config);
 }
 
 #undef DOLSIM_APPLY

@@ -1,12 +1,11 @@
 #include "dolsim/spec/validate.h"
 
 #include <cassert>
-#include <charconv>
 #include <cmath>
 #include <initializer_list>
+#include <algorithm>
 #include <limits>
 #include <optional>
-#include <algorithm>
 #include <span>
 #include <string>
 #include <string_view>
@@ -18,6 +17,7 @@
 #include "dolsim/foraging/foraging_config.h"
 #include "dolsim/sanet/sanet_config.h"
 #include "dolsim/spec/foraging_adapter.h"
+#include "dolsim/spec/params.h"
 #include "dolsim/spec/run_plan.h"
 #include "google/protobuf/descriptor.h"
 #include "google/protobuf/message.h"
@@ -29,37 +29,6 @@ namespace {
 using dolsim::v1::ForagingSpec;
 using google::protobuf::FieldDescriptor;
 using google::protobuf::Message;
-
-constexpr double kInf = std::numeric_limits<double>::infinity();
-
-// A closed, open or half-open interval of allowed values.
-struct Range {
-  double lo, hi;
-  bool lo_open, hi_open;
-  static constexpr Range Closed(double lo, double hi) { return {lo, hi, false, false}; }
-  static constexpr Range Open(double lo, double hi) { return {lo, hi, true, true}; }
-  static constexpr Range OpenClosed(double lo, double hi) { return {lo, hi, true, false}; }
-  static constexpr Range ClosedOpen(double lo, double hi) { return {lo, hi, false, true}; }
-  bool Contains(double v) const {  // false for NaN
-    return (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
-  }
-  std::string ToString() const;
-};
-
-// Whole numbers without exponent or decimals, others in their shortest round-trip form.
-std::string FormatNumber(double v) {
-  if (std::isnan(v)) return "NaN";
-  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
-  if (v == std::trunc(v) && std::abs(v) < 1e15) return absl::StrCat(static_cast<int64_t>(v));
-  char buf[32];
-  const auto result = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, result.ptr);
-}
-
-std::string Range::ToString() const {
-  return absl::StrCat(lo_open ? "(" : "[", FormatNumber(lo), ", ", FormatNumber(hi),
-                      hi_open ? ")" : "]");
-}
 
 // At most this many problems are listed; the rest are counted.
 constexpr size_t kMaxListedErrors = 20;
@@ -136,18 +105,13 @@ void CheckNoDuplicates(Errors& errors, const std::string& path,
   }
 }
 
-// ---- Override messages: a range per field, by proto field name, checked by reflection. ----
+// ---- Override messages: every field's range declared on it in spec.proto. ----
 
-struct FieldRange {
-  std::string_view field;  // proto field name
-  Range range;
-};
-
-// Every set scalar field of `message` against its range. Bool fields have none. A numeric field
-// missing from `ranges` is reported, so a field added to spec.proto without a range fails the
-// tests (every field is exercised there) instead of passing unchecked.
-void CheckOverrideRanges(Errors& errors, const Message& message,
-                         std::span<const FieldRange> ranges, const std::string& path) {
+// Every set scalar field of `message` against the range its (dolsim.v1.param) option declares
+// (params.h). Bool fields have none. A numeric field without a declaration is reported, so a
+// field added to spec.proto without one fails the tests (every field is exercised there) instead
+// of passing unchecked.
+void CheckOverrideRanges(Errors& errors, const Message& message, const std::string& path) {
   const google::protobuf::Descriptor& type = *message.GetDescriptor();
   const google::protobuf::Reflection& reflection = *message.GetReflection();
   for (int i = 0; i < type.field_count(); ++i) {
@@ -172,114 +136,14 @@ void CheckOverrideRanges(Errors& errors, const Message& message,
         errors.Add(absl::StrCat(field_path, ": internal error: unsupported field type"));
         continue;
     }
-    const FieldRange* range = nullptr;
-    for (const FieldRange& r : ranges) {
-      if (r.field == field.name()) range = &r;
-    }
-    if (range == nullptr) {
-      errors.Add(absl::StrCat(field_path, ": internal error: no allowed range defined"));
+    const std::optional<ParamInfo> param = ParamOf(field);
+    if (!param) {
+      errors.Add(absl::StrCat(field_path, ": internal error: no allowed range declared"));
       continue;
     }
-    CheckRange(errors, field_path, value, range->range);
+    CheckRange(errors, field_path, value, param->range);
   }
 }
-
-constexpr Range kProbability = Range::Closed(0, 1);
-constexpr Range kPositiveTime = Range::OpenClosed(0, 1e6);
-
-constexpr FieldRange kVariableDeltaRanges[] = {
-    {"delta", kProbability}, {"p_min", kProbability}, {"p_max", kProbability},
-    {"p_init", kProbability}};
-constexpr FieldRange kFixedDeltaRanges[] = {
-    {"delta_plus", kProbability}, {"delta_minus", kProbability}, {"p_min", kProbability},
-    {"p_max", kProbability},      {"p_init", kProbability}};
-constexpr FieldRange kAllianceRanges[] = {
-    {"theta", Range::OpenClosed(0, 1e6)},   {"m0_fraction", kProbability},
-    {"t_max_s", kPositiveTime},             {"min_delay_s", kPositiveTime},
-    {"max_delay_s", Range::Closed(0, 1e6)}, {"low_s", Range::OpenClosed(-kInf, 1e6)},
-    {"high_s", Range::OpenClosed(-kInf, 1e6)}};
-constexpr Range kLiOffsetPlus = Range::OpenClosed(0, 1e6);
-constexpr Range kLiOffsetMinus = Range::ClosedOpen(-1e6, 0);
-constexpr Range kLiFactorPlus = Range::Closed(1, 100);
-constexpr Range kLiFactorMinus = Range::OpenClosed(0, 1);
-constexpr FieldRange kLiRanges[] = {
-    {"t_init_s", kPositiveTime},
-    {"t_min_s", kPositiveTime},
-    {"t_max_s", kPositiveTime},
-    {"e", Range::Closed(1, 100)},
-    {"f", Range::Closed(0, 100)},
-    {"u", Range::Closed(1, 100)},
-    {"v", Range::Closed(0, 1)},
-    {"offset_plus_init", kLiOffsetPlus},
-    {"offset_plus_min", kLiOffsetPlus},
-    {"offset_plus_max", kLiOffsetPlus},
-    {"offset_minus_init", kLiOffsetMinus},
-    {"offset_minus_min", kLiOffsetMinus},
-    {"offset_minus_max", kLiOffsetMinus},
-    {"factor_plus_init", kLiFactorPlus},
-    {"factor_plus_min", kLiFactorPlus},
-    {"factor_plus_max", kLiFactorPlus},
-    {"factor_minus_init", kLiFactorMinus},
-    {"factor_minus_min", kLiFactorMinus},
-    {"factor_minus_max", kLiFactorMinus}};
-constexpr double kPi = 3.14159265358979323846;
-constexpr Range kHalfAngle = Range::Closed(0, kPi);
-constexpr Range kRelativeSd = Range::Closed(0, 1);
-// Physical minimums of masses and lengths: ODE asserts on a zero or denormal mass (dMassCheck) and
-// a vanishing wheel base gives an infinite turn rate (dxNormalize4 on a NaN quaternion). The floors
-// are far below any real robot (1 cm, 10 g) and keep the mass ratios the solver meets within 1e4.
-constexpr Range kRobotLength = Range::Closed(0.01, 0.25);
-constexpr Range kRobotMass = Range::Closed(0.01, 100);
-constexpr FieldRange kRobotRanges[] = {
-    {"body_radius_m", kRobotLength},
-    {"body_height_m", Range::Closed(0.01, 1)},
-    {"body_mass_kg", kRobotMass},
-    {"max_speed_mps", Range::Closed(0.001, 2)},
-    {"wheel_base_m", Range::Closed(0.01, 0.5)},
-    {"wheel_radius_m", Range::Closed(0.005, 0.25)},
-    {"motor_force_n", Range::Closed(0.001, 1000)},
-    {"prey_sense_range_m", Range::Closed(0, 3)},
-    {"prey_sense_half_angle_rad", kHalfAngle},
-    {"proximity_range_m", Range::Closed(0, 1)},
-    {"proximity_front_half_angle_rad", kHalfAngle},
-    {"proximity_back_half_angle_rad", kHalfAngle},
-    {"grip_distance_m", Range::Closed(0, 0.5)},
-    {"grip_half_angle_rad", kHalfAngle},
-    {"gripper_delay_s", Range::Closed(0, 60)},
-    {"deposit_time_s", Range::Closed(0, 60)},
-    {"search_timeout_s", Range::OpenClosed(0, 1e5)},
-    {"scan_rate_per_s", Range::Closed(0, 10)},
-    {"turn_speed_fraction", Range::OpenClosed(0, 1)},
-    {"avoid_backoff_s", Range::Closed(0, 60)},
-    {"avoid_turn_min_rad", Range::Closed(0, 2 * kPi)},
-    {"avoid_turn_max_rad", Range::Closed(0, 2 * kPi)},
-    {"avoid_back_turn_rad", Range::Closed(0, kPi)},
-    {"wheel_noise_rel_sd", kRelativeSd},
-    {"range_noise_sd_m", Range::Closed(0, 1)},
-    {"bearing_noise_sd_rad", Range::Closed(0, kPi)},
-    {"light_noise_rel_sd", kRelativeSd}};
-constexpr Range kFriction = Range::Closed(0, 10);
-constexpr FieldRange kArenaRanges[] = {
-    {"radius_m", Range::Closed(0.1, 50)},        {"nest_radius_m", Range::Closed(0.01, 50)},
-    {"prey_min_r_m", Range::Closed(0, 50)},      {"prey_max_r_m", Range::Closed(0, 50)},
-    {"prey_radius_m", Range::Closed(0.005, 1)},  {"prey_height_m", Range::Closed(0.005, 1)},
-    {"prey_mass_kg", Range::Closed(0.001, 100)}, {"prey_friction_mu", kFriction},
-    {"wall_friction_mu", kFriction},             {"robot_friction_mu", kFriction}};
-constexpr Range kRestTime = Range::Closed(0, 1e5);
-constexpr FieldRange kClassThresholdRanges[] = {{"forager_pl", kProbability},
-                                                {"loafer_pl", kProbability},
-                                                {"forager_tl_s", kRestTime},
-                                                {"loafer_tl_s", kRestTime},
-                                                {"most_active_max_s", kRestTime},
-                                                {"alliance_most_active_min_s", kRestTime},
-                                                {"alliance_most_active_max_s", kRestTime}};
-// Time steps: the control cycle at most 1 s (the rest policies decide once per second of rest,
-// so a second must be a whole number of cycles, checked below), the physics step at least 10 us
-// (2000 times finer than the 20 ms default; the cost ceiling bounds the steps per run).
-constexpr double kMinPhysicsStepS = 1e-5;
-constexpr FieldRange kTimingRanges[] = {{"control_step_s", Range::Closed(0.001, 1)},
-                                        {"physics_step_s", Range::Closed(kMinPhysicsStepS, 1)},
-                                        {"solver_iterations", Range::Closed(1, 1000)}};
 
 // One step of a cross-field check: a field's effective value (override, or engine default).
 struct Effective {
@@ -358,7 +222,7 @@ void ValidatePolicyOverrides(Errors& errors, const ForagingSpec& f,
 
   const std::string vd_path = base + ".variableDelta";
   size_t before = errors.size();
-  CheckOverrideRanges(errors, o.variable_delta(), kVariableDeltaRanges, vd_path);
+  CheckOverrideRanges(errors, o.variable_delta(), vd_path);
   if (errors.size() == before) not_run(o.variable_delta(), dolsim::v1::VARIABLE_DELTA, vd_path);
   if (errors.size() == before && listed(dolsim::v1::VARIABLE_DELTA)) {
     const auto& v = o.variable_delta();
@@ -370,7 +234,7 @@ void ValidatePolicyOverrides(Errors& errors, const ForagingSpec& f,
 
   const std::string fd_path = base + ".fixedDelta";
   before = errors.size();
-  CheckOverrideRanges(errors, o.fixed_delta(), kFixedDeltaRanges, fd_path);
+  CheckOverrideRanges(errors, o.fixed_delta(), fd_path);
   if (errors.size() == before) not_run(o.fixed_delta(), dolsim::v1::FIXED_DELTA, fd_path);
   if (errors.size() == before && listed(dolsim::v1::FIXED_DELTA)) {
     const auto& v = o.fixed_delta();
@@ -382,7 +246,7 @@ void ValidatePolicyOverrides(Errors& errors, const ForagingSpec& f,
 
   const std::string al_path = base + ".alliance";
   before = errors.size();
-  CheckOverrideRanges(errors, o.alliance(), kAllianceRanges, al_path);
+  CheckOverrideRanges(errors, o.alliance(), al_path);
   if (errors.size() == before) not_run(o.alliance(), dolsim::v1::ALLIANCE, al_path);
   if (errors.size() == before && listed(dolsim::v1::ALLIANCE) && robot != nullptr) {
     // Eq. 5.4-5.5: scale_factor = (max_delay - min_delay) / (high - low); max_delay 0 = T_L,
@@ -417,7 +281,7 @@ void ValidatePolicyOverrides(Errors& errors, const ForagingSpec& f,
 
   const std::string li_path = base + ".li";
   before = errors.size();
-  CheckOverrideRanges(errors, o.li(), kLiRanges, li_path);
+  CheckOverrideRanges(errors, o.li(), li_path);
   if (errors.size() == before) not_run(o.li(), dolsim::v1::LI, li_path);
   if (errors.size() == before && listed(dolsim::v1::LI)) {
     const auto& v = o.li();
@@ -474,16 +338,15 @@ struct NestLimit {
   }
 };
 
-bool OverridesInRange(const Message& overrides, std::span<const FieldRange> ranges,
-                      const std::string& path) {
+bool OverridesInRange(const Message& overrides, const std::string& path) {
   Errors scratch;
-  CheckOverrideRanges(scratch, overrides, ranges, path);
+  CheckOverrideRanges(scratch, overrides, path);
   return scratch.size() == 0;
 }
 
 std::optional<NestLimit> NestLimitOf(const ForagingSpec& f) {
-  if (!OverridesInRange(f.robot_overrides(), kRobotRanges, "") ||
-      !OverridesInRange(f.arena_overrides(), kArenaRanges, "")) {
+  if (!OverridesInRange(f.robot_overrides(), "") ||
+      !OverridesInRange(f.arena_overrides(), "")) {
     return std::nullopt;
   }
   const dolsim::foraging::RobotModel robot = ToRobotModel(f);
@@ -626,7 +489,7 @@ void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
     const dolsim::v1::RobotOverrides& ro = f.robot_overrides();
     const std::string path = "foraging.robotOverrides";
     const size_t before = errors.size();
-    CheckOverrideRanges(errors, ro, kRobotRanges, path);
+    CheckOverrideRanges(errors, ro, path);
     if (errors.size() == before) {
       CheckOrdered(errors, path,
                    {DOLSIM_EFFECTIVE(ro, robot, avoid_turn_min_rad),
@@ -647,7 +510,7 @@ void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
       }
     }
   } else {
-    CheckOverrideRanges(errors, f.robot_overrides(), kRobotRanges, "foraging.robotOverrides");
+    CheckOverrideRanges(errors, f.robot_overrides(), "foraging.robotOverrides");
   }
   ValidatePolicyOverrides(errors, f, robot_ok ? &robot : nullptr);
 
@@ -656,7 +519,7 @@ void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
     const dolsim::foraging::ArenaParams d;
     const std::string path = "foraging.arenaOverrides";
     const size_t before = errors.size();
-    CheckOverrideRanges(errors, a, kArenaRanges, path);
+    CheckOverrideRanges(errors, a, path);
     if (errors.size() == before) {
       const Effective radius = DOLSIM_EFFECTIVE(a, d, radius_m);
       CheckOrdered(errors, path, {DOLSIM_EFFECTIVE(a, d, nest_radius_m), radius}, true);
@@ -678,7 +541,7 @@ void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
     const dolsim::foraging::ClassThresholds d;
     const std::string path = "foraging.classThresholds";
     const size_t before = errors.size();
-    CheckOverrideRanges(errors, t, kClassThresholdRanges, path);
+    CheckOverrideRanges(errors, t, path);
     if (errors.size() == before) {
       CheckOrdered(errors, path,
                    {DOLSIM_EFFECTIVE(t, d, loafer_pl), DOLSIM_EFFECTIVE(t, d, forager_pl)});
@@ -694,7 +557,7 @@ void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
     const dolsim::foraging::ForagingRunConfig d;
     const std::string path = "foraging.timing";
     const size_t before = errors.size();
-    CheckOverrideRanges(errors, t, kTimingRanges, path);
+    CheckOverrideRanges(errors, t, path);
     if (errors.size() == before && physics_ok) {
       const Effective control = DOLSIM_EFFECTIVE(t, d, control_step_s);
       Effective physics = DOLSIM_EFFECTIVE(t, d, physics_step_s);
@@ -721,97 +584,6 @@ void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
 }
 
 // ---- The SANET task (Ch. 6). ----
-
-constexpr Range kUnit = Range::Closed(0, 1);
-// Periods, timeouts and thresholds in seconds: at least 1 ms, so that no timer fires faster than
-// the radio can send a packet (the cost ceiling bounds the events per run).
-constexpr Range kSanetTime = Range::Closed(1e-3, 1e6);
-constexpr Range kRetries = Range::Closed(0, 100);
-constexpr Range kBytes = Range::Closed(1, 65535);
-constexpr FieldRange kSanetScenarioRanges[] = {
-    {"area_side_m", Range::OpenClosed(0, 1e5)},   {"mote_grid_n", Range::Closed(1, 100)},
-    {"mote_jitter_m", Range::Closed(0, 1e4)},     {"corner_inset_m", Range::Closed(0, 1e4)},
-    {"corner_spacing_m", Range::Closed(0, 1e3)},  {"base_hello_period_s", kSanetTime}};
-constexpr FieldRange kSanetRadioRanges[] = {
-    {"range_m", Range::OpenClosed(0, 1e5)},
-    {"path_loss_exponent", Range::Closed(1, 10)},
-    {"tx_power_dbm", Range::Closed(-100, 100)},
-    {"bitrate_bps", Range::Closed(1e3, 1e10)},
-    {"mac_header_bytes", Range::Closed(0, 65535)},
-    {"phy_overhead_us", Range::Closed(0, 1e6)},
-    {"slot_us", Range::Closed(1, 1e6)},
-    {"difs_us", Range::Closed(0, 1e6)},
-    {"cw_min", Range::Closed(1, 65535)},
-    {"cw_max", Range::Closed(1, 65535)},
-    {"mac_retries", kRetries},
-    {"mac_queue_capacity", Range::Closed(1, 1e6)},
-    {"mac_wait_ewma_weight", Range::OpenClosed(0, 1)},
-    {"propagation_speed_mps", Range::OpenClosed(0, 1e9)}};
-constexpr FieldRange kSanetNetworkRanges[] = {
-    {"beta_disc", Range::Closed(0, 100)},
-    {"beta_rout", Range::Closed(0, 100)},
-    {"a1", Range::Closed(0, 10)},
-    {"a2", Range::Closed(0, 10)},
-    {"pheromone_gamma", kUnit},
-    {"t_hop_s", Range::Closed(1e-6, 10)},
-    {"h_constant", Range::OpenClosed(0, 1e12)},
-    {"discovery_timeout_s", Range::Closed(1e-3, 1e4)},
-    {"discovery_retries", kRetries},
-    {"proactive_every_packets", Range::Closed(1, 1e6)},
-    {"proactive_broadcast_p", kUnit},
-    {"hello_period_robot_s", kSanetTime},
-    {"hello_period_mote_s", kSanetTime},
-    {"hello_timeout_mobile_s", kSanetTime},
-    {"hello_timeout_static_s", kSanetTime},
-    {"max_hops", Range::Closed(1, 255)},
-    {"control_packet_bytes", kBytes},
-    {"route_info_bytes", Range::Closed(0, 65535)}};
-constexpr FieldRange kSanetFilterRanges[] = {
-    {"q_min", kUnit},   {"q_max", kUnit},   {"q_init", kUnit},
-    {"delta_q", kUnit}, {"gamma1_per_s", Range::Closed(0, 1e3)},
-    {"hop_threshold", Range::Closed(0, 255)}};
-constexpr Range kSanetDistance = Range::OpenClosed(0, 1e4);
-constexpr FieldRange kSanetAppRanges[] = {
-    {"beta_task", Range::Closed(0, 100)},
-    {"tau_min", kSanetTime},
-    {"tau_max", kSanetTime},
-    {"delta_tau", Range::Closed(0, 1e6)},
-    {"tau_init", kSanetTime},
-    {"task_period_s", kSanetTime},
-    {"temperature_packet_bytes", kBytes},
-    {"sound_stream_bytes", Range::Closed(1, 1e9)},
-    {"video_stream_bytes", Range::Closed(1, 1e9)},
-    {"stream_chunk_bytes", kBytes},
-    {"stream_chunk_interval_s", Range::Closed(1e-3, 1e4)},
-    {"mt_req_s", kSanetTime},
-    {"m_retr", kRetries},
-    {"rt_req_s", kSanetTime},
-    {"r_retr", kRetries},
-    {"rt_trav_s", kSanetTime},
-    {"rd_appr_m", kSanetDistance},
-    {"rd_reach_m", kSanetDistance},
-    {"keepalive_period_s", kSanetTime},
-    {"help_dest_exponent", Range::Closed(-10, 10)},
-    {"help_buffer_lifetime_s", kSanetTime}};
-// Physical minimums as for the prey-retrieval robots (ODE's dMassCheck refuses a zero or denormal
-// mass): 1 cm, 10 g for the body, 1 g for a wheel.
-constexpr FieldRange kSanetRobotRanges[] = {
-    {"max_speed_mps", Range::Closed(0.001, 10)},
-    {"body_radius_m", Range::Closed(0.01, 5)},
-    {"body_height_m", Range::Closed(0.01, 5)},
-    {"body_mass_kg", Range::Closed(0.01, 1000)},
-    {"wheel_radius_m", Range::Closed(0.005, 1)},
-    {"wheel_mass_kg", Range::Closed(0.001, 100)},
-    {"wheel_mu_rolling", Range::Closed(0, 10)},
-    {"wheel_mu_lateral", Range::Closed(0, 10)},
-    {"motor_max_torque_nm", Range::Closed(1e-4, 1e4)},
-    {"physics_step_s", Range::Closed(kMinPhysicsStepS, 1)},
-    {"control_period_s", Range::Closed(0.001, 1)}};
-constexpr FieldRange kSanetMeasurementRanges[] = {
-    {"entropy_period_s", kSanetTime},
-    {"snapshot_period_s", kSanetTime},
-    {"upper_bound_starts", Range::Closed(1, 1000)},
-    {"upper_bound_iterations", Range::Closed(0, 1e6)}};
 
 inline constexpr int kMaxSanetRobots = 200;
 inline constexpr double kMaxSamplesPerRun = 100000;
@@ -859,7 +631,7 @@ void ValidateSanet(Errors& errors, const dolsim::v1::SanetSpec& s, int instances
     const auto& o = s.scenario();
     const std::string path = "sanet.scenario";
     const size_t before = errors.size();
-    CheckOverrideRanges(errors, o, kSanetScenarioRanges, path);
+    CheckOverrideRanges(errors, o, path);
     if (errors.size() == before) {
       const Effective side = DOLSIM_EFFECTIVE(o, d.scenario, area_side_m);
       const Effective grid = DOLSIM_EFFECTIVE(o, d.scenario, mote_grid_n);
@@ -880,7 +652,7 @@ void ValidateSanet(Errors& errors, const dolsim::v1::SanetSpec& s, int instances
     const auto& o = s.radio();
     const std::string path = "sanet.radio";
     const size_t before = errors.size();
-    CheckOverrideRanges(errors, o, kSanetRadioRanges, path);
+    CheckOverrideRanges(errors, o, path);
     if (errors.size() == before) {
       CheckOrdered(errors, path,
                    {DOLSIM_EFFECTIVE(o, d.radio, cw_min), DOLSIM_EFFECTIVE(o, d.radio, cw_max)});
@@ -890,7 +662,7 @@ void ValidateSanet(Errors& errors, const dolsim::v1::SanetSpec& s, int instances
     const auto& o = s.network();
     const std::string path = "sanet.network";
     const size_t before = errors.size();
-    CheckOverrideRanges(errors, o, kSanetNetworkRanges, path);
+    CheckOverrideRanges(errors, o, path);
     if (errors.size() == before) {
       CheckOrdered(errors, path,
                    {DOLSIM_EFFECTIVE(o, d.network, hello_period_robot_s),
@@ -904,7 +676,7 @@ void ValidateSanet(Errors& errors, const dolsim::v1::SanetSpec& s, int instances
     const auto& o = s.filter();
     const std::string path = "sanet.filter";
     const size_t before = errors.size();
-    CheckOverrideRanges(errors, o, kSanetFilterRanges, path);
+    CheckOverrideRanges(errors, o, path);
     if (errors.size() == before) {
       CheckOrdered(errors, path,
                    {DOLSIM_EFFECTIVE(o, d.filter, q_min), DOLSIM_EFFECTIVE(o, d.filter, q_init),
@@ -915,7 +687,7 @@ void ValidateSanet(Errors& errors, const dolsim::v1::SanetSpec& s, int instances
     const auto& o = s.app();
     const std::string path = "sanet.app";
     const size_t before = errors.size();
-    CheckOverrideRanges(errors, o, kSanetAppRanges, path);
+    CheckOverrideRanges(errors, o, path);
     if (errors.size() == before) {
       CheckOrdered(errors, path,
                    {DOLSIM_EFFECTIVE(o, d.app, tau_min), DOLSIM_EFFECTIVE(o, d.app, tau_init),
@@ -928,7 +700,7 @@ void ValidateSanet(Errors& errors, const dolsim::v1::SanetSpec& s, int instances
     const auto& o = s.robot();
     const std::string path = "sanet.robot";
     const size_t before = errors.size();
-    CheckOverrideRanges(errors, o, kSanetRobotRanges, path);
+    CheckOverrideRanges(errors, o, path);
     if (errors.size() == before) {
       CheckOrdered(errors, path,
                    {DOLSIM_EFFECTIVE(o, d.robot, physics_step_s),
@@ -939,7 +711,7 @@ void ValidateSanet(Errors& errors, const dolsim::v1::SanetSpec& s, int instances
     const auto& o = s.measurement();
     const std::string path = "sanet.measurement";
     const size_t before = errors.size();
-    CheckOverrideRanges(errors, o, kSanetMeasurementRanges, path);
+    CheckOverrideRanges(errors, o, path);
     if (errors.size() == before) {
       for (const Effective& period : {DOLSIM_EFFECTIVE(o, d.measurement, entropy_period_s),
                                       DOLSIM_EFFECTIVE(o, d.measurement, snapshot_period_s)}) {
