@@ -208,6 +208,11 @@ constexpr char kListRunsSql[] =
 constexpr char kGetRunSql[] = "SELECT " DOLSIM_RUN_COLUMNS " FROM runs WHERE id = ?1";
 constexpr char kCountRunsSql[] =
     "SELECT state, count(*) FROM runs WHERE experiment_id = ?1 GROUP BY state";
+constexpr char kSumRunRobotsSql[] =
+    "SELECT count(*), coalesce(sum(group_size), 0), "
+    "count(*) FILTER (WHERE state IN ('SUCCEEDED', 'FAILED', 'CANCELLED')), "
+    "coalesce(sum(group_size) FILTER (WHERE state IN ('SUCCEEDED', 'FAILED', 'CANCELLED')), 0) "
+    "FROM runs WHERE experiment_id = ?1";
 constexpr char kGetRunResultSql[] =
     "SELECT prey_appeared, prey_retrieved, group_duty_time_s, efficiency, simulated_s "
     "FROM run_results WHERE run_id = ?1";
@@ -312,6 +317,19 @@ constexpr char kLastClaimSeqSql[] =
 constexpr char kQueueHeadSql[] =
     "SELECT " DOLSIM_RUN_COLUMNS " FROM runs WHERE experiment_id = ?1 AND state = 'QUEUED' "
     "ORDER BY run_index LIMIT 1";
+// Queue positions (RunsAheadInQueue): the unfinished experiments with a queued run, each with
+// its owner and latest claim; an owner's latest claim over all its experiments (the order of
+// owners, as in kNextClaimSql); an experiment's queued runs, counted up to a limit.
+constexpr char kQueuedExperimentsSql[] =
+    "SELECT e.id, e.client, e.last_claim_seq FROM experiments AS e INDEXED BY experiments_active "
+    "WHERE e.state IN ('QUEUED', 'RUNNING') AND EXISTS ("
+    "  SELECT 1 FROM runs AS r WHERE r.experiment_id = e.id AND r.state = 'QUEUED')";
+constexpr char kOwnerLastClaimSql[] =
+    "SELECT max(last_claim_seq) FROM experiments INDEXED BY experiments_by_owner "
+    "WHERE client = ?1";
+constexpr char kQueuedRunsUpToSql[] =
+    "SELECT count(*) FROM (SELECT 1 FROM runs WHERE experiment_id = ?1 AND state = 'QUEUED' "
+    "LIMIT ?2)";
 constexpr char kSetClaimSeqSql[] = "UPDATE experiments SET last_claim_seq = ?2 WHERE id = ?1";
 constexpr char kProbeSql[] =
     "INSERT INTO storage_probe (id, at_ms) VALUES (1, ?1) "
@@ -444,6 +462,7 @@ struct Database::Impl {
   CachedStatement list_runs{kListRunsSql, {}};
   CachedStatement get_run{kGetRunSql, {}};
   CachedStatement count_runs{kCountRunsSql, {}};
+  CachedStatement sum_run_robots{kSumRunRobotsSql, {}};
   CachedStatement get_run_result{kGetRunResultSql, {}};
   CachedStatement get_robot_results{kGetRobotResultsSql, {}};
   CachedStatement pl_next_robot{kPlNextRobotSql, {}};
@@ -457,6 +476,9 @@ struct Database::Impl {
   CachedStatement last_claim_seq{kLastClaimSeqSql, {}};
   CachedStatement queue_head{kQueueHeadSql, {}};
   CachedStatement set_claim_seq{kSetClaimSeqSql, {}};
+  CachedStatement queued_experiments{kQueuedExperimentsSql, {}};
+  CachedStatement owner_last_claim{kOwnerLastClaimSql, {}};
+  CachedStatement queued_runs_up_to{kQueuedRunsUpToSql, {}};
   CachedStatement probe{kProbeSql, {}};
   CachedStatement claim_run{kClaimRunSql, {}};
   CachedStatement start_experiment{kStartExperimentSql, {}};
@@ -1267,6 +1289,27 @@ absl::StatusOr<RunRow> Database::GetRun(int64_t run_id) {
   return ReadRun(*s);
 }
 
+absl::StatusOr<RunRobotSums> Database::SumRunRobots(int64_t experiment_id) {
+  Impl& m = *impl_;
+  ASSIGN_OR_RETURN(Statement * s, m.Prepared(m.sum_run_robots));
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kRead));
+  RETURN_IF_ERROR(m.RequireRow(m.experiment_exists, experiment_id, "SumRunRobots: experiment"));
+  RunRobotSums out;
+  {
+    ScopedReset reset(*s);
+    s->BindInt64(1, experiment_id);
+    ASSIGN_OR_RETURN(bool row, s->Step("SumRunRobots"));
+    if (row) {
+      out.runs = s->ColumnInt64(0);
+      out.robots = s->ColumnInt64(1);
+      out.ended_runs = s->ColumnInt64(2);
+      out.ended_robots = s->ColumnInt64(3);
+    }
+  }
+  RETURN_IF_ERROR(txn.Commit());
+  return out;
+}
+
 absl::StatusOr<RunCounts> Database::CountRuns(int64_t experiment_id) {
   Impl& m = *impl_;
   ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kRead));
@@ -1690,6 +1733,91 @@ absl::StatusOr<ClaimedRuns> Database::ClaimQueuedRuns(int limit, const ClaimAs& 
     out.runs.push_back(std::move(r));
   }
   RETURN_IF_ERROR(Annotate(txn.Commit(), "ClaimQueuedRuns"));
+  return out;
+}
+
+absl::StatusOr<std::map<int64_t, int64_t>> Database::RunsAheadInQueue(
+    const std::vector<int64_t>& experiment_ids) {
+  Impl& m = *impl_;
+  std::map<int64_t, int64_t> out;
+  if (experiment_ids.empty()) return out;
+  ASSIGN_OR_RETURN(Statement * list, m.Prepared(m.queued_experiments));
+  ASSIGN_OR_RETURN(Statement * last, m.Prepared(m.owner_last_claim));
+  ASSIGN_OR_RETURN(Statement * count, m.Prepared(m.queued_runs_up_to));
+  ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(m.db, Transaction::Mode::kRead));
+  // The experiments with a queued run, by owner, each owner's in its claim order: never claimed
+  // first (the SQL's NULLs first), then the oldest latest claim, ties by id.
+  struct Entry {
+    int64_t id = 0;
+    std::optional<int64_t> seq;
+  };
+  struct Owner {
+    std::vector<Entry> entries;
+    int64_t key = -1;     // its latest claim over all its experiments; -1 never
+    int64_t queued = 0;   // its queued runs, counted up to `cap`
+    size_t turn = 0;      // its position in the order of owners
+  };
+  std::map<std::string, Owner> owners;
+  {
+    ScopedReset reset(*list);
+    for (;;) {
+      ASSIGN_OR_RETURN(bool row, list->Step("RunsAheadInQueue: queued experiments"));
+      if (!row) break;
+      owners[list->ColumnText(1)].entries.push_back(
+          Entry{list->ColumnInt64(0), list->ColumnOptionalInt64(2)});
+    }
+  }
+  const auto before = [](const Entry& a, const Entry& b) {
+    if (a.seq.has_value() != b.seq.has_value()) return !a.seq.has_value();
+    if (a.seq != b.seq) return *a.seq < *b.seq;
+    return a.id < b.id;
+  };
+  // An owner's k-th experiment waits k of its owner's turns, so no owner is asked for more than
+  // the largest owner's number of experiments in runs.
+  int64_t cap = 0;
+  for (auto& [name, o] : owners) {
+    std::sort(o.entries.begin(), o.entries.end(), before);
+    cap = std::max<int64_t>(cap, static_cast<int64_t>(o.entries.size()));
+  }
+  std::vector<std::pair<std::pair<int64_t, int64_t>, Owner*>> order;  // ((key, candidate), owner)
+  for (auto& [name, o] : owners) {
+    {
+      ScopedReset reset(*last);
+      last->BindText(1, name);
+      ASSIGN_OR_RETURN(bool row, last->Step("RunsAheadInQueue: owner's latest claim"));
+      if (row && !last->IsNull(0)) o.key = last->ColumnInt64(0);
+    }
+    for (const Entry& e : o.entries) {
+      if (o.queued >= cap) break;
+      ScopedReset reset(*count);
+      count->BindInt64(1, e.id);
+      count->BindInt64(2, cap - o.queued);
+      ASSIGN_OR_RETURN(bool row, count->Step("RunsAheadInQueue: queued runs"));
+      if (row) o.queued += count->ColumnInt64(0);
+    }
+    order.push_back({{o.key, o.entries.front().id}, &o});
+  }
+  RETURN_IF_ERROR(txn.Commit());
+  std::sort(order.begin(), order.end(),
+            [](const auto& a, const auto& b) { return a.first < b.first; });
+  for (size_t i = 0; i < order.size(); ++i) order[i].second->turn = i;
+  std::map<int64_t, std::pair<const Owner*, int64_t>> where;  // id -> (owner, k)
+  for (const auto& [name, o] : owners) {
+    for (size_t k = 0; k < o.entries.size(); ++k) {
+      where[o.entries[k].id] = {&o, static_cast<int64_t>(k)};
+    }
+  }
+  for (int64_t id : experiment_ids) {
+    auto it = where.find(id);
+    if (it == where.end()) continue;
+    const auto [mine, k] = it->second;
+    int64_t ahead = k;  // its owner's turns before its own: one run of each earlier experiment
+    for (const auto& [key, other] : order) {
+      if (other == mine) continue;
+      ahead += std::min(other->queued, other->turn < mine->turn ? k + 1 : k);
+    }
+    out[id] = ahead;
+  }
   return out;
 }
 

@@ -31,6 +31,13 @@ std::string RunsText(const dolsim::v1::Experiment& e) {
   return absl::StrFormat("%d/%d runs", RunsDone(e), e.runs_total());
 }
 
+std::string QueueText(const dolsim::v1::Experiment& e) {
+  if (!e.has_queue_position()) return "";
+  if (e.queue_position() == 0) return "next in the queue";
+  return absl::StrFormat("%d run%s ahead in the queue", e.queue_position(),
+                         e.queue_position() == 1 ? "" : "s");
+}
+
 std::string FormatTimestamp(int64_t unix_ms) {
   if (unix_ms == 0) return "-";
   const std::time_t t = static_cast<std::time_t>(unix_ms / 1000);
@@ -69,6 +76,7 @@ void PrintExperimentStatus(const dolsim::v1::Experiment& e) {
               "%d queued\n",
               e.runs_total(), e.runs_succeeded(), e.runs_failed(), e.runs_cancelled(),
               e.runs_running(), queued);
+  if (e.has_queue_position()) std::printf("  queue      %s\n", QueueText(e).c_str());
   if (!e.request_id().empty()) std::printf("  request_id %s\n", e.request_id().c_str());
   if (!e.owner().empty()) std::printf("  owner      %s\n", e.owner().c_str());
   std::printf("  created    %s\n", FormatTimestamp(e.created_at_ms()).c_str());

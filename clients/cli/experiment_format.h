@@ -22,6 +22,10 @@ double ShownProgress(const dolsim::v1::Experiment& e);
 // "120/120 runs", or for a CANCELLED experiment "cancelled after 12 of 40 runs".
 std::string RunsText(const dolsim::v1::Experiment& e);
 
+// A QUEUED experiment's queue_position: "next in the queue", "12 runs ahead in the queue"; ""
+// when the server sent none (not QUEUED).
+std::string QueueText(const dolsim::v1::Experiment& e);
+
 // "2024-05-01 12:00:03Z" (UTC) for Unix milliseconds; "-" for 0.
 std::string FormatTimestamp(int64_t unix_ms);
 

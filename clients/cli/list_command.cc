@@ -29,8 +29,8 @@ int RunList(const ListOptions& o) {
     const grpc::Status status = stub->ListExperiments(ctx.get(), request, &page);
     if (!status.ok()) return ReportRpcError("list", o.server, status, *channel);
     if (!header) {
-      std::printf("%8s  %-9s  %8s  %13s  %-20s  %s\n", "id", "state", "progress", "runs",
-                  "created", "name");
+      std::printf("%8s  %-9s  %8s  %13s  %-20s  %8s  %s\n", "id", "state", "progress", "runs",
+                  "created", "ahead", "name");
       header = true;
     }
     for (const dolsim::v1::Experiment& e : page.experiments()) {
@@ -40,9 +40,12 @@ int RunList(const ListOptions& o) {
       std::snprintf(runs, sizeof runs, "%d/%d",
                     cancelled ? e.runs_succeeded() + e.runs_failed() : RunsDone(e),
                     e.runs_total());
-      std::printf("%8lld  %-9s  %7.1f%%  %13s  %-20s  %s\n", static_cast<long long>(e.id()),
+      // A QUEUED experiment's position in the queue: the runs claimed before its first.
+      const std::string ahead =
+          e.has_queue_position() ? std::to_string(e.queue_position()) : std::string("-");
+      std::printf("%8lld  %-9s  %7.1f%%  %13s  %-20s  %8s  %s\n", static_cast<long long>(e.id()),
                   dolsim::v1::JobState_Name(e.state()).c_str(), 100 * ShownProgress(e), runs,
-                  FormatTimestamp(e.created_at_ms()).c_str(), e.name().c_str());
+                  FormatTimestamp(e.created_at_ms()).c_str(), ahead.c_str(), e.name().c_str());
     }
     request.set_page_token(page.next_page_token());
   } while (!request.page_token().empty());

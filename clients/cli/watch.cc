@@ -49,8 +49,9 @@ int WatchExperiment(const char* command, const std::string& server,
       // eta_s is 0 when unknown: extrapolate then, unless finished.
       const double eta = finished ? 0 : event.eta_s() > 0 ? event.eta_s() : -1;
       char label[96];
-      std::snprintf(label, sizeof label, "%s %s", dolsim::v1::JobState_Name(last.state()).c_str(),
-                    RunsText(last).c_str());
+      std::snprintf(label, sizeof label, "%s %s%s%s",
+                    dolsim::v1::JobState_Name(last.state()).c_str(), RunsText(last).c_str(),
+                    last.has_queue_position() ? ", " : "", QueueText(last).c_str());
       progress.Update(last.state() == dolsim::v1::CANCELLED ? ShownProgress(last)
                       : finished                            ? 1.0
                                                             : last.progress(),

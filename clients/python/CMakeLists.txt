@@ -74,6 +74,18 @@ foreach(src IN LISTS package_sources)
   list(APPEND links ${DOLSIM_PYTHON_DIR}/${src})
 endforeach()
 
+# The export's column lists, generated from the server's (server/export/export_columns_py.cc).
+if(TARGET dolsim_export_columns)
+  add_custom_command(
+    OUTPUT ${DOLSIM_PYTHON_DIR}/dolsim/export_columns.py
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${DOLSIM_PYTHON_DIR}/dolsim
+    COMMAND dolsim_export_columns ${DOLSIM_PYTHON_DIR}/dolsim/export_columns.py
+    DEPENDS dolsim_export_columns
+    COMMENT "Generating dolsim/export_columns.py from the server's export columns"
+    VERBATIM)
+  list(APPEND generated ${DOLSIM_PYTHON_DIR}/dolsim/export_columns.py)
+endif()
+
 add_custom_target(dolsim_python ALL DEPENDS ${generated} ${links})
 
 # BUILD/python/bin/dolsim-report ID --server ADDR --out DIR: the report with the interpreter found

@@ -8,3 +8,8 @@ target_include_directories(dolsim_export PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/incl
 target_link_libraries(dolsim_export
   PUBLIC dolsim_grpc_proto gRPC::grpc++
   PRIVATE dolsim_summary PkgConfig::LIBARCHIVE dolsim_warnings)
+
+# The column lists above as a Python module for the Python client (clients/python/CMakeLists.txt
+# runs it at build time).
+add_executable(dolsim_export_columns export_columns_py.cc)
+target_link_libraries(dolsim_export_columns PRIVATE dolsim_export dolsim_warnings)

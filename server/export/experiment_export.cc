@@ -16,14 +16,7 @@ constexpr std::chrono::seconds kCallTimeout{30};
 // Reading a trace of a long run can take a while.
 constexpr std::chrono::seconds kTraceTimeout{600};
 
-struct TraceFile {
-  const char* file;
-  dolsim::v1::ExportTraceRequest::Kind kind;
-  bool sanet;
-  // The columns after run_id (the server's CSV header), with units.
-  std::vector<MetricColumn> columns;
-  const char* about;
-};
+}  // namespace
 
 const std::vector<TraceFile>& TraceFiles() {
   static const std::vector<TraceFile> files = {
@@ -60,6 +53,8 @@ const std::vector<TraceFile>& TraceFiles() {
   };
   return files;
 }
+
+namespace {
 
 std::string ColumnsTable(const std::vector<MetricColumn>& columns, bool with_run_id) {
   std::string out = "| column | unit | what |\n| --- | --- | --- |\n";

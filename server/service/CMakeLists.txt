@@ -10,6 +10,8 @@ add_library(dolsim_service STATIC
   page_token.cc
   request_parse_errors.cc
   service_util.cc
+  entropy_samples.cc
+  work_eta.cc
   traces.cc)
 target_include_directories(dolsim_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                           PRIVATE ${PROJECT_SOURCE_DIR})

@@ -3,6 +3,7 @@
 #include <map>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "dolsim/common/status_macros.h"
@@ -75,8 +76,14 @@ absl::StatusOr<dolsim::v1::ListExperimentsResponse> ListExperiments(
   dolsim::v1::ListExperimentsResponse response;
   const bool more = rows.size() > static_cast<size_t>(page_size);
   if (more) rows.resize(static_cast<size_t>(page_size));
+  // The queue positions of the page's QUEUED experiments, in one pass over the queue.
+  std::vector<int64_t> queued;
   for (const storage::ExperimentRow& row : rows) {
-    ASSIGN_OR_RETURN(dolsim::v1::Experiment e, ExperimentProto(jobs, *reader, row));
+    if (row.state == storage::RunState::kQueued) queued.push_back(row.id);
+  }
+  ASSIGN_OR_RETURN(auto positions, reader->RunsAheadInQueue(queued));
+  for (const storage::ExperimentRow& row : rows) {
+    ASSIGN_OR_RETURN(dolsim::v1::Experiment e, ExperimentProto(jobs, *reader, row, &positions));
     *response.add_experiments() = std::move(e);
   }
   if (more) {
@@ -115,21 +122,8 @@ absl::StatusOr<dolsim::v1::ListRunsResponse> ListRuns(JobManager& jobs,
   RETURN_IF_ERROR(RequireId(request.experiment_id(), "experiment_id"));
   ASSIGN_OR_RETURN(int page_size,
       internal::PageSize(request.page_size(), kDefaultRunsPageSize, kMaxRunsPageSize));
-  int64_t after_index = -1;
-  if (!request.page_token().empty()) {
-    ASSIGN_OR_RETURN(std::vector<std::string> fields,
-        internal::DecodePageToken(request.page_token(), "runs", 2));
-    absl::StatusOr<int64_t> experiment = internal::ParseInt64Field(fields[0]);
-    absl::StatusOr<int64_t> after = internal::ParseInt64Field(fields[1]);
-    if (!experiment.ok()) return experiment.status();
-    if (!after.ok()) return after.status();
-    if (*experiment != request.experiment_id()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("page_token: was issued for the runs of experiment ", *experiment, ", not ",
-                       request.experiment_id()));
-    }
-    after_index = *after;
-  }
+  ASSIGN_OR_RETURN(int64_t after_index,
+      internal::RunPageStart(request.page_token(), "runs", request.experiment_id()));
   ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
   ASSIGN_OR_RETURN(storage::ExperimentRow experiment,
       internal::FindExperiment(*reader, request.experiment_id()));
@@ -179,8 +173,8 @@ absl::StatusOr<dolsim::v1::ListRunsResponse> ListRuns(JobManager& jobs,
     }
   }
   if (more) {
-    response.set_next_page_token(internal::EncodePageToken(
-        "runs", {absl::StrCat(request.experiment_id()), absl::StrCat(rows.back().run_index)}));
+    response.set_next_page_token(
+        internal::RunPageToken("runs", request.experiment_id(), rows.back().run_index));
   }
   return response;
 }
@@ -191,7 +185,7 @@ absl::StatusOr<dolsim::v1::ExperimentEvent> ExperimentEventNow(JobManager& jobs,
   ASSIGN_OR_RETURN(dolsim::v1::Experiment e, ReadExperiment(jobs, experiment_id));
   dolsim::v1::ExperimentEvent event;
   if (e.state() == dolsim::v1::RUNNING || e.state() == dolsim::v1::QUEUED) {
-    event.set_eta_s(jobs.EtaSeconds(experiment_id, e.progress()));
+    event.set_eta_s(jobs.EtaSeconds(experiment_id));
   }
   *event.mutable_experiment() = std::move(e);
   return event;

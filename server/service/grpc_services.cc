@@ -409,6 +409,13 @@ grpc::Status TraceServiceImpl::ListRunResults(grpc::ServerContext* context,
                    [&](const Caller&) { return service::ListRunResults(jobs_, *request); });
 }
 
+grpc::Status TraceServiceImpl::ListEntropySamples(
+    grpc::ServerContext* context, const dolsim::v1::ListEntropySamplesRequest* request,
+    dolsim::v1::ListEntropySamplesResponse* response) {
+  return RespondAs("ListEntropySamples", &auth_, auth::Role::kReader, context, response,
+                   [&](const Caller&) { return service::ListEntropySamples(jobs_, *request); });
+}
+
 grpc::Status TraceServiceImpl::GetExperimentSummary(
     grpc::ServerContext* context, const dolsim::v1::GetExperimentSummaryRequest* request,
     dolsim::v1::ExperimentSummary* response) {

@@ -37,6 +37,7 @@
 #include "dolsim/spec/validate.h"
 #include "dolsim/storage/database.h"
 #include "dolsim/storage/file_lock.h"
+#include "server/service/work_eta.h"
 
 namespace dolsim::service {
 namespace {
@@ -96,6 +97,7 @@ struct Job {
   std::shared_ptr<const dolsim::v1::ExperimentSpec> spec;
   spec::RunPlan plan;
   double duration_s = 0;
+  double weight = 1;  // the ETA's work per simulated second (work_eta.h)
   std::atomic<bool> cancel{false};
   std::atomic<double> progress_s{0};
   bool cancelled_by_user = false;
@@ -243,10 +245,14 @@ struct JobManager::State {
   mutable std::mutex flight_mu;
   std::map<int64_t, std::shared_ptr<Job>> in_flight ABSL_GUARDED_BY(flight_mu);  // by run id
   int64_t remote_in_flight ABSL_GUARDED_BY(flight_mu) = 0;  // of which leased to remote workers
-  // ETA anchors: when an experiment's first run started in this process, and its progress then.
+  // ETA anchors (work_eta.h): from when an experiment's first run started in this process, its
+  // work in robot-seconds: all of it, what had ended before, and what ended since (the writer
+  // adds each run that ends).
   struct Anchor {
     Clock::time_point t0;
-    double progress0 = 0;
+    double total = 0;
+    double done0 = 0;
+    double ended_since = 0;
   };
   std::map<int64_t, Anchor> anchors ABSL_GUARDED_BY(flight_mu);
 
@@ -595,6 +601,14 @@ struct JobManager::State {
     } else {
       LogRunState(experiment_id, run_id, RunState::kRunning, RunState::kSucceeded);
     }
+    if (done.error.empty() && done.executed.cancelled) {
+      // requeued: no work ended
+    } else {
+      std::lock_guard<std::mutex> lock(flight_mu);
+      if (auto it = anchors.find(experiment_id); it != anchors.end()) {
+        it->second.ended_since += job.weight * job.duration_s;
+      }
+    }
     if (!MaybeFinishExperiment(experiment_id)) pending_finish.insert(experiment_id);
     Notify(experiment_id);
     return true;
@@ -732,6 +746,7 @@ struct JobManager::State {
     job->spec = *spec;
     job->plan = *std::move(plan);
     job->duration_s = spec::RunDurationS(**spec);
+    job->weight = RunWeightsOf(**spec).Of(run.group_size);
     return job;
   }
 
@@ -740,14 +755,19 @@ struct JobManager::State {
       std::lock_guard<std::mutex> lock(flight_mu);
       if (anchors.contains(experiment_id)) return;
     }
-    absl::StatusOr<storage::RunCounts> c = db->CountRuns(experiment_id);
-    double p0 = 0;
-    if (c.ok() && c->total() > 0) {
-      p0 = static_cast<double>(c->succeeded + c->failed + c->cancelled) /
-           static_cast<double>(c->total());
-    }
+    absl::StatusOr<storage::RunRobotSums> sums = db->SumRunRobots(experiment_id);
+    absl::StatusOr<std::shared_ptr<const dolsim::v1::ExperimentSpec>> spec = SpecOf(experiment_id);
+    if (!sums.ok() || !spec.ok()) return;  // no ETA for it
+    const RunWeights w = RunWeightsOf(**spec);
+    const double duration = spec::RunDurationS(**spec);
+    Anchor a;
+    a.t0 = Clock::now();
+    a.total = duration * (w.per_run * static_cast<double>(sums->runs) +
+                          w.per_robot * static_cast<double>(sums->robots));
+    a.done0 = duration * (w.per_run * static_cast<double>(sums->ended_runs) +
+                          w.per_robot * static_cast<double>(sums->ended_robots));
     std::lock_guard<std::mutex> lock(flight_mu);
-    anchors.emplace(experiment_id, Anchor{Clock::now(), p0});
+    anchors.emplace(experiment_id, a);
   }
 
   // --- Remote workers (issue 12) ---
@@ -1052,6 +1072,7 @@ struct JobManager::State {
       if (spec.ok()) {
         job->spec = *spec;
         job->duration_s = spec::RunDurationS(**spec);
+        job->weight = RunWeightsOf(**spec).Of(run.group_size);
       }
       job->remote = true;
       job->lease_id = run.lease_id;
@@ -1269,14 +1290,19 @@ InFlightProgress JobManager::Progress(int64_t experiment_id) const {
   return p;
 }
 
-double JobManager::EtaSeconds(int64_t experiment_id, double progress) const {
+double JobManager::EtaSeconds(int64_t experiment_id) const {
   std::lock_guard<std::mutex> lock(state_->flight_mu);
   auto it = state_->anchors.find(experiment_id);
   if (it == state_->anchors.end()) return 0;
-  const double done = progress - it->second.progress0;
-  const double elapsed = std::chrono::duration<double>(Clock::now() - it->second.t0).count();
-  if (done <= 1e-9 || elapsed <= 0 || progress >= 1) return 0;
-  return elapsed * (1 - progress) / done;
+  const State::Anchor& a = it->second;
+  double done = a.done0 + a.ended_since;
+  for (const auto& [run_id, job] : state_->in_flight) {
+    if (job->run.experiment_id != experiment_id) continue;
+    const double reached = job->progress_s.load(std::memory_order_relaxed);
+    done += job->weight * std::clamp(reached, 0.0, job->duration_s);
+  }
+  const WorkEta eta(0, a.total, a.done0);
+  return eta.EtaSeconds(std::chrono::duration<double>(Clock::now() - a.t0).count(), done);
 }
 
 int JobManager::AddListener(std::function<void(int64_t)> listener) {

@@ -55,4 +55,25 @@ absl::StatusOr<double> ParseDoubleField(std::string_view text) {
   return v;
 }
 
+std::string RunPageToken(std::string_view kind, int64_t experiment_id, int64_t last_run_index) {
+  return EncodePageToken(kind, {absl::StrCat(experiment_id), absl::StrCat(last_run_index)});
+}
+
+absl::StatusOr<int64_t> RunPageStart(std::string_view token, std::string_view kind,
+                                     int64_t experiment_id) {
+  if (token.empty()) return -1;
+  absl::StatusOr<std::vector<std::string>> fields = DecodePageToken(token, kind, 2);
+  if (!fields.ok()) return fields.status();
+  absl::StatusOr<int64_t> experiment = ParseInt64Field((*fields)[0]);
+  if (!experiment.ok()) return experiment.status();
+  absl::StatusOr<int64_t> after = ParseInt64Field((*fields)[1]);
+  if (!after.ok()) return after.status();
+  if (*experiment != experiment_id) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("page_token: was issued for the ", absl::string_view(kind.data(), kind.size()),
+                     " of experiment ", *experiment, ", not ", experiment_id));
+  }
+  return *after;
+}
+
 }  // namespace dolsim::service::internal

@@ -23,4 +23,13 @@ absl::StatusOr<std::vector<std::string>> DecodePageToken(std::string_view token,
 absl::StatusOr<int64_t> ParseInt64Field(std::string_view text);
 absl::StatusOr<double> ParseDoubleField(std::string_view text);
 
+// Page tokens of the lists over one experiment's runs in run_index order (ListRuns,
+// ListRunResults, ListEntropySamples): "KIND|experiment id|last run_index of the page".
+// RunPageStart gives the run_index the next page starts after: -1 for an empty token;
+// InvalidArgument naming page_token for a malformed one, or one issued for another experiment
+// ("was issued for the KIND of experiment 3, not 4").
+std::string RunPageToken(std::string_view kind, int64_t experiment_id, int64_t last_run_index);
+absl::StatusOr<int64_t> RunPageStart(std::string_view token, std::string_view kind,
+                                     int64_t experiment_id);
+
 }  // namespace dolsim::service::internal

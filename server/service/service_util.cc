@@ -63,8 +63,9 @@ absl::StatusOr<dolsim::v1::ExperimentSpec> SpecOf(const storage::ExperimentRow& 
   return spec;
 }
 
-absl::StatusOr<dolsim::v1::Experiment> ExperimentProto(JobManager& jobs, storage::Database& reader,
-                                                       const storage::ExperimentRow& row) {
+absl::StatusOr<dolsim::v1::Experiment> ExperimentProto(
+    JobManager& jobs, storage::Database& reader, const storage::ExperimentRow& row,
+    const std::map<int64_t, int64_t>* positions) {
   ASSIGN_OR_RETURN(storage::RunCounts counts, reader.CountRuns(row.id));
   ASSIGN_OR_RETURN(dolsim::v1::ExperimentSpec spec, SpecOf(row));
   dolsim::v1::Experiment e;
@@ -89,6 +90,16 @@ absl::StatusOr<dolsim::v1::Experiment> ExperimentProto(JobManager& jobs, storage
   e.set_created_at_ms(row.created_at_ms);
   e.set_finished_at_ms(row.finished_at_ms.value_or(0));
   e.set_owner(row.owner);
+  if (row.state == storage::RunState::kQueued) {
+    std::map<int64_t, int64_t> own;
+    if (positions == nullptr) {
+      ASSIGN_OR_RETURN(own, reader.RunsAheadInQueue({row.id}));
+      positions = &own;
+    }
+    if (auto it = positions->find(row.id); it != positions->end()) {
+      e.set_queue_position(it->second);
+    }
+  }
   if (counts.running > 0) {
     ASSIGN_OR_RETURN(std::vector<storage::PlacementCount> where,
                      reader.ListRunningPlacements(row.id));

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -34,9 +35,12 @@ bool IsTerminal(dolsim::v1::JobState state);
 void FillPlacement(const storage::Placement& p, dolsim::v1::Placement* out);
 
 // The Experiment message of a stored experiment: its spec, run counts (reader), the progress of
-// its runs in flight (jobs), and where its RUNNING runs execute.
-absl::StatusOr<dolsim::v1::Experiment> ExperimentProto(JobManager& jobs, storage::Database& reader,
-                                                       const storage::ExperimentRow& row);
+// its runs in flight (jobs), where its RUNNING runs execute, and a QUEUED one's queue_position
+// (from `positions` when given, as RunsAheadInQueue gives them for a page of experiments; else
+// read for this one).
+absl::StatusOr<dolsim::v1::Experiment> ExperimentProto(
+    JobManager& jobs, storage::Database& reader, const storage::ExperimentRow& row,
+    const std::map<int64_t, int64_t>* positions = nullptr);
 
 // The spec of a stored experiment. DataLoss if the stored JSON does not parse.
 absl::StatusOr<dolsim::v1::ExperimentSpec> SpecOf(const storage::ExperimentRow& row);

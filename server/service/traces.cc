@@ -424,19 +424,8 @@ absl::StatusOr<dolsim::v1::ListRunResultsResponse> ListRunResults(
   RETURN_IF_ERROR(RequireId(request.experiment_id(), "experiment_id"));
   ASSIGN_OR_RETURN(int page_size, internal::PageSize(request.page_size(), kDefaultResultsPageSize,
                                                      kMaxResultsPageSize));
-  int64_t after_index = -1;
-  if (!request.page_token().empty()) {
-    ASSIGN_OR_RETURN(std::vector<std::string> fields,
-                     internal::DecodePageToken(request.page_token(), "results", 2));
-    ASSIGN_OR_RETURN(int64_t experiment, internal::ParseInt64Field(fields[0]));
-    ASSIGN_OR_RETURN(int64_t after, internal::ParseInt64Field(fields[1]));
-    if (experiment != request.experiment_id()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("page_token: was issued for the results of experiment ", experiment,
-                       ", not ", request.experiment_id()));
-    }
-    after_index = after;
-  }
+  ASSIGN_OR_RETURN(int64_t after_index,
+                   internal::RunPageStart(request.page_token(), "results", request.experiment_id()));
   ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
   ASSIGN_OR_RETURN(storage::ExperimentRow experiment,
                    internal::FindExperiment(*reader, request.experiment_id()));
@@ -451,8 +440,8 @@ absl::StatusOr<dolsim::v1::ListRunResultsResponse> ListRunResults(
                      StoredRunResult(*reader, r, experiment.kind == "sanet"));
   }
   if (more) {
-    response.set_next_page_token(internal::EncodePageToken(
-        "results", {absl::StrCat(request.experiment_id()), absl::StrCat(rows.back().run_index)}));
+    response.set_next_page_token(
+        internal::RunPageToken("results", request.experiment_id(), rows.back().run_index));
   }
   return response;
 }

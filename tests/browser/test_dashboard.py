@@ -312,6 +312,45 @@ class DashboardTest(unittest.TestCase):
                   if not ("/v1/experiments" in e["message"] and "400" in e["message"])]
         self.assertEqual(errors, [])
 
+    def test_queue_positions(self):
+        """Queued experiments show their position in the queue (the runs the server's fair order
+        claims before their first), as the REST API gives it: a second dolsimd without workers,
+        so that nothing leaves the queue."""
+        workdir = os.path.join(self.tmp, "queued")
+        os.makedirs(workdir, exist_ok=True)
+        server = Dolsimd(workdir, db_name="queued.db", workers=0, required=True, cwd=workdir)
+        try:
+            base = f"http://{server.http}"
+            ids = []
+            for i in range(3):
+                req = urllib.request.Request(
+                    base + "/v1/experiments", method="POST",
+                    data=json.dumps({"spec": dict(BAD, name=f"queued-{i}",
+                                                  foraging=dict(BAD["foraging"], densities=[0.01]))}).encode(),
+                    headers={"Content-Type": "application/json"})
+                with urllib.request.urlopen(req, timeout=30) as r:
+                    ids.append(json.loads(r.read())["id"])
+            with urllib.request.urlopen(base + "/v1/experiments", timeout=30) as r:
+                listed = {e["id"]: e for e in json.loads(r.read())["experiments"]}
+            # One owner (this loopback client), nothing claimed yet: each experiment waits for one
+            # run of each older one (its owner's experiments take turns).
+            self.assertEqual([listed[i].get("queuePosition") for i in ids], ["0", "1", "2"])
+            self.d.get(base + "/")
+            cells = self.wait(lambda: (lambda c: c if len(c) == 3 else None)(
+                self.d.find_elements(By.CSS_SELECTOR, "#experiments .queue")), 20, "the queue positions")
+            shown = {c.find_element(By.XPATH, "./ancestor::tr").get_attribute("data-id"): c for c in cells}
+            for i in ids:
+                self.assertEqual(shown[i].get_attribute("data-queue-position"), listed[i]["queuePosition"])
+            self.assertIn("next in the queue", shown[ids[0]].text)
+            self.assertIn("1 run ahead in the queue", shown[ids[1]].text)
+            self.assertIn("2 runs ahead in the queue", shown[ids[2]].text)
+            self.shot("08-list-queued")
+            self.d.get(f"{base}/#/experiments/{ids[2]}")
+            self.wait(lambda: "2 runs ahead in the queue" in self.d.find_element(By.ID, "exp-eta").text, 10,
+                      "the queue position on the experiment page")
+        finally:
+            server.stop()
+
 
 if __name__ == "__main__":
     unittest.main()

@@ -466,5 +466,49 @@ TEST_F(QueueRaceTest, ConcurrentSubmissionsNeverOverfillTheQueue) {
   EXPECT_LE(queued_runs, 10);
 }
 
+// Issue 13: a queued experiment's position in the queue in `dolsim status`, `dolsim list` and
+// REST, with a server that runs nothing (--workers 0). One client: each experiment waits for one
+// run of each older one.
+class QueuedTest : public DolsimdTest {
+ protected:
+  ServerOptions Options() override {
+    ServerOptions o = DolsimdTest::Options();
+    o.workers = 0;
+    return o;
+  }
+};
+
+TEST_F(QueuedTest, StatusListAndRestShowTheQueuePosition) {
+  SpecBuilder spec;
+  spec.instances = 2;
+  spec.duration_s = 300;
+  std::vector<int64_t> ids;
+  for (int i = 0; i < 3; ++i) {
+    v1::Experiment e;
+    ASSERT_TRUE(rpc_.Submit(spec.Proto(), "", &e).ok());
+    EXPECT_EQ(e.queue_position(), i);
+    ids.push_back(e.id());
+  }
+  const ProcessResult first = RunCli({"status", std::to_string(ids[0]), "--server", address()});
+  EXPECT_EQ(first.exit_code, kExitOk) << first.Describe();
+  EXPECT_NE(first.out.find("  queue      next in the queue\n"), std::string::npos) << first.Describe();
+  const ProcessResult third = RunCli({"status", std::to_string(ids[2]), "--server", address()});
+  EXPECT_NE(third.out.find("  queue      2 runs ahead in the queue\n"), std::string::npos)
+      << third.Describe();
+  const ProcessResult list = RunCli({"list", "--server", address()});
+  EXPECT_EQ(list.exit_code, kExitOk) << list.Describe();
+  EXPECT_TRUE(std::regex_search(list.out, std::regex("(^|\n) *" + std::to_string(ids[1]) +
+                                                     " +QUEUED .* 1  [^\n]*\n")))
+      << list.Describe();
+  std::optional<HttpResponse> r = http().Get("/v1/experiments/" + std::to_string(ids[2]));
+  ASSERT_TRUE(r.has_value());
+  EXPECT_NE(r->body.find("\"queuePosition\":\"2\""), std::string::npos) << r->body;
+  // Not queued any more: no position.
+  const ProcessResult cancel = RunCli({"cancel", std::to_string(ids[2]), "--server", address()});
+  EXPECT_EQ(cancel.exit_code, kExitOk) << cancel.Describe();
+  const ProcessResult after = RunCli({"status", std::to_string(ids[2]), "--server", address()});
+  EXPECT_EQ(after.out.find("  queue "), std::string::npos) << after.Describe();
+}
+
 }  // namespace
 }  // namespace dolsim::e2e

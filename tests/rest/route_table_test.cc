@@ -103,6 +103,7 @@ TEST(RouteTableTest, EveryAnnotatedMethodHasItsRoute) {
                   "GET /v1/experiments/{experiment_id}/pl-distribution -> GetPlDistribution",
                   "GET /v1/runs/{run_id}:export -> ExportTrace",
                   "GET /v1/runs/{run_id}/entropy -> GetEntropyTrace",
+                  "GET /v1/experiments/{experiment_id}/entropy-samples -> ListEntropySamples",
                   "GET /v1/runs/{run_id}/tasks -> GetTaskSnapshots",
                   "GET /v1/experiments/{experiment_id}/task-distribution -> GetTaskDistribution",
                   "GET /v1/experiments/{experiment_id}/efficiency-model -> FitEfficiencyModel",

@@ -3,6 +3,11 @@
 // queue, and ResamplePlPage against ResamplePl.
 #include <gtest/gtest.h>
 
+#include <map>
+#include <random>
+#include <string>
+#include <vector>
+
 #include "dolsim/storage/database.h"
 #include "storage/database_test_peer.h"
 #include "tests/storage/storage_test_util.h"
@@ -63,6 +68,80 @@ TEST_F(DatabaseQueueTest, ClaimsRoundRobinOverExperimentsInRunIndexOrderAndStart
   EXPECT_TRUE(db_->ClaimQueuedRuns(4)->runs.empty());
   EXPECT_TRUE(db_->ClaimQueuedRuns(0)->runs.empty());
   EXPECT_EQ(db_->ClaimQueuedRuns(-1).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+// Issue 13: RunsAheadInQueue predicts, for every experiment with a queued run, after how many
+// claims of the real fair order (ClaimQueuedRuns, one run at a time) its next run is claimed.
+// Several owners, experiments of different sizes, some already served, new submissions between
+// checks, and owners whose queue empties first.
+TEST_F(DatabaseQueueTest, RunsAheadInQueueIsWhenTheFairOrderClaimsTheExperimentsNextRun) {
+  std::mt19937 rng(13);
+  const std::vector<std::string> clients = {"", "peer:a", "peer:b", "principal:c"};
+  std::vector<int64_t> ids;
+  const auto submit = [&](int n) {
+    NewExperiment e = MakeExperiment("e");
+    e.client = clients[rng() % clients.size()];
+    std::vector<RunRow> runs = MakeRuns({"VARIABLE_DELTA"}, {2}, {0.01}, n);
+    auto id = db_->CreateExperiment(e, runs);
+    ASSERT_TRUE(id.ok()) << id.status();
+    ids.push_back(*id);
+  };
+  int checks = 0;
+  for (int round = 0; round < 6; ++round) {
+    for (int i = 0; i < 4; ++i) submit(1 + static_cast<int>(rng() % 7));
+    if (round == 0) {  // some served before the check
+      ASSERT_TRUE(db_->ClaimQueuedRuns(3).ok());
+    }
+    if (round == 2) {  // a finished experiment's claims still count in its owner's turn
+      ASSERT_TRUE(db_->CancelExperiment(ids[1]).ok());
+    }
+    auto ahead = db_->RunsAheadInQueue(ids);
+    ASSERT_TRUE(ahead.ok()) << ahead.status();
+    // What the real order does on a copy of the file.
+    TempDbPath copy;
+    ASSERT_TRUE(db_->BackupTo(copy.path()).ok());
+    auto replay = Database::Open(copy.path());
+    ASSERT_TRUE(replay.ok());
+    std::map<int64_t, int64_t> first_claim;  // experiment -> claims before its next run
+    for (int64_t n = 0;; ++n) {
+      auto c = (*replay)->ClaimQueuedRuns(1);
+      ASSERT_TRUE(c.ok()) << c.status();
+      if (c->runs.empty()) {
+        break;
+      }
+      first_claim.emplace(c->runs[0].experiment_id, n);
+    }
+    EXPECT_EQ(*ahead, first_claim) << "round " << round;
+    for (const auto& [id, n] : *ahead) checks += n > 0;
+    // Serve part of the queue before the next round's submissions.
+    ASSERT_TRUE(db_->ClaimQueuedRuns(static_cast<int>(rng() % 9)).ok());
+  }
+  EXPECT_GT(checks, 20);  // the positions were not all 0
+  // Unknown ids and experiments with nothing queued are left out.
+  auto none = db_->RunsAheadInQueue({999999});
+  ASSERT_TRUE(none.ok());
+  EXPECT_TRUE(none->empty());
+  while (!db_->ClaimQueuedRuns(100)->runs.empty()) {
+  }
+  EXPECT_TRUE(db_->RunsAheadInQueue(ids)->empty());
+}
+
+TEST_F(DatabaseQueueTest, SumRunRobotsCountsAllAndEndedRunsWithTheirGroupSizes) {
+  std::vector<RunRow> runs = MakeRuns({"VARIABLE_DELTA"}, {2, 4}, {0.01}, 2);  // 2, 2, 4, 4
+  const int64_t id = *db_->CreateExperiment(MakeExperiment("e"), runs);
+  auto sums = db_->SumRunRobots(id);
+  ASSERT_TRUE(sums.ok()) << sums.status();
+  EXPECT_EQ(sums->runs, 4);
+  EXPECT_EQ(sums->robots, 12);
+  EXPECT_EQ(sums->ended_runs, 0);
+  EXPECT_EQ(sums->ended_robots, 0);
+  auto claimed = db_->ClaimQueuedRuns(1);  // run_index 0: 2 robots
+  ASSERT_TRUE(db_->StoreRunOutput(claimed->runs[0].id, MakeOutput(1, 2, 10, 5)).ok());
+  EXPECT_EQ(db_->SumRunRobots(id)->ended_robots, 2);
+  ASSERT_TRUE(db_->CancelExperiment(id).ok());
+  EXPECT_EQ(db_->SumRunRobots(id)->ended_runs, 4);
+  EXPECT_EQ(db_->SumRunRobots(id)->ended_robots, 12);
+  EXPECT_EQ(db_->SumRunRobots(999).status().code(), absl::StatusCode::kNotFound);
 }
 
 TEST_F(DatabaseQueueTest, RequeueRunningRunsDeletesTheirRowsAndKeepsFinishedOnes) {

@@ -296,16 +296,20 @@ class Client:
 
     def experiments(self) -> pd.DataFrame:
         """Every experiment: id, name, state, runs_total .. runs_running, progress, times, owner
-        (the submitting principal with dolsimd --auth-tokens, else "")."""
+        (the submitting principal with dolsimd --auth-tokens, else ""), queue_position (QUEUED
+        experiments: the runs the server's fair order claims before their first, 0 = next;
+        missing (<NA>) otherwise)."""
         exps = self._list_all("ListExperiments", service_pb2.ListExperimentsRequest(page_size=1000),
                               "experiments")
         cols = ["id", "name", "state", "runs_total", "runs_succeeded", "runs_failed",
                 "runs_cancelled", "runs_running", "progress", "created_at_ms", "finished_at_ms",
-                "owner"]
-        return pd.DataFrame(
+                "owner", "queue_position"]
+        frame = pd.DataFrame(
             [[e.id, e.name, service_pb2.JobState.Name(e.state), e.runs_total, e.runs_succeeded,
               e.runs_failed, e.runs_cancelled, e.runs_running, e.progress, e.created_at_ms,
-              e.finished_at_ms, e.owner] for e in exps], columns=cols)
+              e.finished_at_ms, e.owner, queue_position(e)] for e in exps], columns=cols)
+        frame["queue_position"] = frame["queue_position"].astype("Int64")
+        return frame
 
     def wait(self, experiment_id: int, progress: bool = True, timeout: float | None = None,
              check: bool = True) -> "service_pb2.Experiment":
@@ -623,6 +627,12 @@ class Client:
             forager_above=forager_above, most_active_step_s=most_active_step_s,
             table_forager_above=table_forager_above, tl_bin_s=tl_bin_s,
             forager_tl_s=forager_tl_s, loafer_tl_s=loafer_tl_s))
+
+
+def queue_position(e) -> int | None:
+    """A QUEUED experiment's position in the server's queue: how many runs its fair order claims
+    before the experiment's first (0: next); None when the server sent none (not QUEUED)."""
+    return e.queue_position if e.HasField("queue_position") else None
 
 
 def _entropy_request(run_id, from_s, to_s):
@@ -1028,6 +1038,9 @@ class _ProgressPrinter:
             return
         bar = "#" * int(fraction * 20)
         eta = f"  ETA {_hms(eta_s)}" if eta_s > 0 and e.state not in _TERMINAL else ""
+        ahead = queue_position(e)
+        if ahead is not None:
+            eta = f"  {ahead} runs ahead in the queue" if ahead else "  next in the queue"
         line = (f"experiment {self.id} {service_pb2.JobState.Name(e.state):<9} "
                 f"[{bar:<20}] {100 * fraction:5.1f}%  {done}/{e.runs_total} runs{eta}")
         if self.tty:

@@ -1,6 +1,6 @@
 """Client.export(): an experiment's data as files, the same layout as `dolsim export ID --out DIR`
 (server/export/experiment_export.cc, which REST GET /v1/experiments/{id}:export also streams; the
-column lists below copy those of server/export/run_metrics.cc and experiment_export.cc):
+column lists are the server's, generated into dolsim/export_columns.py at build time):
 
     README.md        every file and every column, with its unit
     spec.json        the spec (dolsim submit / Client.submit take it back)
@@ -24,83 +24,12 @@ from google.protobuf import json_format
 
 from .v1 import service_pb2
 
-# (name, unit, what) of runs.csv.
-RUN_COLUMNS = [
-    ("run_id", "", "the run's id"),
-    ("run_index", "", "position in the experiment's expansion, from 0"),
-    ("state", "", "QUEUED, RUNNING, SUCCEEDED, FAILED or CANCELLED"),
-    ("kind", "", "foraging (prey retrieval, Ch. 4-5) or sanet (Ch. 6)"),
-    ("policy", "", "rest policy (prey retrieval)"),
-    ("robot", "", "robot model (prey retrieval): SBOT or MINDSBOT"),
-    ("physics", "", "physics fidelity (prey retrieval): PLANAR or WHEELED"),
-    ("group_size", "robots", "robots in the group (prey retrieval)"),
-    ("density", "1/s", "initial prey density D: probability per second that a prey appears"),
-    ("robots", "robots", "robots in the network (SANET)"),
-    ("help_density", "1/s", "help requests per mote per second (SANET)"),
-    ("instance", "", "instance number; runs of the same instance share the arena's random streams"),
-    ("speed_factors", "", "heterogeneous groups: the robots' speed factors, separated by ';'"),
-    ("simulated_s", "s", "simulated time reached"),
-    ("wall_s", "s", "wall-clock time the run took"),
-    ("prey_appeared", "prey", "prey that appeared in the arena"),
-    ("prey_retrieved", "prey", "performance: prey retrieved to the nest"),
-    ("relative_performance", "", "prey retrieved / prey appeared (empty when none appeared)"),
-    ("group_duty_time_s", "s", "sum over robots of the time spent out of the nest"),
-    ("efficiency", "1/s", "nu = prey retrieved / group duty time (Eq. 4.4)"),
-    ("foragers", "robots", "robots whose final class is FORAGER (spec classThresholds)"),
-    ("undecided", "robots", "robots whose final class is UNDECIDED"),
-    ("loafers", "robots", "robots whose final class is LOAFER"),
-    ("final_entropy", "bits", "SANET: hierarchic social entropy at the end (spec's method)"),
-    ("entropy_lower_bound", "bits", "SANET: entropy with uniform task probabilities (t = 0)"),
-    ("entropy_upper_bound_estimate", "bits", "SANET: median of the upper-bound search's local maxima"),
-    ("delivery_ratio", "", "SANET: data packets delivered to the base / originated"),
-    ("help_raised", "requests", "SANET: help requests raised by motes"),
-    ("help_served", "requests", "SANET: help requests a robot arrived for"),
-    ("error", "", "why the run failed, if it did"),
-]
-ROBOT_COLUMNS = [
-    ("run_id", "", "the run's id (runs.csv)"),
-    ("robot", "", "robot index in the group, from 0"),
-    ("speed_factor", "", "multiplier of the robot's maximum speed (1 in homogeneous groups)"),
-    ("retrieved", "prey", "prey this robot retrieved"),
-    ("failures", "trips", "searches that ended without a prey (give-ups)"),
-    ("duty_time_s", "s", "time this robot spent out of the nest"),
-    ("final_pl", "1/s", "P_l at the end: probability per second of leaving the nest"),
-    ("final_mean_rest_s", "s", "mean rest time at the end: T_l (ALLIANCE, Li) or 1 / P_l"),
-    ("final_class", "", "FORAGER, UNDECIDED or LOAFER (spec classThresholds)"),
-]
-# file, ExportTrace kind, SANET?, columns after run_id, what.
-TRACE_FILES = [
-    ("pl.csv", "PL", False,
-     [("robot", "", "robot index in the group, from 0"),
-      ("t_s", "s", "simulated time of the change"),
-      ("pl", "1/s", "P_l from t_s on: probability per second of leaving the nest"),
-      ("tl_s", "s", "T_l from t_s on (ALLIANCE, Li); empty for the probability rules")],
-     "Every robot's P_l (and T_l) change points: a value holds from its t_s until that robot's "
-     "next line, and to the end of the run after the last."),
-    ("transitions.csv", "TRANSITIONS", False,
-     [("robot", "", "robot index in the group, from 0"),
-      ("seq", "", "emission order within the run: of two transitions at the same t_s, the later "
-                  "has the larger seq"),
-      ("t_s", "s", "simulated time of the transition"),
-      ("from_state", "", "REST, SEARCH, RETRIEVE, DEPOSIT or GIVE_UP (Fig. 4.2)"),
-      ("to_state", "", "the state entered")],
-     "Every robot's controller state transitions."),
-    ("entropy.csv", "ENTROPY", True,
-     [("t_s", "s", "simulated time of the sample"),
-      ("single_linkage", "bits x m", "hierarchic social entropy S, single-linkage clustering"),
-      ("balch_cu", "bits x m", "S by Balch's U-diametric clustering")],
-     "The hierarchic social entropy of each run over time (Sec. 6.8.1)."),
-    ("tasks.csv", "TASKS", True,
-     [("t_s", "s", "simulated time of the snapshot"),
-      ("agent", "", "agent id: motes 0..motes-1, then the robots"),
-      ("kind", "", "MOTE or ROBOT"),
-      ("x_m", "m", "position, x"), ("y_m", "m", "position, y"),
-      ("p1", "", "probability of task T1 (temperature), Eq. 6.1"),
-      ("p2", "", "probability of task T2 (sound)"),
-      ("p3", "", "probability of task T3 (video)"),
-      ("p4", "", "probability of task T4 (help)")],
-     "Every agent's task probabilities and position at each snapshot."),
-]
+# The column lists are the server's (server/export/run_metrics.cc, experiment_export.cc),
+# generated into this package at build time (dolsim/export_columns.py, see
+# server/export/export_columns_py.cc): RUN_COLUMNS, ROBOT_COLUMNS, TRACE_FILES. The values below
+# are keyed by column name, so a column the server adds and this client does not fill fails
+# loudly (KeyError) instead of shifting the others.
+from .export_columns import ROBOT_COLUMNS, RUN_COLUMNS, TRACE_FILES  # noqa: E402
 
 
 def _num(v) -> str:
@@ -119,22 +48,44 @@ def run_row(run, result) -> list:
     def classes(name):
         return sum(1 for b in result.robots if b.final_class == name)
     s = result.sanet if sr else None
-    return [
-        run.id, run.run_index, service_pb2.JobState.Name(run.state), run.kind, run.policy,
-        run.robot, run.physics,
-        run.group_size if foraging else "", _num(run.density) if foraging else "",
-        "" if foraging else run.robots, "" if foraging else _num(run.help_density),
-        run.instance, ";".join(_num(f) for f in run.speed_factors),
-        _num(run.simulated_s), _num(run.wall_seconds),
-        result.prey_appeared if fr else "", result.prey_retrieved if fr else "",
-        _num(result.prey_retrieved / result.prey_appeared) if fr and result.prey_appeared else "",
-        _num(result.group_duty_time_s) if fr else "", _num(result.efficiency) if fr else "",
-        classes("FORAGER") if fr else "", classes("UNDECIDED") if fr else "",
-        classes("LOAFER") if fr else "",
-        _num(s.final_entropy) if sr else "", _num(s.lower_bound) if sr else "",
-        _num(s.upper_bound_estimate) if sr else "", _num(s.delivery_ratio) if sr else "",
-        s.help_raised if sr else "", s.help_served if sr else "", run.error,
-    ]
+    values = {
+        "run_id": run.id, "run_index": run.run_index,
+        "state": service_pb2.JobState.Name(run.state), "kind": run.kind, "policy": run.policy,
+        "robot": run.robot, "physics": run.physics,
+        "group_size": run.group_size if foraging else "",
+        "density": _num(run.density) if foraging else "",
+        "robots": "" if foraging else run.robots,
+        "help_density": "" if foraging else _num(run.help_density),
+        "instance": run.instance, "speed_factors": ";".join(_num(f) for f in run.speed_factors),
+        "simulated_s": _num(run.simulated_s), "wall_s": _num(run.wall_seconds),
+        "prey_appeared": result.prey_appeared if fr else "",
+        "prey_retrieved": result.prey_retrieved if fr else "",
+        "relative_performance": (_num(result.prey_retrieved / result.prey_appeared)
+                                 if fr and result.prey_appeared else ""),
+        "group_duty_time_s": _num(result.group_duty_time_s) if fr else "",
+        "efficiency": _num(result.efficiency) if fr else "",
+        "foragers": classes("FORAGER") if fr else "",
+        "undecided": classes("UNDECIDED") if fr else "",
+        "loafers": classes("LOAFER") if fr else "",
+        "final_entropy": _num(s.final_entropy) if sr else "",
+        "entropy_lower_bound": _num(s.lower_bound) if sr else "",
+        "entropy_upper_bound_estimate": _num(s.upper_bound_estimate) if sr else "",
+        "delivery_ratio": _num(s.delivery_ratio) if sr else "",
+        "help_raised": s.help_raised if sr else "", "help_served": s.help_served if sr else "",
+        "error": run.error,
+    }
+    return [values[name] for name, _, _ in RUN_COLUMNS]
+
+
+def robot_row(run, b) -> list:
+    """The robots.csv values of one robot `b` (a RobotResult) of a SUCCEEDED run."""
+    values = {
+        "run_id": run.id, "robot": b.robot, "speed_factor": _num(b.speed_factor),
+        "retrieved": b.retrieved, "failures": b.failures, "duty_time_s": _num(b.duty_time_s),
+        "final_pl": _num(b.final_pl), "final_mean_rest_s": _num(b.final_mean_rest_s),
+        "final_class": b.final_class,
+    }
+    return [values[name] for name, _, _ in ROBOT_COLUMNS]
 
 
 def _columns_table(columns, with_run_id) -> str:
@@ -184,9 +135,7 @@ def export(client, experiment_id: int, out_dir: str, force: bool = False) -> lis
     write("runs.csv", _csv_text([c[0] for c in RUN_COLUMNS],
                                 [run_row(r, answers.get(r.id)) for r in runs]))
     if not sanet:
-        rows = [[r.id, b.robot, _num(b.speed_factor), b.retrieved, b.failures, _num(b.duty_time_s),
-                 _num(b.final_pl), _num(b.final_mean_rest_s), b.final_class]
-                for r in done for b in answers[r.id].robots]
+        rows = [robot_row(r, b) for r in done for b in answers[r.id].robots]
         write("robots.csv", _csv_text([c[0] for c in ROBOT_COLUMNS], rows))
     readme = (f"# Experiment {exp.id}: {exp.name}\n\nExported by the Python client "
               f"(Client.export): state {service_pb2.JobState.Name(exp.state)}, {len(runs)} runs, "

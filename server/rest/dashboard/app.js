@@ -141,6 +141,13 @@ function progressText(e) {
   if (e.state === 'CANCELLED') return `cancelled after ${e.runsSucceeded + e.runsFailed} of ${e.runsTotal} runs`;
   return `${(100 * (e.progress || 0)).toFixed(1)} %`;
 }
+// A QUEUED experiment's position in the server's queue (queuePosition: the runs its fair order
+// claims before the experiment's first; an int64, so a string in JSON), or ''.
+function queueText(e) {
+  if (e.state !== 'QUEUED' || e.queuePosition == null) return '';
+  const n = Number(e.queuePosition);
+  return n === 0 ? 'next in the queue' : `${n} run${n === 1 ? '' : 's'} ahead in the queue`;
+}
 function progressBar(p, state) {
   const pct = Math.max(0, Math.min(100, 100 * (p || 0)));
   return h('span', { class: `progress${state === 'SUCCEEDED' ? ' done' : state === 'CANCELLED' ? ' cancelled' : ''}` },
@@ -258,7 +265,8 @@ function listPage(p, main, params) {
           h('td', {}, stateBadge(e.state)),
           h('td', {}, progressBar(shownProgress(e), e.state), ' ',
             h('span', { class: 'pct' }, progressText(e)),
-            eta != null ? h('span', { class: 'muted eta' }, ` · eta ${fmtDuration(eta)}`) : null),
+            eta != null ? h('span', { class: 'muted eta' }, ` · eta ${fmtDuration(eta)}`) : null,
+            queueText(e) ? h('span', { class: 'muted queue', 'data-queue-position': e.queuePosition }, ` · ${queueText(e)}`) : null),
           h('td', {}, fmtDate(e.createdAtMs)),
           h('td', { class: 'num', title: `${e.runsSucceeded} succeeded, ${e.runsFailed} failed, ${e.runsCancelled} cancelled, ${e.runsRunning} running` },
             `${done} / ${e.runsTotal}`));
@@ -365,7 +373,7 @@ function renderHeader(ctx, header) {
   H.pct.dataset.progress = e.progress;
   const queued = Math.max(0, e.runsTotal - done - e.runsRunning);
   H.runs.textContent = `${e.runsTotal} runs: ${e.runsSucceeded} succeeded, ${e.runsFailed} failed, ${e.runsCancelled} cancelled, ${e.runsRunning} running, ${queued} queued`;
-  H.eta.textContent = e.state === 'RUNNING' && ctx.eta > 0 ? `eta ${fmtDuration(ctx.eta)}` : '';
+  H.eta.textContent = e.state === 'RUNNING' && ctx.eta > 0 ? `eta ${fmtDuration(ctx.eta)}` : queueText(e);
   if (TERMINAL.has(e.state)) H.cancel.disabled = true;
   const kind = e.spec && e.spec.sanet ? 'SANET' : 'prey retrieval';
   fill(H.kv, ...[
@@ -429,7 +437,7 @@ function refreshData(ctx) {
       ctx.runs = runs;
       renderRuns(ctx);
       // The box plots group the results by the runs' cells: draw once both are here.
-      return ctx.sanet ? loadEntropy(ctx) : scheduleDraw(ctx, drawBoxes);
+      return ctx.sanet ? null : scheduleDraw(ctx, drawBoxes);
     }).catch((e) => alive(p) && showError($('#runs'), e)),
   ];
   if (!ctx.sanet) {
@@ -438,6 +446,8 @@ function refreshData(ctx) {
     jobs.push(loadHeat(ctx), loadDivisionOfLabour(ctx));
     if (TERMINAL.has(ctx.exp.state)) jobs.push(loadFit(ctx));
   } else {
+    // The entropy samples carry their runs' robots: no need to wait for the runs list.
+    jobs.push(loadEntropy(ctx).catch((e) => alive(p) && showError($('#results-status'), e)));
     jobs.push(loadTasks(ctx));
   }
   Promise.allSettled(jobs).then(() => {
@@ -722,38 +732,53 @@ function sanetLevels(ctx) {
   return { robots, helps, duration, method };
 }
 
+// The sample times of Fig. 6.9 within the run's duration: 0, 120, 1200, 2400, 3600, then every
+// 1200 s, and the duration.
+function entropyTimes(duration) {
+  const times = [0, 120, 1200, 2400, 3600].filter((t) => t <= duration);
+  for (let t = 4800; t <= duration; t += 1200) times.push(t);
+  if (!times.includes(Math.floor(duration))) times.push(Math.floor(duration));
+  return times;
+}
+
+// Every SUCCEEDED run's entropy at the sample times, 1,000 runs a request (ListEntropySamples,
+// GET /v1/experiments/ID/entropy-samples): two requests for a 2,000-run experiment, not 2,000.
 async function loadEntropy(ctx) {
-  const todo = ctx.runs.filter((r) => r.state === 'SUCCEEDED' && !ctx.entropy.has(r.id));
+  const succeeded = ctx.exp.runsSucceeded || 0;
+  if (ctx.entropy.size >= succeeded) { scheduleDraw(ctx, drawEntropy); return; }
+  const { duration } = sanetLevels(ctx);
+  const times = entropyTimes(duration).map((t) => `timesS=${t}`).join('&');
   const status = $('#results-status');
-  await pool(todo, 6, async (r) => {
+  let token = '';
+  do {
+    let page;
     try {
-      ctx.entropy.set(r.id, (await api(`/v1/runs/${r.id}/entropy`, { signal: ctx.p.abort.signal })).points || []);
-    } catch (e) { if (e.name === 'AbortError') return; }
-    if (status) status.textContent = `entropy traces loaded: ${ctx.entropy.size} runs`;
+      page = await api(`/v1/experiments/${ctx.id}/entropy-samples?${times}&pageSize=1000${token ? `&pageToken=${encodeURIComponent(token)}` : ''}`,
+        { signal: ctx.p.abort.signal });
+    } catch (e) { if (e.name === 'AbortError') return; throw e; }
+    for (const r of page.runs || []) ctx.entropy.set(r.runId, r);
+    token = page.nextPageToken || '';
+    if (status) status.textContent = `entropy samples loaded: ${ctx.entropy.size} of ${succeeded} succeeded runs`;
     scheduleDraw(ctx, drawEntropy);
-  }, ctx.p.abort.signal);
+  } while (token && alive(ctx.p));
   scheduleDraw(ctx, drawEntropy);
 }
 
 function drawEntropy(ctx) {
   const { robots, duration, method } = sanetLevels(ctx);
-  const times = [0, 120, 1200, 2400, 3600].filter((t) => t <= duration);
-  for (let t = 4800; t <= duration; t += 1200) times.push(t);
-  if (!times.includes(Math.floor(duration))) times.push(Math.floor(duration));
+  const times = entropyTimes(duration);
   const labels = [];
   const groups = [];
   const colorIndex = [];
+  const samples = [...ctx.entropy.values()];
   robots.forEach((n, ri) => times.forEach((t) => {
     labels.push(`${n} robots, ${t} s`);
     colorIndex.push(ri);
     const vals = [];
-    for (const r of ctx.runs) {
+    for (const r of samples) {
       if (r.robots !== n) continue;
-      const pts = ctx.entropy.get(r.id);
-      if (!pts || !pts.length) continue;
-      let v = null;
-      for (const pt of pts) { if (pt.tS <= t + 1e-9) v = pt[method]; else break; }
-      if (v != null) vals.push(v);
+      const pt = (r.points || []).find((q) => (q.tS || 0) === t);
+      if (pt && pt[method] != null) vals.push(pt[method]);
     }
     groups.push(vals);
   }));

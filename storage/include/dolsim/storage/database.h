@@ -14,6 +14,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -128,6 +129,9 @@ class Database {
                                                int limit = -1);
   absl::StatusOr<RunRow> GetRun(int64_t run_id);
   absl::StatusOr<RunCounts> CountRuns(int64_t experiment_id);
+  // Its runs and their robots, all and ended (one scan of the experiment's runs). NotFound for an
+  // unknown experiment.
+  absl::StatusOr<RunRobotSums> SumRunRobots(int64_t experiment_id);
 
   // The result of a finished run with its robot rows. NotFound for an unknown run or one without
   // a stored result.
@@ -204,6 +208,18 @@ class Database {
   absl::StatusOr<ClaimedRuns> ClaimQueuedRuns(int limit);
   // The same, also storing `as`'s placement and lease ids on the claimed runs (same transaction).
   absl::StatusOr<ClaimedRuns> ClaimQueuedRuns(int limit, const ClaimAs& as);
+
+  // Queue positions (issue 13). For each of `experiment_ids` that has a QUEUED run: how many
+  // runs ClaimQueuedRuns' fair order takes before that experiment's next one, if nothing is
+  // submitted, cancelled or requeued meanwhile (0: its run is the next claimed; for a QUEUED
+  // experiment, the runs claimed before its first). The order is not simulated run by run:
+  // owners take turns and so do an owner's experiments, so an experiment that is k-th among its
+  // owner's waits k of its owner's turns, and each other owner claims at most one run a turn
+  // (k + 1 turns for an owner served before its owner, k after), until its queue is empty. Other
+  // ids (unknown, nothing queued) are left out. One read transaction; it counts each owner's
+  // queued runs only up to the largest turn needed.
+  absl::StatusOr<std::map<int64_t, int64_t>> RunsAheadInQueue(
+      const std::vector<int64_t>& experiment_ids);
 
   // Remote leases (version 7). Puts a RUNNING run held by `lease_id` back to QUEUED (lease and
   // placement cleared, any output rows deleted), in one transaction. False (nothing changed)

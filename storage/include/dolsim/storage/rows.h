@@ -357,4 +357,13 @@ struct RunCounts {
   int64_t total() const { return queued + running + succeeded + failed + cancelled; }
 };
 
+// An experiment's runs and the sum of their group sizes (robots; a SANET run's robots), all of
+// them and those that have ended (SUCCEEDED, FAILED, CANCELLED): the work of an ETA.
+struct RunRobotSums {
+  int64_t runs = 0;
+  int64_t robots = 0;
+  int64_t ended_runs = 0;
+  int64_t ended_robots = 0;
+};
+
 }  // namespace dolsim::storage

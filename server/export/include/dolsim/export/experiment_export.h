@@ -38,6 +38,20 @@ class FileSink {
   virtual std::string error() const = 0;
 };
 
+// A trace file of the export: its name, the ExportTrace kind it holds (each line prefixed with
+// run_id), whether SANET experiments have it (else prey retrieval), its columns after run_id
+// (the server's CSV header) with units, and what it holds (README.md). The Python client's
+// export takes these lists, RunColumns() and RobotColumns() from a module generated from them at
+// build time (export_columns_py.cc), so they are written once.
+struct TraceFile {
+  const char* file;
+  dolsim::v1::ExportTraceRequest::Kind kind;
+  bool sanet;
+  std::vector<MetricColumn> columns;
+  const char* about;
+};
+const std::vector<TraceFile>& TraceFiles();
+
 // What an export needs before its first byte: read first so that an unknown id (NOT_FOUND) or a
 // refused caller (UNAUTHENTICATED, PERMISSION_DENIED) is answered before anything is written.
 struct ExportData {

@@ -123,6 +123,9 @@ class TraceServiceImpl final : public dolsim::v1::TraceService::Service {
   grpc::Status ListRunResults(grpc::ServerContext* context,
                               const dolsim::v1::ListRunResultsRequest* request,
                               dolsim::v1::ListRunResultsResponse* response) override;
+  grpc::Status ListEntropySamples(grpc::ServerContext* context,
+                                  const dolsim::v1::ListEntropySamplesRequest* request,
+                                  dolsim::v1::ListEntropySamplesResponse* response) override;
   grpc::Status GetExperimentSummary(grpc::ServerContext* context,
                                     const dolsim::v1::GetExperimentSummaryRequest* request,
                                     dolsim::v1::ExperimentSummary* response) override;

@@ -175,9 +175,10 @@ class JobManager {
   // The runs of an experiment executing now. Thread-safe.
   InFlightProgress Progress(int64_t experiment_id) const;
 
-  // Estimated seconds until the experiment ends, from its progress rate since its first run
-  // started in this process; 0 when unknown. progress: its current progress in [0, 1].
-  double EtaSeconds(int64_t experiment_id, double progress) const;
+  // Estimated seconds until the experiment ends, from its throughput in robot-seconds (each
+  // run's robots, SANET: motes and robots, times its simulated seconds; work_eta.h) since its
+  // first run started in this process; 0 when unknown.
+  double EtaSeconds(int64_t experiment_id) const;
 
   // listener(experiment_id) is called on the writer thread after every committed change of an
   // experiment or of one of its runs. It must be quick and must not call Submit, Cancel or

@@ -88,6 +88,16 @@ inline constexpr int kMaxResultsPageSize = 1000;
 absl::StatusOr<dolsim::v1::ListRunResultsResponse> ListRunResults(
     JobManager& jobs, const dolsim::v1::ListRunResultsRequest& request);
 
+// The entropy of a page of an experiment's SUCCEEDED SANET runs at the requested times
+// (entropy_samples.cc; issue 13): per run, the sample in effect at each time. times_s: 1 to
+// kMaxEntropySampleTimes finite times >= 0 (InvalidArgument naming times_s otherwise);
+// FailedPrecondition for a prey-retrieval experiment.
+inline constexpr int kDefaultEntropySamplesPageSize = 1000;
+inline constexpr int kMaxEntropySamplesPageSize = 1000;
+inline constexpr int kMaxEntropySampleTimes = 64;
+absl::StatusOr<dolsim::v1::ListEntropySamplesResponse> ListEntropySamples(
+    JobManager& jobs, const dolsim::v1::ListEntropySamplesRequest& request);
+
 // SummarizeExperiment (server/summary): the rows of `dolsim sim --json`; wall_seconds is the sum
 // of the runs' wall times.
 absl::StatusOr<dolsim::v1::ExperimentSummary> GetExperimentSummary(
