@@ -91,7 +91,7 @@ absl::StatusOr<std::vector<double>> ParseSpeedFactors(std::string_view json) {
   "id, experiment_id, run_index, state, policy, robot_kind, fidelity, group_size, density, " \
   "instance, speed_factors, run_seed, instance_seed, started_at_ms, finished_at_ms, "       \
   "wall_seconds, error, simulated_s, lease_id, placement_kind, placement_host, "           \
-  "placement_pid, slurm_job_id, slurm_array_job_id, slurm_array_task_id"
+  "placement_pid, slurm_job_id, slurm_array_job_id, slurm_array_task_id, factor_levels"
 
 constexpr char kInsertExperimentSql[] =
     "INSERT INTO experiments (name, kind, spec_json, seed, request_id, state, created_at_ms) "
@@ -100,6 +100,8 @@ constexpr char kInsertExperimentSql[] =
 // experiments in the migration tests.
 constexpr char kSetExperimentClientSql[] = "UPDATE experiments SET client = ?2 WHERE id = ?1";
 constexpr char kSetExperimentOwnerSql[] = "UPDATE experiments SET owner = ?2 WHERE id = ?1";
+// Likewise for runs with factor levels (version 8).
+constexpr char kSetRunFactorLevelsSql[] = "UPDATE runs SET factor_levels = ?2 WHERE id = ?1";
 constexpr char kInsertRunSql[] =
     "INSERT INTO runs (experiment_id, run_index, state, policy, robot_kind, fidelity, group_size, "
     "density, instance, speed_factors, run_seed, instance_seed) "
@@ -247,7 +249,7 @@ constexpr char kPlAtTimeSql[] =
     "  SELECT id, run_index, instance FROM runs "
     "  WHERE experiment_id = ?1 AND policy = ?2 AND robot_kind = ?3 AND group_size = ?4 "
     "    AND density = ?5 AND (?6 IS NULL OR fidelity = ?6) "
-    "    AND (?7 IS NULL OR speed_factors = ?7)), "
+    "    AND (?7 IS NULL OR speed_factors = ?7) AND (?9 IS NULL OR factor_levels = ?9)), "
     "rr(run_id, run_index, instance, robot) AS ("
     "  SELECT run_id, run_index, instance, "
     "    (SELECT min(p.robot) FROM pl_changes AS p WHERE p.run_id = cell.run_id) FROM cell "
@@ -426,6 +428,7 @@ absl::StatusOr<RunRow> ReadRun(const Statement& s) {
   r.placement.slurm_job_id = s.ColumnText(22);
   r.placement.slurm_array_job_id = s.ColumnText(23);
   r.placement.slurm_array_task_id = s.ColumnText(24);
+  r.factor_levels = s.ColumnText(25);
   return r;
 }
 
@@ -493,6 +496,7 @@ struct Database::Impl {
   CachedStatement count_queued_of_client{kCountQueuedOfClientSql, {}};
   CachedStatement set_experiment_client{kSetExperimentClientSql, {}};
   CachedStatement set_experiment_owner{kSetExperimentOwnerSql, {}};
+  CachedStatement set_run_factor_levels{kSetRunFactorLevelsSql, {}};
   CachedStatement cancel_runs{kCancelRunsSql, {}};
   CachedStatement cancel_experiment{kCancelExperimentSql, {}};
   CachedStatement count_queued{kCountQueuedSql, {}};
@@ -808,6 +812,16 @@ absl::StatusOr<int64_t> Database::CreateExperiment(const NewExperiment& experime
       return Annotate(st, Cat("CreateExperiment: run ", i, " (run_index ", r.run_index, ")"));
     }
     run_ids[i] = sqlite3_last_insert_rowid(impl_->db);
+    if (!r.factor_levels.empty() && r.factor_levels != "[]") {
+      ASSIGN_OR_RETURN(Statement * set_levels, impl_->Prepared(impl_->set_run_factor_levels));
+      ScopedReset reset_levels(*set_levels);
+      set_levels->BindInt64(1, run_ids[i]);
+      set_levels->BindText(2, r.factor_levels);
+      st = set_levels->Run("set run factor levels");
+      if (!st.ok()) {
+        return Annotate(st, Cat("CreateExperiment: run ", i, " (run_index ", r.run_index, ")"));
+      }
+    }
   }
   RETURN_IF_ERROR(Annotate(txn.Commit(), "CreateExperiment"));
 
@@ -1532,6 +1546,7 @@ absl::StatusOr<std::vector<CellSample>> Database::PlAtTime(int64_t experiment_id
     s->BindOptionalText(6, cell.fidelity);
     s->BindOptionalText(7, speed_factors);
     s->BindDouble(8, t_s);
+    s->BindOptionalText(9, cell.factor_levels);
     for (;;) {
       ASSIGN_OR_RETURN(bool row, s->Step("PlAtTime"));
       if (!row) break;

@@ -323,6 +323,18 @@ ALTER TABLE runs ADD COLUMN slurm_array_job_id TEXT NOT NULL DEFAULT '';
 ALTER TABLE runs ADD COLUMN slurm_array_task_id TEXT NOT NULL DEFAULT '';
 )sql";
 
+// ---------------------------------------------------------------------------------------------
+// Version 8: factors over any override field (issue 11 item 7).
+// ---------------------------------------------------------------------------------------------
+constexpr char kMigration8[] = R"sql(
+-- The run's levels of its spec's factors (ExperimentSpec.factors): a JSON array of
+-- {"path", "value", "number"} objects in the spec's factor order, written by the server
+-- (server/spec/factors.h, FactorLevelsJson: equal levels give equal text, so the text is a cell
+-- key). '[]' for runs without factors and for rows older than version 8, which had none.
+ALTER TABLE runs ADD COLUMN factor_levels TEXT NOT NULL DEFAULT '[]'
+  CHECK (CASE WHEN json_valid(factor_levels) THEN json_type(factor_levels) = 'array' ELSE 0 END);
+)sql";
+
 constexpr Migration kMigrations[] = {
     {1, kMigration1},
     {2, kMigration2},
@@ -331,6 +343,7 @@ constexpr Migration kMigrations[] = {
     {5, kMigration5},
     {6, kMigration6},
     {7, kMigration7},
+    {8, kMigration8},
 };
 
 absl::StatusOr<int> UserVersion(sqlite3* db) {

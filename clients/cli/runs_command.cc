@@ -61,6 +61,9 @@ void PrintTable(const std::vector<RunRow>& rows) {
     if (const std::string where = PlacementText(run.placement()); !where.empty()) {
       std::printf("  on %s", where.c_str());
     }
+    for (const dolsim::v1::FactorLevel& l : run.factor_levels()) {
+      std::printf("  %s=%s", l.path().c_str(), l.value().c_str());
+    }
     std::printf("\n");
     if (!run.error().empty()) std::printf("    error: %s\n", run.error().c_str());
   }

@@ -1,5 +1,6 @@
-// dolsim submit SPEC.json [--server ADDR] [--watch] [--request-id ID]
+// dolsim submit SPEC.json [--server ADDR] [--watch] [--request-id ID] [--instances K]
 // Checks the spec locally (the server checks it again), submits it, prints the experiment id.
+// --instances K replaces the spec's instance count before the checks.
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -20,6 +21,7 @@ struct SubmitOptions {
   std::string server;
   std::string request_id;
   bool watch = false;
+  int instances = 0;  // 0: the spec's
 };
 
 int RunSubmit(const SubmitOptions& o) {
@@ -29,6 +31,7 @@ int RunSubmit(const SubmitOptions& o) {
     return kExitBadInput;
   }
   absl::StatusOr<dolsim::v1::ExperimentSpec> spec = spec::ParseSpecJson(text);
+  if (spec.ok() && o.instances > 0) spec->set_instances(o.instances);
   const absl::Status valid = spec.ok() ? spec::ValidateSpec(*spec) : spec.status();
   if (!valid.ok()) {
     std::fprintf(stderr, "dolsim submit: invalid spec '%s': %s\n", o.spec_path.c_str(),
@@ -62,6 +65,9 @@ Command AddSubmitCommand(CLI::App& app) {
                   "idempotency key: resubmitting the same spec with it returns the same "
                   "experiment");
   sub->add_flag("--watch", o->watch, "then follow the experiment to its end (as `dolsim watch`)");
+  sub->add_option("--instances", o->instances,
+                  "replace the spec's instance count (instances per factor cell)")
+      ->check(CLI::Range(1, spec::kMaxInstances));
   return {sub, [o] { return RunSubmit(*o); }};
 }
 

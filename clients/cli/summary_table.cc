@@ -4,6 +4,8 @@
 #include <map>
 #include <string>
 
+#include "dolsim/spec/factors.h"
+
 namespace dolsim::cli {
 
 namespace {
@@ -25,6 +27,11 @@ void PrintSanetTable(const dolsim::v1::ExperimentSummary& s) {
     std::printf("%6d %10.3g %5d %9.4f %9.4f %9.3f %9s  %s\n", g.robots(), g.help_density(),
                 g.runs(), g.lower_bound(), g.upper_bound_estimate(), g.delivery_ratio(), help,
                 series.c_str());
+    if (g.factor_levels_size() > 0) {
+      const std::vector<dolsim::v1::FactorLevel> levels(g.factor_levels().begin(),
+                                                        g.factor_levels().end());
+      std::printf("    at %s\n", spec::FactorLevelsLabel(levels).c_str());
+    }
   }
 }
 
@@ -44,6 +51,11 @@ void PrintSummaryTable(const dolsim::v1::ExperimentSummary& s) {
                 g.median_efficiency(), g.median_performance(), g.median_relative_performance(),
                 g.classified_by() == "T_L" ? "T_l" : "P_l", g.forager_fraction(),
                 g.undecided_fraction(), g.loafer_fraction(), g.most_active_fraction());
+    if (g.factor_levels_size() > 0) {
+      const std::vector<dolsim::v1::FactorLevel> levels(g.factor_levels().begin(),
+                                                        g.factor_levels().end());
+      std::printf("    at %s\n", spec::FactorLevelsLabel(levels).c_str());
+    }
     for (const auto& b : g.by_speed_factor()) {
       std::printf("    speed factor %.2f: forager fraction %.3f (%d robots)\n", b.speed_factor(),
                   b.forager_fraction(), b.robots());

@@ -110,6 +110,7 @@ if(DOLSIM_BUILD_TESTS)
   # Unit tests: a fake stub, no server (paging, data shaping, every figure, the report).
   add_test(NAME python_client_unit
            COMMAND ${DOLSIM_PYTHON} -m unittest -v test_client test_figures test_report
+                   test_sweeps
            WORKING_DIRECTORY ${test_dir})
   set_tests_properties(python_client_unit PROPERTIES LABELS python TIMEOUT 120
                                                      ENVIRONMENT "${test_env}")

@@ -70,6 +70,16 @@ const std::vector<Column>& Columns() {
          for (double f : r.run.speed_factors()) out += (out.empty() ? "" : ";") + Num(f);
          return out;
        }},
+      {{"factor_levels", "",
+        "the run's levels of the spec's factors, path=value separated by ';' (empty without)"},
+       false,
+       [](const RunRow& r) {
+         std::string out;
+         for (const dolsim::v1::FactorLevel& l : r.run.factor_levels()) {
+           out += (out.empty() ? "" : ";") + l.path() + "=" + l.value();
+         }
+         return out;
+       }},
       {{"simulated_s", "s", "simulated time reached"}, true,
        [](const RunRow& r) { return Num(r.run.simulated_s()); }},
       {{"wall_s", "s", "wall-clock time the run took"}, true,

@@ -5,6 +5,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "dolsim/sanet/sanet_run.h"
+#include "dolsim/spec/factors.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/sanet_adapter.h"
 #include "dolsim/spec/spec_json.h"
@@ -99,6 +100,7 @@ std::vector<storage::RunRow> ToRunRows(const std::vector<spec::RunPlan>& plans) 
   for (const spec::RunPlan& p : plans) {
     storage::RunRow r;
     r.run_index = p.run_index;
+    r.factor_levels = spec::FactorLevelsJson(p.factor_levels);
     if (p.kind == spec::RunKind::kSanet) {
       r.group_size = p.robots;
       r.density = p.help_density;
@@ -152,17 +154,42 @@ absl::StatusOr<spec::RunPlan> RunPlanFromRow(const storage::RunRow& row) {
   return p;
 }
 
+namespace {
+
+// The plan's factor levels from the row's (factors.h), matched against the spec's factors.
+absl::Status SetFactorLevels(const storage::RunRow& row, const dolsim::v1::ExperimentSpec& spec,
+                             spec::RunPlan& p) {
+  if (spec.factors_size() == 0) return absl::OkStatus();
+  p.factor_levels = spec::ParseFactorLevelsJson(row.factor_levels);
+  absl::StatusOr<std::vector<int>> indices = spec::LevelIndices(spec, p.factor_levels);
+  if (!indices.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("run ", row.id, ": stored factor levels ",
+                                                   row.factor_levels, ": ",
+                                                   indices.status().message()));
+  }
+  p.factor_level_indices = *std::move(indices);
+  return absl::OkStatus();
+}
+
+}  // namespace
+
 absl::StatusOr<spec::RunPlan> RunPlanFromRow(const storage::RunRow& row,
                                              const dolsim::v1::ExperimentSpec& spec) {
-  if (!spec.has_sanet()) return RunPlanFromRow(row);
   spec::RunPlan p;
-  p.kind = spec::RunKind::kSanet;
-  p.run_index = row.run_index;
-  p.robots = row.group_size;
-  p.help_density = row.density;
-  p.instance = row.instance;
-  p.instance_seed = row.instance_seed;
-  p.run_seed = row.run_seed;
+  if (!spec.has_sanet()) {
+    absl::StatusOr<spec::RunPlan> plan = RunPlanFromRow(row);
+    if (!plan.ok()) return plan.status();
+    p = *std::move(plan);
+  } else {
+    p.kind = spec::RunKind::kSanet;
+    p.run_index = row.run_index;
+    p.robots = row.group_size;
+    p.help_density = row.density;
+    p.instance = row.instance;
+    p.instance_seed = row.instance_seed;
+    p.run_seed = row.run_seed;
+  }
+  if (absl::Status s = SetFactorLevels(row, spec, p); !s.ok()) return s;
   return p;
 }
 

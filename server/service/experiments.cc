@@ -7,6 +7,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "dolsim/common/status_macros.h"
+#include "dolsim/spec/factors.h"
 #include "dolsim/spec/run_plan.h"
 #include "server/service/service_util.h"
 
@@ -159,6 +160,9 @@ absl::StatusOr<dolsim::v1::ListRunsResponse> ListRuns(JobManager& jobs,
       for (double f : r.speed_factors) run->add_speed_factors(f);
     }
     run->set_instance(r.instance);
+    for (const dolsim::v1::FactorLevel& level : spec::ParseFactorLevelsJson(r.factor_levels)) {
+      *run->add_factor_levels() = level;
+    }
     if (r.state == storage::RunState::kRunning) {
       if (auto it = reached.find(r.id); it != reached.end()) run->set_simulated_s(it->second);
     } else if (r.simulated_s.has_value()) {  // SUCCEEDED, or CANCELLED while it ran

@@ -2,6 +2,7 @@
 # adapter from protobuf to engine config structs. No gRPC, no SQLite.
 add_library(dolsim_spec STATIC
   cost.cc
+  factors.cc
   foraging_adapter.cc
   params.cc
   params_doc.cc

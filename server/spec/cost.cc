@@ -10,6 +10,7 @@
 #include "absl/strings/str_join.h"
 #include "dolsim/foraging/foraging_config.h"
 #include "dolsim/sanet/sanet_config.h"
+#include "dolsim/spec/factors.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/spec/sanet_adapter.h"
@@ -127,9 +128,8 @@ double SanetTableBytes(const dolsim::sanet::SanetRunConfig& c) {
   return nodes * dolsim::sanet::kNumTasks * nodes * nodes * kRouteTupleBytes;
 }
 
-}  // namespace
-
-CostEstimate EstimateCost(const dolsim::v1::ExperimentSpec& spec) {
+// The estimate of a spec without factors (or of one factor-level combination's spec).
+CostEstimate EstimateUnfactored(const dolsim::v1::ExperimentSpec& spec) {
   CostEstimate e;
   if (spec.has_sanet()) {
     const dolsim::sanet::SanetRunConfig c = CostliestSanetConfig(spec);
@@ -148,24 +148,78 @@ CostEstimate EstimateCost(const dolsim::v1::ExperimentSpec& spec) {
   return e;
 }
 
-absl::Status CheckCost(const dolsim::v1::ExperimentSpec& spec, const CostLimits& limits) {
-  const CostEstimate e = EstimateCost(spec);
+// The estimate of every factor-level combination: the runs of all of them, the per-run figures of
+// the costliest, and which combination that is for each figure (index into FactorCombinations).
+struct FactoredEstimate {
+  CostEstimate total;
+  size_t costliest_steps = 0, costliest_events = 0, costliest_tables = 0;
+};
+FactoredEstimate EstimateFactored(const dolsim::v1::ExperimentSpec& spec,
+                                  const std::vector<std::vector<int>>& combinations) {
+  FactoredEstimate out;
+  for (size_t i = 0; i < combinations.size(); ++i) {
+    const CostEstimate e = EstimateUnfactored(SpecAtLevels(spec, combinations[i]));
+    out.total.runs += e.runs;
+    if (i == 0 || e.physics_steps_per_run > out.total.physics_steps_per_run) {
+      out.total.physics_steps_per_run = e.physics_steps_per_run;
+      out.costliest_steps = i;
+    }
+    if (i == 0 || e.events_per_run > out.total.events_per_run) {
+      out.total.events_per_run = e.events_per_run;
+      out.costliest_events = i;
+    }
+    if (i == 0 || e.table_bytes_per_run > out.total.table_bytes_per_run) {
+      out.total.table_bytes_per_run = e.table_bytes_per_run;
+      out.costliest_tables = i;
+    }
+  }
+  return out;
+}
+
+// " at factor levels policyOverrides.variableDelta.delta=0.02" ("" without factors).
+std::string AtLevels(const dolsim::v1::ExperimentSpec& spec, const std::vector<int>& levels) {
+  if (spec.factors_size() == 0) return "";
+  return absl::StrCat(" at factor levels ", FactorLevelsLabel(FactorLevelsAt(spec, levels)));
+}
+
+}  // namespace
+
+CostEstimate EstimateCost(const dolsim::v1::ExperimentSpec& spec) {
+  if (spec.factors_size() == 0) return EstimateUnfactored(spec);
+  return EstimateFactored(spec, FactorCombinations(spec)).total;
+}
+
+absl::Status CheckCost(const dolsim::v1::ExperimentSpec& factored, const CostLimits& limits) {
+  // Factor levels multiply the runs; each per-run figure is that of its costliest combination,
+  // and its message names that combination's levels.
+  const std::vector<std::vector<int>> combinations = FactorCombinations(factored);
+  const FactoredEstimate fe = EstimateFactored(factored, combinations);
+  const CostEstimate& e = fe.total;
   std::vector<std::string> errors;
   if (e.runs > limits.max_runs_per_experiment) {
-    errors.push_back(absl::StrCat("instances: the spec expands into ", e.runs, " runs (",
-                                  spec.instances(), " instances of ", e.runs / spec.instances(),
-                                  " factor cells); allowed at most ",
-                                  limits.max_runs_per_experiment,
-                                  " runs per experiment (--max-runs-per-experiment)"));
+    const int64_t cells = e.runs / factored.instances();
+    errors.push_back(absl::StrCat(
+        "instances: the spec expands into ", e.runs, " runs (", factored.instances(),
+        " instances of ", cells, " factor cells",
+        factored.factors_size() > 0
+            ? absl::StrCat(", ", combinations.size(), " of them combinations of factor levels")
+            : std::string(),
+        "); allowed at most ", limits.max_runs_per_experiment,
+        " runs per experiment (--max-runs-per-experiment)"));
   }
+  const std::string steps_at = AtLevels(factored, combinations[fe.costliest_steps]);
+  const std::string events_at = AtLevels(factored, combinations[fe.costliest_events]);
+  const std::string tables_at = AtLevels(factored, combinations[fe.costliest_tables]);
   if (e.physics_steps_per_run > limits.max_physics_steps_per_run) {
+    const dolsim::v1::ExperimentSpec spec =
+        SpecAtLevels(factored, combinations[fe.costliest_steps]);
     if (spec.has_sanet()) {
       const dolsim::sanet::SanetRunConfig c = CostliestSanetConfig(spec);
       errors.push_back(absl::StrCat(
           "sanet.robot.physicsStepS: ", Number(c.robot.physics_step_s), " gives ",
           Number(e.physics_steps_per_run), " physics steps per run (durationS ",
           Number(c.duration_s), " / physicsStepS); allowed at most ",
-          Number(limits.max_physics_steps_per_run), " (--max-physics-steps-per-run)"));
+          Number(limits.max_physics_steps_per_run), " (--max-physics-steps-per-run)", steps_at));
     } else {
       const dolsim::v1::ForagingSpec& f = spec.foraging();
       errors.push_back(absl::StrCat(
@@ -178,7 +232,7 @@ absl::Status CheckCost(const dolsim::v1::ExperimentSpec& spec, const CostLimits&
                              " for the largest group, foraging.groupSizes ", LargestGroup(f))
               : "",
           "); allowed at most ", Number(limits.max_physics_steps_per_run),
-          " (--max-physics-steps-per-run)"));
+          " (--max-physics-steps-per-run)", steps_at));
     }
   }
   if (e.events_per_run > limits.max_events_per_run) {
@@ -186,16 +240,17 @@ absl::Status CheckCost(const dolsim::v1::ExperimentSpec& spec, const CostLimits&
         "sanet: the estimated cost is ", Number(e.events_per_run),
         " simulation events per run (from durationS and the periods of hellos, task selections, "
         "streams, help requests, robot control and physics); allowed at most ",
-        Number(limits.max_events_per_run), " (--max-events-per-run)"));
+        Number(limits.max_events_per_run), " (--max-events-per-run)", events_at));
   }
   if (e.table_bytes_per_run > limits.max_table_bytes_per_run) {
-    const dolsim::sanet::SanetRunConfig c = CostliestSanetConfig(spec);
+    const dolsim::sanet::SanetRunConfig c =
+        CostliestSanetConfig(SpecAtLevels(factored, combinations[fe.costliest_tables]));
     errors.push_back(absl::StrCat(
         "sanet.scenario.moteGridN: ", c.scenario.mote_grid_n, " (", c.scenario.mote_grid_n,
         " x ", c.scenario.mote_grid_n, " motes, ", c.scenario.robots,
         " robots) gives routing tables of ", Number(e.table_bytes_per_run),
         " bytes per run (4 tasks x nodes^3 x 20 bytes); allowed at most ",
-        Number(limits.max_table_bytes_per_run), " (--max-table-bytes-per-run)"));
+        Number(limits.max_table_bytes_per_run), " (--max-table-bytes-per-run)", tables_at));
   }
   if (errors.empty()) return absl::OkStatus();
   return absl::InvalidArgumentError(absl::StrJoin(errors, "; "));

@@ -4,6 +4,7 @@
 
 #include "adapter_binders.h"
 #include "dolsim/foraging/arena_geometry.h"
+#include "dolsim/spec/factors.h"
 
 namespace dolsim::spec {
 
@@ -221,6 +222,10 @@ dolsim::foraging::ClassThresholds ToClassThresholds(const dolsim::v1::ClassThres
 
 dolsim::foraging::ForagingRunConfig ToForagingRunConfig(const dolsim::v1::ExperimentSpec& spec,
                                                         const RunPlan& plan) {
+  // A run of a factor level is the run of the spec with that override set (factors.h).
+  if (spec.factors_size() > 0) {
+    return ToForagingRunConfig(SpecAtLevels(spec, plan.factor_level_indices), plan);
+  }
   assert(spec.has_foraging());
   const dolsim::v1::ForagingSpec& f = spec.foraging();
   dolsim::foraging::ForagingRunConfig config;

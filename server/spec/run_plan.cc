@@ -6,6 +6,7 @@
 #include <iterator>
 
 #include "dolsim/core/random.h"
+#include "dolsim/spec/factors.h"
 
 namespace dolsim::spec {
 namespace {
@@ -37,22 +38,43 @@ uint64_t DensityBits(double density) {
   return std::bit_cast<uint64_t>(density + 0.0);  // + 0.0 folds -0.0 into +0.0
 }
 
+// The factor-level combinations of the spec with their levels, the first factor outermost.
+struct LevelCell {
+  std::vector<int> indices;
+  std::vector<dolsim::v1::FactorLevel> levels;
+};
+std::vector<LevelCell> LevelCells(const dolsim::v1::ExperimentSpec& spec) {
+  std::vector<LevelCell> cells;
+  for (std::vector<int>& indices : FactorCombinations(spec)) {
+    LevelCell cell;
+    cell.levels = FactorLevelsAt(spec, indices);
+    cell.indices = std::move(indices);
+    cells.push_back(std::move(cell));
+  }
+  return cells;
+}
+
 std::vector<RunPlan> ExpandSanetRuns(const dolsim::v1::ExperimentSpec& spec, int instances) {
+  const std::vector<LevelCell> level_cells = LevelCells(spec);
   std::vector<RunPlan> runs;
   for (const int robots : SanetRobotLevels(spec.sanet())) {
     for (const double help_density : SanetHelpDensityLevels(spec.sanet())) {
-      for (int k = 0; k < instances; ++k) {
-        RunPlan run;
-        run.kind = RunKind::kSanet;
-        run.run_index = static_cast<int>(runs.size());
-        run.robots = robots;
-        run.help_density = help_density;
-        run.instance = k;
-        const uint64_t uk = static_cast<uint64_t>(k);
-        run.instance_seed = MixSeed({spec.seed(), uk, kInstanceSeedTag});
-        run.run_seed = MixSeed({spec.seed(), uk, static_cast<uint64_t>(robots),
-                                DensityBits(help_density), kSanetRunSeedTag});
-        runs.push_back(std::move(run));
+      for (const LevelCell& cell : level_cells) {
+        for (int k = 0; k < instances; ++k) {
+          RunPlan run;
+          run.kind = RunKind::kSanet;
+          run.run_index = static_cast<int>(runs.size());
+          run.robots = robots;
+          run.help_density = help_density;
+          run.instance = k;
+          run.factor_level_indices = cell.indices;
+          run.factor_levels = cell.levels;
+          const uint64_t uk = static_cast<uint64_t>(k);
+          run.instance_seed = MixSeed({spec.seed(), uk, kInstanceSeedTag});
+          run.run_seed = MixSeed({spec.seed(), uk, static_cast<uint64_t>(robots),
+                                  DensityBits(help_density), kSanetRunSeedTag});
+          runs.push_back(std::move(run));
+        }
       }
     }
   }
@@ -111,6 +133,7 @@ std::vector<RunPlan> ExpandRuns(const dolsim::v1::ExperimentSpec& spec,
     uint64_t key;
   };
 
+  const std::vector<LevelCell> level_cells = LevelCells(spec);
   std::vector<RunPlan> runs;
   for (const int group_size : f.group_sizes()) {
     std::vector<SpeedGroup> groups;
@@ -128,27 +151,31 @@ std::vector<RunPlan> ExpandRuns(const dolsim::v1::ExperimentSpec& spec,
     for (const SpeedGroup& group : groups) {
       for (const double density : f.densities()) {
         for (const int policy : f.policies()) {
-          for (int k = 0; k < instances; ++k) {
-            RunPlan run;
-            run.run_index = static_cast<int>(runs.size());
-            run.robot = f.robot();
-            run.physics = physics;
-            run.policy = static_cast<dolsim::v1::RestPolicy>(policy);
-            run.robot_name = robot_name;
-            run.fidelity_name = fidelity_name;
-            run.policy_name = dolsim::v1::RestPolicy_Name(run.policy);
-            run.group_size = group_size;
-            run.density = density;
-            run.instance = k;
-            run.speed_group = group.index;
-            run.speed_pool_indices = group.pool_indices;
-            run.speed_factors = group.factors;
-            const uint64_t uk = static_cast<uint64_t>(k);
-            run.instance_seed = MixSeed({spec.seed(), uk, kInstanceSeedTag});
-            run.run_seed = MixSeed({spec.seed(), uk, static_cast<uint64_t>(policy),
-                                    static_cast<uint64_t>(group_size), DensityBits(density),
-                                    group.key, kRunSeedTag});
-            runs.push_back(std::move(run));
+          for (const LevelCell& cell : level_cells) {
+            for (int k = 0; k < instances; ++k) {
+              RunPlan run;
+              run.run_index = static_cast<int>(runs.size());
+              run.robot = f.robot();
+              run.physics = physics;
+              run.policy = static_cast<dolsim::v1::RestPolicy>(policy);
+              run.robot_name = robot_name;
+              run.fidelity_name = fidelity_name;
+              run.policy_name = dolsim::v1::RestPolicy_Name(run.policy);
+              run.group_size = group_size;
+              run.density = density;
+              run.instance = k;
+              run.speed_group = group.index;
+              run.speed_pool_indices = group.pool_indices;
+              run.speed_factors = group.factors;
+              run.factor_level_indices = cell.indices;
+              run.factor_levels = cell.levels;
+              const uint64_t uk = static_cast<uint64_t>(k);
+              run.instance_seed = MixSeed({spec.seed(), uk, kInstanceSeedTag});
+              run.run_seed = MixSeed({spec.seed(), uk, static_cast<uint64_t>(policy),
+                                      static_cast<uint64_t>(group_size), DensityBits(density),
+                                      group.key, kRunSeedTag});
+              runs.push_back(std::move(run));
+            }
           }
         }
       }

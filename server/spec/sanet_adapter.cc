@@ -3,6 +3,7 @@
 #include <cassert>
 
 #include "adapter_binders.h"
+#include "dolsim/spec/factors.h"
 
 namespace dolsim::spec {
 
@@ -167,6 +168,10 @@ void ApplyAll(Binder& b, const dolsim::v1::SanetSpec& s, dolsim::sanet::SanetRun
 
 dolsim::sanet::SanetRunConfig ToSanetRunConfig(const dolsim::v1::ExperimentSpec& spec,
                                                const RunPlan& plan) {
+  // A run of a factor level is the run of the spec with that override set (factors.h).
+  if (spec.factors_size() > 0) {
+    return ToSanetRunConfig(SpecAtLevels(spec, plan.factor_level_indices), plan);
+  }
   assert(spec.has_sanet());
   assert(plan.kind == RunKind::kSanet);
   const dolsim::v1::SanetSpec& s = spec.sanet();

@@ -5,6 +5,7 @@
 #include <initializer_list>
 #include <algorithm>
 #include <limits>
+#include <map>
 #include <optional>
 #include <span>
 #include <string>
@@ -16,6 +17,7 @@
 #include "dolsim/foraging/arena_geometry.h"
 #include "dolsim/foraging/foraging_config.h"
 #include "dolsim/sanet/sanet_config.h"
+#include "dolsim/spec/factors.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/params.h"
 #include "dolsim/spec/run_plan.h"
@@ -37,6 +39,7 @@ class Errors {
  public:
   void Add(std::string error) { errors_.push_back(std::move(error)); }
   size_t size() const { return errors_.size(); }
+  const std::vector<std::string>& list() const { return errors_; }
   absl::Status ToStatus() const {
     if (errors_.empty()) return absl::OkStatus();
     std::string message;
@@ -364,7 +367,9 @@ std::optional<NestLimit> NestLimitOf(const ForagingSpec& f) {
   return limit;
 }
 
-void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
+// factor_cells: the combinations of the spec's factor levels (1 without factors), which multiply
+// the runs.
+void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances, double factor_cells) {
   const google::protobuf::EnumDescriptor& policy_type = *dolsim::v1::RestPolicy_descriptor();
 
   // Robot and physics.
@@ -473,13 +478,14 @@ void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
 
   // Size of the expansion.
   const double runs = static_cast<double>(f.group_sizes_size()) * speed_groups *
-                      f.densities_size() * f.policies_size() * instances;
+                      f.densities_size() * f.policies_size() * factor_cells * instances;
   if (runs > static_cast<double>(kMaxRuns)) {
     errors.Add(absl::StrCat(
         "instances: the spec expands into ", FormatNumber(runs), " runs (", f.group_sizes_size(),
         " group sizes", speed_groups > 1 ? absl::StrCat(" x ", speed_groups, " speed groups") : "",
-        " x ", f.densities_size(), " densities x ", f.policies_size(), " policies x ", instances,
-        " instances); allowed at most ", kMaxRuns));
+        " x ", f.densities_size(), " densities x ", f.policies_size(), " policies x ",
+        factor_cells > 1 ? absl::StrCat(FormatNumber(factor_cells), " factor levels x ") : "",
+        instances, " instances); allowed at most ", kMaxRuns));
   }
 
   // Overrides. Cross-field checks that need the robot's defaults run only with a valid robot.
@@ -588,7 +594,8 @@ void ValidateForaging(Errors& errors, const ForagingSpec& f, int instances) {
 inline constexpr int kMaxSanetRobots = 200;
 inline constexpr double kMaxSamplesPerRun = 100000;
 
-void ValidateSanet(Errors& errors, const dolsim::v1::SanetSpec& s, int instances) {
+void ValidateSanet(Errors& errors, const dolsim::v1::SanetSpec& s, int instances,
+                   double factor_cells) {
   // Factor lists (empty = the thesis's levels).
   const std::string kRobots = "sanet.robots";
   const Range robots_range = Range::Closed(4, kMaxSanetRobots);
@@ -619,11 +626,13 @@ void ValidateSanet(Errors& errors, const dolsim::v1::SanetSpec& s, int instances
   const double robot_levels = s.robots().empty() ? std::size(kDefaultSanetRobots) : s.robots_size();
   const double help_levels =
       s.help_densities().empty() ? std::size(kDefaultHelpDensities) : s.help_densities_size();
-  const double runs = robot_levels * help_levels * instances;
+  const double runs = robot_levels * help_levels * factor_cells * instances;
   if (runs > static_cast<double>(kMaxRuns)) {
-    errors.Add(absl::StrCat("instances: the spec expands into ", FormatNumber(runs), " runs (",
-                            robot_levels, " robot counts x ", help_levels, " help densities x ",
-                            instances, " instances); allowed at most ", kMaxRuns));
+    errors.Add(absl::StrCat(
+        "instances: the spec expands into ", FormatNumber(runs), " runs (", robot_levels,
+        " robot counts x ", help_levels, " help densities x ",
+        factor_cells > 1 ? absl::StrCat(FormatNumber(factor_cells), " factor levels x ") : "",
+        instances, " instances); allowed at most ", kMaxRuns));
   }
 
   const dolsim::sanet::SanetRunConfig d;
@@ -728,10 +737,9 @@ void ValidateSanet(Errors& errors, const dolsim::v1::SanetSpec& s, int instances
   }
 }
 
-}  // namespace
-
-absl::Status ValidateSpec(const dolsim::v1::ExperimentSpec& spec) {
-  Errors errors;
+// Everything but the factors, for a spec whose factors (if any) have been applied.
+void ValidateUnfactored(Errors& errors, const dolsim::v1::ExperimentSpec& spec,
+                        double factor_cells) {
   if (spec.name().size() > static_cast<size_t>(kMaxNameBytes)) {
     errors.Add(absl::StrCat("name: ", spec.name().size(), " bytes is too long; allowed at most ",
                             kMaxNameBytes));
@@ -739,14 +747,151 @@ absl::Status ValidateSpec(const dolsim::v1::ExperimentSpec& spec) {
   CheckRange(errors, "instances", spec.instances(), Range::Closed(1, kMaxInstances));
   switch (spec.kind_case()) {
     case dolsim::v1::ExperimentSpec::kForaging:
-      ValidateForaging(errors, spec.foraging(), spec.instances());
+      ValidateForaging(errors, spec.foraging(), spec.instances(), factor_cells);
       break;
     case dolsim::v1::ExperimentSpec::kSanet:
-      ValidateSanet(errors, spec.sanet(), spec.instances());
+      ValidateSanet(errors, spec.sanet(), spec.instances(), factor_cells);
       break;
     case dolsim::v1::ExperimentSpec::KIND_NOT_SET:
       errors.Add("foraging: missing; a spec needs its task (allowed: foraging, sanet)");
       break;
+  }
+}
+
+// Whether the field at `chain` is set in `kind` (every message on the way set too).
+bool IsSet(const Message& kind, const FactorField& field) {
+  const Message* m = &kind;
+  for (size_t i = 0; i + 1 < field.chain.size(); ++i) {
+    if (!m->GetReflection()->HasField(*m, field.chain[i])) return false;
+    m = &m->GetReflection()->GetMessage(*m, field.chain[i]);
+  }
+  return m->GetReflection()->HasField(*m, &field.field());
+}
+
+// The factors' paths and values: each path an optional scalar override field, once, not set in
+// the overrides too; each value of the field's type, once. True when they are all well-formed (so
+// that the spec can be expanded into its combinations).
+bool CheckFactorShapes(Errors& errors, const dolsim::v1::ExperimentSpec& spec) {
+  const size_t before = errors.size();
+  if (spec.factors_size() > kMaxFactors) {
+    errors.Add(absl::StrCat("factors: ", spec.factors_size(), " factors; allowed at most ",
+                            kMaxFactors));
+    return false;
+  }
+  const Message& kind = spec.has_sanet() ? static_cast<const Message&>(spec.sanet())
+                                         : static_cast<const Message&>(spec.foraging());
+  const std::string kind_name = spec.has_sanet() ? "sanet" : "foraging";
+  std::vector<std::string> paths;
+  for (int i = 0; i < spec.factors_size(); ++i) {
+    const dolsim::v1::Factor& factor = spec.factors(i);
+    const std::string at = absl::StrCat("factors[", i, "]");
+    absl::StatusOr<FactorField> field = ResolveFactorPath(spec, factor.path());
+    if (!field.ok()) {
+      errors.Add(absl::StrCat(at, ".path: ", field.status().message()));
+      continue;
+    }
+    bool duplicate = false;
+    for (size_t j = 0; j < paths.size(); ++j) {
+      if (paths[j] == field->path) {
+        errors.Add(absl::StrCat(at, ".path: ", field->path, " duplicates factors[", j, "].path"));
+        duplicate = true;
+      }
+    }
+    paths.push_back(field->path);
+    if (duplicate) continue;
+    if (IsSet(kind, *field)) {
+      errors.Add(absl::StrCat(at, ".path: ", kind_name, ".", field->path,
+                              " is also set in the spec; give its levels here only"));
+    }
+    if (factor.values().empty()) {
+      errors.Add(absl::StrCat(at, ".values: empty; give 1 to ", kMaxFactorValues, " levels of ",
+                              kind_name, ".", field->path));
+      continue;
+    }
+    if (factor.values_size() > kMaxFactorValues) {
+      errors.Add(absl::StrCat(at, ".values: ", factor.values_size(),
+                              " levels; allowed at most ", kMaxFactorValues));
+      continue;
+    }
+    std::vector<std::string> texts;
+    for (int j = 0; j < factor.values_size(); ++j) {
+      absl::StatusOr<LevelValue> level = CheckLevelType(*field, factor.values(j));
+      if (!level.ok()) {
+        errors.Add(absl::StrCat(at, ".values[", j, "]: ", level.status().message()));
+        texts.emplace_back();
+        continue;
+      }
+      for (size_t k = 0; k < texts.size(); ++k) {
+        if (texts[k] == level->text) {
+          errors.Add(absl::StrCat(at, ".values[", j, "]: ", level->text, " duplicates ", at,
+                                  ".values[", k, "]"));
+          break;
+        }
+      }
+      texts.push_back(level->text);
+    }
+  }
+  if (errors.size() == before && FactorCells(spec) > kMaxFactorCells) {
+    std::vector<std::string> sizes;
+    for (const dolsim::v1::Factor& f : spec.factors()) sizes.push_back(absl::StrCat(f.values_size()));
+    errors.Add(absl::StrCat("factors: ", absl::StrJoin(sizes, " x "), " = ",
+                            FactorCells(spec), " combinations of levels; allowed at most ",
+                            kMaxFactorCells));
+  }
+  return errors.size() == before;
+}
+
+// Validates the spec at every combination of factor levels. An error every combination has does
+// not come from a factor and is listed as it is; another is listed once, behind the first
+// combination that has it: "factors[0].values[2] (delta 0.2): ..." with one factor,
+// "factors at pMin=0.01, pMax=0.02: ..." with more.
+void ValidateFactored(Errors& errors, const dolsim::v1::ExperimentSpec& spec) {
+  const std::vector<std::vector<int>> combinations = FactorCombinations(spec);
+  const double cells = static_cast<double>(combinations.size());
+  struct Seen {
+    size_t count = 0;
+    size_t first = 0;
+  };
+  std::vector<std::string> order;
+  std::map<std::string, Seen> seen;
+  for (size_t c = 0; c < combinations.size(); ++c) {
+    Errors at;
+    ValidateUnfactored(at, SpecAtLevels(spec, combinations[c]), cells);
+    for (const std::string& e : at.list()) {
+      auto [it, inserted] = seen.try_emplace(e, Seen{0, c});
+      if (inserted) order.push_back(e);
+      ++it->second.count;
+    }
+  }
+  for (const std::string& e : order) {
+    const Seen& s = seen[e];
+    if (s.count == combinations.size()) {
+      errors.Add(e);
+      continue;
+    }
+    const std::vector<int>& levels = combinations[s.first];
+    if (spec.factors_size() == 1) {
+      errors.Add(absl::StrCat("factors[0].values[", levels[0], "]: ", e));
+    } else {
+      errors.Add(absl::StrCat("factors at ", FactorLevelsLabel(FactorLevelsAt(spec, levels)),
+                              ": ", e));
+    }
+  }
+}
+
+}  // namespace
+
+absl::Status ValidateSpec(const dolsim::v1::ExperimentSpec& spec) {
+  Errors errors;
+  if (spec.factors_size() == 0 || spec.kind_case() == dolsim::v1::ExperimentSpec::KIND_NOT_SET) {
+    ValidateUnfactored(errors, spec, 1);
+  } else if (!CheckFactorShapes(errors, spec)) {
+    // The rest of the spec, without the factors: their paths or values cannot be applied.
+    dolsim::v1::ExperimentSpec unfactored = spec;
+    unfactored.clear_factors();
+    ValidateUnfactored(errors, unfactored, 1);
+  } else {
+    ValidateFactored(errors, spec);
   }
   return errors.ToStatus();
 }

@@ -16,6 +16,7 @@
 #include "absl/strings/str_cat.h"
 #include "dolsim/common/status_macros.h"
 #include "dolsim/foraging/foraging_run.h"
+#include "dolsim/spec/factors.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/spec_json.h"
 
@@ -76,7 +77,7 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeSanet(
   dolsim::v1::ExperimentSummary summary;
   summary.set_experiment_id(experiment.id);
   summary.set_name(experiment.name);
-  std::map<std::pair<int32_t, double>, SanetCell> cells;
+  std::map<std::tuple<int32_t, double, std::string>, SanetCell> cells;
   std::vector<SanetCell*> order;
   double wall = 0, simulated = 0;
   int32_t finished = 0;
@@ -88,12 +89,15 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeSanet(
     wall += run.wall_seconds.value_or(0);
     const storage::SanetResultRow& r = result.result;
     simulated += r.simulated_s;
-    auto [it, inserted] = cells.try_emplace({run.group_size, run.density});
+    auto [it, inserted] = cells.try_emplace({run.group_size, run.density, run.factor_levels});
     SanetCell& cell = it->second;
     if (inserted) {
       cell.row = summary.add_sanet_groups();
       cell.row->set_robots(run.group_size);
       cell.row->set_help_density(run.density);
+      for (const dolsim::v1::FactorLevel& level : spec::ParseFactorLevelsJson(run.factor_levels)) {
+        *cell.row->add_factor_levels() = level;
+      }
       order.push_back(&cell);
     }
     cell.duration_s = std::max(cell.duration_s, r.simulated_s);
@@ -148,7 +152,9 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeExperiment(storage::Datab
   dolsim::v1::ExperimentSummary summary;
   summary.set_experiment_id(experiment_id);
   summary.set_name(experiment.name);
-  using Key = std::tuple<std::string, std::string, int32_t, double>;
+  // A cell: policy, robot, group size, density and the factor levels (as stored: equal levels
+  // are equal text).
+  using Key = std::tuple<std::string, std::string, int32_t, double, std::string>;
   std::map<Key, Cell> cells;
   std::vector<Cell*> order;
   double wall = 0, simulated = 0;
@@ -160,7 +166,8 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeExperiment(storage::Datab
     wall += run.wall_seconds.value_or(0);
     simulated += result.simulated_s;
     auto [it, inserted] =
-        cells.try_emplace(Key{run.policy, run.robot_kind, run.group_size, run.density});
+        cells.try_emplace(Key{run.policy, run.robot_kind, run.group_size, run.density,
+                              run.factor_levels});
     Cell& cell = it->second;
     if (inserted) {
       cell.row = summary.add_groups();
@@ -168,6 +175,9 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeExperiment(storage::Datab
       cell.row->set_robot(run.robot_kind);
       cell.row->set_group_size(run.group_size);
       cell.row->set_density(run.density);
+      for (const dolsim::v1::FactorLevel& level : spec::ParseFactorLevelsJson(run.factor_levels)) {
+        *cell.row->add_factor_levels() = level;
+      }
       cell.kind = spec::ToPolicyKind(run.policy);
       cell.row->set_classified_by(foraging::TimeBased(cell.kind) ? "T_L" : "P_L");
       order.push_back(&cell);

@@ -352,6 +352,7 @@ storage::RunRow RowOfLeasedRun(const dolsim::v1::LeasedRun& leased) {
   r.run_seed = leased.run_seed();
   r.instance_seed = leased.instance_seed();
   r.lease_id = leased.lease_id();
+  r.factor_levels = leased.factor_levels().empty() ? "[]" : leased.factor_levels();
   return r;
 }
 
@@ -368,6 +369,7 @@ void FillLeasedRun(const storage::RunRow& row, dolsim::v1::LeasedRun* out) {
   for (double f : row.speed_factors) out->add_speed_factors(f);
   out->set_run_seed(row.run_seed);
   out->set_instance_seed(row.instance_seed);
+  out->set_factor_levels(row.factor_levels);
 }
 
 }  // namespace dolsim::workers

@@ -34,6 +34,7 @@
 #include "dolsim/foraging/foraging_run.h"
 #include "dolsim/ode/ode_thread.h"
 #include "dolsim/sanet/sanet_run.h"
+#include "dolsim/spec/factors.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/spec/sanet_adapter.h"
@@ -239,6 +240,7 @@ std::string CellName(const RunPlan& p) {
     s << "group=" << p.group_size << " density=" << p.density << " " << p.policy_name;
     if (p.speed_group >= 0) s << " speed_group=" << p.speed_group;
   }
+  if (!p.factor_levels.empty()) s << " " << FactorLevelsLabel(p.factor_levels);
   return s.str();
 }
 

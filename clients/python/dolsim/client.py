@@ -278,12 +278,16 @@ class Client:
 
     # --- experiments --------------------------------------------------------------------------
 
-    def submit(self, spec: Any, request_id: str | None = None) -> int:
+    def submit(self, spec: Any, request_id: str | None = None,
+               instances: int | None = None) -> int:
         """Submits an experiment and returns its id. spec: an ExperimentSpec, a dict, JSON text or
-        a JSON file's path. The same request_id with the same spec returns the same experiment
-        (ALREADY_EXISTS with another spec)."""
-        request = service_pb2.SubmitExperimentRequest(spec=parse_spec(spec),
-                                                      request_id=request_id or "")
+        a JSON file's path. instances: replaces the spec's instance count (instances per factor
+        cell; the server checks it, [1, 100000]). The same request_id with the same spec returns
+        the same experiment (ALREADY_EXISTS with another spec)."""
+        parsed = parse_spec(spec)
+        if instances is not None:
+            parsed.instances = int(instances)
+        request = service_pb2.SubmitExperimentRequest(spec=parsed, request_id=request_id or "")
         return self._unary(self._experiments, "SubmitExperiment", request).id
 
     def experiment(self, experiment_id: int) -> "service_pb2.Experiment":
@@ -651,12 +655,47 @@ RUN_COLUMNS = ["id", "experiment_id", "run_index", "state", "kind", "policy", "r
                "simulated_s", "wall_seconds", "error"]
 
 
+def factor_paths(items: Iterable) -> list[str]:
+    """The factor paths (ExperimentSpec.factors) of messages with `factor_levels`, in order of
+    first appearance."""
+    paths: list[str] = []
+    for item in items:
+        for level in item.factor_levels:
+            if level.path not in paths:
+                paths.append(level.path)
+    return paths
+
+
+def _with_factors(df: pd.DataFrame, items: Sequence, paths: list[str] | None = None,
+                  repeat: Sequence[int] | None = None) -> pd.DataFrame:
+    """df plus one column per factor path (named by the path, e.g.
+    "policyOverrides.variableDelta.delta") holding each row's level as a number (FactorLevel's
+    number: the value, 1 / 0 for bools, the enum's number; NaN where a row has none). Row i of df
+    belongs to items[i], or with `repeat`, the rows come repeat[j] at a time for items[j]."""
+    items = list(items)
+    paths = factor_paths(items) if paths is None else paths
+    if not paths:
+        return df
+    per_item = [{l.path: l.number for l in item.factor_levels} for item in items]
+    if repeat is not None:
+        per_row = [levels for levels, n in zip(per_item, repeat) for _ in range(n)]
+    else:
+        per_row = per_item
+    for path in paths:
+        df[path] = [levels.get(path, math.nan) for levels in per_row]
+    df.attrs["factors"] = paths
+    return df
+
+
 def runs_frame(runs: Iterable) -> pd.DataFrame:
+    """One row per run (RUN_COLUMNS), then one column per factor of the spec (factor_paths),
+    holding the run's level as a number."""
+    runs = list(runs)
     rows = [[r.id, r.experiment_id, r.run_index, service_pb2.JobState.Name(r.state), r.kind,
              r.policy, r.robot, r.physics, r.group_size, r.density, r.instance,
              tuple(r.speed_factors), r.robots, r.help_density, r.simulated_s, r.wall_seconds,
              r.error] for r in runs]
-    return pd.DataFrame(rows, columns=RUN_COLUMNS)
+    return _with_factors(pd.DataFrame(rows, columns=RUN_COLUMNS), runs)
 
 
 _FACTORS = ["kind", "policy", "robot", "physics", "group_size", "density", "instance",
@@ -668,8 +707,10 @@ def run_results_frame(runs: pd.DataFrame, results: Sequence) -> pd.DataFrame:
     group_duty_time_s, efficiency (nu, Eq. 4.4), relative_performance (NaN when no prey appeared),
     simulated_s and, for SANET runs, the SanetRunResult scalars (sanet_ prefix where ambiguous)."""
     rows = []
+    levels = _factor_columns(runs)
     for (_, run), res in zip(runs.iterrows(), results):
-        row = {"run_id": int(run.id), **{k: run[k] for k in _FACTORS}}
+        row = {"run_id": int(run.id), **{k: run[k] for k in _FACTORS},
+               **{k: run[k] for k in levels}}
         row.update(prey_appeared=res.prey_appeared, prey_retrieved=res.prey_retrieved,
                    group_duty_time_s=res.group_duty_time_s, efficiency=res.efficiency,
                    relative_performance=(res.prey_retrieved / res.prey_appeared
@@ -684,9 +725,17 @@ def run_results_frame(runs: pd.DataFrame, results: Sequence) -> pd.DataFrame:
                        help_served_ratio=s.help_served_ratio,
                        median_time_to_serve_s=_opt(s, "median_time_to_serve_s"))
         rows.append(row)
-    cols = ["run_id", *_FACTORS, "prey_appeared", "prey_retrieved", "group_duty_time_s",
-            "efficiency", "relative_performance", "simulated_s"]
-    return pd.DataFrame(rows, columns=None if rows else cols)
+    cols = ["run_id", *_FACTORS, *levels, "prey_appeared", "prey_retrieved",
+            "group_duty_time_s", "efficiency", "relative_performance", "simulated_s"]
+    df = pd.DataFrame(rows, columns=None if rows else cols)
+    if levels:
+        df.attrs["factors"] = levels
+    return df
+
+
+def _factor_columns(runs: pd.DataFrame) -> list[str]:
+    """The factor columns of a runs frame (named by their paths, which always hold a '.')."""
+    return [c for c in runs.columns if "." in c]
 
 
 ROBOT_RESULT_COLUMNS = ["run_id", "policy", "robot_model", "group_size", "density", "instance",
@@ -699,12 +748,17 @@ def robot_results_frame(runs: pd.DataFrame, results: Sequence) -> pd.DataFrame:
     `robot_model` the run's robot model (SBOT, MINDSBOT); final_mean_rest_s is 1/P_l, or T_l for
     ALLIANCE and Li (Fig. 5.8); final_class FORAGER, UNDECIDED or LOAFER."""
     rows = []
+    levels = _factor_columns(runs)
     for (_, run), res in zip(runs.iterrows(), results):
         for r in res.robots:
             rows.append([int(run.id), run.policy, run.robot, run.group_size, run.density,
                          run.instance, r.robot, r.speed_factor, r.retrieved, r.failures,
-                         r.duty_time_s, r.final_pl, r.final_mean_rest_s, r.final_class])
-    return pd.DataFrame(rows, columns=ROBOT_RESULT_COLUMNS)
+                         r.duty_time_s, r.final_pl, r.final_mean_rest_s, r.final_class,
+                         *[run[k] for k in levels]])
+    df = pd.DataFrame(rows, columns=ROBOT_RESULT_COLUMNS + levels)
+    if levels:
+        df.attrs["factors"] = levels
+    return df
 
 
 def pl_points_frame(points: Sequence) -> pd.DataFrame:
@@ -755,13 +809,14 @@ def summary_frame(s) -> pd.DataFrame:
                  g.delivery_ratio, _opt(g, "help_served_ratio"),
                  *[g.median_entropy.get(t, math.nan) for t in times]] for g in s.sanet_groups]
         df = pd.DataFrame(rows, columns=SANET_GROUP_COLUMNS + [f"entropy_{t}s" for t in times])
+        df = _with_factors(df, s.sanet_groups)
         kind = "sanet"
     else:
         rows = [[g.policy, g.robot, g.group_size, g.density, g.runs, g.median_efficiency,
                  g.median_performance, _opt(g, "median_relative_performance"),
                  g.classified_by, g.forager_fraction, g.undecided_fraction, g.loafer_fraction,
                  g.most_active_fraction] for g in s.groups]
-        df = pd.DataFrame(rows, columns=GROUP_COLUMNS)
+        df = _with_factors(pd.DataFrame(rows, columns=GROUP_COLUMNS), s.groups)
         kind = "foraging" if rows else ""
     df.attrs.update(experiment_id=s.experiment_id, name=s.name, kind=kind, runs=s.runs,
                     wall_seconds=s.wall_seconds, simulated_seconds=s.simulated_seconds)

@@ -19,6 +19,12 @@ them with `fig.savefig("x.png")`; the size in pixels is figsize x dpi.
 | entropy_boxplots             | 6.9                | GetEntropyTrace per run, summary bounds     |
 | task_final_distributions     | 6.10-6.12          | GetTaskSnapshots (last snapshot) per run    |
 | task_dynamics                | 6.13-6.15          | GetTaskDistribution per cell                |
+| factor_sweep                 | (sweeps, issue 11) | GetRunResult of every run                   |
+
+A spec's factors over override fields (ExperimentSpec.factors) are columns of the frames, named
+by their paths (ExperimentData.run_results, .summary, ...); factor_sweep draws a measure against
+every level of one of them. The other figures do not separate factor levels: they pool the
+levels of a cell.
 """
 
 from __future__ import annotations
@@ -463,6 +469,82 @@ def efficiency_boxplots(source, experiment_id=None, *, measure: str = "efficienc
     if 1 in d.group_sizes and sizes != [1]:
         handles.append(axes[0].plot([], [], color="black", label="one robot (median)")[0])
     title = f"Experiment {d.id}: {measure.replace('_', ' ')} by density and group size"
+    if dropped:
+        title += f" ({dropped} run{'s' if dropped != 1 else ''} at 0 not shown)"
+    fig.suptitle(title, fontsize="medium")
+    return _legend_below(fig, handles)
+
+
+# --- Sweeps over an override field (issue 11 item 7) ---------------------------------------------
+
+def factor_sweep(source, experiment_id=None, *, factor: str | None = None,
+                 measure: str = "efficiency", log: bool | None = None) -> Figure:
+    """A measure of every run against the levels of one factor of the spec (ExperimentSpec.factors;
+    default the first): one panel per policy, at each level (x) one box per cell of the other
+    factors (group size, density and the other factors' levels), each box over the cell's
+    instances, which are paired across the levels. measure: a column of run_results (efficiency,
+    prey_retrieved, relative_performance, group_duty_time_s; SANET: final_entropy,
+    delivery_ratio). log: log y axis (default for efficiency and prey_retrieved); runs at 0 are
+    then left out and counted in the title."""
+    d = _data(source, experiment_id)
+    rr = d.run_results
+    factors = [c for c in rr.columns if "." in c]
+    fig = _figure(1, 1, panel_in=(5.0, 4.0), extra_h_in=1.2)
+    if rr.empty:
+        return _no_data(fig, f"experiment {d.id}: no finished runs")
+    if not factors:
+        return _no_data(fig, f"experiment {d.id}: the spec has no factors")
+    factor = factor or factors[0]
+    if factor not in factors:
+        raise ValueError(f"{factor!r} is not a factor of experiment {d.id}; factors: {factors}")
+    log = (measure in ("efficiency", "prey_retrieved")) if log is None else log
+    sanet = d.kind == "sanet"
+    panels = ["SANET"] if sanet else list(dict.fromkeys(rr.policy))
+    cell_cols = (["robots", "help_density"] if sanet else ["group_size", "density"]) + \
+        [f for f in factors if f != factor]
+    cells = list(dict.fromkeys(map(tuple, rr[cell_cols].to_numpy().tolist())))
+    levels = sorted(set(rr[factor].dropna()))
+    fig = _figure(len(panels), 1, panel_in=(max(3.5, 0.5 * len(levels) * len(cells) + 1.5), 4.0),
+                  extra_h_in=1.2)
+    axes = fig.subplots(1, len(panels), sharey=True, squeeze=False)[0]
+    width = 0.8 / max(1, len(cells))
+    dropped = 0
+    for ax, panel in zip(axes, panels):
+        sub = rr if sanet else rr[rr.policy == panel]
+        for i, level in enumerate(levels):
+            at = sub[np.isclose(sub[factor], level)]
+            for j, cell in enumerate(cells):
+                mask = np.ones(len(at), dtype=bool)
+                for col, value in zip(cell_cols, cell):
+                    mask &= (at[col] == value).to_numpy()
+                vals = at[mask][measure].dropna().to_numpy(float)
+                if log:
+                    dropped += int((vals <= 0).sum())
+                    vals = vals[vals > 0]
+                if not len(vals):
+                    continue
+                bp = ax.boxplot([vals], positions=[i - 0.4 + width * (j + 0.5)],
+                                widths=width * 0.85, patch_artist=True, manage_ticks=False,
+                                flierprops=dict(marker="o", markersize=3, markerfacecolor="none"),
+                                medianprops=dict(color="black"))
+                for box in bp["boxes"]:
+                    box.set_facecolor(GREYS[j % len(GREYS)])
+                    box.set_hatch(HATCHES[j % len(HATCHES)])
+        ax.set_xticks(range(len(levels)), [_fmt(x) for x in levels])
+        ax.set_xlim(-0.6, len(levels) - 0.4)
+        ax.set_xlabel(factor)
+        ax.set_title(panel)
+        ax.grid(axis="y", alpha=0.3)
+    if log:
+        _log_axis(axes[0])
+    axes[0].set_ylabel(measure.replace("_", " "))
+    handles = [Patch(facecolor=GREYS[j % len(GREYS)], hatch=HATCHES[j % len(HATCHES)],
+                     edgecolor="black",
+                     label=", ".join(f"{c.split('.')[-1] if '.' in c else c} = "
+                                     f"{_fmt(v) if isinstance(v, float) else v}"
+                                     for c, v in zip(cell_cols, cell)))
+               for j, cell in enumerate(cells)]
+    title = f"Experiment {d.id}: {measure.replace('_', ' ')} by {factor}"
     if dropped:
         title += f" ({dropped} run{'s' if dropped != 1 else ''} at 0 not shown)"
     fig.suptitle(title, fontsize="medium")

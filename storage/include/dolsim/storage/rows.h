@@ -99,6 +99,9 @@ struct RunRow {
   // Version 7: the remote lease that holds (RUNNING) or finished it; "" for in-process runs.
   std::string lease_id{};
   Placement placement{};
+  // Version 8: the run's levels of its spec's factors, as the server wrote them (a JSON array;
+  // "[]" without factors and for rows older than version 8). Compared as text.
+  std::string factor_levels = "[]";
 };
 
 // Per-robot outcome of a finished run.
@@ -315,6 +318,7 @@ struct CellKey {
   double density = 0;                                  // compared exactly: the stored value
   std::optional<std::string> fidelity{};               // unset: any
   std::optional<std::vector<double>> speed_factors{};  // unset: any (Sec. 4.10)
+  std::optional<std::string> factor_levels{};          // unset: any; else RunRow::factor_levels
 };
 
 // P_l of one robot of one run of a cell at a time t.

@@ -21,6 +21,14 @@
 //   instance_seed = MixSeed({seed, k, kInstanceSeedTag})  -- mote jitter and help events, shared
 //                   by every group size and help density of instance k (paired, Sec. 6.7);
 //   run_seed      = MixSeed({seed, k, robots, bits of help density, kSanetRunSeedTag}).
+//
+// Factors over override fields (ExperimentSpec.factors, factors.h) loop inside the built-in ones
+// and outside the instances: ... > policy (SANET: help density) > factor 0's levels > factor 1's
+// levels > ... > instance k. Neither seed depends on a factor level: the instance seed keeps the
+// prey schedule (mote jitter, help events) of instance k across every level, and the run seed
+// keeps the robots' random streams, so the run at level v is the run of the same spec with the
+// override v and no factor (common random numbers across levels). Without factors the expansion
+// is the one above, run for run.
 #pragma once
 
 #include <cstdint>
@@ -63,6 +71,10 @@ struct RunPlan {
   // SANET runs (kind kSanet): the factors. The foraging fields above keep their defaults.
   int robots = 0;
   double help_density = 0;  // help requests per mote per second (1/s)
+  // Factor levels (spec.factors, both kinds): the index of each factor's level in its values, and
+  // the levels as path, text and number, in the spec's order; both empty without factors.
+  std::vector<int> factor_level_indices;
+  std::vector<dolsim::v1::FactorLevel> factor_levels;
   uint64_t instance_seed = 0;
   uint64_t run_seed = 0;
 };

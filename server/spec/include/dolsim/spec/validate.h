@@ -26,6 +26,10 @@ inline constexpr int kMaxNameBytes = 256;
 // Cross-field checks (P_min <= P_init <= P_max, ...) use the engine default for a field that is
 // not set and mark it "(default)". Overrides are range-checked whatever policies are listed; the
 // cross-field checks of a policy's constants run only when the policy is listed.
+// A spec with factors (ExperimentSpec.factors, factors.h) is checked for its factors' paths and
+// value types, then validated at every combination of levels, each level applied as an override:
+// an error of one combination is listed behind it ("factors[0].values[2]: ..." with one factor,
+// "factors at PATH=V, PATH=V: ..." with more), an error of every combination as it is.
 absl::Status ValidateSpec(const dolsim::v1::ExperimentSpec& spec);
 
 }  // namespace dolsim::spec
