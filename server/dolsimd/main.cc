@@ -315,7 +315,7 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
   grpc::ServerBuilder builder;
   int grpc_port = 0;
   builder.AddListeningPort(flags.grpc_listen, credentials, &grpc_port);
-  builder.RegisterService(&experiments);
+  experiments.RegisterWith(builder);  // with the completion queue of its WatchExperiment streams
   builder.RegisterService(&traces);
   builder.RegisterService(&analysis);
   builder.RegisterService(&worker_service);
@@ -339,6 +339,7 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
     (*jobs)->Shutdown();
     return kExitFailure;
   }
+  experiments.Start();
 
   std::string http = "none";
 #if DOLSIM_HAVE_REST
@@ -425,6 +426,7 @@ int Serve(const Flags& flags, const sigset_t& stop_signals) {
   // go away or the deadline passes (a 5 s grace made SIGTERM take 3-5 s with one idle client).
   server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(1));
   server->Wait();
+  experiments.Stop();  // the WatchExperiment queue drained, its thread joined
   (*jobs)->Shutdown();  // running runs back to QUEUED, writer flushed
   spdlog::info("event=stopped");
   return kExitOk;

@@ -5,6 +5,7 @@ add_library(dolsim_service STATIC
   auth.cc
   experiments.cc
   grpc_services.cc
+  watch_streams.cc
   job_manager.cc
   logging.cc
   page_token.cc

@@ -6,6 +6,8 @@
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
 #include <chrono>
 #include <thread>
 
@@ -38,10 +40,11 @@ class GrpcServicesTest : public ::testing::Test {
     grpc::ServerBuilder builder;
     int port = 0;
     builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
-    builder.RegisterService(experiments_.get());
+    experiments_->RegisterWith(builder);
     builder.RegisterService(traces_.get());
     server_ = builder.BuildAndStart();
     ASSERT_NE(server_, nullptr);
+    experiments_->Start();
     ASSERT_NE(port, 0);
     channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(port),
                                    grpc::InsecureChannelCredentials());
@@ -53,6 +56,7 @@ class GrpcServicesTest : public ::testing::Test {
     experiments_->Shutdown();
     server_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(5));
     server_->Wait();
+    experiments_->Stop();
     server_.reset();
     jobs_->Shutdown();
     experiments_.reset();
@@ -234,6 +238,64 @@ TEST_F(GrpcServicesTest, ClientCancelAndServerShutdownEndOpenWatches) {
   auto counts = (*db)->CountRuns(submitted.id());
   EXPECT_EQ(counts->queued, 8);
   EXPECT_EQ(counts->running, 0);
+}
+
+// The threads of this process (the test's, the client's and the server's).
+int ThreadCount() {
+  int n = 0;
+  for ([[maybe_unused]] const auto& entry : std::filesystem::directory_iterator("/proc/self/task")) ++n;
+  return n;
+}
+
+// An open WatchExperiment stream holds no server thread (they are served asynchronously on one
+// thread): 300 open streams, each past its first event, add a handful of threads at most (the
+// synchronous server made one per stream: 1 000 watches were 1 021 threads). Each stream ends
+// when its client cancels it, and the streams of every experiment keep getting heartbeats.
+TEST_F(GrpcServicesTest, OpenWatchesHoldNoThreads) {
+  const dolsim::v1::Experiment submitted = Submit(SmallSpec(2, 100000));
+  dolsim::v1::WatchExperimentRequest request;
+  request.set_id(submitted.id());
+  constexpr int kStreams = 300;
+  struct Stream {
+    grpc::ClientContext ctx;
+    std::unique_ptr<grpc::ClientReader<dolsim::v1::ExperimentEvent>> reader;
+  };
+  std::vector<std::unique_ptr<Stream>> streams;
+  dolsim::v1::ExperimentEvent event;
+  // One stream first, so that the server's and the channel's threads have started.
+  const int before = [&] {
+    auto s = std::make_unique<Stream>();
+    SetDeadline(s->ctx);
+    s->reader = exp_stub_->WatchExperiment(&s->ctx, request);
+    EXPECT_TRUE(s->reader->Read(&event));
+    streams.push_back(std::move(s));
+    return ThreadCount();
+  }();
+  for (int i = 1; i < kStreams; ++i) {
+    auto s = std::make_unique<Stream>();
+    SetDeadline(s->ctx);
+    s->reader = exp_stub_->WatchExperiment(&s->ctx, request);
+    ASSERT_TRUE(s->reader->Read(&event)) << "stream " << i;
+    EXPECT_EQ(event.experiment().id(), submitted.id());
+    streams.push_back(std::move(s));
+  }
+  EXPECT_EQ(experiments_->open_watch_streams(), kStreams);
+  const int after = ThreadCount();
+  EXPECT_LE(after - before, 8) << before << " threads with one stream, " << after << " with "
+                               << kStreams;
+  // Every stream still gets its heartbeat (at least one event every 500 ms).
+  for (auto& s : streams) ASSERT_TRUE(s->reader->Read(&event));
+  for (auto& s : streams) s->ctx.TryCancel();
+  for (auto& s : streams) {
+    while (s->reader->Read(&event)) {
+    }
+    EXPECT_EQ(s->reader->Finish().error_code(), grpc::StatusCode::CANCELLED);
+  }
+  const auto t0 = Clock::now();
+  while (experiments_->open_watch_streams() > 0 && Clock::now() - t0 < std::chrono::seconds(10)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_EQ(experiments_->open_watch_streams(), 0);
 }
 
 TEST_F(GrpcServicesTest, TracesStreamInChunks) {

@@ -1,9 +1,11 @@
 // The gRPC services of dolsimd: thin classes over the plain functions of experiments.h and
 // traces.h. Unary methods use the synchronous API (gRPC's thread pool may block on SQLite or on
-// the writer); so are the streaming methods (WatchExperiment, GetPlTrace, ExportTrace): each
-// open stream holds one gRPC thread. No method uses the callback API: with it, gRPC 1.51 starts a
-// CallbackAlternativeCQ whose polling threads sleep 100 ms every second and stall in-flight
-// synchronous calls by that much. absl::Status codes are gRPC's, so the mapping is one line (ToGrpcStatus). Every call
+// the writer); so are GetPlTrace and ExportTrace (each open stream holds one gRPC thread while it
+// reads the database). WatchExperiment, whose streams stay open for the whole of an experiment,
+// uses the asynchronous API on a completion queue and a thread of its own (watch_streams.h), so
+// that 1 000 open watches hold no thread. No method uses the callback API: with it, gRPC 1.51
+// starts a CallbackAlternativeCQ whose polling threads sleep 100 ms every second and stall
+// in-flight synchronous calls by that much. absl::Status codes are gRPC's, so the mapping is one line (ToGrpcStatus). Every call
 // logs one line: method, status, duration.
 #pragma once
 
@@ -64,25 +66,47 @@ absl::Status CheckRepeatedFieldSizes(const google::protobuf::Message& message, s
 inline constexpr size_t kMaxRepeatedElements = 4096;
 
 // The caps on open WatchExperiment streams (dolsimd --max-watch-streams, and
-// --max-watch-streams-per-client: a client is the peer's address without its port). Each open
-// stream holds one gRPC thread.
+// --max-watch-streams-per-client: a client is the peer's address without its port). An open
+// stream holds no thread; each costs its call's memory (a few KiB).
 struct WatchLimits {
   int max_streams = 2048;
   int max_streams_per_client = 1024;
 };
 
-class WatchHub;  // the open WatchExperiment streams (grpc_services.cc)
+class WatchStreams;  // the open WatchExperiment streams (server/service/watch_streams.h)
 
-class ExperimentServiceImpl final : public dolsim::v1::ExperimentService::Service {
+// WatchExperiment is asynchronous; every other method synchronous.
+using ExperimentServiceBase = dolsim::v1::ExperimentService::WithAsyncMethod_WatchExperiment<
+    dolsim::v1::ExperimentService::Service>;
+
+// Its life with a server:
+//   ExperimentServiceImpl experiments(jobs, limits, auth);
+//   experiments.RegisterWith(builder);          // instead of builder.RegisterService
+//   server = builder.BuildAndStart();
+//   experiments.Start();                        // serves WatchExperiment
+//   ...
+//   experiments.Shutdown();                     // ends the open watches with UNAVAILABLE
+//   server->Shutdown(deadline);
+//   experiments.Stop();                         // after the server's Shutdown (the destructor
+//                                               // does it too; the server must be shut down)
+class ExperimentServiceImpl final : public ExperimentServiceBase {
  public:
   // jobs (and auth, when given; null: open mode) must outlive this service.
   explicit ExperimentServiceImpl(JobManager& jobs, const WatchLimits& limits = {},
                                  const Authenticator* auth = nullptr);
   ~ExperimentServiceImpl() override;
 
+  // Registers the service and the completion queue of its WatchExperiment streams.
+  void RegisterWith(grpc::ServerBuilder& builder);
+  // After BuildAndStart: starts the thread that serves WatchExperiment.
+  void Start();
   // Ends every open WatchExperiment stream with UNAVAILABLE and refuses new ones. Call before
   // grpc::Server::Shutdown so that the server does not wait for them.
   void Shutdown();
+  // After grpc::Server::Shutdown: drains the streams' queue and joins their thread.
+  void Stop();
+  // Open WatchExperiment streams.
+  int open_watch_streams() const;
 
   grpc::Status SubmitExperiment(grpc::ServerContext* context,
                                 const dolsim::v1::SubmitExperimentRequest* request,
@@ -98,14 +122,11 @@ class ExperimentServiceImpl final : public dolsim::v1::ExperimentService::Servic
                                 dolsim::v1::Experiment* response) override;
   grpc::Status ListRuns(grpc::ServerContext* context, const dolsim::v1::ListRunsRequest* request,
                         dolsim::v1::ListRunsResponse* response) override;
-  grpc::Status WatchExperiment(grpc::ServerContext* context,
-                               const dolsim::v1::WatchExperimentRequest* request,
-                               grpc::ServerWriter<dolsim::v1::ExperimentEvent>* writer) override;
 
  private:
   JobManager& jobs_;
   const Authenticator& auth_;
-  std::unique_ptr<WatchHub> hub_;
+  std::unique_ptr<WatchStreams> watches_;
 };
 
 class TraceServiceImpl final : public dolsim::v1::TraceService::Service {
