@@ -3,11 +3,12 @@
 # scripts/test.sh builds before ctest runs (scripts/fuzz.sh --build-only). Registered only where
 # clang++-14 is.
 #
-# A fixed seed and a fixed number of executions, not a time budget: on a clean clone (an empty
-# working corpus) the smoke then executes the same inputs on every run, so a CI result belongs to
-# the commit, not to the machine's load (a 60 s budget once found a new input in one CI run and not
-# in the reruns). Finding new inputs is the long campaigns' job (scripts/fuzz.sh TARGET --time S,
-# fuzz/README.md). The counts take about 30-60 s per target on the 2-core CI machine.
+# A fixed seed and a fixed number of executions, not a time budget: the smoke does the same amount
+# of work whatever the machine's load (a 60 s budget ran 4 658 engine inputs in one CI run). It is
+# not bit-for-bit the same walk on every run: coverage feedback depends on addresses (ASLR), so two
+# clean runs of the engine target with -seed=1 kept 762 and 801 inputs. Finding new inputs is the
+# long campaigns' job (scripts/fuzz.sh TARGET --time S, fuzz/README.md). The engine's 6 000 took
+# 33 s of CPU on the loaded development machine.
 find_program(DOLSIM_CLANGXX_14 clang++-14)
 option(DOLSIM_FUZZ_SMOKE "Register the fuzzers' smoke tests (label fuzz)" ON)
 if(DOLSIM_FUZZ_SMOKE AND DOLSIM_CLANGXX_14)
