@@ -57,6 +57,7 @@ def run_row(run, result) -> list:
         "robots": "" if foraging else run.robots,
         "help_density": "" if foraging else _num(run.help_density),
         "instance": run.instance, "speed_factors": ";".join(_num(f) for f in run.speed_factors),
+        "factor_levels": ";".join(f"{lv.path}={lv.value}" for lv in run.factor_levels),
         "simulated_s": _num(run.simulated_s), "wall_s": _num(run.wall_seconds),
         "prey_appeared": result.prey_appeared if fr else "",
         "prey_retrieved": result.prey_retrieved if fr else "",
