@@ -33,7 +33,10 @@ from dolsimd_proc import Dolsimd  # tests/python, on PYTHONPATH (tests/CMakeList
 FORAGING = {"name": "browser-foraging", "seed": 11, "instances": 2,
             "foraging": {"robot": "SBOT", "physics": "PLANAR", "groupSizes": [2, 4],
                          "densities": [0.01, 0.03], "densityChanges": [{"atS": 450, "density": 0.04}],
-                         "policies": ["VARIABLE_DELTA", "ALWAYS_OUT"], "durationS": 900}}
+                         "policies": ["VARIABLE_DELTA", "ALWAYS_OUT"], "durationS": 900,
+                         # 4 ms physics steps (default 20 ms): five times the work, so that the
+                         # list's 1.5 s polls see the 16 runs in progress on an idle machine too.
+                         "timing": {"physicsStepS": 0.004}}}
 CELLS = 8  # 2 policies x 2 group sizes x 2 densities
 SANET = {"name": "browser-sanet", "seed": 12, "instances": 2,
          "sanet": {"robots": [4], "helpDensities": [50e-6], "durationS": 600,
@@ -56,7 +59,10 @@ class DashboardTest(unittest.TestCase):
         cls.shots = os.environ.get("DOLSIM_ARTEFACTS") or os.path.join(cls.tmp, "shots")
         os.makedirs(cls.shots, exist_ok=True)
         # From another directory than the build tree: the page is embedded in the binary.
-        cls.server = Dolsimd(cls.tmp, db_name="browser.db", required=True, cwd=cls.tmp)
+        # One worker: the foraging experiment's 16 runs then last several of the list's 1.5 s
+        # polls even on an idle machine (with two, an idle CI machine ran them in about 2 s and
+        # the list saw a single value between 0 and 1).
+        cls.server = Dolsimd(cls.tmp, db_name="browser.db", workers=1, required=True, cwd=cls.tmp)
         cls.base = f"http://{cls.server.http}"
         opts = Options()
         for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
@@ -120,13 +126,14 @@ class DashboardTest(unittest.TestCase):
 
     # ---- the test: one flow, as a user goes through the pages ----
     def test_dashboard(self):
+        # The list is open before the submissions, so that it sees them from their start.
+        self.d.get(self.base + "/")
         foraging = self.rest("/v1/experiments", {"spec": FORAGING})
         sanet = self.rest("/v1/experiments", {"spec": SANET})
         fid, sid = foraging["id"], sanet["id"]
         total = foraging["runsTotal"]
 
         # The list: progress rises, then SUCCEEDED, without a reload.
-        self.d.get(self.base + "/")
         row = f"#experiments tr[data-id='{fid}']"
         self.wait(lambda: self.d.find_elements(By.CSS_SELECTOR, row), 20, "the list row")
         seen = []
