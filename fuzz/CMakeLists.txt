@@ -27,7 +27,11 @@ dolsim_fuzzer(page_token page_token_fuzzer.cc dolsim_fuzz_page_token)
 dolsim_fuzzer(engine engine_fuzzer.cc dolsim_spec dolsim_foraging dolsim_sanet)
 add_custom_target(fuzzers DEPENDS fuzz_spec fuzz_rest fuzz_page_token fuzz_engine)
 
-# The only sources that include RapidJSON: sanitizer-ignorelist.txt says why.
+# The only sources that include RapidJSON: sanitizer-ignorelist.txt says why. Every one of them
+# needs it: RapidJSON's templates are inline, and the linker keeps one instantiation of each, so
+# one instrumented file (factors.cc was, when it started to include RapidJSON) brings the report
+# back into the others' parses.
 set_source_files_properties(${PROJECT_SOURCE_DIR}/server/spec/strict_json.cc
+                            ${PROJECT_SOURCE_DIR}/server/spec/factors.cc
   DIRECTORY ${PROJECT_SOURCE_DIR}/server/spec
   PROPERTIES COMPILE_OPTIONS "-fsanitize-ignorelist=${CMAKE_CURRENT_SOURCE_DIR}/sanitizer-ignorelist.txt")
