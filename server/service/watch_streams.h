@@ -49,7 +49,7 @@ class WatchStreams {
   // After grpc::Server::Shutdown: shuts the queue down, drains it and joins the thread.
   void Stop();
 
-  // Open streams (tests and the load bench look at it through the thread count instead).
+  // Open streams (ExperimentServiceImpl::open_watch_streams; GrpcServicesTest reads it).
   int open_streams() const { return open_.load(); }
 
  private:
