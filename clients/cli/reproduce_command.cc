@@ -466,6 +466,12 @@ int RunReproduce(const ReproduceOptions& o) {
       const std::string log = (dir / "report.log").string();
       std::vector<std::string> args = {tool, std::to_string(ids[i]), "--server", server, "--out",
                                        dir.string()};
+      // Fig. 4.16's third bar: the dynamic experiment's report reads its static partner too.
+      if (const int partner = StaticPartner(*experiments, i);
+          partner >= 0 && final_states[partner].runs_succeeded() > 0) {
+        args.push_back("--static");
+        args.push_back(std::to_string(ids[partner]));
+      }
       // The report connects as this command does: the TLS files as options, the token through
       // DOLSIM_TOKEN (not on a command line, which other users can read).
       const ClientSecurity& security = Security();

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
+#include <string_view>
 
 #include "absl/status/status.h"
 #include "dolsim/spec/spec_json.h"
@@ -44,6 +46,20 @@ absl::StatusOr<std::vector<ReproduceExperiment>> LoadReproduceExperiments(
     out.push_back({std::string(e.name), std::string(e.chapter), *std::move(spec)});
   }
   return out;
+}
+
+int StaticPartner(const std::vector<ReproduceExperiment>& experiments, size_t i) {
+  constexpr std::string_view kDynamic = "-dynamic";
+  const std::string& name = experiments[i].name;
+  if (name.size() <= kDynamic.size() ||
+      name.compare(name.size() - kDynamic.size(), kDynamic.size(), kDynamic) != 0) {
+    return -1;
+  }
+  const std::string partner = name.substr(0, name.size() - kDynamic.size()) + "-static";
+  for (size_t j = 0; j < experiments.size(); ++j) {
+    if (experiments[j].name == partner) return static_cast<int>(j);
+  }
+  return -1;
 }
 
 }  // namespace dolsim::cli

@@ -37,4 +37,9 @@ struct ReproduceExperiment {
 absl::StatusOr<std::vector<ReproduceExperiment>> LoadReproduceExperiments(
     double scale, const std::vector<std::string>& chapters);
 
+// The index in `experiments` of the static experiment that gives Fig. 4.16's third bar for
+// experiments[i] (a group at the final density from the start, Sec. 4.11): "chN-static" for
+// "chN-dynamic" when both are in the list; -1 for every other experiment or when it is absent.
+int StaticPartner(const std::vector<ReproduceExperiment>& experiments, size_t i);
+
 }  // namespace dolsim::cli

@@ -3,6 +3,7 @@
 // kind of row evaluated on made-up analyses, both where it holds and where it does not.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -77,6 +78,34 @@ TEST(ReproduceSpecs, LoadFiltersChaptersAndScales) {
   ASSERT_EQ(ch6->size(), 1u);
   EXPECT_EQ((*ch6)[0].name, "ch6-sanet");
   EXPECT_EQ((*ch6)[0].spec.instances(), 4);
+}
+
+// Fig. 4.16's third bar: reproduce passes ch4-static to the report of ch4-dynamic (--static).
+TEST(ReproduceSpecs, TheDynamicExperimentPairsWithItsStaticOne) {
+  const auto all = LoadReproduceExperiments(0.1, {});
+  ASSERT_TRUE(all.ok()) << all.status();
+  int pairs = 0;
+  for (size_t i = 0; i < all->size(); ++i) {
+    const int partner = StaticPartner(*all, i);
+    if ((*all)[i].name == "ch4-dynamic") {
+      ASSERT_GE(partner, 0);
+      EXPECT_EQ((*all)[partner].name, "ch4-static");
+      // The third bar needs the dynamic experiment's final density among the static one's.
+      const auto& changes = (*all)[i].spec.foraging().density_changes();
+      ASSERT_FALSE(changes.empty());
+      const auto& densities = (*all)[partner].spec.foraging().densities();
+      EXPECT_NE(std::find(densities.begin(), densities.end(), changes.rbegin()->density()),
+                densities.end());
+    }
+    pairs += partner >= 0;
+  }
+  EXPECT_EQ(pairs, 1);  // ch5-dynamic has no static partner: Fig. 5.11 needs none
+  // Without ch4-static (a list that lacks it) there is no partner.
+  std::vector<ReproduceExperiment> only_dynamic;
+  for (const auto& e : *all) {
+    if (e.name != "ch4-static") only_dynamic.push_back(e);
+  }
+  for (size_t i = 0; i < only_dynamic.size(); ++i) EXPECT_EQ(StaticPartner(only_dynamic, i), -1);
 }
 
 // ---- the table ----
