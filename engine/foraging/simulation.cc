@@ -193,7 +193,8 @@ Percept ForagingSimulation::Sense(int i) {
   // Obstacles.
   if (m.obstacles_by_contact) {
     p.object_front = world_.BumpFront(i) && p.prey_in_gripper < 0;
-    p.object_back = world_.BumpBack(i);
+    // The back bumper shares the front light sensor's input (Sec. 3.1.3): not read in Search.
+    p.object_back = world_.BumpBack(i) && (m.back_bumper_in_search || a.state != RobotState::kSearch);
   } else {
     auto classify = [&](double edge, double bearing) {
       if (edge + a.rng.Normal(0, m.range_noise_sd_m) > m.proximity_range_m) return;

@@ -8,7 +8,8 @@
 // Keys: robot=MINDSBOT|SBOT fidelity=PLANAR|WHEELED policies=VD,AL,LI,AO,FD groups=2,4,6
 //   densities=0.005,0.01,0.02 instances=8 inst0=0 duration=3600 seed=777 w0=1000 w1=(end)
 //   change_at=S change_to=D (one density change); robot/arena/policy overrides: speed range scan
-//   grip_angle sense_angle timeout deposit nest rest_in_world=0|1 spread_rest=0|1 back_turn=RAD back_angle=RAD prey_min_r prey_max_r
+//   grip_angle sense_angle timeout deposit nest rest_in_world=0|1 spread_rest=0|1 back_turn=RAD back_angle=RAD
+//   back_bumper_search=0|1 prey_min_r prey_max_r
 //   tmax al_task=search|trip.
 //   mode=lone trials=N: a lone robot's find-time distribution (MeasureLoneFindTime).
 #include <cmath>
@@ -96,6 +97,7 @@ int main(int argc, char** argv) {
     if (kv.count("scan")) c.robot.scan_rate_per_s = std::atof(kv["scan"].c_str());
     if (kv.count("grip_angle")) c.robot.grip_half_angle_rad = std::atof(kv["grip_angle"].c_str());
     if (kv.count("sense_angle")) c.robot.prey_sense_half_angle_rad = std::atof(kv["sense_angle"].c_str());
+    if (kv.count("back_bumper_search")) c.robot.back_bumper_in_search = kv["back_bumper_search"] == "1";
     auto st = MeasureLoneFindTime(c, std::atoi(get("trials", "200").c_str()), seed, 4000);
     std::vector<double> t = st.times_s;
     std::sort(t.begin(), t.end());
@@ -140,6 +142,7 @@ int main(int argc, char** argv) {
           if (kv.count("rest_in_world")) c.arena.resting_robots_in_world = kv["rest_in_world"] == "1";
           if (kv.count("spread_rest")) c.arena.spread_rest_points = kv["spread_rest"] == "1";
           if (kv.count("back_turn")) c.robot.avoid_back_turn_rad = std::atof(kv["back_turn"].c_str());
+          if (kv.count("back_bumper_search")) c.robot.back_bumper_in_search = kv["back_bumper_search"] == "1";
           if (kv.count("back_angle")) c.robot.proximity_back_half_angle_rad = std::atof(kv["back_angle"].c_str());
           if (kv.count("prey_min_r")) c.arena.prey_min_r_m = std::atof(kv["prey_min_r"].c_str());
           if (kv.count("prey_max_r")) c.arena.prey_max_r_m = std::atof(kv["prey_max_r"].c_str());

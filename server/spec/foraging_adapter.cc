@@ -89,6 +89,7 @@ void ApplyRobot(Binder& b, const dolsim::v1::RobotOverrides& o, dolsim::foraging
   DOLSIM_APPLY(o, r, prey_sense_range_m);
   DOLSIM_APPLY(o, r, prey_sense_half_angle_rad);
   DOLSIM_APPLY(o, r, obstacles_by_contact);
+  DOLSIM_APPLY(o, r, back_bumper_in_search);
   DOLSIM_APPLY(o, r, proximity_range_m);
   DOLSIM_APPLY(o, r, proximity_front_half_angle_rad);
   DOLSIM_APPLY(o, r, proximity_back_half_angle_rad);

@@ -277,6 +277,7 @@ TEST(ForagingAdapterTest, AppliesEveryOverride) {
   int next = 0;
   SetEveryDouble(*f.mutable_robot_overrides(), next);
   f.mutable_robot_overrides()->set_obstacles_by_contact(true);
+  f.mutable_robot_overrides()->set_back_bumper_in_search(false);  // the default is true
   f.mutable_robot_overrides()->set_wheeled_drive(v1::HINGED_WHEELS);
   f.mutable_arena_overrides()->set_resting_robots_in_world(true);
   f.mutable_arena_overrides()->set_spread_rest_points(true);
@@ -293,6 +294,7 @@ TEST(ForagingAdapterTest, AppliesEveryOverride) {
   const fc::ForagingRunConfig c = ToForagingRunConfig(spec, plan);
   ExpectApplied(f.robot_overrides(), kRobotMembers, c.robot);
   EXPECT_TRUE(c.robot.obstacles_by_contact);
+  EXPECT_FALSE(c.robot.back_bumper_in_search);
   EXPECT_EQ(c.robot.wheeled_drive, fc::WheeledDrive::kHingedWheels);
   EXPECT_TRUE(c.arena.resting_robots_in_world);
   EXPECT_TRUE(c.arena.spread_rest_points);

@@ -352,5 +352,33 @@ TEST(Controller, BackAvoidanceArcTurnsTheRobot) {
   }
 }
 
+// robot.back_bumper_in_search: the MindS-bot's back bumper shares the front light sensor's input
+// and is read only where the robot moves backward (Sec. 3.1.3). With it false, a body pressed
+// against a searching robot's back is not object_back; once the robot gives up and backs towards
+// the nest, the same body is. With it true (Table 4.3), the searching robot feels it too.
+TEST(Controller, MindSBotBackBumperInSearchOrOnlyWhenBackingHome) {
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
+  for (const bool in_search : {true, false}) {
+    ForagingRunConfig c = Config(PolicyKind::kVariableDelta, RobotKind::kMindSBot);
+    c.robot.back_bumper_in_search = in_search;
+    c.robot.scan_rate_per_s = 0;
+    c.robot.search_timeout_s = 1.0;
+    c.policy.variable_delta.p_init = 0.0015;  // robot 1 stays at rest
+    auto sim = TwoBodies(c, kPi);
+    // Robot 1 pressed 2 mm into robot 0's back: the first physics step records the contact.
+    sim->world().PlaceRobot(1, 0.6 - (2 * c.robot.body_radius_m - 0.002), 0, 0);
+    sim->Step();
+    ASSERT_EQ(sim->state(0), RobotState::kSearch);
+    EXPECT_EQ(sim->Sense(0).object_back, in_search);
+    bool backing_bumped = false;
+    for (int t = 0; t < 100 && !backing_bumped; ++t) {
+      sim->Step();
+      if (sim->state(0) == RobotState::kGiveUp) backing_bumped = sim->Sense(0).object_back;
+    }
+    EXPECT_TRUE(backing_bumped) << in_search;
+  }
+}
+
 }  // namespace
 }  // namespace dolsim::foraging

@@ -49,6 +49,11 @@ struct RobotModel {
   double prey_sense_half_angle_rad = 3.14159265358979;
   // Obstacle perception. s-bot: IR ring, range from the body edge; MindS-bot: bumpers (contacts).
   bool obstacles_by_contact = false;
+  // Bumpers only (obstacles_by_contact): whether the back bumper is read in Search. The MindS-bot's
+  // back bumper shares one input with the front light sensor, and the robot reads it only where it
+  // moves backward and needs no prey sensing, in Retrieve and GiveUp (Sec. 3.1.3): false. Table
+  // 4.3 lists object_back among Search's AvoidObstacle conditions: true (docs/fidelity.md).
+  bool back_bumper_in_search = true;
   double proximity_range_m = 0.04;
   double proximity_front_half_angle_rad = 1.5708;  // obstacles within +-this of heading are "front"
   // Obstacles within +-this of the rear are "back" (object_back, Table 4.2's "IR sensors on the
