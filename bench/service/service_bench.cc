@@ -19,12 +19,15 @@
 //       GetPlDistribution R times (100 s time bins x 20 P_l bins): time per call.
 //   service_bench load ADDR --http HOST:PORT --pid PID [--grpc-clients 64] [--rest-clients 32]
 //                    [--watches 1000] [--seconds 10] [--period-ms 20] [--settle-s 5]
+//                    [--warmup-s 2]
 //       Issue 10's load test. Keeps the workers busy (two long runs) with nine experiments
 //       queued behind them, then measures dolsimd (pid PID) in phases: before (16 paced
 //       GetExperiment clients, one call per 10 ms each), with W WatchExperiment streams open
 //       (the same 16 paced clients), under load (W streams plus G gRPC and R REST clients, each
 //       calling GetExperiment once per period), and after everything closed and S seconds of
-//       rest. Each phase: p50 / p99 latency and dolsimd's RSS and thread count.
+//       rest. Each phase: p50 / p99 latency and dolsimd's RSS and thread count. The RSS baseline
+//       ("before") is taken after a warm-up (--warmup-s of 20 watches, 4 gRPC and 4 REST clients,
+//       then S seconds of rest); the RSS at start is printed too.
 //
 // Each figure is one line "name: value unit [details]".
 #include <arpa/inet.h>
@@ -569,6 +572,7 @@ int Load(const std::string& address, const std::map<std::string, std::string>& f
   const double seconds = DoubleFlag(f, "seconds", 10);
   const double period_ms = DoubleFlag(f, "period-ms", 20);
   const double settle_s = DoubleFlag(f, "settle-s", 5);
+  const double warmup_s = DoubleFlag(f, "warmup-s", 2);
   const int pid = IntFlag(f, "pid", 0);
   auto it = f.find("http");
   if (it == f.end() || pid <= 0) Die("load needs --http HOST:PORT and --pid PID");
@@ -616,7 +620,25 @@ int Load(const std::string& address, const std::map<std::string, std::string>& f
                 ms.size(), ProcField(pid, "VmRSS") / 1024.0, ProcField(pid, "Threads"));
   };
 
+  // Warm-up: a small dose of every kind of call (a few watches, gRPC and REST clients), then the
+  // same rest as after the load, so that "before" holds what the first calls of each kind touch
+  // for good (code pages, one-time initialisations, the reader pool's first connections) and
+  // "after" shows only what the load itself leaves behind.
+  const long rss_cold = ProcField(pid, "VmRSS");
+  if (warmup_s > 0) {
+    auto warm = std::make_unique<WatchCrowd>(address, ids, std::min(watches, 20));
+    std::vector<double> ignored;
+    std::thread rest_warm([&] { ignored = Paced(std::min(rest_clients, 4), warmup_s, period_ms, rest_call, &errors); });
+    Paced(std::min(grpc_clients, 4), warmup_s, period_ms, grpc_call, &errors);
+    rest_warm.join();
+    warm->Close();
+    warm.reset();
+    std::this_thread::sleep_for(std::chrono::duration<double>(settle_s));
+  }
   const long rss_before = ProcField(pid, "VmRSS");
+  std::printf("load: dolsimd RSS %.1f MiB at start, %.1f MiB after a %.0f s warm-up and %.0f s of rest "
+              "(the baseline below)\n",
+              rss_cold / 1024.0, rss_before / 1024.0, warmup_s, settle_s);
   report("before (16 gRPC clients, 1 call / 10 ms each)",
          Paced(16, 3, 10, grpc_call, &errors));
 

@@ -307,7 +307,7 @@ class DashboardTest(unittest.TestCase):
         self.assertEqual(len(bounds), 2, ent["datasets"])
         for i in range(4):
             task = self.wait(lambda: self.chart(f"chart-task-{i}"), 20, f"task map {i}")
-            self.assertEqual(len(task["datasets"]), 20)
+            self.assertEqual(len(task["datasets"]), 10)  # stripes of 0.1 (Figs. 6.10-6.15)
             self.assertGreater(sum(sum(d["counts"]) for d in task["datasets"]), 0)
         self.assertEqual(self.d.find_element(By.ID, "task-title-3").text, "T4_HELP")
         self.shot("07-sanet")

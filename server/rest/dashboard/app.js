@@ -818,7 +818,10 @@ async function loadTasks(ctx) {
   const m = (ctx.exp.spec.sanet || {}).measurement || {};
   const period = m.snapshotPeriodS || 60;
   const timeBinS = period * Math.max(1, Math.round(duration / 12 / period));
-  const q = new URLSearchParams({ robots: c.robots, helpDensity: c.helpDensity, agents: T.agentSel.value, timeBinS });
+  // Ten stripes of 0.1, those of Figs. 6.10-6.15. P takes discrete values (each τ moves in steps
+  // of Δτ between τ_min and τ_max, Eqs. 6.2-6.3), so finer bins leave stripes that no value can
+  // reach, which look like missing data.
+  const q = new URLSearchParams({ robots: c.robots, helpDensity: c.helpDensity, agents: T.agentSel.value, timeBinS, valueBins: 10 });
   try {
     const d = await api(`/v1/experiments/${ctx.id}/task-distribution?${q}`, { signal: ctx.p.abort.signal });
     if (!alive(ctx.p)) return;
@@ -832,7 +835,7 @@ async function loadTasks(ctx) {
       DolCharts.heatMap($(`#chart-task-${i}`), { timeEdges: d.timeEdgesS || [], valueEdges: d.valueEdges || [],
         counts: (task.counts || []).map((r) => r.counts || []), xTitle: 'time bin start (s)', yTitle: 'P(task)', selected: ctx.taskTime });
     });
-    $('#task-caption').textContent = `${d.runs} runs with snapshots; colour: agent snapshots per probability bin (white: none, yellow: most). The slider marks a time bin in all four.`;
+    $('#task-caption').textContent = `${d.runs} runs with snapshots; colour: agent snapshots per probability bin of 0.1, as in Figs. 6.10-6.15 (white: none, yellow: most). A task probability takes discrete values (τ moves in steps of Δτ), so with few runs some bins stay white. The slider marks a time bin in all four.`;
     drawTaskSelection(ctx);
   } catch (e) {
     if (alive(ctx.p)) showError($('#task-caption'), e);
