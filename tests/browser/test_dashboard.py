@@ -285,8 +285,10 @@ class DashboardTest(unittest.TestCase):
         self.wait(lambda: self.d.find_elements(By.CSS_SELECTOR, "#exp-header .state[data-state='RUNNING']"), 30, "RUNNING")
         cancel = self.d.find_element(By.ID, "cancel")
         cancel.click()
-        self.assertIn("again", cancel.text)  # armed, not yet cancelled
-        self.assertIn(self.rest(f"/v1/experiments/{lid}")["state"], ("QUEUED", "RUNNING"))
+        # Armed, not yet cancelled. The button disarms itself after 4 s, so nothing slow (no REST
+        # call: on a loaded machine one took longer than that) comes between the two clicks.
+        self.assertIn("again", cancel.text)
+        self.assertTrue(self.d.find_elements(By.CSS_SELECTOR, "#exp-header .state[data-state='RUNNING']"))
         cancel.click()
         self.wait(lambda: self.d.find_elements(By.CSS_SELECTOR, "#exp-header .state[data-state='CANCELLED']"), 20, "CANCELLED")
         self.assertEqual(self.rest(f"/v1/experiments/{lid}")["state"], "CANCELLED")
