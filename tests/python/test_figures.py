@@ -111,7 +111,9 @@ class FigureContentTest(unittest.TestCase):
         axes = fig.axes
         self.assertEqual([a.get_title() for a in axes], ["G = 1", "G = 2", "G = 4"])
         for ax in axes:
-            self.assertEqual([t.get_text() for t in ax.get_xticklabels()], ["0.01", "0.02"])
+            # the initial densities, and where they changed (the fake experiment has a change)
+            self.assertEqual([t.get_text() for t in ax.get_xticklabels()],
+                             ["0.01\n→ 0.04 at 300 s", "0.02\n→ 0.04 at 300 s"])
             # one box per (density, rule) with runs above 0: 2 x 2 at most, the rules side by side
             boxes = [p for p in ax.patches]
             self.assertLessEqual(len(boxes), 4)
@@ -143,6 +145,11 @@ class FigureContentTest(unittest.TestCase):
         title = F.division_of_labour_change(d, density=0.01)._suptitle.get_text()
         self.assertIn("D: 0.01 → 0.04 at 300 s", title)
         self.assertIn("forager P_l > 0.042, loafer P_l < 0.007", title)
+        # Figures that group runs by their initial density say where it changed.
+        for fig in (F.efficiency_boxplots(d), F.efficiency_comparison(d),
+                    F.division_of_labour_bars(d), F.tl_distributions(d)):
+            drawn = texts(fig)
+            self.assertTrue(any("0.01\n→ 0.04 at 300 s" in t for t in drawn), drawn)
 
     def test_fig_4_16_third_bar_from_a_static_experiment(self):
         c = fake_client()
@@ -214,6 +221,13 @@ class ShapingTest(unittest.TestCase):
         self.assertEqual(t.fractions("VARIABLE_DELTA", pl, tl),
                          {"forager": 0.0, "undecided": 2 / 6, "loafer": 4 / 6})
         self.assertEqual(F.class_fractions_tl([], 100, 300)["forager"], 0.0)
+
+    def test_the_last_tl_interval_is_labelled_as_holding_everything_above(self):
+        labels = F.tl_bin_labels(100.0, 7)
+        self.assertEqual(labels[0], "0-100")
+        self.assertEqual(labels[5], "500-600")
+        self.assertEqual(labels[-1], "> 600")
+        self.assertEqual(F.tl_histogram([650.0, 5000.0], 100.0, 7)[-1], 1.0)
 
     def test_tl_histogram_uses_right_closed_100s_intervals(self):
         h = F.tl_histogram([50, 100, 100.5, 250, 666.7, 900, float("nan")])

@@ -360,6 +360,13 @@ def _change_text(before: float, after: float, at_s: float) -> str:
     return f"D: {_fmt(before)} → {_fmt(after)} at {_fmt(at_s)} s"
 
 
+def _density_label(d: "ExperimentData", density: float) -> str:
+    """A density level as an axis label: "0.01", or, in a dynamic environment, where it changed
+    ("0.005\n→ 0.04 at 3600 s"): the runs of that level are not at one density throughout."""
+    return "\n".join([_fmt(density)] + [f"→ {_fmt(after)} at {_fmt(t)} s"
+                                         for _, after, t in _changes(d, density)])
+
+
 def _mark_changes(ax, d: "ExperimentData", density: float, label: bool = True):
     """A vertical line at each density change, labelled "D: 0.005 → 0.04 at 3600 s"."""
     for before, after, t in _changes(d, density):
@@ -451,7 +458,7 @@ def efficiency_boxplots(source, experiment_id=None, *, measure: str = "efficienc
                     one = one[one > 0]
                 if len(one):
                     ax.hlines(one.median(), i - 0.45, i + 0.45, colors="black", linewidth=1.5)
-        ax.set_xticks(range(len(d.densities)), [_fmt(x) for x in d.densities])
+        ax.set_xticks(range(len(d.densities)), [_density_label(d, x) for x in d.densities])
         ax.set_xlim(-0.6, len(d.densities) - 0.4)
         ax.set_xlabel("prey density D (1/s)")
         ax.set_title(policy)
@@ -588,7 +595,7 @@ def efficiency_comparison(source, experiment_id=None, *, measure: str = "efficie
                 for box in bp["boxes"]:
                     box.set_facecolor(RULE_GREYS[k % len(RULE_GREYS)])
                     box.set_hatch(HATCHES[k % len(HATCHES)])
-        ax.set_xticks(range(len(d.densities)), [_fmt(x) for x in d.densities])
+        ax.set_xticks(range(len(d.densities)), [_density_label(d, x) for x in d.densities])
         ax.set_xlim(-0.6, len(d.densities) - 0.4)
         ax.set_xlabel("prey density D (1/s)")
         ax.set_title(f"G = {g}")
@@ -707,7 +714,7 @@ def pl_heatmaps(source, experiment_id=None, *, policy: str | None = None,
     cells = [[(policy, g, dens) for dens in d.densities] for g in d.group_sizes]
     name = "P_l" if value == "PL" else _rest_name(policy)
     return _heatmap_grid(d, cells, [f"G = {g}" for g in d.group_sizes],
-                         [f"D = {_fmt(x)}" for x in d.densities], value, time_bin_s, value_bins,
+                         [f"D = {_density_label(d, x)}" for x in d.densities], value, time_bin_s, value_bins,
                          f"Experiment {d.id}: distribution of {name} over time, {policy}")
 
 
@@ -774,7 +781,7 @@ def division_of_labour_bars(source, experiment_id=None) -> Figure:
                 _stacked_bar(ax, x, {k: float(row[f"{k}_fraction"].iloc[0])
                                      for k in CLASS_COLOURS}, width * 0.9)
                 ax.text(x, 1.01, str(g), ha="center", va="bottom", fontsize="x-small")
-        ax.set_xticks(range(len(d.densities)), [_fmt(x) for x in d.densities])
+        ax.set_xticks(range(len(d.densities)), [_density_label(d, x) for x in d.densities])
         ax.set_xlabel("prey density D (1/s)")
         ax.set_ylim(0, 1.08)
         ax.set_title(f"{policy}\n{t.describe(policy)}", fontsize="small")
@@ -938,6 +945,13 @@ def tl_histogram(values: Iterable[float], bin_s: float = 100.0, bins: int = 7) -
     return np.bincount(idx, minlength=bins)[:bins] / len(v)
 
 
+def tl_bin_labels(bin_s: float = 100.0, bins: int = 7) -> list[str]:
+    """Fig. 5.8's interval labels: "0-100", ..., "500-600", and "> 600" for the last, which
+    holds every value above (tl_histogram)."""
+    return [f"{_fmt(bin_s * i)}-{_fmt(bin_s * (i + 1))}" for i in range(bins - 1)] + \
+        [f"> {_fmt(bin_s * (bins - 1))}"]
+
+
 def tl_distributions(source, experiment_id=None, *, bin_s: float = 100.0,
                      bins: int = 7) -> Figure:
     """Fig. 5.8: distribution of the final T_l (1/P_l for P_l rules) of every robot, rows = group
@@ -962,10 +976,10 @@ def tl_distributions(source, experiment_id=None, *, bin_s: float = 100.0,
                                                                       bin_s, bins),
                        width * 0.9, color=RULE_GREYS[k % len(RULE_GREYS)], edgecolor="black",
                        hatch=HATCHES[k % len(HATCHES)], linewidth=0.5, label=policy)
-            ax.set_xticks(centres, [f"{_fmt(bin_s * i)}-{_fmt(bin_s * (i + 1))}"
-                                    for i in range(bins)], fontsize="x-small")
+            ax.set_xticks(centres, tl_bin_labels(bin_s, bins), fontsize="x-small", rotation=35,
+                          ha="right", rotation_mode="anchor")  # seven labels side by side overlap
             if r == nr - 1:
-                ax.set_xlabel(f"T_l interval (s), right-closed\nD = {_fmt(density)}")
+                ax.set_xlabel(f"T_l interval (s), right-closed\nD = {_density_label(d, density)}")
             if c == 0:
                 ax.set_ylabel(f"G = {g}\nratio of robots")
     axes[0][0].legend(fontsize="x-small")

@@ -92,7 +92,7 @@ def planned_figures(d: F.ExperimentData, static: F.ExperimentData | None = None
                         lambda: F.division_of_labour_bars(d)))
             out.append(("fig5-8-tl-distribution",
                         "Fig. 5.8: final T_l (1/P_l for P_l rules) per 100 s interval (0, 100], "
-                        "(100, 200], ..., values above 700 s in the last",
+                        "(100, 200], ..., (500, 600], and all above 600 s in the last",
                         lambda: F.tl_distributions(d)))
         if d.density_changes and d.adaptive_policies:
             for dens in d.densities:
