@@ -84,8 +84,11 @@ class ReportTest(unittest.TestCase):
         captions = dict((s, c) for s, c, _ in plan)
         self.assertIn("ALLIANCE: forager T_l ≤ 100 s, loafer T_l > 300 s",
                       captions["fig4-15-division-of-labour"])
-        self.assertIn("ALLIANCE (200, 300] s", captions["fig5-11-most-active-d0_01"])
-        self.assertIn("LI [0, 100] s", captions["fig5-11-most-active-d0_01"])
+        # each rule's variable, as the figure's legend: 1/P_l for VD, T_l for the others
+        self.assertIn("VARIABLE_DELTA: 1/P_l in [0, 100] s", captions["fig5-11-most-active-d0_01"])
+        self.assertIn("ALLIANCE: T_l in (200, 300] s", captions["fig5-11-most-active-d0_01"])
+        self.assertIn("LI: T_l in [0, 100] s", captions["fig5-11-most-active-d0_01"])
+        self.assertIn("all above 600 s in the last", captions["fig5-8-tl-distribution"])
 
     def test_an_unfittable_design_is_a_note_not_a_failure(self):
         c = fake_client()

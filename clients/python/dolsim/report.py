@@ -114,11 +114,12 @@ def planned_figures(d: F.ExperimentData, static: F.ExperimentData | None = None
                             f"Fig. 5.10: T_l (1/P_l for P_l rules) over time in the dynamic "
                             f"environment (initial D = {dens:g}; dashed line: {changes})",
                             lambda dens=dens: F.tl_dynamics(d, density=dens)))
-                ranges = ", ".join(f"{p} {F._interval(p, *t.most_active_interval(p))}"
+                ranges = ", ".join(f"{p}: {F._rest_name(p)} in "
+                                   f"{F._interval(p, *t.most_active_interval(p))}"
                                    for p in d.adaptive_policies)
                 out.append((f"fig5-11-most-active-d{tag}",
-                            f"Fig. 5.11: percentage of most active robots, T_l in {ranges} "
-                            f"(initial D = {dens:g}; dashed line: {changes})",
+                            f"Fig. 5.11: percentage of most active robots ({ranges}; "
+                            f"initial D = {dens:g}; dashed line: {changes})",
                             lambda dens=dens: F.most_active_percentage(d, density=dens)))
     elif d.kind == "sanet":
         out.append(("fig6-9-entropy", "Fig. 6.9: hierarchic social entropy at 120, 1200, 2400 "
