@@ -2,6 +2,7 @@
 
 #include <rapidjson/document.h>
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <limits>
@@ -384,6 +385,127 @@ absl::StatusOr<std::vector<int>> LevelIndices(const dolsim::v1::ExperimentSpec& 
     out.push_back(index);
   }
   return out;
+}
+
+
+namespace {
+
+// The canonical paths of the spec's factors, in its order ("" for a path that does not resolve).
+std::vector<std::string> FactorPaths(const dolsim::v1::ExperimentSpec& spec) {
+  std::vector<std::string> out;
+  for (const dolsim::v1::Factor& f : spec.factors()) {
+    absl::StatusOr<FactorField> field = ResolveFactorPath(spec, f.path());
+    out.push_back(field.ok() ? field->path : std::string());
+  }
+  return out;
+}
+
+// The levels of factor i as text, in the spec's order ("" for a value of the wrong type).
+std::vector<std::string> LevelTexts(const dolsim::v1::ExperimentSpec& spec, int i,
+                                    const FactorField& field) {
+  std::vector<std::string> out;
+  for (int j = 0; j < spec.factors(i).values_size(); ++j) {
+    absl::StatusOr<LevelValue> v = CheckLevelType(field, LevelOf(spec, i, j));
+    out.push_back(v.ok() ? v->text : std::string());
+  }
+  return out;
+}
+
+}  // namespace
+
+std::string FactorValuesText(const dolsim::v1::ExperimentSpec& spec, int factor) {
+  absl::StatusOr<FactorField> field = ResolveFactorPath(spec, spec.factors(factor).path());
+  if (!field.ok()) return "[]";
+  return absl::StrCat("[", absl::StrJoin(LevelTexts(spec, factor, *field), ", "), "]");
+}
+
+absl::StatusOr<std::vector<int>> MatchFactorLevels(const dolsim::v1::ExperimentSpec& spec,
+                                                   std::span<const std::string> named,
+                                                   std::string_view field_view) {
+  const std::string field(field_view);
+  const std::vector<std::string> paths = FactorPaths(spec);
+  std::vector<int> out(paths.size(), -1);
+  const std::string kind_prefix = spec.has_sanet() ? "sanet." : "foraging.";
+  for (size_t n = 0; n < named.size(); ++n) {
+    const std::string where = absl::StrCat(field, "[", n, "]");
+    const std::string& text = named[n];
+    const size_t eq = text.find('=');
+    if (eq == std::string::npos || eq == 0 || eq + 1 == text.size()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          where, ": '", text, "' is not path=value (e.g. policyOverrides.variableDelta.delta=0.005)"));
+    }
+    std::string path = text.substr(0, eq);
+    const std::string value = text.substr(eq + 1);
+    if (path.rfind(kind_prefix, 0) == 0) path = path.substr(kind_prefix.size());
+    const auto it = std::find(paths.begin(), paths.end(), path);
+    if (it == paths.end()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          where, ": ", path, " is not a factor of the experiment; allowed ",
+          paths.empty() ? "none (the experiment has no factors)"
+                        : absl::StrCat("[", absl::StrJoin(paths, ", "), "]")));
+    }
+    const int i = static_cast<int>(it - paths.begin());
+    if (out[static_cast<size_t>(i)] >= 0) {
+      return absl::InvalidArgumentError(absl::StrCat(where, ": ", path, " is named twice"));
+    }
+    absl::StatusOr<FactorField> resolved = ResolveFactorPath(spec, spec.factors(i).path());
+    if (!resolved.ok()) return resolved.status();
+    const std::vector<std::string> levels = LevelTexts(spec, i, *resolved);
+    int index = -1;
+    for (size_t j = 0; j < levels.size() && index < 0; ++j) {
+      if (levels[j] == value) index = static_cast<int>(j);
+    }
+    const FieldDescriptor::CppType type = resolved->field().cpp_type();
+    if (index < 0 && (type == FieldDescriptor::CPPTYPE_DOUBLE ||
+                      type == FieldDescriptor::CPPTYPE_INT32)) {
+      double number = 0;
+      const auto [end, ec] = std::from_chars(value.data(), value.data() + value.size(), number);
+      if (ec == std::errc() && end == value.data() + value.size()) {
+        for (size_t j = 0; j < levels.size() && index < 0; ++j) {
+          absl::StatusOr<LevelValue> v = CheckLevelType(*resolved, LevelOf(spec, i, j));
+          if (v.ok() && v->number == number) index = static_cast<int>(j);
+        }
+      }
+    }
+    if (index < 0) {
+      return absl::InvalidArgumentError(absl::StrCat(where, ": ", value, " is not a level of ",
+                                                     path, "; allowed ",
+                                                     FactorValuesText(spec, i)));
+    }
+    out[static_cast<size_t>(i)] = index;
+  }
+  return out;
+}
+
+absl::Status RequireEveryFactor(const dolsim::v1::ExperimentSpec& spec,
+                                std::span<const int> indices, std::string_view field) {
+  const std::vector<std::string> paths = FactorPaths(spec);
+  for (size_t i = 0; i < paths.size(); ++i) {
+    if (i < indices.size() && indices[i] >= 0) continue;
+    return absl::InvalidArgumentError(absl::StrCat(
+        std::string(field), ": no level of factor ", paths[i],
+        " given; a cell has one level of every factor: add ", paths[i], "=V with V in ",
+        FactorValuesText(spec, static_cast<int>(i))));
+  }
+  return absl::OkStatus();
+}
+
+bool HasFactorLevels(const dolsim::v1::ExperimentSpec& spec, std::span<const int> indices,
+                     std::span<const dolsim::v1::FactorLevel> levels) {
+  for (size_t i = 0; i < indices.size() && static_cast<int>(i) < spec.factors_size(); ++i) {
+    if (indices[i] < 0) continue;
+    const int factor = static_cast<int>(i);
+    absl::StatusOr<FactorField> field = ResolveFactorPath(spec, spec.factors(factor).path());
+    if (!field.ok()) return false;
+    absl::StatusOr<LevelValue> v = CheckLevelType(*field, LevelOf(spec, factor, indices[i]));
+    if (!v.ok()) return false;
+    bool found = false;
+    for (const dolsim::v1::FactorLevel& l : levels) {
+      found |= l.path() == field->path && l.value() == v->text;
+    }
+    if (!found) return false;
+  }
+  return true;
 }
 
 }  // namespace dolsim::spec

@@ -821,6 +821,16 @@ bool CheckFactorShapes(Errors& errors, const dolsim::v1::ExperimentSpec& spec) {
         texts.emplace_back();
         continue;
       }
+      // Each level within the field's declared range (params.h), named by its own index
+      // whatever the other factors: "factors[1].values[0]: foraging.radio.rangeM: -3 is out of
+      // range; allowed (0, 100000]".
+      const FieldDescriptor::CppType type = field->field().cpp_type();
+      if (type == FieldDescriptor::CPPTYPE_DOUBLE || type == FieldDescriptor::CPPTYPE_INT32) {
+        if (const std::optional<ParamInfo> param = ParamOf(field->field())) {
+          CheckRange(errors, absl::StrCat(at, ".values[", j, "]: ", kind_name, ".", field->path),
+                     level->number, param->range);
+        }
+      }
       for (size_t k = 0; k < texts.size(); ++k) {
         if (texts[k] == level->text) {
           errors.Add(absl::StrCat(at, ".values[", j, "]: ", level->text, " duplicates ", at,

@@ -181,6 +181,60 @@ TEST(FactorsTest, LevelsRoundTripThroughTheirStoredJson) {
   EXPECT_FALSE(LevelIndices(spec, wrong).ok());
 }
 
+TEST(FactorsTest, RequestsNameLevelsByPathAndValue) {
+  const v1::ExperimentSpec spec = Parse(Foraging(
+      R"([{"path": "policyOverrides.variableDelta.delta", "values": [0.001, 0.02]},
+          {"path": "arenaOverrides.restingRobotsInWorld", "values": [false, true]}])"));
+  ASSERT_TRUE(ValidateSpec(spec).ok()) << ValidateSpec(spec);
+  using Named = std::vector<std::string>;
+  // By text, by number ("2e-2"), with the kind's prefix; a factor not named is -1.
+  EXPECT_EQ(*MatchFactorLevels(spec, Named{"policyOverrides.variableDelta.delta=0.02"}, "f"),
+            (std::vector<int>{1, -1}));
+  EXPECT_EQ(*MatchFactorLevels(spec, Named{"foraging.arenaOverrides.restingRobotsInWorld=true",
+                                           "policyOverrides.variableDelta.delta=1e-3"},
+                               "f"),
+            (std::vector<int>{0, 1}));
+  EXPECT_EQ(*MatchFactorLevels(spec, Named{}, "f"), (std::vector<int>{-1, -1}));
+  // Refusals name the field, the text and what is allowed.
+  auto error = [&](const Named& named) {
+    absl::StatusOr<std::vector<int>> r = MatchFactorLevels(spec, named, "groups[0].factor_levels");
+    EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+    return std::string(r.status().message());
+  };
+  EXPECT_THAT(error({"policyOverrides.variableDelta.delta=0.005"}),
+              HasSubstr("groups[0].factor_levels[0]: 0.005 is not a level of "
+                        "policyOverrides.variableDelta.delta; allowed [0.001, 0.02]"));
+  EXPECT_THAT(error({"policyOverrides.variableDelta.delta=0.02", "timing.stepS=0.1"}),
+              AllOf(HasSubstr("groups[0].factor_levels[1]: timing.stepS is not a factor"),
+                    HasSubstr("allowed [policyOverrides.variableDelta.delta, "
+                              "arenaOverrides.restingRobotsInWorld]")));
+  EXPECT_THAT(error({"delta"}), HasSubstr("'delta' is not path=value"));
+  EXPECT_THAT(error({"arenaOverrides.restingRobotsInWorld=1"}),
+              HasSubstr("1 is not a level of arenaOverrides.restingRobotsInWorld; allowed "
+                        "[false, true]"));
+  EXPECT_THAT(error({"policyOverrides.variableDelta.delta=0.02",
+                     "policyOverrides.variableDelta.delta=0.001"}),
+              HasSubstr("[1]: policyOverrides.variableDelta.delta is named twice"));
+  // A cell needs every factor; the run's stored levels match by path and text.
+  const std::vector<int> partial = *MatchFactorLevels(
+      spec, Named{"policyOverrides.variableDelta.delta=0.02"}, "f");
+  EXPECT_THAT(std::string(RequireEveryFactor(spec, partial, "factor_levels").message()),
+              HasSubstr("factor_levels: no level of factor arenaOverrides.restingRobotsInWorld "
+                        "given; a cell has one level of every factor: add "
+                        "arenaOverrides.restingRobotsInWorld=V with V in [false, true]"));
+  EXPECT_TRUE(RequireEveryFactor(spec, std::vector<int>{1, 0}, "factor_levels").ok());
+  const std::vector<RunPlan> runs = ExpandRuns(spec);  // delta outer, resting inner, 2 instances
+  EXPECT_FALSE(HasFactorLevels(spec, partial, runs[0].factor_levels));  // delta 0.001
+  EXPECT_TRUE(HasFactorLevels(spec, partial, runs[4].factor_levels));   // delta 0.02
+  EXPECT_TRUE(HasFactorLevels(spec, std::vector<int>{-1, -1}, runs[0].factor_levels));
+  EXPECT_EQ(FactorValuesText(spec, 0), "[0.001, 0.02]");
+  // Without factors nothing can be named.
+  const v1::ExperimentSpec plain = Parse(Foraging("[]"));
+  EXPECT_THAT(std::string(MatchFactorLevels(plain, Named{"timing.stepS=0.1"}, "f")
+                              .status().message()),
+              HasSubstr("allowed none (the experiment has no factors)"));
+}
+
 TEST(FactorsTest, BadPathsAreRefusedNamingThePath) {
   EXPECT_THAT(Refusal(Foraging(R"([{"path": "policyOverrides.variableDelta.delt", "values": [1]}])")),
               AllOf(HasSubstr("factors[0].path"), HasSubstr("policyOverrides.variableDelta.delt"),
@@ -227,6 +281,14 @@ TEST(FactorsTest, BadValuesAreRefusedNamingPathValueAndRange) {
       HasSubstr("factors[0].values[1]: 0.01 duplicates factors[0].values[0]"));
   EXPECT_THAT(Refusal(Foraging(R"([{"path": "policyOverrides.variableDelta.delta", "values": []}])")),
               HasSubstr("factors[0].values: empty"));
+  // With several factors, a level out of its field's declared range is named by its own index
+  // (not by a combination), once.
+  const std::string two = Refusal(Foraging(
+      R"([{"path": "policyOverrides.variableDelta.delta", "values": [0.001, 0.02]},
+          {"path": "policyOverrides.variableDelta.pMax", "values": [0.05, 1.5]}])"));
+  EXPECT_THAT(two, HasSubstr("factors[1].values[1]: foraging.policyOverrides.variableDelta.pMax: "
+                             "1.5 is out of range; allowed [0, 1]"));
+  EXPECT_THAT(two, ::testing::Not(HasSubstr("factors at")));
   // A policy that is not run: its override is refused as usual.
   EXPECT_THAT(Refusal(Foraging(R"([{"path": "policyOverrides.li.e", "values": [2]}])")),
               HasSubstr("which the experiment does not run"));

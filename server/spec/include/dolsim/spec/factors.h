@@ -94,4 +94,27 @@ std::string FactorLevelsLabel(std::span<const dolsim::v1::FactorLevel> levels);
 absl::StatusOr<std::vector<int>> LevelIndices(const dolsim::v1::ExperimentSpec& spec,
                                               std::span<const dolsim::v1::FactorLevel> levels);
 
+// Levels named in a request (an analysis selector, a distribution's cell), each "path=value":
+// the path of one of the spec's factors (a leading "foraging." / "sanet." accepted), the value one
+// of its levels by text ("0.005", "true", "TRIP_TIME") or, for number fields, by value ("5e-3").
+// The result has one entry per factor of the spec, in its order: the level index, or -1 for a
+// factor not named. InvalidArgument naming `field` ("factor_levels[1]: ..."), the text and what
+// is allowed: not "path=value", not a factor of the spec, a factor named twice, not a level.
+absl::StatusOr<std::vector<int>> MatchFactorLevels(const dolsim::v1::ExperimentSpec& spec,
+                                                   std::span<const std::string> named,
+                                                   std::string_view field);
+
+// InvalidArgument naming `field` and the first factor without a level in `indices` (from
+// MatchFactorLevels) with its levels, for calls that read one cell (one level of every factor).
+absl::Status RequireEveryFactor(const dolsim::v1::ExperimentSpec& spec,
+                                std::span<const int> indices, std::string_view field);
+
+// True when `levels` (a run's, from ParseFactorLevelsJson) holds level indices[i] of factor i for
+// every i with indices[i] >= 0 (matched by path and text).
+bool HasFactorLevels(const dolsim::v1::ExperimentSpec& spec, std::span<const int> indices,
+                     std::span<const dolsim::v1::FactorLevel> levels);
+
+// "[0.001, 0.005, 0.02]": the levels of factor i as text, for messages.
+std::string FactorValuesText(const dolsim::v1::ExperimentSpec& spec, int factor);
+
 }  // namespace dolsim::spec
