@@ -16,6 +16,13 @@ stats::Sample SampleOf(std::span<const RunRecord> runs, Metric metric, double fo
       k.factors = {free.policy ? r.policy : std::string(),
                    static_cast<int64_t>(free.group_size ? r.group_size : 0),
                    free.density ? r.density : 0.0, r.speed_factors};
+      for (const std::string& path : free.factors) {
+        std::string level;
+        for (const auto& [p, v] : r.factor_levels) {
+          if (p == path) level = v;
+        }
+        k.factors.push_back(std::move(level));
+      }
       k.robot = robot;
       return k;
     };

@@ -78,6 +78,41 @@ TEST(SampleOf, OnlyFreeFactorsTellPairsApart) {
   EXPECT_EQ(q.duplicate.instance, 1);
 }
 
+TEST(SampleOf, SweptFactorsPairAtEqualLevels) {
+  // A sweep of VD's delta: each instance runs at both levels. VD vs AO with delta free pairs
+  // instance k at delta 0.001 with instance k at 0.001 only, never across levels.
+  auto at = [](RunRecord r, const std::string& level, double efficiency) {
+    r.factor_levels = {{"policyOverrides.variableDelta.delta", level}};
+    r.efficiency = efficiency;
+    return r;
+  };
+  const std::vector<RunRecord> vd = {at(MakeRun(0, "VARIABLE_DELTA", 4, 0.01), "0.001", 1),
+                                     at(MakeRun(0, "VARIABLE_DELTA", 4, 0.01), "0.02", 2),
+                                     at(MakeRun(1, "VARIABLE_DELTA", 4, 0.01), "0.001", 3)};
+  const std::vector<RunRecord> ao = {at(MakeRun(0, "ALWAYS_OUT", 4, 0.01), "0.02", 20),
+                                     at(MakeRun(0, "ALWAYS_OUT", 4, 0.01), "0.001", 10),
+                                     at(MakeRun(1, "ALWAYS_OUT", 4, 0.01), "0.02", 40)};
+  FreeFactors free;
+  free.factors = {"policyOverrides.variableDelta.delta"};
+  const std::vector<stats::Sample> samples = {SampleOf(vd, Metric::kEfficiency, 0.025, free),
+                                              SampleOf(ao, Metric::kEfficiency, 0.025, free)};
+  const stats::PairedSamples p = stats::PairByKey(samples);
+  ASSERT_TRUE(p.ok());
+  ASSERT_EQ(p.keys.size(), 2u);  // (0, 0.001) and (0, 0.02); instance 1 has no common level
+  EXPECT_EQ(p.values[0], (std::vector<double>{1, 2}));
+  EXPECT_EQ(p.values[1], (std::vector<double>{10, 20}));
+  // Pooled over the levels (the factor not free), instance 0 is twice in each group.
+  const std::vector<stats::Sample> pooled = {SampleOf(vd, Metric::kEfficiency, 0.025, {}),
+                                             SampleOf(ao, Metric::kEfficiency, 0.025, {})};
+  EXPECT_FALSE(stats::PairByKey(pooled).ok());
+  // A run without a level of a free factor (another experiment) keys it as "".
+  RunRecord plain = MakeRun(0, "ALWAYS_OUT", 4, 0.01);
+  const std::vector<RunRecord> one = {plain};
+  const stats::Sample s = SampleOf(one, Metric::kEfficiency, 0.025, free);
+  ASSERT_EQ(s.size(), 1u);
+  EXPECT_EQ(s[0].key.factors.back(), stats::FactorValue(std::string()));
+}
+
 TEST(PoolPositions, EqualSpeedsStayApart) {
   const std::vector<double> pool = {0.8, 1.0, 1.0, 1.2};
   EXPECT_EQ(PoolPositions(pool, std::vector<double>{1.0, 1.0}), (std::vector<int>{1, 2}));

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "dolsim/stats/samples.h"
@@ -42,6 +43,8 @@ struct RunRecord {
   int32_t group_size = 0;
   double density = 0;
   std::string speed_factors;  // the speed-factor combination (one text per combination)
+  // Sweeps: the run's level of each swept factor, as (path, level text); empty without factors.
+  std::vector<std::pair<std::string, std::string>> factor_levels;
   double efficiency = 0;
   int32_t prey_appeared = 0;
   int32_t prey_retrieved = 0;
@@ -55,11 +58,15 @@ struct FreeFactors {
   bool policy = false;
   bool group_size = false;
   bool density = false;
+  // Swept factors (by path) some group leaves free, in one order for the whole comparison.
+  std::vector<std::string> factors;
 };
 
 // The values of `metric` for the runs (per robot for PerRobot metrics), in run order, keyed by
-// (instance, policy, group size, density, speed factors, robot), the factors not free set to
-// neutral levels. forager_above: the P_l threshold of kForagers.
+// (instance, policy, group size, density, speed factors, levels of free.factors, robot), the
+// factors not free set to neutral levels (a run without a level of a free factor: ""), so that
+// runs of one instance pair only at equal levels of every free factor. forager_above: the P_l
+// threshold of kForagers.
 stats::Sample SampleOf(std::span<const RunRecord> runs, Metric metric, double forager_above,
                        const FreeFactors& free);
 
