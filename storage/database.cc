@@ -170,12 +170,13 @@ constexpr char kGetSnapshotsSql[] =
     "AND (?6 IS NULL OR agent = ?6) ORDER BY t_s, agent LIMIT ?7";
 // The histograms of a SANET cell: its runs (runs_by_cell, policy = robot_kind = ''), a range
 // scan of each run's snapshots, each snapshot once per task, counted per (task, time bin, value
-// bin). ?4 time bin width, ?5 time bins, ?6 value min, ?7 value bin width, ?8 value bins, ?9 kind.
+// bin). ?4 time bin width, ?5 time bins, ?6 value min, ?7 value bin width, ?8 value bins, ?9 kind,
+// ?10 factor levels (NULL: any).
 // CAST truncates toward zero; values below the range give a bin <= 0, clamped to 0.
 constexpr char kTaskHistogramSql[] =
     "WITH cell(run_id) AS ("
     "  SELECT id FROM runs WHERE experiment_id = ?1 AND policy = '' AND robot_kind = '' "
-    "    AND group_size = ?2 AND density = ?3), "
+    "    AND group_size = ?2 AND density = ?3 AND (?10 IS NULL OR factor_levels = ?10)), "
     "tasks(task) AS (VALUES (0), (1), (2), (3)) "
     "SELECT tasks.task, "
     "  min(?5 - 1, CAST(s.t_s / ?4 AS INTEGER)) AS tb, "
@@ -187,7 +188,8 @@ constexpr char kTaskHistogramSql[] =
     "GROUP BY tasks.task, tb, vb";
 constexpr char kTaskHistogramRunsSql[] =
     "SELECT count(*) FROM runs AS r WHERE r.experiment_id = ?1 AND r.policy = '' "
-    "AND r.robot_kind = '' AND r.group_size = ?2 AND r.density = ?3 AND EXISTS ("
+    "AND r.robot_kind = '' AND r.group_size = ?2 AND r.density = ?3 "
+    "AND (?5 IS NULL OR r.factor_levels = ?5) AND EXISTS ("
     "  SELECT 1 FROM sanet_task_snapshots AS s WHERE s.run_id = r.id "
     "  AND (?4 IS NULL OR s.kind = ?4))";
 constexpr char kSetRunStateSql[] =
@@ -1181,6 +1183,7 @@ absl::StatusOr<TaskHistograms> Database::GetTaskHistograms(const TaskHistogramQu
     } else {
       s->BindNull(9);
     }
+    s->BindOptionalText(10, q.factor_levels);
     for (;;) {
       ASSIGN_OR_RETURN(bool row, s->Step("GetTaskHistograms"));
       if (!row) break;
@@ -1202,6 +1205,7 @@ absl::StatusOr<TaskHistograms> Database::GetTaskHistograms(const TaskHistogramQu
     } else {
       runs->BindNull(4);
     }
+    runs->BindOptionalText(5, q.factor_levels);
     ASSIGN_OR_RETURN(bool row, runs->Step("GetTaskHistograms: runs"));
     if (row) out.runs = runs->ColumnInt32(0);
   }

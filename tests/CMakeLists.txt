@@ -48,7 +48,8 @@ file(GLOB SERVICE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/ser
 if(SERVICE_TEST_SOURCES AND TARGET dolsim_service)
   dolsim_add_gtest(service_tests SOURCES ${SERVICE_TEST_SOURCES}
                                         ${PROJECT_SOURCE_DIR}/server/dolsimd/memory_trim.cc
-                   LIBS dolsim_service dolsim_runner dolsim_summary dolsim_storage SQLite::SQLite3
+                   LIBS dolsim_service dolsim_runner dolsim_summary dolsim_analysis dolsim_storage
+                        SQLite::SQLite3
                    LABELS service)
 endif()
 file(GLOB REST_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/rest/*_test.cc)

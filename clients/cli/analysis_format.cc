@@ -8,6 +8,15 @@
 
 namespace dolsim::cli {
 
+std::string FactorLevelsText(
+    const google::protobuf::RepeatedPtrField<dolsim::v1::FactorLevel>& levels) {
+  std::string out;
+  for (const dolsim::v1::FactorLevel& l : levels) {
+    out += (out.empty() ? "" : ", ") + l.path() + "=" + l.value();
+  }
+  return out;
+}
+
 std::string AnalysisJson(const google::protobuf::Message& message) {
   std::string out;
   google::protobuf::util::JsonPrintOptions options;
@@ -37,15 +46,24 @@ void PrintEfficiencyModel(const dolsim::v1::EfficiencyModel& m) {
                 Estimate(f.alpha()).c_str(), Estimate(f.beta()).c_str(),
                 Estimate(f.gamma()).c_str(), f.n_input(), f.n_used(), f.n_zero_efficiency(),
                 f.n_outliers(), f.r_squared());
+    if (f.factor_levels_size() > 0) {
+      std::printf("    at %s\n", FactorLevelsText(f.factor_levels()).c_str());
+    }
   }
   for (const auto& f : m.fits()) {
+    const std::string at = f.factor_levels_size() > 0
+                               ? " at " + FactorLevelsText(f.factor_levels())
+                               : std::string();
     for (const auto& o : f.outliers()) {
-      std::printf("  outlier %s: run %lld (D %.4g, G %d, nu %.6g)\n", f.policy().c_str(),
-                  static_cast<long long>(o.run_id()), o.density(), o.group_size(),
+      std::printf("  outlier %s%s: run %lld (D %.4g, G %d, nu %.6g)\n", f.policy().c_str(),
+                  at.c_str(), static_cast<long long>(o.run_id()), o.density(), o.group_size(),
                   o.efficiency());
     }
   }
-  if (m.has_crossover()) std::printf("crossover: %s\n", m.crossover().description().c_str());
+  for (const auto& x : m.crossovers()) std::printf("crossover: %s\n", x.description().c_str());
+  if (m.crossovers_size() == 0 && m.has_crossover()) {
+    std::printf("crossover: %s\n", m.crossover().description().c_str());
+  }
 }
 
 std::string FormatStatistic(const dolsim::v1::TestOutcome& t) {

@@ -3,8 +3,10 @@
 //                   [--permutations N] [--seed S] [--no-correction] [--json] [--server ADDR]
 // dolsim compare ID --request FILE       (a CompareGroupsRequest in protobuf's JSON mapping)
 // The thesis's tests on groups of runs (AnalysisService.CompareGroups). A group SEL is a policy
-// name and/or factors: "VARIABLE_DELTA", "ALLIANCE,G=4,D=0.01", "G=2". Each --test is one
-// comparison of the same groups; several are Bonferroni-corrected unless --no-correction.
+// name and/or factors: "VARIABLE_DELTA", "ALLIANCE,G=4,D=0.01", "G=2"; a swept factor by its path
+// ("VARIABLE_DELTA,policyOverrides.variableDelta.delta=0.005"); "experiment=7" takes the group's
+// runs from experiment 7 (run with the same seed and instances). Each --test is one comparison of
+// the same groups; several are Bonferroni-corrected unless --no-correction.
 // Names are case-sensitive, as in specs (docs/model.md, "Names"): enum values as in the proto
 // (VARIABLE_DELTA, WILCOXON_SIGNED_RANK, EFFICIENCY, TWO_SIDED), the CLI's own words in lower case
 // (wilcoxon, rank-sum, efficiency, two-sided), G and D as in the thesis. Another case is refused
@@ -122,7 +124,8 @@ bool ParseMetric(const std::string& text, dolsim::v1::Metric* out,
   return ParseName(text, *dolsim::v1::Metric_descriptor(), kMetrics, out, names);
 }
 
-// "POLICY", "policy=P", "G=4", "D=0.01", comma-separated.
+// "POLICY", "policy=P", "G=4", "D=0.01", "PATH=VALUE" (a swept factor: its path has a '.'),
+// "experiment=N", comma-separated.
 bool ParseGroup(const std::string& text, dolsim::v1::GroupSelector* out, std::string* error) {
   std::istringstream in(text);
   for (std::string piece; std::getline(in, piece, ',');) {
@@ -159,9 +162,21 @@ bool ParseGroup(const std::string& text, dolsim::v1::GroupSelector* out, std::st
         return false;
       }
       out->set_density(d);
+    } else if (key.find('.') != std::string::npos) {
+      out->add_factor_levels(token);  // checked by the service against the experiment's factors
+    } else if (key == "experiment") {
+      char* end = nullptr;
+      const long long id = std::strtoll(value.c_str(), &end, 10);
+      if (value.empty() || *end != '\0' || id < 1) {
+        *error = "experiment '" + value + "' is not an experiment id (an integer >= 1)";
+        return false;
+      }
+      out->set_experiment_id(id);
     } else {
-      *error = "unknown key '" + key + "'; allowed policy, G (group size), D (density)" +
-               CaseHint(key, {"policy", "G", "D", "group-size", "density"});
+      *error = "unknown key '" + key +
+               "'; allowed policy, G (group size), D (density), experiment, or a factor's path "
+               "(e.g. policyOverrides.variableDelta.delta)" +
+               CaseHint(key, {"policy", "G", "D", "group-size", "density", "experiment"});
       return false;
     }
   }
@@ -259,7 +274,8 @@ Command AddCompareCommand(CLI::App& app) {
                   "sign, wilcoxon (signed-rank, paired), rank-sum, permutation, friedman, ks, "
                   "chi-squared, anova (repeatable: one comparison each)");
   sub->add_option("--group", o->groups,
-                  "a group of runs: POLICY and/or G=N, D=X, comma-separated (repeatable, in order)");
+                  "a group of runs: POLICY and/or G=N, D=X, PATH=VALUE (a swept factor), "
+                  "experiment=N, comma-separated (repeatable, in order)");
   sub->add_option("--metric", o->metric,
                   "efficiency, performance, relative-performance, duty-time, final-pl, "
                   "final-mean-rest, foragers")

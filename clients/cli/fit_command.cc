@@ -1,7 +1,9 @@
 // dolsim fit ID [--policy P]... [--confidence C] [--outlier-threshold X] [--outlier-passes N]
-//               [--crossover A,B] [--points] [--json] [--server ADDR]
+//               [--crossover A,B] [--level PATH=VALUE]... [--points] [--json] [--server ADDR]
 // The efficiency model of Sec. 4.8.4 (Eq. 4.5) fitted per policy by the service
-// (AnalysisService.FitEfficiencyModel), and the crossover of two policies (Eq. 4.6).
+// (AnalysisService.FitEfficiencyModel), and the crossover of two policies (Eq. 4.6). A sweep
+// (ExperimentSpec.factors) gets one fit per policy and factor cell, its levels under the row;
+// --level fits only the cells at those levels.
 #include <cstdio>
 #include <memory>
 #include <optional>
@@ -24,6 +26,7 @@ struct FitOptions {
   std::optional<double> outlier_threshold;
   std::optional<int> outlier_passes;
   std::vector<std::string> crossover;
+  std::vector<std::string> levels;
   bool points = false;
   bool json = false;
 };
@@ -38,6 +41,7 @@ int RunFit(const FitOptions& o) {
   if (o.outlier_threshold) request.set_outlier_threshold(*o.outlier_threshold);
   if (o.outlier_passes) request.set_outlier_passes(*o.outlier_passes);
   for (const std::string& p : o.crossover) request.add_crossover(p);
+  for (const std::string& l : o.levels) request.add_factor_levels(l);
   request.set_include_points(o.points);
   dolsim::v1::EfficiencyModel model;
   const std::unique_ptr<grpc::ClientContext> ctx = NewContext();
@@ -57,6 +61,9 @@ int RunFit(const FitOptions& o) {
         std::printf("%-15s %8lld %9.4g %4d %12.6g %10.4f %10.4f %8.3f\n", f.policy().c_str(),
                     static_cast<long long>(p.run_id()), p.density(), p.group_size(),
                     p.efficiency(), p.fitted_ln(), p.residual(), p.standardised_residual());
+      }
+      if (f.points_size() > 0 && f.factor_levels_size() > 0) {
+        std::printf("    at %s\n", FactorLevelsText(f.factor_levels()).c_str());
       }
     }
   }
@@ -80,6 +87,9 @@ Command AddFitCommand(CLI::App& app) {
                   "two policies A,B: where A is more efficient than B (Eq. 4.6)")
       ->delimiter(',')
       ->expected(2);
+  sub->add_option("--level", o->levels,
+                  "sweeps: fit only the factor cells at PATH=VALUE (repeatable; e.g. "
+                  "policyOverrides.variableDelta.delta=0.005)");
   sub->add_flag("--points", o->points, "also print every used point with its residual");
   sub->add_flag("--json", o->json, "print the model as one JSON object");
   return {sub, [o] { return RunFit(*o); }};

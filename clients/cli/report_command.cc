@@ -89,6 +89,9 @@ void PrintDivisionOfLabour(const dolsim::v1::DivisionOfLabour& d, const Experime
                   c.group_size(), c.density(), c.runs(), by.c_str(), p.t_s(), p.n(),
                   p.forager_fraction(), p.undecided_fraction(), p.loafer_fraction());
     }
+    if (c.factor_levels_size() > 0) {
+      std::printf("    at %s\n", FactorLevelsText(c.factor_levels()).c_str());
+    }
   }
   if (k.three_rules || k.dynamic) {
     std::printf("\nfinal T_l (1 / P_l for VD) in %g s bins, fraction of robots (Fig. 5.8)\n",
@@ -99,8 +102,11 @@ void PrintDivisionOfLabour(const dolsim::v1::DivisionOfLabour& d, const Experime
         bins += absl::StrFormat(" %s%g,%g]:%.2f", i == 0 ? "[" : "(", i * c.tl_bin_s(),
                                 (i + 1) * c.tl_bin_s(), c.tl_fractions(i));
       }
-      std::printf("%-15s G=%-3d D=%-7.4g%s\n", c.policy().c_str(), c.group_size(), c.density(),
-                  bins.c_str());
+      std::printf("%-15s G=%-3d D=%-7.4g%s%s\n", c.policy().c_str(), c.group_size(), c.density(),
+                  bins.c_str(),
+                  c.factor_levels_size() > 0
+                      ? ("  at " + FactorLevelsText(c.factor_levels())).c_str()
+                      : "");
     }
   }
   if (k.dynamic) {
@@ -116,13 +122,20 @@ void PrintDivisionOfLabour(const dolsim::v1::DivisionOfLabour& d, const Experime
       for (int i = 0; i < n; i += stride) {
         series += absl::StrFormat(" %g:%.0f", c.most_active(i).t_s(), 100 * c.most_active(i).fraction());
       }
-      std::printf("%-15s G=%-3d D=%-7.4g T_l %-12s%s\n", c.policy().c_str(), c.group_size(),
-                  c.density(), range.c_str(), series.c_str());
+      const std::string at = c.factor_levels_size() > 0
+                                 ? "  at " + FactorLevelsText(c.factor_levels())
+                                 : std::string();
+      std::printf("%-15s G=%-3d D=%-7.4g T_l %-12s%s%s\n", c.policy().c_str(), c.group_size(),
+                  c.density(), range.c_str(), series.c_str(), at.c_str());
     }
   }
   for (const auto& t : d.forager_tables()) {
-    std::printf("\nTable 4.6 (%s): times each robot was a forager (P_l > %.3g); columns: speed factor\n",
-                t.policy().c_str(), t.forager_above());
+    const std::string at = t.factor_levels_size() > 0
+                               ? " at " + FactorLevelsText(t.factor_levels())
+                               : std::string();
+    std::printf("\nTable 4.6 (%s%s): times each robot was a forager (P_l > %.3g); columns: speed "
+                "factor\n",
+                t.policy().c_str(), at.c_str(), t.forager_above());
     std::printf("%-24s", "group");
     for (double r : t.robots()) std::printf(" %6.2f", r);
     std::printf("\n");

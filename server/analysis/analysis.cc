@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <memory>
 #include <numeric>
 #include <set>
 #include <span>
@@ -16,6 +17,7 @@
 #include "dolsim/foraging/classes.h"
 #include "dolsim/foraging/division_of_labour.h"
 #include "dolsim/foraging/samples.h"
+#include "dolsim/spec/factors.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/stats/efficiency_model.h"
 #include "dolsim/stats/samples.h"
@@ -130,63 +132,81 @@ absl::StatusOr<dolsim::v1::EfficiencyModel> FitEfficiencyModel(
                          options.outlier_passes == 1 ? " pass" : " passes",
                          "; runs with nu = 0 (no prey retrieved) are left out (ln 0)"));
 
-  std::map<std::string, stats::EfficiencyModelFit> fits;
+  // Sweeps: one fit per policy and factor cell (the runs at one combination of the factors'
+  // levels), the cells in run order; a fit across levels would pool different models.
+  ASSIGN_OR_RETURN(const std::vector<int> wanted,
+                   internal::NamedLevels(data, request.factor_levels(), "factor_levels"));
+  const std::vector<const RunData*> cells = internal::FactorCells(data, wanted);
+  if (cells.empty()) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "factor_levels: experiment ", data.row.id, " has no SUCCEEDED runs at ",
+        absl::StrJoin(request.factor_levels(), ", "), " yet"));
+  }
+
+  std::map<std::pair<std::string, std::string>, stats::EfficiencyModelFit> fits;
   for (const std::string& policy : policies) {
-    std::vector<const RunData*> runs;
-    std::vector<stats::EfficiencyPoint> points;
-    std::set<double> densities;
-    std::set<int32_t> sizes;
-    for (const RunData& r : data.runs) {
-      if (r.run.policy != policy) continue;
-      runs.push_back(&r);
-      points.push_back({r.run.density, static_cast<double>(r.run.group_size), r.result.efficiency});
-      densities.insert(r.run.density);
-      sizes.insert(r.run.group_size);
-    }
-    if (runs.empty()) {
-      return absl::FailedPreconditionError(absl::StrCat(
-          "policy ", policy, ": experiment ", data.row.id, " has no SUCCEEDED runs of it yet"));
-    }
-    stats::EfficiencyModelFit fit = stats::FitEfficiencyModel(points, options);
-    if (!fit.ok()) {
-      return absl::FailedPreconditionError(absl::StrCat(
-          "policy ", policy, ": the efficiency model cannot be fitted: ", fit.error,
-          " (", runs.size(), " SUCCEEDED runs over ", densities.size(), " densities ",
-          internal::DensityLevels(data.spec), " and ", sizes.size(), " group sizes ",
-          internal::GroupSizeLevels(data.spec),
-          "; Eq. 4.5 needs at least 2 densities, 2 group sizes and 4 runs with nu > 0)"));
-    }
-    dolsim::v1::PolicyEfficiencyFit* f = out.add_fits();
-    f->set_policy(policy);
-    *f->mutable_alpha() = ToProto(fit.alpha);
-    *f->mutable_beta() = ToProto(fit.beta);
-    *f->mutable_delta() = ToProto(fit.delta);
-    *f->mutable_gamma() = ToProto(fit.gamma);
-    f->set_n_input(static_cast<int32_t>(fit.n_input));
-    f->set_n_used(static_cast<int32_t>(fit.n_used));
-    f->set_n_zero_efficiency(static_cast<int32_t>(fit.n_zero_efficiency));
-    f->set_n_invalid(static_cast<int32_t>(fit.n_invalid));
-    f->set_n_outliers(static_cast<int32_t>(fit.n_outliers));
-    for (size_t i : fit.outlier_indices) *f->add_outliers() = PointOf(*runs[i]);
-    f->set_degrees_of_freedom(fit.degrees_of_freedom);
-    f->set_r_squared(fit.r_squared);
-    f->set_adjusted_r_squared(fit.adjusted_r_squared);
-    f->set_residual_std_error(fit.residual_std_error);
-    for (const stats::QQPoint& q : fit.qq) {
-      dolsim::v1::QuantilePoint* p = f->add_qq();
-      p->set_theoretical(q.theoretical);
-      p->set_sample(q.sample);
-    }
-    if (request.include_points()) {
-      for (size_t k = 0; k < fit.used_indices.size(); ++k) {
-        dolsim::v1::EfficiencyModelPoint* p = f->add_points();
-        *p = PointOf(*runs[fit.used_indices[k]]);
-        p->set_fitted_ln(fit.fitted[k]);
-        p->set_residual(fit.residuals[k]);
-        p->set_standardised_residual(fit.standardised_residuals[k]);
+    for (const RunData* cell : cells) {
+      const std::string& key = internal::FactorKeyOf(*cell);
+      const std::string at = internal::AtLabel(cell->levels);
+      std::vector<const RunData*> runs;
+      std::vector<stats::EfficiencyPoint> points;
+      std::set<double> densities;
+      std::set<int32_t> sizes;
+      for (const RunData& r : data.runs) {
+        if (r.run.policy != policy || internal::FactorKeyOf(r) != key) continue;
+        runs.push_back(&r);
+        points.push_back(
+            {r.run.density, static_cast<double>(r.run.group_size), r.result.efficiency});
+        densities.insert(r.run.density);
+        sizes.insert(r.run.group_size);
       }
+      if (runs.empty()) {
+        return absl::FailedPreconditionError(absl::StrCat("policy ", policy, at, ": experiment ",
+                                                          data.row.id,
+                                                          " has no SUCCEEDED runs of it yet"));
+      }
+      stats::EfficiencyModelFit fit = stats::FitEfficiencyModel(points, options);
+      if (!fit.ok()) {
+        return absl::FailedPreconditionError(absl::StrCat(
+            "policy ", policy, at, ": the efficiency model cannot be fitted: ", fit.error,
+            " (", runs.size(), " SUCCEEDED runs over ", densities.size(), " densities ",
+            internal::DensityLevels(data.spec), " and ", sizes.size(), " group sizes ",
+            internal::GroupSizeLevels(data.spec),
+            "; Eq. 4.5 needs at least 2 densities, 2 group sizes and 4 runs with nu > 0)"));
+      }
+      dolsim::v1::PolicyEfficiencyFit* f = out.add_fits();
+      f->set_policy(policy);
+      for (const dolsim::v1::FactorLevel& l : cell->levels) *f->add_factor_levels() = l;
+      *f->mutable_alpha() = ToProto(fit.alpha);
+      *f->mutable_beta() = ToProto(fit.beta);
+      *f->mutable_delta() = ToProto(fit.delta);
+      *f->mutable_gamma() = ToProto(fit.gamma);
+      f->set_n_input(static_cast<int32_t>(fit.n_input));
+      f->set_n_used(static_cast<int32_t>(fit.n_used));
+      f->set_n_zero_efficiency(static_cast<int32_t>(fit.n_zero_efficiency));
+      f->set_n_invalid(static_cast<int32_t>(fit.n_invalid));
+      f->set_n_outliers(static_cast<int32_t>(fit.n_outliers));
+      for (size_t i : fit.outlier_indices) *f->add_outliers() = PointOf(*runs[i]);
+      f->set_degrees_of_freedom(fit.degrees_of_freedom);
+      f->set_r_squared(fit.r_squared);
+      f->set_adjusted_r_squared(fit.adjusted_r_squared);
+      f->set_residual_std_error(fit.residual_std_error);
+      for (const stats::QQPoint& q : fit.qq) {
+        dolsim::v1::QuantilePoint* p = f->add_qq();
+        p->set_theoretical(q.theoretical);
+        p->set_sample(q.sample);
+      }
+      if (request.include_points()) {
+        for (size_t k = 0; k < fit.used_indices.size(); ++k) {
+          dolsim::v1::EfficiencyModelPoint* p = f->add_points();
+          *p = PointOf(*runs[fit.used_indices[k]]);
+          p->set_fitted_ln(fit.fitted[k]);
+          p->set_residual(fit.residuals[k]);
+          p->set_standardised_residual(fit.standardised_residuals[k]);
+        }
+      }
+      fits.emplace(std::make_pair(policy, key), std::move(fit));
     }
-    fits.emplace(policy, std::move(fit));
   }
 
   std::string a, b;
@@ -197,24 +217,31 @@ absl::StatusOr<dolsim::v1::EfficiencyModel> FitEfficiencyModel(
     b = "ALWAYS_OUT";
     a = policies[0] == "ALWAYS_OUT" ? policies[1] : policies[0];
   }
-  if (!a.empty()) {
-    const stats::EfficiencyCrossover c = stats::CrossoverOf(fits.at(a), fits.at(b));
+  // Eq. 4.6 per factor cell: both fits at the same levels.
+  for (const RunData* cell : a.empty() ? std::vector<const RunData*>() : cells) {
+    const std::string& key = internal::FactorKeyOf(*cell);
+    const std::string at = internal::AtLabel(cell->levels);
+    const stats::EfficiencyCrossover c =
+        stats::CrossoverOf(fits.at({a, key}), fits.at({b, key}));
     if (!c.ok()) {
       if (request.crossover_size() == 2) {
         return absl::FailedPreconditionError(
-            absl::StrCat("crossover: ", a, " vs ", b, ": ", c.error));
+            absl::StrCat("crossover: ", a, " vs ", b, at, ": ", c.error));
       }
-    } else {
-      dolsim::v1::EfficiencyCrossover* x = out.mutable_crossover();
-      x->set_policy_a(a);
-      x->set_policy_b(b);
-      x->set_c(c.c);
-      x->set_k(c.k);
-      x->set_a_better_below(c.a_better_below);
-      x->set_description(absl::StrFormat("%s is more efficient than %s where D %s %.3g G^%.3g (Eq. 4.6)",
-                                         a, b, c.a_better_below ? "<" : ">", c.c, c.k));
+      continue;
     }
+    dolsim::v1::EfficiencyCrossover* x = out.add_crossovers();
+    x->set_policy_a(a);
+    x->set_policy_b(b);
+    x->set_c(c.c);
+    x->set_k(c.k);
+    x->set_a_better_below(c.a_better_below);
+    x->set_description(absl::StrFormat(
+        "%s is more efficient than %s where D %s %.3g G^%.3g (Eq. 4.6)%s", a, b,
+        c.a_better_below ? "<" : ">", c.c, c.k, at));
+    for (const dolsim::v1::FactorLevel& l : cell->levels) *x->add_factor_levels() = l;
   }
+  if (cells.size() == 1 && out.crossovers_size() == 1) *out.mutable_crossover() = out.crossovers(0);
   return out;
 }
 
@@ -260,18 +287,26 @@ std::string MetricName(dolsim::v1::Metric m) {
 // A group's runs and how it is named.
 struct Group {
   dolsim::v1::GroupSelector selector;
+  const ExperimentData* data = nullptr;  // the experiment of the runs
+  std::vector<int> levels;               // per factor of data->spec: the level fixed, or -1
+  std::vector<dolsim::v1::FactorLevel> fixed;  // the levels fixed, in the spec's order
   std::string label;
   std::vector<const RunData*> runs;
 };
 
+// `other`: the group's experiment is not the request's (its label names it).
 absl::StatusOr<Group> ResolveGroup(const ExperimentData& data,
-                                   const dolsim::v1::GroupSelector& sel, const std::string& field) {
+                                   const dolsim::v1::GroupSelector& sel, const std::string& field,
+                                   bool other) {
   Group g;
   g.selector = sel;
+  g.data = &data;
   std::vector<std::string> parts;
-  if (sel.policy().empty() && !sel.has_group_size() && !sel.has_density()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(field, ": empty; name a policy, a group_size or a density"));
+  if (sel.policy().empty() && !sel.has_group_size() && !sel.has_density() &&
+      sel.factor_levels().empty() && !other) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        field, ": empty; name a policy, a group_size, a density, factor_levels or another "
+               "experiment_id"));
   }
   if (!sel.policy().empty()) {
     RETURN_IF_ERROR(internal::RequirePolicy(data, sel.policy(), field + ".policy"));
@@ -296,11 +331,27 @@ absl::StatusOr<Group> ResolveGroup(const ExperimentData& data,
     }
     parts.push_back(absl::StrCat("D=", FormatDouble(*density)));
   }
+  ASSIGN_OR_RETURN(g.levels,
+                   internal::NamedLevels(data, sel.factor_levels(), field + ".factor_levels"));
+  std::vector<int> one(g.levels.size(), 0);
+  for (size_t i = 0; i < g.levels.size(); ++i) {
+    if (g.levels[i] >= 0) one[i] = g.levels[i];
+  }
+  const std::vector<dolsim::v1::FactorLevel> at = spec::FactorLevelsAt(data.spec, one);
+  for (size_t i = 0; i < g.levels.size() && i < at.size(); ++i) {
+    if (g.levels[i] < 0) continue;
+    g.fixed.push_back(at[i]);
+    parts.push_back(absl::StrCat(at[i].path(), "=", at[i].value()));
+  }
   g.label = absl::StrJoin(parts, " ");
+  if (other) {
+    g.label = absl::StrCat("experiment ", data.row.id, g.label.empty() ? "" : ": ", g.label);
+  }
   for (const RunData& r : data.runs) {
     if (!sel.policy().empty() && r.run.policy != sel.policy()) continue;
     if (sel.has_group_size() && r.run.group_size != sel.group_size()) continue;
     if (density && r.run.density != *density) continue;
+    if (!internal::AtLevels(data, r, g.levels)) continue;
     g.runs.push_back(&r);
   }
   if (g.runs.empty()) {
@@ -314,14 +365,13 @@ absl::StatusOr<Group> ResolveGroup(const ExperimentData& data,
 // time at `at` when set (the values holding then; robots without one are left out), else their
 // final ones. Robots are read only for the metrics that need them.
 absl::StatusOr<std::vector<foraging::RunRecord>> RunRecordsOf(storage::Database& db,
-                                                              const ExperimentData& data,
                                                               const Group& g,
                                                               foraging::Metric metric,
                                                               std::optional<double> at) {
   std::map<std::pair<int64_t, int32_t>, internal::RobotValue> at_values;
   const bool robots = foraging::ReadsRobots(metric);
   if (at.has_value() && robots) {
-    ASSIGN_OR_RETURN(at_values, internal::ValuesAt(db, data, g.runs, *at));
+    ASSIGN_OR_RETURN(at_values, internal::ValuesAt(db, *g.data, g.runs, *at));
   }
   std::vector<foraging::RunRecord> out;
   out.reserve(g.runs.size());
@@ -336,6 +386,9 @@ absl::StatusOr<std::vector<foraging::RunRecord>> RunRecordsOf(storage::Database&
     rec.prey_appeared = r->result.prey_appeared;
     rec.prey_retrieved = r->result.prey_retrieved;
     rec.group_duty_time_s = r->result.group_duty_time_s;
+    for (const dolsim::v1::FactorLevel& l : r->levels) {
+      rec.factor_levels.emplace_back(l.path(), l.value());
+    }
     if (!robots) continue;
     for (const storage::RobotResultRow& rr : r->result.robots) {
       if (at.has_value()) {
@@ -352,9 +405,11 @@ absl::StatusOr<std::vector<foraging::RunRecord>> RunRecordsOf(storage::Database&
   return out;
 }
 
-dolsim::v1::GroupValues Describe(const std::string& label, const std::vector<double>& v) {
+dolsim::v1::GroupValues Describe(const Group& group, const std::vector<double>& v) {
   dolsim::v1::GroupValues g;
-  g.set_label(label);
+  g.set_label(group.label);
+  g.set_experiment_id(group.data->row.id);
+  for (const dolsim::v1::FactorLevel& l : group.fixed) *g.add_factor_levels() = l;
   g.set_n(static_cast<int32_t>(v.size()));
   if (!v.empty()) {
     const stats::Description d = stats::Describe(v);
@@ -379,17 +434,23 @@ struct ForagerRecords {
   std::vector<double> robot_speeds;  // by robot id (pool position), heterogeneous only
 };
 
+// with_levels: a row per factor cell too (the label names the levels); Table 4.6 of one
+// factor cell leaves them out.
 ForagerRecords RecordsOf(const ExperimentData& data, const std::vector<const RunData*>& runs,
                          double forager_above,
-                         const std::map<std::pair<int64_t, int32_t>, internal::RobotValue>* at) {
+                         const std::map<std::pair<int64_t, int32_t>, internal::RobotValue>* at,
+                         bool with_levels) {
   ForagerRecords out;
   const bool pool = data.spec.foraging().speed_factor_pool_size() > 0;
   std::map<std::string, int> group_ids;
   for (const RunData* r : runs) {
-    const std::string label =
+    std::string label =
         pool ? absl::StrJoin(r->run.speed_factors, ",")
              : absl::StrCat(r->run.policy, " G=", r->run.group_size, " D=",
                             FormatDouble(r->run.density));
+    if (with_levels && !r->levels.empty()) {
+      label = absl::StrCat(label, " ", spec::FactorLevelsLabel(r->levels));
+    }
     auto [it, inserted] = group_ids.emplace(label, static_cast<int>(group_ids.size()));
     if (inserted) out.group_labels.push_back(label);
     std::vector<int> positions = pool ? PoolPositions(data.spec, r->run.speed_factors)
@@ -498,6 +559,25 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
   ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, readers.Acquire());
   ASSIGN_OR_RETURN(ExperimentData data,
       internal::LoadExperiment(*reader, request.experiment_id(), "CompareGroups"));
+  // Groups of other experiments (GroupSelector.experiment_id), each read once.
+  std::map<int64_t, std::unique_ptr<ExperimentData>> others;
+  auto data_of = [&](const dolsim::v1::GroupSelector& sel,
+                     const std::string& field) -> absl::StatusOr<const ExperimentData*> {
+    if (!sel.has_experiment_id() || sel.experiment_id() == data.row.id) return &data;
+    auto it = others.find(sel.experiment_id());
+    if (it == others.end()) {
+      absl::StatusOr<ExperimentData> other =
+          internal::LoadExperiment(*reader, sel.experiment_id(), "CompareGroups");
+      if (!other.ok()) {
+        return absl::Status(other.status().code(),
+                            absl::StrCat(field, ".experiment_id: ", other.status().message()));
+      }
+      RETURN_IF_ERROR(internal::RequirePairedDesigns(data, *other, field + ".experiment_id"));
+      it = others.emplace(sel.experiment_id(), std::make_unique<ExperimentData>(*std::move(other)))
+               .first;
+    }
+    return it->second.get();
+  };
 
   std::vector<stats::TestResult> results;
   std::vector<dolsim::v1::TestOutcome> outcomes;  // the rest of each result
@@ -511,19 +591,28 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
                                       : c.alternative() == dolsim::v1::GREATER
                                           ? stats::Alternative::kGreater
                                           : stats::Alternative::kTwoSided;
-    if (c.has_at_s() && c.at_s() > data.duration_s) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          field, ".at_s: ", FormatDouble(c.at_s()), " is out of range; allowed [0, ",
-          FormatDouble(data.duration_s), "] (the duration of experiment ", data.row.id, ")"));
-    }
     const std::optional<double> at = c.has_at_s() ? std::optional<double>(c.at_s()) : std::nullopt;
     const double forager_above = c.has_forager_above() ? c.forager_above() : kTableForagerAbove;
 
     std::vector<Group> groups;
     for (int k = 0; k < c.groups_size(); ++k) {
-      ASSIGN_OR_RETURN(Group g,
-          ResolveGroup(data, c.groups(k), absl::StrCat(field, ".groups[", k, "]")));
+      const std::string group_field = absl::StrCat(field, ".groups[", k, "]");
+      ASSIGN_OR_RETURN(const ExperimentData* of, data_of(c.groups(k), group_field));
+      ASSIGN_OR_RETURN(Group g, ResolveGroup(*of, c.groups(k), group_field, of != &data));
       groups.push_back(std::move(g));
+    }
+    for (const Group& g : groups) {
+      if (c.has_at_s() && c.at_s() > g.data->duration_s) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            field, ".at_s: ", FormatDouble(c.at_s()), " is out of range; allowed [0, ",
+            FormatDouble(g.data->duration_s), "] (the duration of experiment ", g.data->row.id,
+            ")"));
+      }
+    }
+    if (groups.empty() && c.has_at_s() && c.at_s() > data.duration_s) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          field, ".at_s: ", FormatDouble(c.at_s()), " is out of range; allowed [0, ",
+          FormatDouble(data.duration_s), "] (the duration of experiment ", data.row.id, ")"));
     }
     const std::string what = absl::StrCat(dolsim::v1::StatisticalTest_Name(c.test()), " on ",
                                           MetricName(metric));
@@ -532,16 +621,19 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
       Group all;
       if (groups.empty()) {
         all.label = "every run";
+        all.data = &data;
         for (const RunData& r : data.runs) all.runs.push_back(&r);
       } else {
         all = groups[0];
       }
       std::map<std::pair<int64_t, int32_t>, internal::RobotValue> at_values;
       if (at) {
-        ASSIGN_OR_RETURN(auto v, internal::ValuesAt(*reader, data, all.runs, *at));
+        ASSIGN_OR_RETURN(auto v, internal::ValuesAt(*reader, *all.data, all.runs, *at));
         at_values = std::move(v);
       }
-      const ForagerRecords rec = RecordsOf(data, all.runs, forager_above, at ? &at_values : nullptr);
+      // A row (group) per speed-factor combination, or built-in cell, and factor cell.
+      const ForagerRecords rec =
+          RecordsOf(*all.data, all.runs, forager_above, at ? &at_values : nullptr, true);
       const foraging::ForagerMatrix m = foraging::ForagerCountsByGroupAndRobot(rec.records);
       std::vector<std::pair<stats::TestResult, std::string>> parts;
       if (c.test() == dolsim::v1::CHI_SQUARED) {
@@ -560,7 +652,7 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
         o.set_label(c.label());
         o.set_metric(absl::StrCat("FORAGERS (P_l > ", FormatDouble(forager_above), ")"));
         o.set_term(term);
-        *o.add_groups() = Describe(all.label, {});
+        *o.add_groups() = Describe(all, {});
         o.mutable_groups(0)->set_n(static_cast<int32_t>(rec.records.size()));
         results.push_back(r);
         outcomes.push_back(o);
@@ -568,17 +660,27 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
       continue;
     }
 
-    // Which factors identify a pair: those some group leaves free.
+    // Which factors identify a pair: those some group leaves free, the swept ones too (by
+    // path, over the groups' experiments).
     foraging::FreeFactors free;
     for (const Group& g : groups) {
       free.policy |= g.selector.policy().empty();
       free.group_size |= !g.selector.has_group_size();
       free.density |= !g.selector.has_density();
+      const std::vector<dolsim::v1::FactorLevel> paths =
+          spec::FactorLevelsAt(g.data->spec, std::vector<int>(g.levels.size(), 0));
+      for (size_t f = 0; f < paths.size() && f < g.levels.size(); ++f) {
+        if (g.levels[f] >= 0) continue;
+        if (std::find(free.factors.begin(), free.factors.end(), paths[f].path()) ==
+            free.factors.end()) {
+          free.factors.push_back(paths[f].path());
+        }
+      }
     }
     std::vector<stats::Sample> samples;
     for (const Group& g : groups) {
       ASSIGN_OR_RETURN(std::vector<foraging::RunRecord> records,
-                       RunRecordsOf(*reader, data, g, MetricOf(metric), at));
+                       RunRecordsOf(*reader, g, MetricOf(metric), at));
       stats::Sample s = foraging::SampleOf(records, MetricOf(metric), forager_above, free);
       if (s.empty()) {
         return Precondition(field, what, absl::StrCat("group '", g.label, "' has no values of ",
@@ -591,7 +693,7 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
     o.set_label(c.label());
     o.set_metric(MetricName(metric) + (at ? absl::StrCat(" at ", FormatDouble(*at), " s") : ""));
     for (size_t k = 0; k < groups.size(); ++k) {
-      *o.add_groups() = Describe(groups[k].label, stats::ValuesOf(samples[k]));
+      *o.add_groups() = Describe(groups[k], stats::ValuesOf(samples[k]));
     }
 
     stats::TestResult r;
@@ -630,7 +732,8 @@ absl::StatusOr<dolsim::v1::GroupComparisons> CompareGroups(
       if (paired.keys.empty()) {
         return Precondition(field, what,
                             "no instance is present in every group: nothing to pair (pairs are "
-                            "runs of the same instance in the factors the groups leave free)");
+                            "runs of the same instance at equal levels of the factors the groups "
+                            "leave free)");
       }
       if (shape == Shape::kBlocks) {
         r = stats::FriedmanTest(stats::BlocksOf(paired), static_cast<int>(paired.keys.size()),
@@ -766,22 +869,32 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
   out.set_forager_tl_s(thresholds.forager_tl_s);
   out.set_loafer_tl_s(thresholds.loafer_tl_s);
 
-  // Cells in run order of first appearance.
-  std::vector<std::tuple<std::string, int32_t, double>> cell_keys;
-  std::map<std::tuple<std::string, int32_t, double>, std::vector<const RunData*>> cells;
+  ASSIGN_OR_RETURN(const std::vector<int> wanted,
+                   internal::NamedLevels(data, request.factor_levels(), "factor_levels"));
+  // Cells (policy, group size, density, factor levels) in run order of first appearance.
+  using CellKey = std::tuple<std::string, int32_t, double, std::string>;
+  std::vector<CellKey> cell_keys;
+  std::map<CellKey, std::vector<const RunData*>> cells;
   for (const RunData& r : data.runs) {
-    const auto key = std::make_tuple(r.run.policy, r.run.group_size, r.run.density);
+    if (!internal::AtLevels(data, r, wanted)) continue;
+    const CellKey key{r.run.policy, r.run.group_size, r.run.density, internal::FactorKeyOf(r)};
     auto [it, inserted] = cells.try_emplace(key);
     if (inserted) cell_keys.push_back(key);
     it->second.push_back(&r);
   }
+  if (cell_keys.empty()) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "factor_levels: experiment ", data.row.id, " has no SUCCEEDED runs at ",
+        absl::StrJoin(request.factor_levels(), ", "), " yet"));
+  }
   for (const auto& key : cell_keys) {
     const std::vector<const RunData*>& runs = cells.at(key);
-    const auto& [policy, group_size, density] = key;
+    const auto& [policy, group_size, density, levels] = key;
     dolsim::v1::CellDivisionOfLabour* cell = out.add_cells();
     cell->set_policy(policy);
     cell->set_group_size(group_size);
     cell->set_density(density);
+    for (const dolsim::v1::FactorLevel& l : runs.front()->levels) *cell->add_factor_levels() = l;
     cell->set_runs(static_cast<int32_t>(runs.size()));
     const foraging::PolicyKind kind = spec::ToPolicyKind(policy);
     cell->set_classified_by(foraging::TimeBased(kind) ? "T_L" : "P_L");
@@ -836,50 +949,59 @@ absl::StatusOr<dolsim::v1::DivisionOfLabour> GetDivisionOfLabour(
     }
   }
 
-  // Table 4.6: heterogeneous experiments only.
+  // Table 4.6: heterogeneous experiments only; per policy, one table per factor cell (a table
+  // pooled over levels would count one robot's trials at different levels as one).
   if (f.speed_factor_pool_size() > 0) {
+    const std::vector<const RunData*> level_cells = internal::FactorCells(data, wanted);
     for (const std::string& policy : data.policies) {
-      std::vector<const RunData*> runs;
-      for (const RunData& r : data.runs) {
-        if (r.run.policy == policy) runs.push_back(&r);
-      }
-      if (runs.empty()) continue;
-      const ForagerRecords rec = RecordsOf(data, runs, table_above, nullptr);
-      const foraging::ForagerMatrix m = foraging::ForagerCountsByGroupAndRobot(rec.records);
-      dolsim::v1::ForagerTable* t = out.add_forager_tables();
-      t->set_policy(policy);
-      t->set_forager_above(table_above);
-      for (int g : m.groups) t->add_groups(rec.group_labels[static_cast<size_t>(g)]);
-      for (int r : m.robots) {
-        t->add_robots(static_cast<size_t>(r) < rec.robot_speeds.size() ? rec.robot_speeds[r] : r);
-      }
-      for (size_t g = 0; g < m.groups.size(); ++g) {
-        dolsim::v1::ForagerTable::Row* row = t->add_rows();
-        for (size_t r = 0; r < m.robots.size(); ++r) {
-          const size_t i = g * m.robots.size() + r;
-          row->add_trials(m.trials[i]);
-          row->add_foragers(m.trials[i] == 0 ? -1 : m.foragers[i]);
+      for (const RunData* level_cell : level_cells) {
+        std::vector<const RunData*> runs;
+        for (const RunData& r : data.runs) {
+          if (r.run.policy == policy &&
+              internal::FactorKeyOf(r) == internal::FactorKeyOf(*level_cell)) {
+            runs.push_back(&r);
+          }
         }
-      }
-      std::vector<std::string> errors;
-      const stats::TestResult chi = foraging::ForagerHomogeneityTest(m);
-      if (chi.ok()) {
-        *t->mutable_chi_squared() = internal::ToProto(chi);
-      } else {
-        errors.push_back("chi-squared: " + chi.error);
-      }
-      const stats::TwoWayAnovaResult anova = foraging::ForagerCountAnova(m);
-      if (anova.ok()) {
-        const std::vector<stats::TestResult> tests = anova.AsTests();
-        for (size_t k = 0; k < tests.size(); ++k) {
-          dolsim::v1::TestOutcome* o = t->add_anova();
-          *o = internal::ToProto(tests[k]);
-          o->set_term(k == 0 ? "group" : k == 1 ? "robot" : "group:robot");
+        if (runs.empty()) continue;
+        const ForagerRecords rec = RecordsOf(data, runs, table_above, nullptr, false);
+        const foraging::ForagerMatrix m = foraging::ForagerCountsByGroupAndRobot(rec.records);
+        dolsim::v1::ForagerTable* t = out.add_forager_tables();
+        t->set_policy(policy);
+        t->set_forager_above(table_above);
+        for (const dolsim::v1::FactorLevel& l : level_cell->levels) *t->add_factor_levels() = l;
+        for (int g : m.groups) t->add_groups(rec.group_labels[static_cast<size_t>(g)]);
+        for (int r : m.robots) {
+          t->add_robots(static_cast<size_t>(r) < rec.robot_speeds.size() ? rec.robot_speeds[r]
+                                                                         : r);
         }
-      } else {
-        errors.push_back("ANOVA: " + anova.error);
+        for (size_t g = 0; g < m.groups.size(); ++g) {
+          dolsim::v1::ForagerTable::Row* row = t->add_rows();
+          for (size_t r = 0; r < m.robots.size(); ++r) {
+            const size_t i = g * m.robots.size() + r;
+            row->add_trials(m.trials[i]);
+            row->add_foragers(m.trials[i] == 0 ? -1 : m.foragers[i]);
+          }
+        }
+        std::vector<std::string> errors;
+        const stats::TestResult chi = foraging::ForagerHomogeneityTest(m);
+        if (chi.ok()) {
+          *t->mutable_chi_squared() = internal::ToProto(chi);
+        } else {
+          errors.push_back("chi-squared: " + chi.error);
+        }
+        const stats::TwoWayAnovaResult anova = foraging::ForagerCountAnova(m);
+        if (anova.ok()) {
+          const std::vector<stats::TestResult> tests = anova.AsTests();
+          for (size_t k = 0; k < tests.size(); ++k) {
+            dolsim::v1::TestOutcome* o = t->add_anova();
+            *o = internal::ToProto(tests[k]);
+            o->set_term(k == 0 ? "group" : k == 1 ? "robot" : "group:robot");
+          }
+        } else {
+          errors.push_back("ANOVA: " + anova.error);
+        }
+        t->set_error(absl::StrJoin(errors, "; "));
       }
-      t->set_error(absl::StrJoin(errors, "; "));
     }
   }
   return out;

@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "dolsim/common/status_macros.h"
+#include "dolsim/spec/factors.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/spec/spec_json.h"
 
@@ -51,7 +52,8 @@ absl::StatusOr<ExperimentData> LoadExperiment(storage::Database& db, int64_t exp
   for (storage::RunRow& run : runs) {
     if (run.state != storage::RunState::kSucceeded) continue;
     ASSIGN_OR_RETURN(storage::RunResultRow result, db.GetRunResult(run.id));
-    data.runs.push_back({std::move(run), std::move(result)});
+    std::vector<dolsim::v1::FactorLevel> levels = FactorLevelsOf(run);
+    data.runs.push_back({std::move(run), std::move(result), std::move(levels)});
   }
   if (data.runs.empty()) {
     return absl::FailedPreconditionError(absl::StrCat(
@@ -60,6 +62,50 @@ absl::StatusOr<ExperimentData> LoadExperiment(storage::Database& db, int64_t exp
         " runs): nothing to analyse"));
   }
   return data;
+}
+
+std::vector<dolsim::v1::FactorLevel> FactorLevelsOf(const storage::RunRow& run) {
+  return spec::ParseFactorLevelsJson(run.factor_levels);
+}
+
+const std::string& FactorKeyOf(const RunData& r) { return r.run.factor_levels; }
+
+absl::StatusOr<std::vector<int>> NamedLevels(
+    const ExperimentData& data, const google::protobuf::RepeatedPtrField<std::string>& named,
+    std::string_view field) {
+  const std::vector<std::string> texts(named.begin(), named.end());
+  return spec::MatchFactorLevels(data.spec, texts, field);
+}
+
+bool AtLevels(const ExperimentData& data, const RunData& r, const std::vector<int>& indices) {
+  return spec::HasFactorLevels(data.spec, indices, r.levels);
+}
+
+std::vector<const RunData*> FactorCells(const ExperimentData& data,
+                                        const std::vector<int>& indices) {
+  std::vector<const RunData*> cells;
+  std::set<std::string> seen;
+  for (const RunData& r : data.runs) {
+    if (AtLevels(data, r, indices) && seen.insert(FactorKeyOf(r)).second) cells.push_back(&r);
+  }
+  return cells;
+}
+
+std::string AtLabel(const std::vector<dolsim::v1::FactorLevel>& levels) {
+  return levels.empty() ? std::string() : absl::StrCat(" at ", spec::FactorLevelsLabel(levels));
+}
+
+absl::Status RequirePairedDesigns(const ExperimentData& a, const ExperimentData& b,
+                                  std::string_view field) {
+  if (a.spec.seed() == b.spec.seed() && a.spec.instances() == b.spec.instances()) {
+    return absl::OkStatus();
+  }
+  return absl::InvalidArgumentError(absl::StrCat(
+      ToAbsl(field), ": experiment ", b.row.id, " was run with seed ", b.spec.seed(), " and ",
+      b.spec.instances(), " instances, experiment ", a.row.id, " with seed ", a.spec.seed(),
+      " and ", a.spec.instances(), "; groups of two experiments are compared only when both "
+      "were run with the same seed and instances (instance k then has the same prey schedule "
+      "in both)"));
 }
 
 std::optional<double> DensityLevel(const dolsim::v1::ExperimentSpec& spec, double density) {
@@ -101,19 +147,20 @@ double MeanRestS(double pl, double tl_s) {
 absl::StatusOr<std::map<std::pair<int64_t, int32_t>, RobotValue>> ValuesAt(
     storage::Database& db, const ExperimentData& data, const std::vector<const RunData*>& runs,
     double t_s) {
-  std::set<std::tuple<std::string, int32_t, double>> cells;
+  std::set<std::tuple<std::string, int32_t, double, std::string>> cells;
   std::set<int64_t> wanted;
   for (const RunData* r : runs) {
-    cells.insert({r->run.policy, r->run.group_size, r->run.density});
+    cells.insert({r->run.policy, r->run.group_size, r->run.density, FactorKeyOf(*r)});
     wanted.insert(r->run.id);
   }
   std::map<std::pair<int64_t, int32_t>, RobotValue> out;
-  for (const auto& [policy, group_size, density] : cells) {
+  for (const auto& [policy, group_size, density, levels] : cells) {
     storage::CellKey key;
     key.policy = policy;
     key.robot_kind = dolsim::v1::RobotModel_Name(data.spec.foraging().robot());
     key.group_size = group_size;
     key.density = density;
+    if (data.spec.factors_size() > 0) key.factor_levels = levels;
     ASSIGN_OR_RETURN(std::vector<storage::CellSample> samples, db.PlAtTime(data.row.id, key, t_s));
     for (const storage::CellSample& s : samples) {
       if (wanted.count(s.run_id) == 0) continue;

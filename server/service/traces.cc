@@ -10,6 +10,7 @@
 #include "absl/strings/str_join.h"
 #include "dolsim/common/status_macros.h"
 #include "dolsim/sanet/sanet_config.h"
+#include "dolsim/spec/factors.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/summary/experiment_summary.h"
@@ -46,6 +47,42 @@ absl::StatusOr<RunAndSpec> FindRun(storage::Database& reader, int64_t run_id) {
   ASSIGN_OR_RETURN(storage::ExperimentRow experiment, reader.GetExperiment(run->experiment_id));
   ASSIGN_OR_RETURN(dolsim::v1::ExperimentSpec spec, internal::SpecOf(experiment));
   return RunAndSpec{*std::move(run), std::move(spec)};
+}
+
+// The spec the run ran: its experiment's at the run's factor levels (sweeps), so that a swept
+// field (the mote grid, say) is the run's own value. DataLoss if the stored levels do not match.
+absl::StatusOr<dolsim::v1::ExperimentSpec> SpecOfRun(const RunAndSpec& found) {
+  if (found.spec.factors_size() == 0) return found.spec;
+  const std::vector<dolsim::v1::FactorLevel> levels =
+      spec::ParseFactorLevelsJson(found.run.factor_levels);
+  absl::StatusOr<std::vector<int>> indices = spec::LevelIndices(found.spec, levels);
+  if (!indices.ok()) {
+    return absl::DataLossError(absl::StrCat("run ", found.run.id, ": stored factor levels ",
+                                            found.run.factor_levels, ": ",
+                                            indices.status().message()));
+  }
+  return spec::SpecAtLevels(found.spec, *indices);
+}
+
+// A distribution's cell of a sweep: one level of every factor of the spec, named by the request's
+// factor_levels ("path=value" each; none without factors). The level indices (empty without
+// factors) and the text the cell's runs store (unset without factors: every run of the cell).
+struct CellLevels {
+  std::vector<int> indices;
+  std::optional<std::string> stored;
+};
+absl::StatusOr<CellLevels> CellLevelsOf(
+    const dolsim::v1::ExperimentSpec& spec,
+    const google::protobuf::RepeatedPtrField<std::string>& named) {
+  const std::vector<std::string> texts(named.begin(), named.end());
+  ASSIGN_OR_RETURN(std::vector<int> indices,
+                   spec::MatchFactorLevels(spec, texts, "factor_levels"));
+  CellLevels out;
+  if (spec.factors_size() == 0) return out;
+  RETURN_IF_ERROR(spec::RequireEveryFactor(spec, indices, "factor_levels"));
+  out.stored = spec::FactorLevelsJson(spec::FactorLevelsAt(spec, indices));
+  out.indices = std::move(indices);
+  return out;
 }
 
 // InvalidArgument naming run_id unless the run's experiment is of the kind the call serves.
@@ -542,6 +579,7 @@ absl::StatusOr<dolsim::v1::PlDistribution> GetPlDistribution(
         absl::StrCat("density: ", FormatDouble(request.density()), " is not a level of experiment ",
                      e.id, "; allowed [", absl::StrJoin(levels, ", "), "]"));
   }
+  ASSIGN_OR_RETURN(const CellLevels levels, CellLevelsOf(spec, request.factor_levels()));
   if (!Request::Value_IsValid(request.value())) {
     return absl::InvalidArgumentError(
         absl::StrCat("value: ", request.value(), " is not a value kind; allowed PL, MEAN_REST_S"));
@@ -561,7 +599,8 @@ absl::StatusOr<dolsim::v1::PlDistribution> GetPlDistribution(
   if (!mean_rest) {
     std::vector<spec::RunPlan> plans = spec::ExpandRuns(spec, 1);
     const auto plan = std::find_if(plans.begin(), plans.end(), [&](const spec::RunPlan& p) {
-      return p.policy == policy && p.group_size == request.group_size() && p.density == *density;
+      return p.policy == policy && p.group_size == request.group_size() && p.density == *density &&
+             (spec.factors_size() == 0 || p.factor_level_indices == levels.indices);
     });
     foraging::ForagingRunConfig config = spec::ToForagingRunConfig(spec, *plan);
     value_min = config.policy.variable_delta.p_min;
@@ -591,6 +630,7 @@ absl::StatusOr<dolsim::v1::PlDistribution> GetPlDistribution(
   cell.robot_kind = dolsim::v1::RobotModel_Name(f.robot());
   cell.group_size = request.group_size();
   cell.density = *density;
+  cell.factor_levels = levels.stored;
   std::set<int64_t> runs;
   std::vector<int32_t> counts(static_cast<size_t>(value_bins));
   for (int k = 0; k < time_bins; ++k) {
@@ -681,8 +721,10 @@ absl::StatusOr<dolsim::v1::TaskSnapshots> GetTaskSnapshots(
   RETURN_IF_ERROR(RequireKind(found, true, "GetTaskSnapshots"));
   const storage::RunRow& run = found.run;
   if (request.has_agent()) {
-    const int grid = found.spec.sanet().scenario().has_mote_grid_n()
-                         ? found.spec.sanet().scenario().mote_grid_n()
+    // The run's own grid: a sweep over scenario.moteGridN gives each level another.
+    ASSIGN_OR_RETURN(const dolsim::v1::ExperimentSpec run_spec, SpecOfRun(found));
+    const int grid = run_spec.sanet().scenario().has_mote_grid_n()
+                         ? run_spec.sanet().scenario().mote_grid_n()
                          : sanet::ScenarioConfig{}.mote_grid_n;
     const int agents = grid * grid + run.group_size;
     if (request.agent() < 0 || request.agent() >= agents) {
@@ -769,6 +811,7 @@ absl::StatusOr<dolsim::v1::TaskDistribution> GetTaskDistribution(
         "help_density: ", FormatDouble(request.help_density()), " is not a level of experiment ",
         e.id, "; allowed [", absl::StrJoin(levels, ", "), "]"));
   }
+  ASSIGN_OR_RETURN(const CellLevels cell_levels, CellLevelsOf(spec, request.factor_levels()));
   if (!Request::Agents_IsValid(request.agents())) {
     return absl::InvalidArgumentError(absl::StrCat(
         "agents: ", request.agents(), " is not an agent kind; allowed ALL, MOTES, ROBOTS"));
@@ -796,6 +839,7 @@ absl::StatusOr<dolsim::v1::TaskDistribution> GetTaskDistribution(
   q.experiment_id = e.id;
   q.robots = request.robots();
   q.help_density = *help_density;
+  q.factor_levels = cell_levels.stored;
   if (request.agents() == Request::MOTES) q.kind = 0;
   if (request.agents() == Request::ROBOTS) q.kind = 1;
   q.time_bin_s = time_bin;

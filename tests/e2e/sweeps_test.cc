@@ -4,6 +4,7 @@
 // (INVALID_ARGUMENT, 400, exit 2) naming the path, the value and the range, and store nothing.
 #include <gtest/gtest.h>
 
+#include "dolsim/v1/analysis_service.pb.h"
 #include "tests/e2e/e2e_util.h"
 
 namespace dolsim::e2e {
@@ -142,6 +143,47 @@ TEST_F(SweepsTest, CliSubmitsWithAnInstanceCountAndShowsTheLevels) {
   EXPECT_NE(p.out.find("policyOverrides.variableDelta.delta"), std::string::npos) << p.out;
   p = RunCli({"submit", file, "--instances", "0", "--server", address()});
   EXPECT_EQ(p.exit_code, kExitBadInput) << p.Describe();
+}
+
+TEST_F(SweepsTest, FitAndCompareShowTheLevelsThroughTheCliAndRest) {
+  // Two group sizes and densities (Eq. 4.5 per policy and level), VD vs always-out.
+  const std::string json = R"({"name": "fit sweep", "seed": 17, "instances": 2,
+      "factors": [{"path": "policyOverrides.variableDelta.delta", "values": [0.001, 0.02]}],
+      "foraging": {"robot": "SBOT", "physics": "PLANAR", "groupSizes": [1, 3],
+                   "densities": [0.02, 0.05], "policies": ["VARIABLE_DELTA", "ALWAYS_OUT"],
+                   "durationS": 300}})";
+  const v1::Experiment e = SubmitJson(json);
+  const std::string id = std::to_string(e.id());
+  ProcessResult p = RunCli({"fit", id, "--server", address()});
+  ASSERT_EQ(p.exit_code, kExitOk) << p.Describe();
+  EXPECT_NE(p.out.find("    at policyOverrides.variableDelta.delta=0.001"), std::string::npos)
+      << p.out;
+  EXPECT_NE(p.out.find("    at policyOverrides.variableDelta.delta=0.02"), std::string::npos)
+      << p.out;
+  p = RunCli({"fit", id, "--level", "policyOverrides.variableDelta.delta=0.3", "--server",
+              address()});
+  EXPECT_EQ(p.exit_code, kExitBadInput) << p.Describe();
+  EXPECT_NE(p.err.find("0.3 is not a level of policyOverrides.variableDelta.delta; allowed "
+                       "[0.001, 0.02]"),
+            std::string::npos)
+      << p.err;
+  p = RunCli({"compare", id, "--test", "wilcoxon", "--group",
+              "VARIABLE_DELTA,policyOverrides.variableDelta.delta=0.001", "--group",
+              "VARIABLE_DELTA,policyOverrides.variableDelta.delta=0.02", "--server", address()});
+  ASSERT_EQ(p.exit_code, kExitOk) << p.Describe();
+  EXPECT_NE(p.out.find("VARIABLE_DELTA policyOverrides.variableDelta.delta=0.001"),
+            std::string::npos)
+      << p.out;
+  // REST: the levels as repeated query parameters; the fits carry them.
+  std::optional<HttpResponse> r = http().Get(
+      "/v1/experiments/" + id +
+      "/efficiency-model?factorLevels=policyOverrides.variableDelta.delta%3D0.02");
+  ASSERT_TRUE(r && r->status == 200) << DescribeHttp(r);
+  v1::EfficiencyModel model;
+  ASSERT_EQ(FromJson(r->body, &model), "") << r->body;
+  ASSERT_EQ(model.fits_size(), 2);
+  EXPECT_EQ(model.fits(0).factor_levels(0).value(), "0.02");
+  EXPECT_EQ(model.fits(1).factor_levels(0).value(), "0.02");
 }
 
 }  // namespace

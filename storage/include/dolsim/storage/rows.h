@@ -256,6 +256,7 @@ struct TaskHistogramQuery {
   double value_min = 0;          // < value_max
   double value_max = 1;
   int32_t value_bins = 0;        // >= 1; values outside the range go to the first / last bin
+  std::optional<std::string> factor_levels{};  // unset: any; else RunRow::factor_levels
 };
 struct TaskHistograms {
   // counts[task][time_bin * value_bins + value_bin]
