@@ -424,15 +424,17 @@ class Client:
     def pl_distribution(self, experiment_id: int, policy: str, group_size: int, density: float,
                         value: str = "PL", time_bin_s: float = 0.0, value_bins: int = 0,
                         value_min: float | None = None,
-                        value_max: float | None = None) -> Distribution:
+                        value_max: float | None = None, factor_levels=None) -> Distribution:
         """GetPlDistribution of one factor cell: value "PL" (P_l) or "MEAN_REST_S" (1/P_l, T_l for
         ALLIANCE and Li). 0 / None: the server's defaults (100 s bins, 20 value bins, the rule's
-        range or 0..700 s)."""
+        range or 0..700 s). factor_levels: a sweep's cell, one level of every factor, as
+        {path: value} or ["path=value", ...] (required when the experiment has factors)."""
         request = service_pb2.GetPlDistributionRequest(
             experiment_id=experiment_id, policy=policy, group_size=int(group_size),
             density=float(density),
             value=_enum_value(service_pb2.GetPlDistributionRequest.Value, value, "value"),
-            time_bin_s=time_bin_s, value_bins=value_bins)
+            time_bin_s=time_bin_s, value_bins=value_bins,
+            factor_levels=level_texts(factor_levels))
         if value_min is not None:
             request.value_min = value_min
         if value_max is not None:
@@ -496,13 +498,15 @@ class Client:
     def task_distribution(self, experiment_id: int, robots: int, help_density: float,
                           agents: str = "ALL", time_bin_s: float = 0.0, value_bins: int = 0,
                           value_min: float | None = None,
-                          value_max: float | None = None) -> TaskDistribution:
+                          value_max: float | None = None, factor_levels=None) -> TaskDistribution:
         """GetTaskDistribution of one SANET cell (Figs. 6.10-6.15); agents ALL, MOTES or ROBOTS.
-        0 / None: the server's defaults (600 s bins, 20 bins over 0..1)."""
+        0 / None: the server's defaults (600 s bins, 20 bins over 0..1). factor_levels: a
+        sweep's cell, as in pl_distribution()."""
         request = service_pb2.GetTaskDistributionRequest(
             experiment_id=experiment_id, robots=int(robots), help_density=float(help_density),
             agents=_enum_value(service_pb2.GetTaskDistributionRequest.Agents, agents, "agents"),
-            time_bin_s=time_bin_s, value_bins=value_bins)
+            time_bin_s=time_bin_s, value_bins=value_bins,
+            factor_levels=level_texts(factor_levels))
         if value_min is not None:
             request.value_min = value_min
         if value_max is not None:
@@ -523,11 +527,13 @@ class Client:
     def fit_proto(self, experiment_id: int, *, policies: Sequence[str] | None = None,
                   confidence: float | None = None, outlier_threshold: float | None = None,
                   outlier_passes: int | None = None, crossover: Sequence[str] | None = None,
-                  include_points: bool = True) -> "analysis_service_pb2.EfficiencyModel":
+                  include_points: bool = True,
+                  factor_levels=None) -> "analysis_service_pb2.EfficiencyModel":
         """FitEfficiencyModel as the message (see fit())."""
         request = analysis_service_pb2.FitEfficiencyModelRequest(
             experiment_id=int(experiment_id), policies=_names(policies, "policies"),
-            crossover=_names(crossover, "crossover"), include_points=bool(include_points))
+            crossover=_names(crossover, "crossover"), include_points=bool(include_points),
+            factor_levels=level_texts(factor_levels))
         if crossover is not None and len(request.crossover) != 2:
             raise ValueError(f"crossover: name two policies (A, B), not {list(crossover)!r}")
         if confidence is not None:
@@ -541,7 +547,7 @@ class Client:
     def fit(self, experiment_id: int, *, policies: Sequence[str] | None = None,
             confidence: float | None = None, outlier_threshold: float | None = None,
             outlier_passes: int | None = None, crossover: Sequence[str] | None = None,
-            include_points: bool = True) -> "EfficiencyFit":
+            include_points: bool = True, factor_levels=None) -> "EfficiencyFit":
         """FitEfficiencyModel: ln nu = alpha ln D - beta ln G + delta per policy (Sec. 4.8.4,
         Eq. 4.5), gamma = e^delta, over the experiment's SUCCEEDED runs.
 
@@ -550,13 +556,16 @@ class Client:
         rejection rule (default |studentised residual| > 3.5, one pass); crossover: (A, B) for
         Eq. 4.6 (default: the learning rule against ALWAYS_OUT when exactly those two are
         fitted); include_points: also every used run with its fitted value and residual.
-        None: the server's default. Returns an EfficiencyFit (tables per policy, Q-Q points,
-        crossover). Raises DolsimError FAILED_PRECONDITION when a policy cannot be fitted (the
-        design needs >= 2 densities, >= 2 group sizes and >= 4 runs with nu > 0)."""
+        A sweep (ExperimentSpec.factors) gets one fit per policy and factor cell (a column per
+        factor); factor_levels ({path: value} or ["path=value", ...]) fits only the cells at
+        those levels. None: the server's default. Returns an EfficiencyFit (tables per policy
+        and cell, Q-Q points, crossovers). Raises DolsimError FAILED_PRECONDITION when a policy
+        cannot be fitted (the design needs >= 2 densities, >= 2 group sizes and >= 4 runs with
+        nu > 0, in every factor cell)."""
         return efficiency_fit(self.fit_proto(
             experiment_id, policies=policies, confidence=confidence,
             outlier_threshold=outlier_threshold, outlier_passes=outlier_passes,
-            crossover=crossover, include_points=include_points))
+            crossover=crossover, include_points=include_points, factor_levels=factor_levels))
 
     def compare_proto(self, experiment_id: int, comparisons, correction=None,
                       permutations: int = 0, seed: int = 0
@@ -581,8 +590,10 @@ class Client:
         comparisons: a list of `Comparison` messages or dicts (one dict alone is accepted), e.g.
         {"test": "wilcoxon_signed_rank", "metric": "efficiency", "alternative": "greater",
          "groups": ["VARIABLE_DELTA", {"policy": "ALWAYS_OUT", "group_size": 4}]}:
-        enum names in any case, a group as a policy name or a GroupSelector dict; other keys
-        (paired, median, at_s, forager_above, label) as in the proto. correction: None (the
+        enum names in any case, a group as a policy name or a GroupSelector dict (a sweep's
+        levels as "factor_levels": {path: value} or ["path=value", ...]; "experiment_id": a group
+        of another experiment run with the same seed and instances); other keys (paired,
+        median, at_s, forager_above, label) as in the proto. correction: None (the
         server's default: Bonferroni when several p-values), "bonferroni", "none", or True /
         False. permutations, seed: the PERMUTATION test (0: server defaults 10000 and 1).
         Columns: COMPARISON_COLUMNS; attrs: experiment_id, correction."""
@@ -597,12 +608,13 @@ class Client:
                                  table_forager_above: float | None = None,
                                  tl_bin_s: float | None = None,
                                  forager_tl_s: float | None = None,
-                                 loafer_tl_s: float | None = None
+                                 loafer_tl_s: float | None = None, factor_levels=None
                                  ) -> "analysis_service_pb2.DivisionOfLabour":
         """GetDivisionOfLabour as the message (see division_of_labour())."""
         request = analysis_service_pb2.GetDivisionOfLabourRequest(
             experiment_id=int(experiment_id),
-            times_s=[float(t) for t in (times_s if times_s is not None else [])])
+            times_s=[float(t) for t in (times_s if times_s is not None else [])],
+            factor_levels=level_texts(factor_levels))
         for field, value in (("loafer_below", loafer_below), ("forager_above", forager_above),
                              ("most_active_step_s", most_active_step_s),
                              ("table_forager_above", table_forager_above),
@@ -617,20 +629,23 @@ class Client:
                            most_active_step_s: float | None = None,
                            table_forager_above: float | None = None,
                            tl_bin_s: float | None = None, forager_tl_s: float | None = None,
-                           loafer_tl_s: float | None = None) -> "DivisionOfLabour":
+                           loafer_tl_s: float | None = None,
+                           factor_levels=None) -> "DivisionOfLabour":
         """GetDivisionOfLabour: per factor cell, the forager / undecided / loafer proportions at
         times_s (default: each density change and the end; Figs. 4.15, 4.16), the share of most
         active robots on a grid of most_active_step_s (default 100 s; Fig. 5.11), the final T_l
         histogram in tl_bin_s bins (default 100 s; Fig. 5.8) and, for heterogeneous groups,
         Table 4.6 with its chi-squared and ANOVA. Classes: by P_l (loafer_below, forager_above)
         for the probability rules, by T_l (forager_tl_s, loafer_tl_s) for ALLIANCE and Li; the
-        thresholds default to the spec's. None: the server's default. Returns a
-        DivisionOfLabour of DataFrames."""
+        thresholds default to the spec's. A sweep's cells differ by their factor levels too (a
+        column per factor); factor_levels ({path: value} or ["path=value", ...]) keeps the
+        cells at those levels. None: the server's default. Returns a DivisionOfLabour of
+        DataFrames."""
         return division_of_labour_result(self.division_of_labour_proto(
             experiment_id, times_s=times_s, loafer_below=loafer_below,
             forager_above=forager_above, most_active_step_s=most_active_step_s,
             table_forager_above=table_forager_above, tl_bin_s=tl_bin_s,
-            forager_tl_s=forager_tl_s, loafer_tl_s=loafer_tl_s))
+            forager_tl_s=forager_tl_s, loafer_tl_s=loafer_tl_s, factor_levels=factor_levels))
 
 
 def queue_position(e) -> int | None:
@@ -653,6 +668,30 @@ def _entropy_request(run_id, from_s, to_s):
 RUN_COLUMNS = ["id", "experiment_id", "run_index", "state", "kind", "policy", "robot", "physics",
                "group_size", "density", "instance", "speed_factors", "robots", "help_density",
                "simulated_s", "wall_seconds", "error"]
+
+
+def level_texts(levels) -> list[str]:
+    """A request's factor levels as the service takes them, "path=value" each, from None, a
+    {path: value} mapping or a sequence of "path=value" texts (bools as true / false)."""
+    if levels is None:
+        return []
+    if isinstance(levels, str):
+        levels = [levels]
+    if isinstance(levels, Mapping):
+        out = []
+        for path, value in levels.items():
+            if isinstance(value, bool):
+                value = "true" if value else "false"
+            elif isinstance(value, float):
+                value = repr(value)
+            out.append(f"{path}={value}")
+        return out
+    return [str(v) for v in levels]
+
+
+def levels_label(levels) -> str:
+    """"path=value, ..." of a message's factor_levels ("" without)."""
+    return ", ".join(f"{l.path}={l.value}" for l in levels)
 
 
 def factor_paths(items: Iterable) -> list[str]:
@@ -881,6 +920,9 @@ def parse_comparison(c, what: str = "comparison") -> "analysis_service_pb2.Compa
         g = dict(g)
         if "policy" in g:
             g["policy"] = _names(g["policy"], "policy")[0]
+        for key in ("factor_levels", "factorLevels"):
+            if key in g:
+                g[key] = level_texts(g[key])
         groups.append(g)
     d["groups"] = groups
     d = {k: v for k, v in d.items() if v is not None}
@@ -911,7 +953,11 @@ class EfficiencyFit:
     counts (n_input = n_used + n_zero_efficiency + n_invalid + n_outliers), R^2, adjusted R^2,
     residual standard error. qq: policy, theoretical, sample (Fig. 4.10). points: the used runs
     (with include_points) and the dropped outliers (outlier=True), FIT_POINT_COLUMNS.
-    crossover: None or dict policy_a, policy_b, c, k, a_better_below, description (Eq. 4.6)."""
+    crossover: None or dict policy_a, policy_b, c, k, a_better_below, description (Eq. 4.6),
+    for an experiment with one factor cell. Sweeps (ExperimentSpec.factors): one table row per
+    policy and factor cell, and table, qq, points and crossovers get one column per factor
+    (named by its path, the level as a number; attrs["factors"]). crossovers: one row per factor
+    cell (CROSSOVER_COLUMNS and the factor columns)."""
 
     experiment_id: int
     confidence: float
@@ -922,14 +968,25 @@ class EfficiencyFit:
     qq: pd.DataFrame
     points: pd.DataFrame
     crossover: dict | None
+    crossovers: pd.DataFrame
     proto: Any = dataclasses.field(repr=False, compare=False)
 
-    def fit_of(self, policy: str) -> pd.Series:
-        """The table's row of one policy."""
+    def fit_of(self, policy: str, at: Mapping | None = None) -> pd.Series:
+        """The table's row of one policy; in a sweep, of the factor cell `at` ({path: level}
+        for the factors to match; default the first cell)."""
         rows = self.table[self.table.policy == policy.upper()]
+        for path, value in (at or {}).items():
+            if path not in rows.columns:
+                raise KeyError(f"{path!r} is not a factor; factors: "
+                               f"{self.table.attrs.get('factors', [])}")
+            rows = rows[rows[path] == float(value)]
         if rows.empty:
-            raise KeyError(f"{policy!r} was not fitted; fitted: {list(self.table.policy)}")
+            where = f" at {dict(at)}" if at else ""
+            raise KeyError(f"{policy!r} was not fitted{where}; fitted: {list(self.table.policy)}")
         return rows.iloc[0]
+
+
+CROSSOVER_COLUMNS = ["policy_a", "policy_b", "c", "k", "a_better_below", "description"]
 
 
 def _point_row(policy, p, outlier):
@@ -939,7 +996,7 @@ def _point_row(policy, p, outlier):
 
 def efficiency_fit(m) -> EfficiencyFit:
     """An EfficiencyModel message as an EfficiencyFit."""
-    rows, qq, points = [], [], []
+    rows, qq, points, qq_n, points_n = [], [], [], [], []
     for f in m.fits:
         row = [f.policy]
         for name in ("alpha", "beta"):
@@ -953,35 +1010,49 @@ def efficiency_fit(m) -> EfficiencyFit:
         qq += [[f.policy, q.theoretical, q.sample] for q in f.qq]
         points += [_point_row(f.policy, p, False) for p in f.points]
         points += [_point_row(f.policy, p, True) for p in f.outliers]
+        qq_n.append(len(f.qq))
+        points_n.append(len(f.points) + len(f.outliers))
     crossover = None
     if m.HasField("crossover"):
         x = m.crossover
         crossover = dict(policy_a=x.policy_a, policy_b=x.policy_b, c=x.c, k=x.k,
                          a_better_below=x.a_better_below, description=x.description)
-    table = pd.DataFrame(rows, columns=FIT_COLUMNS)
+    paths = factor_paths(list(m.fits) + list(m.crossovers))
+    table = _with_factors(pd.DataFrame(rows, columns=FIT_COLUMNS), m.fits, paths)
     table.attrs.update(experiment_id=m.experiment_id, confidence=m.confidence,
                        outlier_rule=m.outlier_rule)
+    crossovers = _with_factors(
+        pd.DataFrame([[x.policy_a, x.policy_b, x.c, x.k, x.a_better_below, x.description]
+                      for x in m.crossovers], columns=CROSSOVER_COLUMNS), m.crossovers, paths)
     return EfficiencyFit(
         experiment_id=m.experiment_id, confidence=m.confidence,
         outlier_threshold=m.outlier_threshold, outlier_passes=m.outlier_passes,
         outlier_rule=m.outlier_rule, table=table,
-        qq=pd.DataFrame(qq, columns=["policy", "theoretical", "sample"]),
-        points=pd.DataFrame(points, columns=FIT_POINT_COLUMNS), crossover=crossover, proto=m)
+        qq=_with_factors(pd.DataFrame(qq, columns=["policy", "theoretical", "sample"]), m.fits,
+                         paths, qq_n),
+        points=_with_factors(pd.DataFrame(points, columns=FIT_POINT_COLUMNS), m.fits, paths,
+                             points_n),
+        crossover=crossover, crossovers=crossovers, proto=m)
 
 
 COMPARISON_COLUMNS = ["label", "test", "method", "metric", "term", "alternative", "n", "pairs",
                       "statistic_name", "statistic", "df", "df2", "p_value",
                       "p_value_unadjusted", "effect_size_name", "effect_size", "groups",
-                      "group_n", "group_median", "group_mean"]
+                      "group_n", "group_median", "group_mean", "group_levels",
+                      "group_experiments"]
 
 
 def outcome_row(t) -> list:
-    """One TestOutcome as a row of COMPARISON_COLUMNS (groups: tuples in the groups' order)."""
+    """One TestOutcome as a row of COMPARISON_COLUMNS (groups: tuples in the groups' order;
+    group_levels: the swept levels each group fixes, "path=value, ..."; group_experiments: the
+    experiment of each group's runs)."""
     gs = list(t.groups)
     return [t.label, t.test, t.method, t.metric, t.term, t.alternative, t.n, t.pairs,
             t.statistic_name, t.statistic, t.df, t.df2, t.p_value, t.p_value_unadjusted,
             t.effect_size_name, t.effect_size, tuple(g.label for g in gs),
-            tuple(g.n for g in gs), tuple(g.median for g in gs), tuple(g.mean for g in gs)]
+            tuple(g.n for g in gs), tuple(g.median for g in gs), tuple(g.mean for g in gs),
+            tuple(levels_label(g.factor_levels) for g in gs),
+            tuple(g.experiment_id for g in gs)]
 
 
 def comparisons_frame(m) -> pd.DataFrame:
@@ -1012,7 +1083,9 @@ class DivisionOfLabour:
     (TL_BIN_COLUMNS): final mean rest time (T_l, 1/P_l) per bin (from_s, to_s], the first
     [0, to_s] (Fig. 5.8).
     forager_tables: policy -> ForagerTable message (Table 4.6, heterogeneous groups only; see
-    forager_table())."""
+    forager_table()); in a sweep, one per policy and factor cell, keyed "POLICY at path=value".
+    Sweeps: proportions, most_active and tl get one column per factor (named by its path, the
+    level as a number; attrs["factors"])."""
 
     experiment_id: int
     loafer_below: float
@@ -1028,7 +1101,8 @@ class DivisionOfLabour:
     def forager_table(self, policy: str) -> pd.DataFrame:
         """Table 4.6 for one policy: index the groups (speed-factor combinations), columns the
         robots' speed factors, values "foragers/trials" or "-" (robot not in the group)."""
-        t = self.forager_tables[policy.upper()]
+        key = policy if policy in self.forager_tables else policy.upper()
+        t = self.forager_tables[key]
         rows = [["-" if f < 0 else f"{f}/{n}" for f, n in zip(r.foragers, r.trials)]
                 for r in t.rows]
         return pd.DataFrame(rows, index=list(t.groups), columns=[f"{x:g}" for x in t.robots])
@@ -1045,7 +1119,7 @@ class DivisionOfLabour:
 
 def division_of_labour_result(m) -> DivisionOfLabour:
     """A DivisionOfLabour message as DataFrames."""
-    props, active, tl = [], [], []
+    props, active, tl, props_n, active_n, tl_n = [], [], [], [], [], []
     for c in m.cells:
         key = [c.policy, c.group_size, c.density]
         props += [key + [c.runs, c.classified_by, p.t_s, p.n, p.foragers, p.undecided,
@@ -1058,13 +1132,21 @@ def division_of_labour_result(m) -> DivisionOfLabour:
         tl += [key + [i * c.tl_bin_s, (i + 1) * c.tl_bin_s, n,
                       fr[i] if i < len(fr) else math.nan]
                for i, n in enumerate(c.tl_counts)]
+        props_n.append(len(c.proportions))
+        active_n.append(len(c.most_active))
+        tl_n.append(len(c.tl_counts))
+    paths = factor_paths(m.cells)
     return DivisionOfLabour(
         experiment_id=m.experiment_id, loafer_below=m.loafer_below,
         forager_above=m.forager_above, forager_tl_s=m.forager_tl_s, loafer_tl_s=m.loafer_tl_s,
-        proportions=pd.DataFrame(props, columns=PROPORTION_COLUMNS),
-        most_active=pd.DataFrame(active, columns=MOST_ACTIVE_COLUMNS),
-        tl=pd.DataFrame(tl, columns=TL_BIN_COLUMNS),
-        forager_tables={t.policy: t for t in m.forager_tables}, proto=m)
+        proportions=_with_factors(pd.DataFrame(props, columns=PROPORTION_COLUMNS), m.cells, paths,
+                                  props_n),
+        most_active=_with_factors(pd.DataFrame(active, columns=MOST_ACTIVE_COLUMNS), m.cells,
+                                  paths, active_n),
+        tl=_with_factors(pd.DataFrame(tl, columns=TL_BIN_COLUMNS), m.cells, paths, tl_n),
+        forager_tables={(t.policy if not t.factor_levels
+                         else f"{t.policy} at {levels_label(t.factor_levels)}"): t
+                        for t in m.forager_tables}, proto=m)
 
 
 class _ProgressPrinter:

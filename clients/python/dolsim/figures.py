@@ -23,8 +23,11 @@ them with `fig.savefig("x.png")`; the size in pixels is figsize x dpi.
 
 A spec's factors over override fields (ExperimentSpec.factors) are columns of the frames, named
 by their paths (ExperimentData.run_results, .summary, ...); factor_sweep draws a measure against
-every level of one of them. The other figures do not separate factor levels: they pool the
-levels of a cell.
+every level of one of them. Every other figure draws one factor cell: pass
+`ExperimentData(client, id, at={path: level})` (or `data.at(...)`), or use by_level(figure, ...)
+for one figure per combination of levels. Without `at`, the frame-based figures pool the levels
+of a cell, and the figures that read the service's distributions are refused (the service needs
+one level of every factor).
 """
 
 from __future__ import annotations
@@ -40,7 +43,8 @@ import pandas as pd
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-from dolsim.client import TASKS, Client, DolsimError, speed_factor_frame, summary_frame
+from dolsim.client import (TASKS, Client, DolsimError, level_texts, speed_factor_frame,
+                           summary_frame)
 from dolsim.v1 import spec_pb2
 
 #: Policies whose P_l is fixed (not a learning rule): left out of the division-of-labour figures.
@@ -98,19 +102,89 @@ TASK_LABELS = {"T1_TEMPERATURE": "T1 temperature", "T2_SOUND": "T2 sound",
 DPI = 100
 
 
-class ExperimentData:
-    """One experiment's data, fetched from the service on first use and kept."""
+def _strip_kind(path: str) -> str:
+    for prefix in ("foraging.", "sanet."):
+        if path.startswith(prefix):
+            return path[len(prefix):]
+    return path
 
-    def __init__(self, client: Client, experiment_id: int):
+
+class ExperimentData:
+    """One experiment's data, fetched from the service on first use and kept.
+
+    at: a sweep's factor cell, {path: level} for some or all of the spec's factors (levels as
+    numbers, bools or enum names): the runs and every frame, summary row, fit and division of
+    labour are those at these levels, and the distributions are asked for them."""
+
+    def __init__(self, client: Client, experiment_id: int, at=None):
         self.client = client
         self.id = int(experiment_id)
+        self.levels = {_strip_kind(str(p)): v for p, v in dict(at or {}).items()}
+        self._parent = None
         self._pl = {}
         self._pl_at = {}
         self._tasks = {}
         self._dol = {}
 
+    def at(self, levels) -> "ExperimentData":
+        """The same experiment at a factor cell (these levels added to this one's); the
+        experiment and its runs are fetched once for both."""
+        child = ExperimentData(self.client, self.id, {**self.levels, **dict(levels)})
+        child._parent = self if self._parent is None else self._parent
+        return child
+
+    def factor_combinations(self) -> list[dict]:
+        """Every combination of the spec's factor levels ({path: level}, the last factor
+        fastest, as runs are expanded); [{}] without factors."""
+        combos = [{}]
+        for f in self.spec.factors:
+            values = [v.string_value if v.HasField("string_value") else
+                      v.bool_value if v.HasField("bool_value") else v.number_value
+                      for v in f.values]
+            combos = [{**c, _strip_kind(f.path): v} for c in combos for v in values]
+        return combos
+
+    def _level_number(self, path: str, value) -> float:
+        """A level as the frames hold it (FactorLevel.number): the value, 1 / 0, the enum's
+        number."""
+        if isinstance(value, bool):
+            return 1.0 if value else 0.0
+        if isinstance(value, str):
+            kind = getattr(self.spec, self.kind)
+            desc, field = kind.DESCRIPTOR, None
+            for part in path.split("."):
+                field = next((f for f in desc.fields if f.json_name == part), None)
+                if field is None:
+                    raise ValueError(f"{path!r} is not a field of {self.kind}")
+                desc = field.message_type or desc
+            if field.enum_type is None or value not in field.enum_type.values_by_name:
+                raise ValueError(f"{path}: {value!r} is not a value name")
+            return float(field.enum_type.values_by_name[value].number)
+        return float(value)
+
+    def _at_levels(self, df: pd.DataFrame) -> pd.DataFrame:
+        """The rows of a frame with factor columns at self.levels."""
+        for path, value in self.levels.items():
+            if path not in df.columns:
+                raise ValueError(f"{path!r} is not a factor of experiment {self.id}; factors: "
+                                 f"{df.attrs.get('factors', [])}")
+            df = df[df[path] == self._level_number(path, value)]
+        return df
+
+    @property
+    def levels_label(self) -> str:
+        """" at path=level, ..." ("" without levels), for titles."""
+        if not self.levels:
+            return ""
+        return " at " + ", ".join(f"{p}={v}" for p, v in self.levels.items())
+
+    def _request_levels(self):
+        return level_texts(self.levels) if self.levels else None
+
     @functools.cached_property
     def experiment(self):
+        if self._parent is not None:
+            return self._parent.experiment
         return self.client.experiment(self.id)
 
     @property
@@ -199,12 +273,17 @@ class ExperimentData:
 
     @functools.cached_property
     def runs(self) -> pd.DataFrame:
-        return self.client.runs(self.id)
+        runs = self._parent.runs if self._parent is not None else self.client.runs(self.id)
+        if not self.levels:
+            return runs
+        out = self._at_levels(runs)
+        out.attrs.update(runs.attrs)
+        return out
 
     @functools.cached_property
     def _fit(self):
         try:
-            return self.client.fit(self.id), None
+            return self.client.fit(self.id, factor_levels=self._request_levels()), None
         except DolsimError as e:
             return None, e
 
@@ -227,7 +306,7 @@ class ExperimentData:
             try:
                 self._dol[key] = self.client.division_of_labour(
                     self.id, times_s=list(times_s) if times_s else None,
-                    most_active_step_s=key[0])
+                    most_active_step_s=key[0], factor_levels=self._request_levels())
             except DolsimError as e:
                 if e.code != grpc.StatusCode.UNIMPLEMENTED:
                     raise
@@ -253,7 +332,19 @@ class ExperimentData:
 
     @functools.cached_property
     def summary_proto(self):
-        return self.client.summary_proto(self.id)
+        s = self.client.summary_proto(self.id)
+        if not self.levels:
+            return s
+        def at(row):
+            numbers = {l.path: l.number for l in row.factor_levels}
+            return all(numbers.get(p) == self._level_number(p, v) for p, v in self.levels.items())
+        out = type(s)()
+        out.CopyFrom(s)
+        for name in ("groups", "sanet_groups"):
+            kept = [g for g in getattr(s, name) if at(g)]
+            out.ClearField(name)
+            getattr(out, name).extend(kept)
+        return out
 
     @property
     def summary(self) -> pd.DataFrame:
@@ -269,15 +360,17 @@ class ExperimentData:
         if key not in self._pl:
             self._pl[key] = self.client.pl_distribution(self.id, policy, group_size, density,
                                                         value, time_bin_s, value_bins, value_min,
-                                                        value_max)
+                                                        value_max,
+                                                        factor_levels=self._request_levels())
         return self._pl[key]
 
     def task_distribution(self, robots, help_density, agents="ALL", time_bin_s=0.0,
                           value_bins=0):
         key = (robots, help_density, agents, time_bin_s, value_bins)
         if key not in self._tasks:
-            self._tasks[key] = self.client.task_distribution(self.id, robots, help_density, agents,
-                                                             time_bin_s, value_bins)
+            self._tasks[key] = self.client.task_distribution(
+                self.id, robots, help_density, agents, time_bin_s, value_bins,
+                factor_levels=self._request_levels())
         return self._tasks[key]
 
     @functools.cached_property
@@ -305,6 +398,22 @@ class ExperimentData:
             return pd.DataFrame(columns=["t_s", "agent", "kind", "x_m", "y_m", "p1", "p2", "p3",
                                          "p4", "run_id", "robots", "help_density"])
         return pd.concat(frames, ignore_index=True)
+
+
+def by_level(figure, source, experiment_id=None, **kwargs) -> dict:
+    """One `figure` (any function of this module taking the data first) per combination of the
+    spec's factor levels: {((path, level), ...): Figure}, the title naming the levels; one
+    figure keyed () without factors. kwargs go to the figure."""
+    d = _data(source, experiment_id)
+    out = {}
+    for levels in d.factor_combinations():
+        cell = d.at(levels) if levels else d
+        fig = figure(cell, **kwargs)
+        title = fig._suptitle.get_text() if fig._suptitle is not None else ""
+        if levels:
+            fig.suptitle((title + cell.levels_label).strip(), fontsize="medium")
+        out[tuple(levels.items())] = fig
+    return out
 
 
 def _data(source, experiment_id) -> ExperimentData:

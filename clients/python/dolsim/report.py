@@ -16,6 +16,7 @@ them beside the summary tables:
   group sizes) gets a note instead, not a failure.
 - SANET: Fig. 6.9 (entropy at 120/1200/2400/3600 s), and per robot count 6.10-6.12 (final task
   probabilities) and 6.13-6.15 (task probabilities over time).
+- Sweeps (ExperimentSpec.factors): each figure once per combination of the factors' levels.
 
 Exit status: 0 when every figure was written, 1 when some failed (index.html still lists them
 with the error), 2 for bad arguments, an unknown experiment or a --static experiment that does not
@@ -47,7 +48,24 @@ def _changes_text(d: F.ExperimentData, density: float) -> str:
 def planned_figures(d: F.ExperimentData, static: F.ExperimentData | None = None
                     ) -> list[tuple[str, str, Callable]]:
     """(file stem, caption, function returning a Figure) for the experiment's kind and design.
-    static: an experiment at the final density from the start, for Fig. 4.16's third bar."""
+    static: an experiment at the final density from the start, for Fig. 4.16's third bar.
+    A sweep (ExperimentSpec.factors) gets every figure once per combination of levels (the stem
+    ends with the levels, "-delta0.005", the caption names them)."""
+    combos = d.factor_combinations()
+    if combos == [{}] or d.levels:
+        return _planned_figures(d, static)
+    out = []
+    for levels in combos:
+        cell = d.at(levels)
+        tag = "-".join(f"{p.split('.')[-1]}{v}" for p, v in levels.items())
+        tag = "".join(ch if ch.isalnum() or ch in "._-" else "_" for ch in tag)
+        out += [(f"{stem}-{tag}", caption + cell.levels_label, make)
+                for stem, caption, make in _planned_figures(cell, static)]
+    return out
+
+
+def _planned_figures(d: F.ExperimentData, static: F.ExperimentData | None
+                     ) -> list[tuple[str, str, Callable]]:
     out = []
     if d.kind == "foraging":
         t = d.class_thresholds
