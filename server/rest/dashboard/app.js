@@ -167,7 +167,44 @@ function canvasBox(id, cls = '') {
   return h('div', { class: `chart ${cls}` }, h('canvas', { id }));
 }
 function cellLabel(c) {
-  return `${shortPolicy(c.policy)} G=${c.groupSize} D=${c.density}`;
+  return `${shortPolicy(c.policy)} G=${c.groupSize} D=${c.density}${levelsLabel(c)}`;
+}
+
+// ---- sweeps (ExperimentSpec.factors): a cell is also one level of every factor ----
+// A level's key, equal for the spec's value and a run's FactorLevel: numbers and bools by number
+// (JSON omits a number of 0), enum values by name.
+function specLevelKey(v) {
+  return typeof v === 'string' ? v : String(typeof v === 'boolean' ? (v ? 1 : 0) : Number(v));
+}
+function runLevelKey(l) {
+  const v = l.value || '';
+  return v === 'true' || v === 'false' || (v !== '' && !Number.isNaN(Number(v))) ? String(l.number || 0) : v;
+}
+// Every combination of the spec's factor levels ([[]] without factors), the last factor fastest;
+// each level { path, text (for requests), key, short (for labels) }.
+function factorCombinations(spec) {
+  let out = [[]];
+  for (const f of spec.factors || []) {
+    const path = String(f.path || '').replace(/^(foraging|sanet)\./, '');
+    const short = path.split('.').pop();
+    const levels = (f.values || []).map((v) => ({ path, short, text: String(v), key: specLevelKey(v) }));
+    out = out.flatMap((c) => levels.map((l) => [...c, l]));
+  }
+  return out;
+}
+function levelsLabel(c) {
+  return (c.levels || []).map((l) => ` ${l.short}=${l.text}`).join('');
+}
+const levelsKey = (levels) => (levels || []).map((l) => l.key).join('|');
+const runLevelsKey = (r) => (r.factorLevels || []).map(runLevelKey).join('|');
+// Appends the cell's levels to a request's query (factorLevels=path=value, repeated).
+function addLevels(q, c) {
+  for (const l of c.levels || []) q.append('factorLevels', `${l.path}=${l.text}`);
+  return q;
+}
+// A label for a message with factor_levels (fits, division-of-labour cells).
+function messageLevels(m) {
+  return (m.factorLevels || []).map((l) => ` ${String(l.path).split('.').pop()}=${l.value}`).join('');
 }
 function shortPolicy(p) {
   return { VARIABLE_DELTA: 'VD', FIXED_DELTA: 'FD', ALWAYS_OUT: 'AO', ALLIANCE: 'ALLIANCE', LI: 'Li' }[p] || p;
@@ -466,7 +503,7 @@ function renderSummary(ctx, s) {
       h('thead', {}, h('tr', {}, ['policy', 'robot', 'G', 'D (1/s)', 'runs', 'median ν', 'median retrieved', 'median retrieved / appeared', 'foragers', 'undecided', 'loafers', 'classes by', 'most active']
         .map((t, i) => h('th', { class: i >= 2 && i !== 11 ? 'num' : '' }, t)))),
       h('tbody', {}, rows.map((g) => h('tr', {},
-        h('td', {}, g.policy), h('td', {}, g.robot), h('td', { class: 'num' }, g.groupSize), h('td', { class: 'num' }, g.density),
+        h('td', {}, `${g.policy}${messageLevels(g)}`), h('td', {}, g.robot), h('td', { class: 'num' }, g.groupSize), h('td', { class: 'num' }, g.density),
         h('td', { class: 'num' }, g.runs), h('td', { class: 'num' }, fmt(g.medianEfficiency)), h('td', { class: 'num' }, fmt(g.medianPerformance)),
         h('td', { class: 'num' }, g.medianRelativePerformance != null ? fmt(g.medianRelativePerformance) : '–'),
         h('td', { class: 'num' }, pct(g.foragerFraction)), h('td', { class: 'num' }, pct(g.undecidedFraction)), h('td', { class: 'num' }, pct(g.loaferFraction)),
@@ -480,7 +517,7 @@ function renderSummary(ctx, s) {
       h('thead', {}, h('tr', {}, ['robots', 'help density (1/s)', 'runs', ...times.map((t) => `S(${t} s)`), 'lower bound', 'upper bound est.', 'delivery ratio', 'help served']
         .map((t) => h('th', { class: 'num' }, t)))),
       h('tbody', {}, rows.map((g) => h('tr', {},
-        h('td', { class: 'num' }, g.robots), h('td', { class: 'num' }, fmt(g.helpDensity)), h('td', { class: 'num' }, g.runs),
+        h('td', { class: 'num' }, `${g.robots}${messageLevels(g)}`), h('td', { class: 'num' }, fmt(g.helpDensity)), h('td', { class: 'num' }, g.runs),
         times.map((t) => h('td', { class: 'num' }, fmt((g.medianEntropy || {})[String(t)]))),
         h('td', { class: 'num' }, fmt(g.lowerBound)), h('td', { class: 'num' }, fmt(g.upperBoundEstimate)),
         h('td', { class: 'num' }, fmt(g.deliveryRatio)), h('td', { class: 'num' }, g.helpServedRatio != null ? fmt(g.helpServedRatio) : '–')))))));
@@ -518,15 +555,19 @@ function renderRuns(ctx) {
 // Cells (policy x group size x density) in the spec's order.
 function foragingCells(ctx) {
   const f = ctx.exp.spec.foraging || {};
+  const combos = factorCombinations(ctx.exp.spec);
   const cells = [];
   for (const policy of f.policies || []) {
     for (const groupSize of [...(f.groupSizes || [])].sort((a, b) => a - b)) {
-      for (const density of [...(f.densities || [])].sort((a, b) => a - b)) cells.push({ policy, groupSize, density });
+      for (const density of [...(f.densities || [])].sort((a, b) => a - b)) {
+        for (const levels of combos) cells.push({ policy, groupSize, density, levels });
+      }
     }
   }
   return cells;
 }
-const cellKey = (c) => `${c.policy}|${c.groupSize}|${c.density}`;
+// A cell's key; a run's (cellKey(r) with r.factorLevels) is the key of its cell.
+const cellKey = (c) => `${c.policy}|${c.groupSize}|${c.density}|${c.levels ? levelsKey(c.levels) : runLevelsKey(c)}`;
 
 // Requests a redraw of the per-run charts, at most once a second while data streams in.
 function scheduleDraw(ctx, draw) {
@@ -613,7 +654,7 @@ async function loadHeat(ctx) {
   if (!H || !H.cells.length) return;
   const c = H.cells[Number(H.cellSel.value)];
   const value = H.valueSel.value;
-  const q = new URLSearchParams({ policy: c.policy, groupSize: c.groupSize, density: c.density, value });
+  const q = addLevels(new URLSearchParams({ policy: c.policy, groupSize: c.groupSize, density: c.density, value }), c);
   try {
     const d = await api(`/v1/experiments/${ctx.id}/pl-distribution?${q}`, { signal: ctx.p.abort.signal });
     if (!alive(ctx.p)) return;
@@ -666,7 +707,7 @@ async function loadDivisionOfLabour(ctx) {
     const series = { forager: [], undecided: [], loafer: [] };
     for (const c of cells) {
       for (const pr of c.proportions || []) {
-        labels.push([cellLabel(c), `at ${fmt(pr.tS)} s`]);
+        labels.push([`${shortPolicy(c.policy)} G=${c.groupSize} D=${c.density}${messageLevels(c)}`, `at ${fmt(pr.tS)} s`]);
         series.forager.push(pr.foragerFraction);
         series.undecided.push(pr.undecidedFraction);
         series.loafer.push(pr.loaferFraction);
@@ -710,11 +751,11 @@ async function loadFit(ctx) {
           h('tr', {}, ['α', 'β', 'γ'].map((t) => h('th', {}, t)), ['α', 'β', 'γ'].map((t) => h('th', { class: 'thesis' }, t)))),
         h('tbody', {}, (m.fits || []).map((f) => {
           const t = thesis[f.policy];
-          return h('tr', {}, h('td', {}, f.policy), h('td', {}, ci(f.alpha)), h('td', {}, ci(f.beta)), h('td', {}, ci(f.gamma)),
+          return h('tr', {}, h('td', {}, `${f.policy}${messageLevels(f)}`), h('td', {}, ci(f.alpha)), h('td', {}, ci(f.beta)), h('td', {}, ci(f.gamma)),
             h('td', { class: 'num' }, `${f.nUsed} / ${f.nInput}`), h('td', { class: 'num' }, fmt(f.rSquared)),
             h('td', { class: 'thesis' }, tci(t && t.alpha)), h('td', { class: 'thesis' }, tci(t && t.beta)), h('td', { class: 'thesis' }, tci(t && t.gamma)));
         }))),
-      m.crossover ? h('p', {}, m.crossover.description) : null,
+      ...(m.crossovers && m.crossovers.length ? m.crossovers : m.crossover ? [m.crossover] : []).map((x) => h('p', {}, x.description)),
       h('p', { class: 'caption' }, `ln ν = α ln D − β ln G + ln γ, by least squares over the runs (${m.outlierRule || 'outliers removed'}).`));
   } catch (e) {
     if (alive(ctx.p)) fill(el, h('p', { class: 'muted', id: 'fit-error' }, `No fit: ${e.message}`));
@@ -771,17 +812,21 @@ function drawEntropy(ctx) {
   const groups = [];
   const colorIndex = [];
   const samples = [...ctx.entropy.values()];
-  robots.forEach((n, ri) => times.forEach((t) => {
-    labels.push(`${n} robots, ${t} s`);
+  // Sweeps: a box per factor combination too (the runs' levels, by run id).
+  const combos = factorCombinations(ctx.exp.spec);
+  const runLevels = new Map((ctx.runs || []).map((r) => [r.id, runLevelsKey(r)]));
+  robots.forEach((n, ri) => combos.forEach((levels) => times.forEach((t) => {
+    labels.push(`${n} robots${levelsLabel({ levels })}, ${t} s`);
     colorIndex.push(ri);
     const vals = [];
     for (const r of samples) {
       if (r.robots !== n) continue;
+      if (combos.length > 1 && runLevels.get(r.runId) !== levelsKey(levels)) continue;
       const pt = (r.points || []).find((q) => (q.tS || 0) === t);
       if (pt && pt[method] != null) vals.push(pt[method]);
     }
     groups.push(vals);
-  }));
+  })));
   const s = ctx.summary && ctx.summary.sanetGroups ? ctx.summary.sanetGroups : [];
   const med = (xs) => { const a = xs.filter(Number.isFinite).sort((x, y) => x - y); return a.length ? DolCharts.quantile(a, 0.5) : null; };
   const extra = [];
@@ -794,8 +839,9 @@ function drawEntropy(ctx) {
 
 function buildTaskCard(ctx, card) {
   const { robots, helps } = sanetLevels(ctx);
-  const cells = robots.flatMap((r) => helps.map((hd) => ({ robots: r, helpDensity: hd })));
-  const cellSel = h('select', { id: 'task-cell' }, cells.map((c, i) => h('option', { value: i }, `${c.robots} robots, help ${fmt(c.helpDensity)}/s`)));
+  const combos = factorCombinations(ctx.exp.spec);
+  const cells = robots.flatMap((r) => helps.flatMap((hd) => combos.map((levels) => ({ robots: r, helpDensity: hd, levels }))));
+  const cellSel = h('select', { id: 'task-cell' }, cells.map((c, i) => h('option', { value: i }, `${c.robots} robots, help ${fmt(c.helpDensity)}/s${levelsLabel(c)}`)));
   const agentSel = h('select', { id: 'task-agents' }, ['ALL', 'MOTES', 'ROBOTS'].map((a) => h('option', { value: a }, a.toLowerCase())));
   const slider = h('input', { type: 'range', id: 'task-time', min: 0, max: 0, value: 0 });
   const label = h('span', { id: 'task-time-label' });
@@ -821,7 +867,7 @@ async function loadTasks(ctx) {
   // Ten stripes of 0.1, those of Figs. 6.10-6.15. P takes discrete values (each τ moves in steps
   // of Δτ between τ_min and τ_max, Eqs. 6.2-6.3), so finer bins leave stripes that no value can
   // reach, which look like missing data.
-  const q = new URLSearchParams({ robots: c.robots, helpDensity: c.helpDensity, agents: T.agentSel.value, timeBinS, valueBins: 10 });
+  const q = addLevels(new URLSearchParams({ robots: c.robots, helpDensity: c.helpDensity, agents: T.agentSel.value, timeBinS, valueBins: 10 }), c);
   try {
     const d = await api(`/v1/experiments/${ctx.id}/task-distribution?${q}`, { signal: ctx.p.abort.signal });
     if (!alive(ctx.p)) return;
