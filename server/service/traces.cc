@@ -64,9 +64,10 @@ absl::StatusOr<dolsim::v1::ExperimentSpec> SpecOfRun(const RunAndSpec& found) {
   return spec::SpecAtLevels(found.spec, *indices);
 }
 
-// A distribution's cell of a sweep: one level of every factor of the spec, named by the request's
-// factor_levels ("path=value" each; none without factors). The level indices (empty without
-// factors) and the text the cell's runs store (unset without factors: every run of the cell).
+// A distribution's cell of a sweep, named by the request's factor_levels ("path=value" each):
+// none, the runs of every level (the answer of a release before sweeps could be asked, kept for
+// old clients and databases), or one level of every factor. The level indices (empty when none
+// are named) and the text the cell's runs store (unset when none are named).
 struct CellLevels {
   std::vector<int> indices;
   std::optional<std::string> stored;
@@ -78,7 +79,7 @@ absl::StatusOr<CellLevels> CellLevelsOf(
   ASSIGN_OR_RETURN(std::vector<int> indices,
                    spec::MatchFactorLevels(spec, texts, "factor_levels"));
   CellLevels out;
-  if (spec.factors_size() == 0) return out;
+  if (named.empty()) return out;
   RETURN_IF_ERROR(spec::RequireEveryFactor(spec, indices, "factor_levels"));
   out.stored = spec::FactorLevelsJson(spec::FactorLevelsAt(spec, indices));
   out.indices = std::move(indices);
@@ -600,7 +601,7 @@ absl::StatusOr<dolsim::v1::PlDistribution> GetPlDistribution(
     std::vector<spec::RunPlan> plans = spec::ExpandRuns(spec, 1);
     const auto plan = std::find_if(plans.begin(), plans.end(), [&](const spec::RunPlan& p) {
       return p.policy == policy && p.group_size == request.group_size() && p.density == *density &&
-             (spec.factors_size() == 0 || p.factor_level_indices == levels.indices);
+             (levels.indices.empty() || p.factor_level_indices == levels.indices);
     });
     foraging::ForagingRunConfig config = spec::ToForagingRunConfig(spec, *plan);
     value_min = config.policy.variable_delta.p_min;

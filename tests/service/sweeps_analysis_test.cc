@@ -256,14 +256,19 @@ TEST_F(SweepsAnalysisTest, PlDistributionIsOneCellOfTheSweep) {
   r.set_group_size(3);
   r.set_density(0.02);
   r.set_time_bin_s(100);
+  // Without levels, every level's runs (the answer before sweeps could be asked); with them,
+  // the cell's.
   auto pooled = GetPlDistribution(*jobs_, r);
-  EXPECT_EQ(pooled.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(std::string(pooled.status().message()),
-              HasSubstr("factor_levels: no level of factor " + std::string(kDelta) + " given"));
+  ASSERT_TRUE(pooled.ok()) << pooled.status();
+  EXPECT_EQ(pooled->runs(), 4);
   r.add_factor_levels(kHigh);
   auto high = GetPlDistribution(*jobs_, r);
   ASSERT_TRUE(high.ok()) << high.status();
   EXPECT_EQ(high->runs(), 2);
+  int pooled_total = 0, high_total = 0;
+  for (int c : pooled->counts(0).counts()) pooled_total += c;
+  for (int c : high->counts(0).counts()) high_total += c;
+  EXPECT_EQ(pooled_total, 2 * high_total);
   dolsim::v1::GetPlDistributionRequest p = r;
   p.set_experiment_id(plain_);
   p.clear_factor_levels();
@@ -307,7 +312,8 @@ TEST_F(SweepsAnalysisTest, TaskSnapshotsAndDistributionsReadTheRunsMoteGrid) {
   d.set_help_density(50e-6);
   d.set_time_bin_s(300);
   auto pooled = GetTaskDistribution(*jobs_, d);
-  EXPECT_EQ(pooled.status().code(), absl::StatusCode::kInvalidArgument);
+  ASSERT_TRUE(pooled.ok()) << pooled.status();
+  EXPECT_EQ(pooled->runs(), 2);
   d.add_factor_levels("sanet.scenario.moteGridN=3");
   auto small = GetTaskDistribution(*jobs_, d);
   ASSERT_TRUE(small.ok()) << small.status();

@@ -428,7 +428,7 @@ class Client:
         """GetPlDistribution of one factor cell: value "PL" (P_l) or "MEAN_REST_S" (1/P_l, T_l for
         ALLIANCE and Li). 0 / None: the server's defaults (100 s bins, 20 value bins, the rule's
         range or 0..700 s). factor_levels: a sweep's cell, one level of every factor, as
-        {path: value} or ["path=value", ...] (required when the experiment has factors)."""
+        {path: value} or ["path=value", ...] (default: every level's runs)."""
         request = service_pb2.GetPlDistributionRequest(
             experiment_id=experiment_id, policy=policy, group_size=int(group_size),
             density=float(density),

@@ -25,9 +25,7 @@ A spec's factors over override fields (ExperimentSpec.factors) are columns of th
 by their paths (ExperimentData.run_results, .summary, ...); factor_sweep draws a measure against
 every level of one of them. Every other figure draws one factor cell: pass
 `ExperimentData(client, id, at={path: level})` (or `data.at(...)`), or use by_level(figure, ...)
-for one figure per combination of levels. Without `at`, the frame-based figures pool the levels
-of a cell, and the figures that read the service's distributions are refused (the service needs
-one level of every factor).
+for one figure per combination of levels. Without `at`, the figures pool the levels of a cell.
 """
 
 from __future__ import annotations
