@@ -118,10 +118,11 @@ class CheckingSanetSink : public dolsim::sanet::SanetSink {
 };
 
 void RunForagingPlan(const dolsim::v1::ExperimentSpec& spec, dolsim::spec::RunPlan plan) {
-  if (plan.group_size > kMaxFuzzGroup) {
-    plan.group_size = kMaxFuzzGroup;
-    if (!plan.speed_factors.empty()) plan.speed_factors.resize(kMaxFuzzGroup);
-    if (!plan.speed_pool_indices.empty()) plan.speed_pool_indices.resize(kMaxFuzzGroup);
+  dolsim::spec::ForagingFactors& f = plan.foraging();
+  if (f.group_size > kMaxFuzzGroup) {
+    f.group_size = kMaxFuzzGroup;
+    if (!f.speed_factors.empty()) f.speed_factors.resize(kMaxFuzzGroup);
+    if (!f.speed_pool_indices.empty()) f.speed_pool_indices.resize(kMaxFuzzGroup);
   }
   dolsim::foraging::ForagingRunConfig c = dolsim::spec::ToForagingRunConfig(spec, plan);
   const double physics_step = c.physics_step_s > 0
@@ -150,7 +151,7 @@ void RunForagingPlan(const dolsim::v1::ExperimentSpec& spec, dolsim::spec::RunPl
 }
 
 void RunSanetPlan(const dolsim::v1::ExperimentSpec& spec, dolsim::spec::RunPlan plan) {
-  plan.robots = std::min(plan.robots, 4);
+  plan.sanet().robots = std::min(plan.sanet().robots, 4);
   dolsim::sanet::SanetRunConfig c = dolsim::spec::ToSanetRunConfig(spec, plan);
   const double full = c.duration_s;
   c.duration_s = std::min(c.duration_s, kMaxFuzzSimulatedS);
@@ -168,7 +169,7 @@ void RunSanetPlan(const dolsim::v1::ExperimentSpec& spec, dolsim::spec::RunPlan 
   const dolsim::sanet::SanetRunResult r = dolsim::sanet::RunSanet(c, &sink);
   FUZZ_CHECK(!r.cancelled, "cancelled");
   FUZZ_CHECK(r.simulated_s <= c.duration_s + kTimeSlackS, Num(r.simulated_s));
-  FUZZ_CHECK(r.robots == plan.robots, Num(r.robots));
+  FUZZ_CHECK(r.robots == plan.sanet().robots, Num(r.robots));
   FUZZ_CHECK(r.delivery_ratio >= 0 && r.delivery_ratio <= 1, Num(r.delivery_ratio));
   FUZZ_CHECK(r.help_served >= 0 && r.help_served <= r.help_raised,
              Num(r.help_served) + " of " + Num(r.help_raised));

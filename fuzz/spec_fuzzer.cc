@@ -84,17 +84,19 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     FUZZ_CHECK(p.run_index == static_cast<int>(i), std::to_string(p.run_index));
     FUZZ_CHECK(p.instance >= 0 && p.instance < parsed->instances(), std::to_string(p.instance));
     if (parsed->has_sanet()) {
-      FUZZ_CHECK(p.kind == spec::RunKind::kSanet, "kind");
+      FUZZ_CHECK(p.kind() == spec::RunKind::kSanet, "kind");
       const dolsim::sanet::SanetRunConfig c = spec::ToSanetRunConfig(*parsed, p);
       FUZZ_CHECK(c.duration_s == spec::RunDurationS(*parsed), std::to_string(c.duration_s));
     } else {
-      FUZZ_CHECK(p.group_size >= 1 && p.group_size <= spec::kMaxGroupSize,
-                 std::to_string(p.group_size));
-      FUZZ_CHECK(p.speed_factors.empty() ||
-                     static_cast<int>(p.speed_factors.size()) == p.group_size,
-                 std::to_string(p.speed_factors.size()));
+      FUZZ_CHECK(p.kind() == spec::RunKind::kForaging, "kind");
+      const spec::ForagingFactors& f = p.foraging();
+      FUZZ_CHECK(f.group_size >= 1 && f.group_size <= spec::kMaxGroupSize,
+                 std::to_string(f.group_size));
+      FUZZ_CHECK(f.speed_factors.empty() ||
+                     static_cast<int>(f.speed_factors.size()) == f.group_size,
+                 std::to_string(f.speed_factors.size()));
       const dolsim::foraging::ForagingRunConfig c = spec::ToForagingRunConfig(*parsed, p);
-      FUZZ_CHECK(c.group_size == p.group_size, std::to_string(c.group_size));
+      FUZZ_CHECK(c.group_size == f.group_size, std::to_string(c.group_size));
       FUZZ_CHECK(c.duration_s == spec::RunDurationS(*parsed), std::to_string(c.duration_s));
     }
   }

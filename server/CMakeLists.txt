@@ -13,7 +13,7 @@ if(NOT TARGET spdlog::spdlog)
   find_package(spdlog CONFIG REQUIRED GLOBAL)
 endif()
 
-foreach(dir auth spec summary runner service workers analysis export rest executors dolsimd)
+foreach(dir auth spec summary tasks runner service workers analysis export rest executors dolsimd)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -68,7 +68,7 @@ void Print(const char* what, std::vector<double> v) {
 
 dolsim::runner::ExecutedRun Output(int rows) {
   dolsim::runner::ExecutedRun run;
-  auto& r = run.output.result;
+  auto& r = run.foraging().result;
   r.prey_appeared = 10;
   r.prey_retrieved = 7;
   r.group_duty_time_s = 900;
@@ -79,12 +79,12 @@ dolsim::runner::ExecutedRun Output(int rows) {
                                                        dolsim::storage::RobotClass::kForager});
   }
   for (int i = 0; i < rows; ++i) {
-    run.output.pl_changes.push_back(
+    run.foraging().pl_changes.push_back(
         dolsim::storage::PlChangeRow{i % 4, i * 1.5, 0, 0.01 + i * 1e-4, std::nan("")});
-    run.output.transitions.push_back(
+    run.foraging().transitions.push_back(
         dolsim::storage::TransitionRow{i % 4, 0, i * 1.5, i % 5, (i + 1) % 5});
   }
-  run.output.wall_seconds = 0.2;
+  run.foraging().wall_seconds = 0.2;
   return run;
 }
 

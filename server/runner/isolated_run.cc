@@ -151,30 +151,41 @@ void Transfer(IO& io, storage::PacketCounterRow& p) {
   io.Pod(p.collisions);
 }
 template <typename IO>
+void Transfer(IO& io, storage::SanetRunOutput& s) {
+  Transfer(io, s.result);
+  size_t packets = s.packets.size();
+  io.Pod(packets);
+  if (packets > 64) packets = 0;  // a corrupt length: Reader::ok() fails below
+  s.packets.resize(packets);
+  for (storage::PacketCounterRow& p : s.packets) Transfer(io, p);
+  io.Vec(s.help);
+  io.Vec(s.entropy);
+  io.Vec(s.snapshots);
+  io.Pod(s.wall_seconds);
+}
+template <typename IO>
+void Transfer(IO& io, storage::RunOutput& o) {
+  Transfer(io, o.result);
+  io.Vec(o.pl_changes);
+  io.Vec(o.transitions);
+  io.Pod(o.wall_seconds);
+}
+// The cancelled flag, the kind (the variant's index) and the kind's output.
+template <typename IO>
 void Transfer(IO& io, ExecutedRun& run) {
   bool cancelled = run.cancelled;
-  bool sanet = run.sanet.has_value();
+  size_t kind = run.output.index();
   io.Pod(cancelled);
-  io.Pod(sanet);
+  io.Pod(kind);
   run.cancelled = cancelled;
-  if (sanet) {
-    storage::SanetRunOutput& s = run.sanet ? *run.sanet : run.sanet.emplace();
-    Transfer(io, s.result);
-    size_t packets = s.packets.size();
-    io.Pod(packets);
-    if (packets > 64) packets = 0;  // a corrupt length: Reader::ok() fails below
-    s.packets.resize(packets);
-    for (storage::PacketCounterRow& p : s.packets) Transfer(io, p);
-    io.Vec(s.help);
-    io.Vec(s.entropy);
-    io.Vec(s.snapshots);
-    io.Pod(s.wall_seconds);
-  } else {
-    Transfer(io, run.output.result);
-    io.Vec(run.output.pl_changes);
-    io.Vec(run.output.transitions);
-    io.Pod(run.output.wall_seconds);
+  if (kind != run.output.index()) {
+    if (kind == 1) {
+      run.output.emplace<1>();
+    } else {
+      run.output.emplace<0>();  // 0 (a child never writes another index)
+    }
   }
+  std::visit([&](auto& o) { Transfer(io, o); }, run.output);
 }
 
 bool WriteAll(int fd, std::string_view bytes) {
@@ -304,14 +315,7 @@ struct Fd {
 };
 
 ExecutedRun CancelledRun(const PreparedRun& prepared, double simulated_s) {
-  ExecutedRun run;
-  run.cancelled = true;
-  if (std::holds_alternative<sanet::SanetRunConfig>(prepared.config)) {
-    run.sanet.emplace().result.simulated_s = simulated_s;
-  } else {
-    run.output.result.simulated_s = simulated_s;
-  }
-  return run;
+  return tasks::TaskFor(prepared).Cancelled(simulated_s);
 }
 
 absl::StatusOr<ExecutedRun> ExecuteInProcess(const PreparedRun& prepared,

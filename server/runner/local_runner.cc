@@ -48,7 +48,8 @@ absl::StatusOr<LocalRunReport> RunExperimentLocally(const dolsim::v1::Experiment
   std::vector<size_t> order(plans.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
   const auto robots = [&](size_t i) {
-    return plans[i].kind == spec::RunKind::kSanet ? plans[i].robots : plans[i].group_size;
+    return plans[i].kind() == spec::RunKind::kSanet ? plans[i].sanet().robots
+                                                    : plans[i].foraging().group_size;
   };
   std::stable_sort(order.begin(), order.end(),
                    [&](size_t a, size_t b) { return robots(a) > robots(b); });

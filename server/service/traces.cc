@@ -600,7 +600,8 @@ absl::StatusOr<dolsim::v1::PlDistribution> GetPlDistribution(
   if (!mean_rest) {
     std::vector<spec::RunPlan> plans = spec::ExpandRuns(spec, 1);
     const auto plan = std::find_if(plans.begin(), plans.end(), [&](const spec::RunPlan& p) {
-      return p.policy == policy && p.group_size == request.group_size() && p.density == *density &&
+      const spec::ForagingFactors& f = p.foraging();
+      return f.policy == policy && f.group_size == request.group_size() && f.density == *density &&
              (levels.indices.empty() || p.factor_level_indices == levels.indices);
     });
     foraging::ForagingRunConfig config = spec::ToForagingRunConfig(spec, *plan);

@@ -69,11 +69,11 @@ double ForagingGroupWeight(const dolsim::v1::ForagingSpec& f) {
 // The engine config of the spec's costliest SANET cell: its most robots and highest help density.
 dolsim::sanet::SanetRunConfig CostliestSanetConfig(const dolsim::v1::ExperimentSpec& spec) {
   RunPlan plan;
-  plan.kind = RunKind::kSanet;
   const std::vector<int> robots = SanetRobotLevels(spec.sanet());
   const std::vector<double> help = SanetHelpDensityLevels(spec.sanet());
-  plan.robots = robots.empty() ? 0 : *std::max_element(robots.begin(), robots.end());
-  plan.help_density = help.empty() ? 0 : *std::max_element(help.begin(), help.end());
+  plan.factors = SanetFactors{
+      robots.empty() ? 0 : *std::max_element(robots.begin(), robots.end()),
+      help.empty() ? 0 : *std::max_element(help.begin(), help.end())};
   return ToSanetRunConfig(spec, plan);
 }
 

@@ -228,21 +228,23 @@ dolsim::foraging::ForagingRunConfig ToForagingRunConfig(const dolsim::v1::Experi
     return ToForagingRunConfig(SpecAtLevels(spec, plan.factor_level_indices), plan);
   }
   assert(spec.has_foraging());
+  assert(plan.kind() == RunKind::kForaging);
   const dolsim::v1::ForagingSpec& f = spec.foraging();
+  const ForagingFactors& factors = plan.foraging();
   dolsim::foraging::ForagingRunConfig config;
 
   Apply b;
-  config.robot = dolsim::foraging::DefaultRobotModel(ToRobotKind(plan.robot));
+  config.robot = dolsim::foraging::DefaultRobotModel(ToRobotKind(factors.robot));
   ApplyRobot(b, f.robot_overrides(), config.robot);
-  config.fidelity = ToFidelity(plan.physics);
-  config.arena = ToArenaParams(f, plan.group_size);
-  config.policy.kind = ToPolicyKind(plan.policy);
+  config.fidelity = ToFidelity(factors.physics);
+  config.arena = ToArenaParams(f, factors.group_size);
+  config.policy.kind = ToPolicyKind(factors.policy);
   ApplyPolicies(b, f.policy_overrides(), config.policy);
   config.thresholds = ToClassThresholds(f.class_thresholds());
 
-  config.group_size = plan.group_size;
-  config.speed_factors = plan.speed_factors;
-  config.density = plan.density;
+  config.group_size = factors.group_size;
+  config.speed_factors = factors.speed_factors;
+  config.density = factors.density;
   config.density_changes.clear();
   for (const dolsim::v1::DensityChange& c : f.density_changes()) {
     config.density_changes.push_back({.at_s = c.at_s(), .density = c.density()});

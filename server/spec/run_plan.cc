@@ -62,10 +62,8 @@ std::vector<RunPlan> ExpandSanetRuns(const dolsim::v1::ExperimentSpec& spec, int
       for (const LevelCell& cell : level_cells) {
         for (int k = 0; k < instances; ++k) {
           RunPlan run;
-          run.kind = RunKind::kSanet;
           run.run_index = static_cast<int>(runs.size());
-          run.robots = robots;
-          run.help_density = help_density;
+          run.factors = SanetFactors{robots, help_density};
           run.instance = k;
           run.factor_level_indices = cell.indices;
           run.factor_levels = cell.levels;
@@ -155,18 +153,19 @@ std::vector<RunPlan> ExpandRuns(const dolsim::v1::ExperimentSpec& spec,
             for (int k = 0; k < instances; ++k) {
               RunPlan run;
               run.run_index = static_cast<int>(runs.size());
-              run.robot = f.robot();
-              run.physics = physics;
-              run.policy = static_cast<dolsim::v1::RestPolicy>(policy);
-              run.robot_name = robot_name;
-              run.fidelity_name = fidelity_name;
-              run.policy_name = dolsim::v1::RestPolicy_Name(run.policy);
-              run.group_size = group_size;
-              run.density = density;
+              ForagingFactors& ff = run.factors.emplace<ForagingFactors>();
+              ff.robot = f.robot();
+              ff.physics = physics;
+              ff.policy = static_cast<dolsim::v1::RestPolicy>(policy);
+              ff.robot_name = robot_name;
+              ff.fidelity_name = fidelity_name;
+              ff.policy_name = dolsim::v1::RestPolicy_Name(ff.policy);
+              ff.group_size = group_size;
+              ff.density = density;
+              ff.speed_group = group.index;
+              ff.speed_pool_indices = group.pool_indices;
+              ff.speed_factors = group.factors;
               run.instance = k;
-              run.speed_group = group.index;
-              run.speed_pool_indices = group.pool_indices;
-              run.speed_factors = group.factors;
               run.factor_level_indices = cell.indices;
               run.factor_levels = cell.levels;
               const uint64_t uk = static_cast<uint64_t>(k);

@@ -173,13 +173,13 @@ dolsim::sanet::SanetRunConfig ToSanetRunConfig(const dolsim::v1::ExperimentSpec&
     return ToSanetRunConfig(SpecAtLevels(spec, plan.factor_level_indices), plan);
   }
   assert(spec.has_sanet());
-  assert(plan.kind == RunKind::kSanet);
+  assert(plan.kind() == RunKind::kSanet);
   const dolsim::v1::SanetSpec& s = spec.sanet();
   dolsim::sanet::SanetRunConfig config;
   Apply b;
   ApplyAll(b, s, config);
-  config.scenario.robots = plan.robots;
-  config.scenario.help_density_per_s = plan.help_density;
+  config.scenario.robots = plan.sanet().robots;
+  config.scenario.help_density_per_s = plan.sanet().help_density;
   config.duration_s = RunDurationS(spec);
   config.instance_seed = plan.instance_seed;
   config.run_seed = plan.run_seed;

@@ -40,8 +40,8 @@ bool WriteCompleteChunks(const std::string& lease_id, const runner::ExecutedRun&
   CompleteChunk chunk;
   dolsim::v1::CompleteHeader& h = *chunk.mutable_header();
   h.set_lease_id(lease_id);
-  if (run.sanet.has_value()) {
-    const storage::SanetRunOutput& o = *run.sanet;
+  if (run.kind() == spec::RunKind::kSanet) {
+    const storage::SanetRunOutput& o = run.sanet();
     h.set_wall_seconds(o.wall_seconds);
     dolsim::v1::SanetOutcome& s = *h.mutable_sanet();
     const storage::SanetResultRow& r = o.result;
@@ -108,7 +108,7 @@ bool WriteCompleteChunks(const std::string& lease_id, const runner::ExecutedRun&
     }
     return true;
   }
-  const storage::RunOutput& o = run.output;
+  const storage::RunOutput& o = run.foraging();
   h.set_wall_seconds(o.wall_seconds);
   dolsim::v1::ForagingOutcome& f = *h.mutable_foraging();
   f.set_prey_appeared(o.result.prey_appeared);
@@ -176,7 +176,7 @@ absl::Status CompleteAssembler::Add(const CompleteChunk& chunk) {
       if (h.pl_changes() != 0 || h.transitions() != 0) {
         return absl::InvalidArgumentError("Complete: a SANET run with foraging traces");
       }
-      storage::SanetRunOutput& o = run_.sanet.emplace();
+      storage::SanetRunOutput& o = run_.output.emplace<storage::SanetRunOutput>();
       const dolsim::v1::SanetOutcome& s = h.sanet();
       o.wall_seconds = h.wall_seconds();
       storage::SanetResultRow& r = o.result;
@@ -210,7 +210,7 @@ absl::Status CompleteAssembler::Add(const CompleteChunk& chunk) {
       if (h.entropy() != 0 || h.task_snapshots() != 0) {
         return absl::InvalidArgumentError("Complete: a foraging run with SANET traces");
       }
-      storage::RunOutput& o = run_.output;
+      storage::RunOutput& o = run_.output.emplace<storage::RunOutput>();
       const dolsim::v1::ForagingOutcome& f = h.foraging();
       o.wall_seconds = h.wall_seconds();
       o.result.prey_appeared = f.prey_appeared();
@@ -242,7 +242,11 @@ absl::Status CompleteAssembler::Add(const CompleteChunk& chunk) {
       if (!SameSizes(n, c.t_s(), c.pl(), c.tl_s())) {
         return absl::InvalidArgumentError("Complete: pl_changes columns of different lengths");
       }
-      auto& v = run_.output.pl_changes;
+      // A SANET run's header announced none (checked above).
+      if (run_.kind() != spec::RunKind::kForaging) {
+        return n > 0 ? TooMany("pl_changes", header_.pl_changes()) : absl::OkStatus();
+      }
+      auto& v = run_.foraging().pl_changes;
       if (static_cast<int64_t>(v.size()) + n > header_.pl_changes()) {
         return TooMany("pl_changes", header_.pl_changes());
       }
@@ -257,7 +261,10 @@ absl::Status CompleteAssembler::Add(const CompleteChunk& chunk) {
       if (!SameSizes(n, c.t_s(), c.from_state(), c.to_state())) {
         return absl::InvalidArgumentError("Complete: transitions columns of different lengths");
       }
-      auto& v = run_.output.transitions;
+      if (run_.kind() != spec::RunKind::kForaging) {
+        return n > 0 ? TooMany("transitions", header_.transitions()) : absl::OkStatus();
+      }
+      auto& v = run_.foraging().transitions;
       if (static_cast<int64_t>(v.size()) + n > header_.transitions()) {
         return TooMany("transitions", header_.transitions());
       }
@@ -268,13 +275,13 @@ absl::Status CompleteAssembler::Add(const CompleteChunk& chunk) {
       return absl::OkStatus();
     }
     case CompleteChunk::kEntropy: {
-      if (!run_.sanet.has_value()) return TooMany("entropy", 0);
+      if (run_.kind() != spec::RunKind::kSanet) return TooMany("entropy", 0);
       const auto& c = chunk.entropy();
       const int n = c.t_s_size();
       if (!SameSizes(n, c.single_linkage(), c.balch_cu())) {
         return absl::InvalidArgumentError("Complete: entropy columns of different lengths");
       }
-      auto& v = run_.sanet->entropy;
+      auto& v = run_.sanet().entropy;
       if (static_cast<int64_t>(v.size()) + n > header_.entropy()) {
         return TooMany("entropy", header_.entropy());
       }
@@ -284,13 +291,13 @@ absl::Status CompleteAssembler::Add(const CompleteChunk& chunk) {
       return absl::OkStatus();
     }
     case CompleteChunk::kTaskSnapshots: {
-      if (!run_.sanet.has_value()) return TooMany("task_snapshots", 0);
+      if (run_.kind() != spec::RunKind::kSanet) return TooMany("task_snapshots", 0);
       const auto& c = chunk.task_snapshots();
       const int n = c.t_s_size();
       if (!SameSizes(n, c.agent(), c.kind(), c.x_m(), c.y_m(), c.p1(), c.p2(), c.p3(), c.p4())) {
         return absl::InvalidArgumentError("Complete: task_snapshots columns of different lengths");
       }
-      auto& v = run_.sanet->snapshots;
+      auto& v = run_.sanet().snapshots;
       if (static_cast<int64_t>(v.size()) + n > header_.task_snapshots()) {
         return TooMany("task_snapshots", header_.task_snapshots());
       }
@@ -318,19 +325,21 @@ absl::StatusOr<runner::ExecutedRun> CompleteAssembler::Finish() {
                                                    " rows arrived, the header announced ",
                                                    announced));
   };
-  if (run_.sanet.has_value()) {
-    if (static_cast<int64_t>(run_.sanet->entropy.size()) != header_.entropy()) {
-      return missing("entropy", run_.sanet->entropy.size(), header_.entropy());
+  if (run_.kind() == spec::RunKind::kSanet) {
+    const storage::SanetRunOutput& o = run_.sanet();
+    if (static_cast<int64_t>(o.entropy.size()) != header_.entropy()) {
+      return missing("entropy", o.entropy.size(), header_.entropy());
     }
-    if (static_cast<int64_t>(run_.sanet->snapshots.size()) != header_.task_snapshots()) {
-      return missing("task_snapshots", run_.sanet->snapshots.size(), header_.task_snapshots());
+    if (static_cast<int64_t>(o.snapshots.size()) != header_.task_snapshots()) {
+      return missing("task_snapshots", o.snapshots.size(), header_.task_snapshots());
     }
   } else {
-    if (static_cast<int64_t>(run_.output.pl_changes.size()) != header_.pl_changes()) {
-      return missing("pl_changes", run_.output.pl_changes.size(), header_.pl_changes());
+    const storage::RunOutput& o = run_.foraging();
+    if (static_cast<int64_t>(o.pl_changes.size()) != header_.pl_changes()) {
+      return missing("pl_changes", o.pl_changes.size(), header_.pl_changes());
     }
-    if (static_cast<int64_t>(run_.output.transitions.size()) != header_.transitions()) {
-      return missing("transitions", run_.output.transitions.size(), header_.transitions());
+    if (static_cast<int64_t>(o.transitions.size()) != header_.transitions()) {
+      return missing("transitions", o.transitions.size(), header_.transitions());
     }
   }
   return std::move(run_);

@@ -80,7 +80,8 @@ const std::vector<std::string> kGrpcProtobufSqlite = {
 const std::vector<std::string> kProject = {
     "server/", "storage/", "proto/", "clients/", "common/", "dolsim/v1/", "dolsim/spec/",
     "dolsim/storage/", "dolsim/service/", "dolsim/runner/", "dolsim/summary/", "dolsim/auth/",
-    "dolsim/rest/", "dolsim/analysis/", "dolsim/analysis_service/", "dolsim/common/"};
+    "dolsim/rest/", "dolsim/analysis/", "dolsim/analysis_service/", "dolsim/common/",
+    "dolsim/tasks/"};
 const std::vector<std::string> kEngine = {"dolsim/core/", "dolsim/ode/", "dolsim/stats/",
                                           "dolsim/foraging/", "dolsim/sanet/", "engine/",
                                           "foraging/", "sanet/", "ode/"};
@@ -123,7 +124,8 @@ TEST(Layering, StorageIncludesNoServerEngineOrProto) {
                                                 "engine/", "proto/", "dolsim/v1/",
                                                 "dolsim/spec/", "dolsim/service/",
                                                 "dolsim/runner/", "dolsim/summary/",
-                                                "dolsim/analysis/", "dolsim/auth/"},
+                                                "dolsim/analysis/", "dolsim/auth/",
+                                                "dolsim/tasks/"},
                                                {"dolsim/core/", "dolsim/ode/", "dolsim/stats/",
                                                 "dolsim/foraging/", "dolsim/sanet/"}}));
   EXPECT_TRUE(v.empty()) << "storage/ must stand alone:\n" << Join(v);
@@ -136,6 +138,36 @@ TEST(Layering, CommonIncludesNothingAboveIt) {
   }
   const auto v = Violations("common", forbidden);
   EXPECT_TRUE(v.empty()) << "common/ is below server/ and storage/:\n" << Join(v);
+}
+
+// The Task seam (server/tasks/): each kind's folder includes nothing of another kind's folder,
+// nothing outside server/tasks/ includes a kind's private header (the layers above reach a kind
+// only through dolsim/tasks/task.h and its registry), and server/spec/, which the seam uses,
+// does not include the seam.
+TEST(Layering, TaskKindsMeetOnlyThroughTheSeam) {
+  const std::vector<std::string> kinds = {"foraging", "sanet"};
+  for (const std::string& kind : kinds) {
+    std::vector<std::string> others;
+    for (const std::string& other : kinds) {
+      if (other == kind) continue;
+      // Its folder, its engine library and its adapter.
+      for (const std::string& prefix :
+           {other + "/", "dolsim/" + other + "/", "dolsim/spec/" + other + "_adapter.h"}) {
+        others.push_back(prefix);
+      }
+    }
+    const auto v = Violations("server/tasks/" + kind, others);
+    EXPECT_TRUE(v.empty()) << "server/tasks/" << kind << " includes another kind:\n" << Join(v);
+  }
+  for (const char* dir : {"server/spec", "server/runner", "server/service", "server/workers",
+                          "server/summary", "server/analysis", "server/export", "server/rest",
+                          "server/dolsimd", "clients", "storage", "engine", "common"}) {
+    const auto v = Violations(dir, {"foraging/foraging_task.h", "sanet/sanet_task.h",
+                                    "server/tasks/"});
+    EXPECT_TRUE(v.empty()) << dir << " reaches a kind past the seam:\n" << Join(v);
+  }
+  const auto spec = Violations("server/spec", {"dolsim/tasks/", "dolsim/runner/"});
+  EXPECT_TRUE(spec.empty()) << "server/spec is below the seam:\n" << Join(spec);
 }
 
 // target -> its transitive link closure.

@@ -234,11 +234,12 @@ std::string Hex(uint64_t v) {
 
 std::string CellName(const RunPlan& p) {
   std::ostringstream s;
-  if (p.kind == RunKind::kSanet) {
-    s << "robots=" << p.robots << " help=" << p.help_density;
+  if (p.kind() == RunKind::kSanet) {
+    s << "robots=" << p.sanet().robots << " help=" << p.sanet().help_density;
   } else {
-    s << "group=" << p.group_size << " density=" << p.density << " " << p.policy_name;
-    if (p.speed_group >= 0) s << " speed_group=" << p.speed_group;
+    const ForagingFactors& f = p.foraging();
+    s << "group=" << f.group_size << " density=" << f.density << " " << f.policy_name;
+    if (f.speed_group >= 0) s << " speed_group=" << f.speed_group;
   }
   if (!p.factor_levels.empty()) s << " " << FactorLevelsLabel(p.factor_levels);
   return s.str();
@@ -263,7 +264,7 @@ TEST_P(ExampleHashes, EveryCellIsBitIdentical) {
     EXPECT_EQ(it->second.size(), plans.size()) << name << ": the expansion changed";
   }
   for (const RunPlan& plan : plans) {
-    const uint64_t hash = plan.kind == RunKind::kSanet ? SanetRunHash(spec, plan)
+    const uint64_t hash = plan.kind() == RunKind::kSanet ? SanetRunHash(spec, plan)
                                                        : ForagingRunHash(spec, plan);
     lines.push_back(name + " " + std::to_string(plan.run_index) + " " + Hex(hash) + "  # " +
                     CellName(plan));

@@ -62,7 +62,7 @@ TEST(ExamplesTest, LargeGroupsGoTo200RobotsInAScaledArena) {
   const std::vector<RunPlan> runs = ExpandRuns(spec);
   EXPECT_EQ(runs.size(), 6u * 2 * 10);
   std::set<int> sizes;
-  for (const RunPlan& r : runs) sizes.insert(r.group_size);
+  for (const RunPlan& r : runs) sizes.insert(r.foraging().group_size);
   EXPECT_EQ(sizes, (std::set<int>{8, 16, 32, 64, 128, 200}));
 }
 
@@ -73,10 +73,10 @@ TEST(ExamplesTest, Ch4EfficiencyIs2000Runs) {
   std::map<std::tuple<int, double, std::string>, int> cells;
   std::set<uint64_t> run_seeds;
   for (const RunPlan& r : runs) {
-    ++cells[{r.group_size, r.density, r.policy_name}];
+    ++cells[{r.foraging().group_size, r.foraging().density, r.foraging().policy_name}];
     run_seeds.insert(r.run_seed);
-    EXPECT_EQ(r.robot_name, "SBOT");
-    EXPECT_EQ(r.fidelity_name, "PLANAR");
+    EXPECT_EQ(r.foraging().robot_name, "SBOT");
+    EXPECT_EQ(r.foraging().fidelity_name, "PLANAR");
   }
   EXPECT_EQ(cells.size(), 40u);
   for (const auto& [cell, n] : cells) EXPECT_EQ(n, 50);
@@ -93,8 +93,8 @@ TEST(ExamplesTest, Ch4HeterogeneousIs15GroupsOf4) {
   EXPECT_EQ(runs.size(), 15u * 50);
   std::set<std::vector<double>> groups;
   for (const RunPlan& r : runs) {
-    EXPECT_EQ(r.speed_factors.size(), 4u);
-    groups.insert(r.speed_factors);
+    EXPECT_EQ(r.foraging().speed_factors.size(), 4u);
+    groups.insert(r.foraging().speed_factors);
   }
   EXPECT_EQ(groups.size(), 15u);
   EXPECT_EQ(*groups.begin(), (std::vector<double>{0.5, 0.7, 0.9, 1.1}));
@@ -112,9 +112,9 @@ TEST(ExamplesTest, Ch6SanetIsTheThesisSweep) {
   const std::vector<RunPlan> runs = ExpandRuns(spec);
   EXPECT_EQ(runs.size(), 3u * 3 * 40);  // 4/8/12 robots x 3 help densities x 40 (Sec. 6.7)
   EXPECT_EQ(RunDurationS(spec), 3600);
-  EXPECT_EQ(runs.front().robots, 4);
-  EXPECT_EQ(runs.back().robots, 12);
-  EXPECT_EQ(runs.back().help_density, 50e-6);
+  EXPECT_EQ(runs.front().sanet().robots, 4);
+  EXPECT_EQ(runs.back().sanet().robots, 12);
+  EXPECT_EQ(runs.back().sanet().help_density, 50e-6);
   const v1::ExperimentSpec small = LoadExample("sanet-small.json");
   EXPECT_LE(ExpandRuns(small).size(), 4u);
   EXPECT_LE(RunDurationS(small), 600);

@@ -61,9 +61,9 @@ TEST(FactorsTest, ExpandsInsideTheBuiltInFactorsAndOutsideTheInstances) {
     EXPECT_EQ(r.factor_levels[0].path(), "policyOverrides.variableDelta.delta");
     EXPECT_EQ(r.factor_levels[0].value(), levels[(i / 2) % 3]);
   }
-  EXPECT_EQ(runs[0].policy_name, "VARIABLE_DELTA");
-  EXPECT_EQ(runs[6].policy_name, "ALWAYS_OUT");
-  EXPECT_EQ(runs[12].group_size, 4);
+  EXPECT_EQ(runs[0].foraging().policy_name, "VARIABLE_DELTA");
+  EXPECT_EQ(runs[6].foraging().policy_name, "ALWAYS_OUT");
+  EXPECT_EQ(runs[12].foraging().group_size, 4);
   EXPECT_DOUBLE_EQ(runs[4].factor_levels[0].number(), 0.02);
 }
 
@@ -80,8 +80,8 @@ TEST(FactorsTest, NoLevelChangesASeed) {
     const RunPlan& u = unfactored[(i / 6) * 2 + i % 2];
     EXPECT_EQ(runs[i].instance_seed, u.instance_seed) << i;
     EXPECT_EQ(runs[i].run_seed, u.run_seed) << i;
-    EXPECT_EQ(runs[i].group_size, u.group_size);
-    EXPECT_EQ(runs[i].policy_name, u.policy_name);
+    EXPECT_EQ(runs[i].foraging().group_size, u.foraging().group_size);
+    EXPECT_EQ(runs[i].foraging().policy_name, u.foraging().policy_name);
   }
 }
 

@@ -37,7 +37,7 @@ TEST(ExpandRunsTest, OrderIsGroupSizeDensityPolicyInstance) {
   std::vector<std::tuple<int, double, std::string, int>> got;
   for (size_t i = 0; i < runs.size(); ++i) {
     EXPECT_EQ(runs[i].run_index, static_cast<int>(i));
-    got.emplace_back(runs[i].group_size, runs[i].density, runs[i].policy_name, runs[i].instance);
+    got.emplace_back(runs[i].foraging().group_size, runs[i].foraging().density, runs[i].foraging().policy_name, runs[i].instance);
   }
   // Factor levels in the order the spec lists them, instance innermost.
   EXPECT_EQ(got[0], std::make_tuple(4, 0.01, std::string("LI"), 0));
@@ -48,13 +48,13 @@ TEST(ExpandRunsTest, OrderIsGroupSizeDensityPolicyInstance) {
   EXPECT_EQ(got[12], std::make_tuple(2, 0.01, std::string("LI"), 0));
   EXPECT_EQ(got[23], std::make_tuple(2, 0.005, std::string("VARIABLE_DELTA"), 2));
   for (const RunPlan& r : runs) {
-    EXPECT_EQ(r.robot, v1::MINDSBOT);
-    EXPECT_EQ(r.robot_name, "MINDSBOT");
-    EXPECT_EQ(r.physics, v1::PLANAR);  // unspecified -> PLANAR
-    EXPECT_EQ(r.fidelity_name, "PLANAR");
-    EXPECT_EQ(r.speed_group, -1);
-    EXPECT_TRUE(r.speed_factors.empty());
-    EXPECT_TRUE(r.speed_pool_indices.empty());
+    EXPECT_EQ(r.foraging().robot, v1::MINDSBOT);
+    EXPECT_EQ(r.foraging().robot_name, "MINDSBOT");
+    EXPECT_EQ(r.foraging().physics, v1::PLANAR);  // unspecified -> PLANAR
+    EXPECT_EQ(r.foraging().fidelity_name, "PLANAR");
+    EXPECT_EQ(r.foraging().speed_group, -1);
+    EXPECT_TRUE(r.foraging().speed_factors.empty());
+    EXPECT_TRUE(r.foraging().speed_pool_indices.empty());
   }
 }
 
@@ -101,11 +101,11 @@ TEST(ExpandRunsTest, RunSeedsAreUniqueAndIndependentOfPosition) {
   ASSERT_TRUE(ValidateSpec(bigger).ok());
   std::map<std::tuple<int, double, int, int>, std::pair<uint64_t, uint64_t>> by_factors;
   for (const RunPlan& r : ExpandRuns(bigger)) {
-    by_factors[{r.group_size, r.density, r.policy, r.instance}] = {r.instance_seed, r.run_seed};
+    by_factors[{r.foraging().group_size, r.foraging().density, r.foraging().policy, r.instance}] = {r.instance_seed, r.run_seed};
   }
   EXPECT_EQ(by_factors.size(), 3u * 3 * 3 * 5);
   for (const RunPlan& r : runs) {
-    const auto it = by_factors.find({r.group_size, r.density, r.policy, r.instance});
+    const auto it = by_factors.find({r.foraging().group_size, r.foraging().density, r.foraging().policy, r.instance});
     ASSERT_NE(it, by_factors.end());
     EXPECT_EQ(it->second.first, r.instance_seed);
     EXPECT_EQ(it->second.second, r.run_seed);
@@ -138,16 +138,16 @@ TEST(ExpandRunsTest, SpeedFactorGroupsInLexicographicOrder) {
       "foraging": {"robot": "SBOT", "groupSizes": [2], "speedFactorPool": [0.5, 1.0, 1.5],
                    "densities": [0.01], "policies": ["VARIABLE_DELTA"], "durationS": 60}})"));
   ASSERT_EQ(runs.size(), 3u * 2);  // C(3,2) groups x 2 instances
-  EXPECT_EQ(runs[0].speed_group, 0);
-  EXPECT_THAT(runs[0].speed_pool_indices, ElementsAre(0, 1));
-  EXPECT_THAT(runs[0].speed_factors, ElementsAre(0.5, 1.0));
-  EXPECT_EQ(runs[1].speed_group, 0);
+  EXPECT_EQ(runs[0].foraging().speed_group, 0);
+  EXPECT_THAT(runs[0].foraging().speed_pool_indices, ElementsAre(0, 1));
+  EXPECT_THAT(runs[0].foraging().speed_factors, ElementsAre(0.5, 1.0));
+  EXPECT_EQ(runs[1].foraging().speed_group, 0);
   EXPECT_EQ(runs[1].instance, 1);
-  EXPECT_THAT(runs[2].speed_pool_indices, ElementsAre(0, 2));
-  EXPECT_THAT(runs[2].speed_factors, ElementsAre(0.5, 1.5));
-  EXPECT_EQ(runs[4].speed_group, 2);
-  EXPECT_THAT(runs[4].speed_pool_indices, ElementsAre(1, 2));
-  EXPECT_THAT(runs[4].speed_factors, ElementsAre(1.0, 1.5));
+  EXPECT_THAT(runs[2].foraging().speed_pool_indices, ElementsAre(0, 2));
+  EXPECT_THAT(runs[2].foraging().speed_factors, ElementsAre(0.5, 1.5));
+  EXPECT_EQ(runs[4].foraging().speed_group, 2);
+  EXPECT_THAT(runs[4].foraging().speed_pool_indices, ElementsAre(1, 2));
+  EXPECT_THAT(runs[4].foraging().speed_factors, ElementsAre(1.0, 1.5));
   // Every group sees the same instances (Sec. 4.10: "tested in the same fifty instances").
   EXPECT_EQ(runs[0].instance_seed, runs[2].instance_seed);
   EXPECT_EQ(runs[0].instance_seed, runs[4].instance_seed);
@@ -162,10 +162,10 @@ TEST(ExpandRunsTest, AppendingToThePoolKeepsExistingGroupsSeeds) {
   const std::vector<RunPlan> before = ExpandRuns(spec);
   spec.mutable_foraging()->mutable_speed_factor_pool()->Add(2.0);
   std::map<std::pair<std::vector<int>, int>, uint64_t> after;
-  for (const RunPlan& r : ExpandRuns(spec)) after[{r.speed_pool_indices, r.instance}] = r.run_seed;
+  for (const RunPlan& r : ExpandRuns(spec)) after[{r.foraging().speed_pool_indices, r.instance}] = r.run_seed;
   EXPECT_EQ(after.size(), 6u * 2);
   for (const RunPlan& r : before) {
-    EXPECT_EQ((after[{r.speed_pool_indices, r.instance}]), r.run_seed);
+    EXPECT_EQ((after[{r.foraging().speed_pool_indices, r.instance}]), r.run_seed);
   }
 }
 
@@ -174,7 +174,7 @@ TEST(ExpandRunsTest, DuplicateSpeedFactorsStillGiveDistinctRuns) {
       "foraging": {"robot": "SBOT", "groupSizes": [2], "speedFactorPool": [1, 1, 2],
                    "densities": [0.01], "policies": ["VARIABLE_DELTA"], "durationS": 60}})"));
   ASSERT_EQ(runs.size(), 3u);
-  EXPECT_EQ(runs[1].speed_factors, runs[2].speed_factors);  // (1, 2) twice, different robots
+  EXPECT_EQ(runs[1].foraging().speed_factors, runs[2].foraging().speed_factors);  // (1, 2) twice, different robots
   EXPECT_NE(runs[1].run_seed, runs[2].run_seed);
 }
 

@@ -140,9 +140,9 @@ TEST(SanetExpandTest, DefaultsOrderAndPairedSeeds) {
   std::set<uint64_t> run_seeds;
   for (size_t i = 0; i < runs.size(); ++i) {
     const RunPlan& r = runs[i];
-    EXPECT_EQ(r.kind, RunKind::kSanet);
+    EXPECT_EQ(r.kind(), RunKind::kSanet);
     EXPECT_EQ(r.run_index, static_cast<int>(i));
-    got.emplace_back(r.robots, r.help_density, r.instance);
+    got.emplace_back(r.sanet().robots, r.sanet().help_density, r.instance);
     // Instance k's seed is shared by every group size and help density (pairing, Sec. 6.7).
     EXPECT_EQ(r.instance_seed, MixSeed({5, static_cast<uint64_t>(r.instance), kInstanceSeedTag}));
     EXPECT_EQ(r.instance_seed, runs[static_cast<size_t>(r.instance)].instance_seed);

@@ -73,9 +73,9 @@ TEST_F(IsolatedRunLimitsTest, DefaultLimitsLeaveTheRunAsInAThread) {
   absl::StatusOr<ExecutedRun> thread = ExecuteRunIsolated(spec, plan, {}, RunIsolation::kThread);
   ASSERT_TRUE(child.ok()) << child.status();
   ASSERT_TRUE(thread.ok()) << thread.status();
-  EXPECT_EQ(child->output.result.prey_retrieved, thread->output.result.prey_retrieved);
-  EXPECT_EQ(child->output.result.efficiency, thread->output.result.efficiency);
-  EXPECT_EQ(child->output.pl_changes.size(), thread->output.pl_changes.size());
+  EXPECT_EQ(child->foraging().result.prey_retrieved, thread->foraging().result.prey_retrieved);
+  EXPECT_EQ(child->foraging().result.efficiency, thread->foraging().result.efficiency);
+  EXPECT_EQ(child->foraging().pl_changes.size(), thread->foraging().pl_changes.size());
 }
 
 }  // namespace

@@ -140,17 +140,17 @@ class WorkerProcess {
 // A small output for raw Complete calls (the lease tests do not simulate).
 runner::ExecutedRun FakeOutput(double marker) {
   runner::ExecutedRun run;
-  run.output.result.prey_appeared = 3;
-  run.output.result.prey_retrieved = 2;
-  run.output.result.group_duty_time_s = 100;
-  run.output.result.efficiency = 0.02;
-  run.output.result.simulated_s = 600;
-  run.output.result.robots.push_back(storage::RobotResultRow{0, 1.0, 2, 0, 100, 0.1, 10,
+  run.foraging().result.prey_appeared = 3;
+  run.foraging().result.prey_retrieved = 2;
+  run.foraging().result.group_duty_time_s = 100;
+  run.foraging().result.efficiency = 0.02;
+  run.foraging().result.simulated_s = 600;
+  run.foraging().result.robots.push_back(storage::RobotResultRow{0, 1.0, 2, 0, 100, 0.1, 10,
                                                              storage::RobotClass::kForager});
   for (int i = 0; i < 3; ++i) {
-    run.output.pl_changes.push_back(storage::PlChangeRow{0, i * 10.0, 0, marker, std::nan("")});
+    run.foraging().pl_changes.push_back(storage::PlChangeRow{0, i * 10.0, 0, marker, std::nan("")});
   }
-  run.output.wall_seconds = 0.5;
+  run.foraging().wall_seconds = 0.5;
   return run;
 }
 
@@ -158,10 +158,10 @@ runner::ExecutedRun FakeOutput(double marker) {
 // streams naming what is wrong.
 TEST(WorkerWireTest, RoundTripsBothKindsBitForBitAndRefusesMalformedStreams) {
   runner::ExecutedRun foraging = FakeOutput(0.125);
-  foraging.output.pl_changes.push_back(storage::PlChangeRow{1, 7.5, 0, -0.0, 3.25});
-  foraging.output.transitions.push_back(storage::TransitionRow{1, 0, 7.5, 0, 1});
+  foraging.foraging().pl_changes.push_back(storage::PlChangeRow{1, 7.5, 0, -0.0, 3.25});
+  foraging.foraging().transitions.push_back(storage::TransitionRow{1, 0, 7.5, 0, 1});
   runner::ExecutedRun sanet;
-  storage::SanetRunOutput& so = sanet.sanet.emplace();
+  storage::SanetRunOutput& so = sanet.output.emplace<storage::SanetRunOutput>();
   so.result.motes = 25;
   so.result.entropy_method = "SINGLE_LINKAGE";
   so.result.median_time_to_serve_s = std::nan("");
@@ -194,20 +194,22 @@ TEST(WorkerWireTest, RoundTripsBothKindsBitForBitAndRefusesMalformedStreams) {
     // Compare through the same bytes a hash would see.
     const auto bytes = [](const runner::ExecutedRun& r) {
       Fnv1a h;
-      for (const auto& p : r.output.pl_changes) {
-        h.Mix(p.robot); h.Mix(p.t_s); h.Mix(p.pl); h.Mix(p.tl_s);
-      }
-      for (const auto& t : r.output.transitions) {
-        h.Mix(t.robot); h.Mix(t.t_s); h.Mix(t.from_state); h.Mix(t.to_state);
-      }
-      h.Mix(r.output.result.efficiency);
-      for (const auto& b : r.output.result.robots) h.Mix(b.final_pl);
-      if (r.sanet) {
-        for (const auto& e : r.sanet->entropy) { h.Mix(e.t_s); h.Mix(e.balch_cu); }
-        for (const auto& t : r.sanet->snapshots) { h.Mix(t.p); h.Mix(t.kind); }
-        for (const auto& x : r.sanet->help) { h.Mix(std::isnan(x.served_s)); h.Mix(x.robot); }
-        MixText(h, r.sanet->packets.at(0).type);
-        h.Mix(std::isnan(r.sanet->result.median_time_to_serve_s));
+      h.Mix(static_cast<int>(r.kind()));
+      if (r.kind() == ::dolsim::spec::RunKind::kForaging) {
+        for (const auto& p : r.foraging().pl_changes) {
+          h.Mix(p.robot); h.Mix(p.t_s); h.Mix(p.pl); h.Mix(p.tl_s);
+        }
+        for (const auto& t : r.foraging().transitions) {
+          h.Mix(t.robot); h.Mix(t.t_s); h.Mix(t.from_state); h.Mix(t.to_state);
+        }
+        h.Mix(r.foraging().result.efficiency);
+        for (const auto& b : r.foraging().result.robots) h.Mix(b.final_pl);
+      } else {
+        for (const auto& e : r.sanet().entropy) { h.Mix(e.t_s); h.Mix(e.balch_cu); }
+        for (const auto& t : r.sanet().snapshots) { h.Mix(t.p); h.Mix(t.kind); }
+        for (const auto& x : r.sanet().help) { h.Mix(std::isnan(x.served_s)); h.Mix(x.robot); }
+        MixText(h, r.sanet().packets.at(0).type);
+        h.Mix(std::isnan(r.sanet().result.median_time_to_serve_s));
       }
       return h.hash();
     };

@@ -44,7 +44,7 @@ struct RunLimits {
 // `limits`). Internal when the run failed: "the simulation process was killed by signal 6
 // (Aborted); its last output: ODE INTERNAL ERROR 1: ..." or the exception's message; a run over a
 // limit says which ("... used its CPU limit of 60 s (--run-cpu-limit-s)"). A cancelled run (control.cancel) is
-// returned as ExecutedRun::cancelled with the simulated time reached. REQUIRES: as ExecuteRun.
+// returned as ExecutedRun::cancelled with the simulated time reached. REQUIRES: as PrepareRun and ExecutePrepared (execute_run.h).
 absl::StatusOr<ExecutedRun> ExecuteRunIsolated(const dolsim::v1::ExperimentSpec& spec,
                                                const spec::RunPlan& plan,
                                                const RunControl& control, RunIsolation isolation,

@@ -3,7 +3,7 @@
 // The queue is the runs in state QUEUED, served in (experiment id, run_index) order. One writer
 // thread owns the only read-write connection and applies every write: creating experiments,
 // claiming runs (QUEUED -> RUNNING), storing a finished run's output (one transaction), state
-// changes. Worker threads execute runs of either kind, foraging or SANET (runner::ExecuteRun) and hand the outputs to the
+// changes. Worker threads execute runs of either kind, foraging or SANET (runner::ExecuteRunIsolated, which dispatches through the Task registry) and hand the outputs to the
 // writer; they never touch SQLite. Readers (RPC handlers) lease read-only connections from
 // readers(), so queries never wait for a long write (WAL).
 //

@@ -34,6 +34,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <variant>
 #include <vector>
 
 #include "dolsim/v1/spec.pb.h"
@@ -51,9 +52,8 @@ inline constexpr double kDefaultSanetDurationS = 3600;
 
 enum class RunKind { kForaging, kSanet };
 
-struct RunPlan {
-  RunKind kind = RunKind::kForaging;
-  int run_index = 0;
+// The built-in factors of a prey-retrieval run (Ch. 4-5).
+struct ForagingFactors {
   dolsim::v1::RobotModel robot = dolsim::v1::SBOT;
   dolsim::v1::Physics physics = dolsim::v1::PLANAR;  // never PHYSICS_UNSPECIFIED
   dolsim::v1::RestPolicy policy = dolsim::v1::VARIABLE_DELTA;
@@ -63,20 +63,40 @@ struct RunPlan {
   std::string policy_name;
   int group_size = 0;
   double density = 0;  // initial prey density (1/s); density changes come from the spec
-  int instance = 0;    // k, in [0, instances)
   // Heterogeneous groups (Sec. 4.10); without a pool: speed_group = -1 and both vectors empty.
   int speed_group = -1;                 // index of the combination in lexicographic order
   std::vector<int> speed_pool_indices;  // robot i is pool robot speed_pool_indices[i]
   std::vector<double> speed_factors;    // robot i's speed factor, one per robot
-  // SANET runs (kind kSanet): the factors. The foraging fields above keep their defaults.
+};
+
+// The built-in factors of a SANET run (Ch. 6).
+struct SanetFactors {
   int robots = 0;
   double help_density = 0;  // help requests per mote per second (1/s)
+};
+
+// One run of an expansion: what every kind has (run_index, instance, the levels of the spec's
+// factors over override fields, the seeds) and the built-in factors of its kind, a variant whose
+// alternative is the run's kind (default: foraging).
+struct RunPlan {
+  int run_index = 0;
+  int instance = 0;  // k, in [0, instances)
+  std::variant<ForagingFactors, SanetFactors> factors;
   // Factor levels (spec.factors, both kinds): the index of each factor's level in its values, and
   // the levels as path, text and number, in the spec's order; both empty without factors.
   std::vector<int> factor_level_indices;
   std::vector<dolsim::v1::FactorLevel> factor_levels;
   uint64_t instance_seed = 0;
   uint64_t run_seed = 0;
+
+  RunKind kind() const {
+    return std::holds_alternative<SanetFactors>(factors) ? RunKind::kSanet : RunKind::kForaging;
+  }
+  // The kind's factors. REQUIRES: kind() is that kind.
+  ForagingFactors& foraging() { return std::get<ForagingFactors>(factors); }
+  const ForagingFactors& foraging() const { return std::get<ForagingFactors>(factors); }
+  SanetFactors& sanet() { return std::get<SanetFactors>(factors); }
+  const SanetFactors& sanet() const { return std::get<SanetFactors>(factors); }
 };
 
 // The factor levels of a SANET spec, the defaults applied. REQUIRES: spec.has_sanet().
