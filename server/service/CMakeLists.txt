@@ -17,6 +17,6 @@ add_library(dolsim_service STATIC
 target_include_directories(dolsim_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                           PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(dolsim_service
-  PUBLIC dolsim_grpc_proto dolsim_auth dolsim_storage dolsim_runner dolsim_spec dolsim_common absl::status absl::statusor
+  PUBLIC dolsim_grpc_proto dolsim_auth dolsim_storage dolsim_tasks dolsim_runner dolsim_spec dolsim_common absl::status absl::statusor
   PRIVATE dolsim_summary dolsim_foraging dolsim_sanet dolsim_ode spdlog::spdlog absl::strings
           dolsim_warnings Threads::Threads)

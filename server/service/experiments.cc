@@ -9,6 +9,7 @@
 #include "dolsim/common/status_macros.h"
 #include "dolsim/spec/factors.h"
 #include "dolsim/spec/run_plan.h"
+#include "dolsim/tasks/task.h"
 #include "server/service/service_util.h"
 
 namespace dolsim::service {
@@ -130,7 +131,7 @@ absl::StatusOr<dolsim::v1::ListRunsResponse> ListRuns(JobManager& jobs,
       internal::FindExperiment(*reader, request.experiment_id()));
   ASSIGN_OR_RETURN(dolsim::v1::ExperimentSpec spec, internal::SpecOf(experiment));
   const double duration_s = spec::RunDurationS(spec);
-  const bool sanet = spec.has_sanet();
+  const tasks::Task& kind = tasks::TaskFor(spec);
   ASSIGN_OR_RETURN(std::vector<storage::RunRow> rows,
       reader->ListRuns(request.experiment_id(), after_index, page_size + 1));
   const bool more = rows.size() > static_cast<size_t>(page_size);
@@ -147,18 +148,8 @@ absl::StatusOr<dolsim::v1::ListRunsResponse> ListRuns(JobManager& jobs,
     run->set_experiment_id(r.experiment_id);
     run->set_run_index(r.run_index);
     run->set_state(internal::ToProto(r.state));
-    run->set_kind(spec::KindName(spec));
-    if (sanet) {  // robots and help density are stored as group_size and density
-      run->set_robots(r.group_size);
-      run->set_help_density(r.density);
-    } else {
-      run->set_policy(r.policy);
-      run->set_robot(r.robot_kind);
-      run->set_physics(r.fidelity);
-      run->set_group_size(r.group_size);
-      run->set_density(r.density);
-      for (double f : r.speed_factors) run->add_speed_factors(f);
-    }
+    run->set_kind(std::string(kind.name()));
+    kind.SetRunFactors(r, *run);
     run->set_instance(r.instance);
     for (const dolsim::v1::FactorLevel& level : spec::ParseFactorLevelsJson(r.factor_levels)) {
       *run->add_factor_levels() = level;

@@ -33,6 +33,7 @@
 #include "dolsim/runner/isolated_run.h"
 #include "dolsim/spec/cost.h"
 #include "dolsim/spec/run_plan.h"
+#include "dolsim/tasks/task.h"
 #include "dolsim/spec/spec_json.h"
 #include "dolsim/spec/validate.h"
 #include "dolsim/storage/database.h"
@@ -667,10 +668,7 @@ struct JobManager::State {
   absl::StatusOr<std::shared_ptr<const dolsim::v1::ExperimentSpec>> SpecOf(int64_t experiment_id) {
     if (auto it = specs.find(experiment_id); it != specs.end()) return it->second;
     ASSIGN_OR_RETURN(storage::ExperimentRow e, db->GetExperiment(experiment_id));
-    if (e.kind != "foraging" && e.kind != "sanet") {
-      return absl::UnimplementedError(
-          absl::StrCat("experiment kind '", e.kind, "' does not run on this server"));
-    }
+    RETURN_IF_ERROR(tasks::TaskNamed(e.kind).status());
     ASSIGN_OR_RETURN(dolsim::v1::ExperimentSpec spec, spec::ParseSpecJson(e.spec_json));
     RETURN_IF_ERROR(spec::ValidateSpec(spec));
     auto shared = std::make_shared<const dolsim::v1::ExperimentSpec>(std::move(spec));

@@ -14,6 +14,7 @@
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/summary/experiment_summary.h"
+#include "dolsim/tasks/task.h"
 #include "dolsim/service/experiments.h"
 #include "server/service/page_token.h"
 #include "server/service/service_util.h"
@@ -86,14 +87,9 @@ absl::StatusOr<CellLevels> CellLevelsOf(
   return out;
 }
 
-// InvalidArgument naming run_id unless the run's experiment is of the kind the call serves.
-absl::Status RequireKind(const RunAndSpec& found, bool sanet, std::string_view call) {
-  if (found.spec.has_sanet() == sanet) return absl::OkStatus();
-  return absl::InvalidArgumentError(absl::StrCat(
-      "run_id: run ", found.run.id, " is a ", spec::KindName(found.spec), " run; ",
-      internal::ToAbsl(call),
-      sanet ? " serves SANET runs (for prey retrieval use GetPlTrace)"
-            : " serves prey-retrieval runs (for SANET use GetEntropyTrace, GetTaskSnapshots)"));
+// InvalidArgument naming run_id unless the run's kind serves the call (Task::TraceCalls).
+absl::Status RequireKind(const RunAndSpec& found, std::string_view call) {
+  return tasks::RequireTraceCall(tasks::TaskFor(found.spec), found.run.id, call);
 }
 
 std::string_view StateName(int32_t state) {
@@ -142,7 +138,7 @@ absl::StatusOr<std::unique_ptr<PlTraceCursor>> PlTraceCursor::Open(
   RETURN_IF_ERROR(RequireId(request.run_id(), "run_id"));
   ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
   ASSIGN_OR_RETURN(RunAndSpec found, FindRun(*reader, request.run_id()));
-  RETURN_IF_ERROR(RequireKind(found, false, "GetPlTrace"));
+  RETURN_IF_ERROR(RequireKind(found, "GetPlTrace"));
   const storage::RunRow& run = found.run;
 
   std::unique_ptr<PlTraceCursor> c(new PlTraceCursor(jobs));
@@ -367,70 +363,12 @@ absl::StatusOr<bool> TraceCsvCursor::Next(std::string* csv) {
 
 namespace {
 
-// The stored result of a SUCCEEDED run (GetRunResult, ListRunResults).
+// The stored result of a SUCCEEDED run (GetRunResult, ListRunResults), by its kind.
 absl::StatusOr<dolsim::v1::RunResult> StoredRunResult(storage::Database& reader,
-                                                      const storage::RunRow& run, bool sanet) {
-  if (sanet) {
-    ASSIGN_OR_RETURN(storage::SanetRunResultRow r, reader.GetSanetRunResult(run.id));
-    dolsim::v1::RunResult out;
-    out.set_run_id(run.id);
-    out.set_simulated_s(r.result.simulated_s);
-    dolsim::v1::SanetRunResult* sr = out.mutable_sanet();
-    const storage::SanetResultRow& x = r.result;
-    sr->set_motes(x.motes);
-    sr->set_robots(x.robots);
-    sr->set_events(static_cast<uint64_t>(x.events));
-    sr->set_entropy_method(x.entropy_method);
-    sr->set_lower_bound(x.lower_bound);
-    sr->set_upper_bound_estimate(x.upper_bound_estimate);
-    sr->set_final_entropy(x.final_entropy);
-    sr->set_delivery_ratio(x.delivery_ratio);
-    sr->set_help_raised(x.help_raised);
-    sr->set_help_served(x.help_served);
-    sr->set_help_served_ratio(x.help_served_ratio);
-    if (!std::isnan(x.median_time_to_serve_s)) {
-      sr->set_median_time_to_serve_s(x.median_time_to_serve_s);
-    }
-    for (const storage::PacketCounterRow& p : r.packets) {
-      dolsim::v1::PacketCounters* c = sr->add_packets();
-      c->set_type(p.type);
-      c->set_originated(p.originated);
-      c->set_transmissions(p.transmissions);
-      c->set_delivered_to_base(p.delivered_to_base);
-      c->set_filtered(p.filtered);
-      c->set_route_failures(p.route_failures);
-      c->set_mac_drops(p.mac_drops);
-      c->set_collisions(p.collisions);
-    }
-    for (const storage::HelpRow& h : r.help) {
-      dolsim::v1::HelpRecord* hr = sr->add_help();
-      hr->set_mote(h.mote);
-      hr->set_raised_s(h.raised_s);
-      if (!std::isnan(h.served_s)) hr->set_served_s(h.served_s);
-      hr->set_robot(h.robot);
-    }
-    return out;
-  }
-  ASSIGN_OR_RETURN(storage::RunResultRow r, reader.GetRunResult(run.id));
-  dolsim::v1::RunResult out;
-  out.set_run_id(run.id);
-  out.set_prey_appeared(r.prey_appeared);
-  out.set_prey_retrieved(r.prey_retrieved);
-  out.set_group_duty_time_s(r.group_duty_time_s);
-  out.set_efficiency(r.efficiency);
-  out.set_simulated_s(r.simulated_s);
-  for (const storage::RobotResultRow& rr : r.robots) {
-    dolsim::v1::RobotResult* p = out.add_robots();
-    p->set_robot(rr.robot);
-    p->set_speed_factor(rr.speed_factor);
-    p->set_retrieved(rr.retrieved);
-    p->set_failures(rr.failures);
-    p->set_duty_time_s(rr.duty_time_s);
-    p->set_final_pl(rr.final_pl);
-    p->set_final_mean_rest_s(rr.final_mean_rest_s);
-    p->set_final_class(std::string(storage::ToString(rr.final_class)));
-  }
-  return out;
+                                                      const storage::RunRow& run,
+                                                      const storage::ExperimentRow& experiment) {
+  ASSIGN_OR_RETURN(const tasks::Task* kind, tasks::TaskNamed(experiment.kind));
+  return kind->StoredResult(reader, run);
 }
 
 }  // namespace
@@ -454,7 +392,7 @@ absl::StatusOr<dolsim::v1::RunResult> GetRunResult(JobManager& jobs,
                      ": a result exists once it has SUCCEEDED"));
   }
   ASSIGN_OR_RETURN(storage::ExperimentRow experiment, reader->GetExperiment(run->experiment_id));
-  return StoredRunResult(*reader, *run, experiment.kind == "sanet");
+  return StoredRunResult(*reader, *run, experiment);
 }
 
 absl::StatusOr<dolsim::v1::ListRunResultsResponse> ListRunResults(
@@ -475,7 +413,7 @@ absl::StatusOr<dolsim::v1::ListRunResultsResponse> ListRunResults(
   for (const storage::RunRow& r : rows) {
     if (r.state != storage::RunState::kSucceeded) continue;
     ASSIGN_OR_RETURN(*response.add_results(),
-                     StoredRunResult(*reader, r, experiment.kind == "sanet"));
+                     StoredRunResult(*reader, r, experiment));
   }
   if (more) {
     response.set_next_page_token(
@@ -544,11 +482,8 @@ absl::StatusOr<dolsim::v1::PlDistribution> GetPlDistribution(
   ASSIGN_OR_RETURN(storage::ExperimentRow e,
       internal::FindExperiment(*reader, request.experiment_id()));
   ASSIGN_OR_RETURN(dolsim::v1::ExperimentSpec spec, internal::SpecOf(e));
-  if (spec.has_sanet()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "experiment_id: experiment ", e.id,
-        " is a sanet experiment; GetPlDistribution serves prey retrieval (use GetTaskDistribution)"));
-  }
+  RETURN_IF_ERROR(
+      tasks::RequireDistributionCall(tasks::TaskFor(spec), e.id, "GetPlDistribution"));
   const dolsim::v1::ForagingSpec& f = spec.foraging();
 
   // The cell: each factor must be one of the experiment's levels.
@@ -692,7 +627,7 @@ absl::StatusOr<dolsim::v1::EntropyTrace> GetEntropyTrace(
   RETURN_IF_ERROR(CheckWindow(from_s, to_s));
   ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
   ASSIGN_OR_RETURN(RunAndSpec found, FindRun(*reader, request.run_id()));
-  RETURN_IF_ERROR(RequireKind(found, true, "GetEntropyTrace"));
+  RETURN_IF_ERROR(RequireKind(found, "GetEntropyTrace"));
   const double inf = std::numeric_limits<double>::infinity();
   ASSIGN_OR_RETURN(std::vector<storage::EntropyRow> rows,
       reader->GetEntropyTrace(found.run.id, from_s.value_or(-inf), to_s.value_or(inf)));
@@ -720,7 +655,7 @@ absl::StatusOr<dolsim::v1::TaskSnapshots> GetTaskSnapshots(
                                                     kMaxTaskSnapshotsPageSize));
   ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
   ASSIGN_OR_RETURN(RunAndSpec found, FindRun(*reader, request.run_id()));
-  RETURN_IF_ERROR(RequireKind(found, true, "GetTaskSnapshots"));
+  RETURN_IF_ERROR(RequireKind(found, "GetTaskSnapshots"));
   const storage::RunRow& run = found.run;
   if (request.has_agent()) {
     // The run's own grid: a sweep over scenario.moteGridN gives each level another.
@@ -787,11 +722,8 @@ absl::StatusOr<dolsim::v1::TaskDistribution> GetTaskDistribution(
   ASSIGN_OR_RETURN(storage::ExperimentRow e,
       internal::FindExperiment(*reader, request.experiment_id()));
   ASSIGN_OR_RETURN(dolsim::v1::ExperimentSpec spec, internal::SpecOf(e));
-  if (!spec.has_sanet()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "experiment_id: experiment ", e.id, " is a ", spec::KindName(spec),
-        " experiment; GetTaskDistribution serves SANET (use GetPlDistribution)"));
-  }
+  RETURN_IF_ERROR(
+      tasks::RequireDistributionCall(tasks::TaskFor(spec), e.id, "GetTaskDistribution"));
   // The cell: each factor must be one of the experiment's levels.
   const std::vector<int> robot_levels = spec::SanetRobotLevels(spec.sanet());
   if (std::find(robot_levels.begin(), robot_levels.end(), request.robots()) ==

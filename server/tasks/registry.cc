@@ -3,6 +3,8 @@
 #include <array>
 #include <cassert>
 
+#include "absl/strings/str_cat.h"
+#include "dolsim/common/strings.h"
 #include "dolsim/tasks/task.h"
 #include "foraging/foraging_task.h"
 #include "sanet/sanet_task.h"
@@ -59,6 +61,54 @@ const Task* FindTask(std::string_view name) {
     if (t->name() == name) return t;
   }
   return nullptr;
+}
+
+absl::StatusOr<const Task*> TaskNamed(std::string_view name) {
+  if (const Task* t = FindTask(name)) return t;
+  return absl::UnimplementedError(
+      absl::StrCat("experiment kind '", ToAbsl(name), "' does not run on this server"));
+}
+
+namespace {
+
+// The kind whose runs `call` reads (by TraceCalls or DistributionCall); nullptr if none.
+const Task* ServingTask(std::string_view call, bool distribution) {
+  for (const Task* t : AllTasks()) {
+    if (distribution) {
+      if (t->DistributionCall() == call) return t;
+      continue;
+    }
+    for (std::string_view c : t->TraceCalls()) {
+      if (c == call) return t;
+    }
+  }
+  return nullptr;
+}
+
+}  // namespace
+
+absl::Status RequireTraceCall(const Task& run_kind, int64_t run_id, std::string_view call) {
+  const Task* serving = ServingTask(call, false);
+  if (serving == &run_kind) return absl::OkStatus();
+  std::string calls;
+  for (std::string_view c : run_kind.TraceCalls()) {
+    absl::StrAppend(&calls, calls.empty() ? "" : ", ", ToAbsl(c));
+  }
+  return absl::InvalidArgumentError(absl::StrCat(
+      "run_id: run ", run_id, " is a ", ToAbsl(run_kind.name()), " run; ", ToAbsl(call),
+      " serves ", serving != nullptr ? ToAbsl(serving->RunsAdjective()) : "other",
+      " runs (for ", ToAbsl(run_kind.Title()), " use ", calls, ")"));
+}
+
+absl::Status RequireDistributionCall(const Task& kind, int64_t experiment_id,
+                                     std::string_view call) {
+  const Task* serving = ServingTask(call, true);
+  if (serving == &kind) return absl::OkStatus();
+  return absl::InvalidArgumentError(absl::StrCat(
+      "experiment_id: experiment ", experiment_id, " is a ", ToAbsl(kind.name()),
+      " experiment; ", ToAbsl(call), " serves ",
+      serving != nullptr ? ToAbsl(serving->Title()) : "other kinds", " (use ",
+      ToAbsl(kind.DistributionCall()), ")"));
 }
 
 }  // namespace dolsim::tasks

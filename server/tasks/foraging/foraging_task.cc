@@ -147,6 +147,48 @@ class Foraging final : public Task {
                      const ExecutedRun& run) const override {
     return db.StoreRunOutput(run_id, run.foraging());
   }
+
+  void SetRunFactors(const storage::RunRow& r, dolsim::v1::Run& run) const override {
+    run.set_policy(r.policy);
+    run.set_robot(r.robot_kind);
+    run.set_physics(r.fidelity);
+    run.set_group_size(r.group_size);
+    run.set_density(r.density);
+    for (double f : r.speed_factors) run.add_speed_factors(f);
+  }
+
+  absl::StatusOr<dolsim::v1::RunResult> StoredResult(storage::Database& reader,
+                                                     const storage::RunRow& run) const override {
+    absl::StatusOr<storage::RunResultRow> r = reader.GetRunResult(run.id);
+    if (!r.ok()) return r.status();
+    dolsim::v1::RunResult out;
+    out.set_run_id(run.id);
+    out.set_prey_appeared(r->prey_appeared);
+    out.set_prey_retrieved(r->prey_retrieved);
+    out.set_group_duty_time_s(r->group_duty_time_s);
+    out.set_efficiency(r->efficiency);
+    out.set_simulated_s(r->simulated_s);
+    for (const storage::RobotResultRow& rr : r->robots) {
+      dolsim::v1::RobotResult* p = out.add_robots();
+      p->set_robot(rr.robot);
+      p->set_speed_factor(rr.speed_factor);
+      p->set_retrieved(rr.retrieved);
+      p->set_failures(rr.failures);
+      p->set_duty_time_s(rr.duty_time_s);
+      p->set_final_pl(rr.final_pl);
+      p->set_final_mean_rest_s(rr.final_mean_rest_s);
+      p->set_final_class(std::string(storage::ToString(rr.final_class)));
+    }
+    return out;
+  }
+
+  std::span<const std::string_view> TraceCalls() const override { return kTraceCalls; }
+  std::string_view DistributionCall() const override { return "GetPlDistribution"; }
+  std::string_view Title() const override { return "prey retrieval"; }
+  std::string_view RunsAdjective() const override { return "prey-retrieval"; }
+
+ private:
+  static constexpr std::string_view kTraceCalls[] = {"GetPlTrace"};
 };
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include "sanet/sanet_task.h"
 
 #include <chrono>
+#include <cmath>
 #include <span>
 #include <string>
 
@@ -118,6 +119,64 @@ class Sanet final : public Task {
                      const ExecutedRun& run) const override {
     return db.StoreSanetRunOutput(run_id, run.sanet());
   }
+
+  // Robots and help density are stored as group_size and density.
+  void SetRunFactors(const storage::RunRow& r, dolsim::v1::Run& run) const override {
+    run.set_robots(r.group_size);
+    run.set_help_density(r.density);
+  }
+
+  absl::StatusOr<dolsim::v1::RunResult> StoredResult(storage::Database& reader,
+                                                     const storage::RunRow& run) const override {
+    absl::StatusOr<storage::SanetRunResultRow> r = reader.GetSanetRunResult(run.id);
+    if (!r.ok()) return r.status();
+    dolsim::v1::RunResult out;
+    out.set_run_id(run.id);
+    out.set_simulated_s(r->result.simulated_s);
+    dolsim::v1::SanetRunResult* sr = out.mutable_sanet();
+    const storage::SanetResultRow& x = r->result;
+    sr->set_motes(x.motes);
+    sr->set_robots(x.robots);
+    sr->set_events(static_cast<uint64_t>(x.events));
+    sr->set_entropy_method(x.entropy_method);
+    sr->set_lower_bound(x.lower_bound);
+    sr->set_upper_bound_estimate(x.upper_bound_estimate);
+    sr->set_final_entropy(x.final_entropy);
+    sr->set_delivery_ratio(x.delivery_ratio);
+    sr->set_help_raised(x.help_raised);
+    sr->set_help_served(x.help_served);
+    sr->set_help_served_ratio(x.help_served_ratio);
+    if (!std::isnan(x.median_time_to_serve_s)) {
+      sr->set_median_time_to_serve_s(x.median_time_to_serve_s);
+    }
+    for (const storage::PacketCounterRow& p : r->packets) {
+      dolsim::v1::PacketCounters* c = sr->add_packets();
+      c->set_type(p.type);
+      c->set_originated(p.originated);
+      c->set_transmissions(p.transmissions);
+      c->set_delivered_to_base(p.delivered_to_base);
+      c->set_filtered(p.filtered);
+      c->set_route_failures(p.route_failures);
+      c->set_mac_drops(p.mac_drops);
+      c->set_collisions(p.collisions);
+    }
+    for (const storage::HelpRow& h : r->help) {
+      dolsim::v1::HelpRecord* hr = sr->add_help();
+      hr->set_mote(h.mote);
+      hr->set_raised_s(h.raised_s);
+      if (!std::isnan(h.served_s)) hr->set_served_s(h.served_s);
+      hr->set_robot(h.robot);
+    }
+    return out;
+  }
+
+  std::span<const std::string_view> TraceCalls() const override { return kTraceCalls; }
+  std::string_view DistributionCall() const override { return "GetTaskDistribution"; }
+  std::string_view Title() const override { return "SANET"; }
+  std::string_view RunsAdjective() const override { return "SANET"; }
+
+ private:
+  static constexpr std::string_view kTraceCalls[] = {"GetEntropyTrace", "GetTaskSnapshots"};
 };
 
 }  // namespace

@@ -28,6 +28,7 @@
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/storage/database.h"
 #include "dolsim/storage/rows.h"
+#include "dolsim/v1/service.pb.h"
 #include "dolsim/v1/spec.pb.h"
 
 namespace dolsim::tasks {
@@ -80,8 +81,8 @@ class Task {
   // The plan of a stored run of `spec`'s experiment: what ToRunRow stored, with the factor
   // levels matched against the spec's factors. InvalidArgument for a row this kind cannot have
   // written (an unknown factor name, levels the spec does not have).
-  virtual absl::StatusOr<spec::RunPlan> PlanFromRow(const storage::RunRow& row,
-                                                    const dolsim::v1::ExperimentSpec& spec) const = 0;
+  virtual absl::StatusOr<spec::RunPlan> PlanFromRow(
+      const storage::RunRow& row, const dolsim::v1::ExperimentSpec& spec) const = 0;
 
   // The engine's config of one run (the adapter). REQUIRES: ValidateSpec(spec).ok(), the spec
   // is of this kind, plan from ExpandRuns(spec) or PlanFromRow of one of its runs.
@@ -98,6 +99,24 @@ class Task {
   // REQUIRES: run.kind() == kind().
   virtual absl::Status Store(storage::Database& db, int64_t run_id,
                              const ExecutedRun& run) const = 0;
+
+  // --- What the services answer about this kind's stored runs (server/service) ---
+
+  // The kind's factors on a Run message (ListRuns): foraging the policy, robot, physics, group
+  // size, density and speed factors; SANET the robots and the help density.
+  virtual void SetRunFactors(const storage::RunRow& row, dolsim::v1::Run& run) const = 0;
+  // The stored result of a SUCCEEDED run (GetRunResult, ListRunResults). NotFound if the run has
+  // none of this kind.
+  virtual absl::StatusOr<dolsim::v1::RunResult> StoredResult(storage::Database& reader,
+                                                             const storage::RunRow& run) const = 0;
+  // The TraceService calls that read one run of this kind, and the one that reads a cell of its
+  // experiments; the names the refusals of the other kinds' calls point to.
+  virtual std::span<const std::string_view> TraceCalls() const = 0;
+  virtual std::string_view DistributionCall() const = 0;
+  // How refusals name the kind: as a noun ("prey retrieval", "SANET") and before "runs"
+  // ("prey-retrieval", "SANET").
+  virtual std::string_view Title() const = 0;
+  virtual std::string_view RunsAdjective() const = 0;
 };
 
 // The registry: every kind, in spec::RunKind order (one table, server/tasks/registry.cc).
@@ -110,5 +129,16 @@ inline const Task& TaskFor(const ExecutedRun& run) { return TaskFor(run.kind());
 const Task& TaskFor(const PreparedRun& prepared);
 // By stored name; nullptr for a name no kind has.
 const Task* FindTask(std::string_view name);
+// By stored name; Unimplemented naming the kind for a name no kind has (a row this server's
+// kinds did not write).
+absl::StatusOr<const Task*> TaskNamed(std::string_view name);
+
+// OK if `call` (a run-level TraceService call) reads runs of `run_kind`; else InvalidArgument
+// naming run_id, the run's kind, the kind the call serves and the run's kind's calls.
+absl::Status RequireTraceCall(const Task& run_kind, int64_t run_id, std::string_view call);
+// OK if `call` (a cell-level distribution call) reads experiments of `kind`; else
+// InvalidArgument naming experiment_id, its kind, the kind the call serves and the kind's call.
+absl::Status RequireDistributionCall(const Task& kind, int64_t experiment_id,
+                                     std::string_view call);
 
 }  // namespace dolsim::tasks
