@@ -877,7 +877,8 @@ TEST(CliUsageTest, CompareNamesAreCaseSensitive) {
       {{"--test", "sign", "--metric", "Efficiency", "--group", "ALLIANCE", "--group", "LI"},
        "did you mean efficiency? (names are case-sensitive)"},
       {{"--test", "sign", "--group", "ALLIANCE,g=4", "--group", "LI"},
-       "unknown key 'g'; allowed policy, G (group size), D (density); did you mean G?"},
+       "unknown key 'g'; allowed policy, G (group size), D (density), experiment, or a factor's "
+       "path (e.g. policyOverrides.variableDelta.delta); did you mean G?"},
   };
   for (const auto& [flags, message] : cases) {
     std::vector<std::string> args = {"compare", "1", "--server", "127.0.0.1:1"};
