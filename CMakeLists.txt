@@ -44,6 +44,7 @@ if(DOLSIM_FUZZ)
   foreach(dir proto engine common server/spec fuzz)
     add_subdirectory(${dir})
   endforeach()
+  dolsim_fuzz_engine_coverage()
   return()
 endif()
 # Before the subdirectories: clients/python registers its tests where it is.
