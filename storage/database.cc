@@ -87,25 +87,39 @@ absl::StatusOr<std::vector<double>> ParseSpeedFactors(std::string_view json) {
 #define DOLSIM_EXPERIMENT_COLUMNS \
   "id, name, kind, spec_json, seed, request_id, state, created_at_ms, finished_at_ms, client, " \
   "owner"
-#define DOLSIM_RUN_COLUMNS                                                                  \
-  "id, experiment_id, run_index, state, policy, robot_kind, fidelity, group_size, density, " \
-  "instance, speed_factors, run_seed, instance_seed, started_at_ms, finished_at_ms, "       \
-  "wall_seconds, error, simulated_s, lease_id, placement_kind, placement_host, "           \
-  "placement_pid, slurm_job_id, slurm_array_job_id, slurm_array_task_id, factor_levels"
+// A run with its kind's factors (version 9: foraging_factors or sanet_factors, one row of one
+// of them per run; two rowid lookups). RunRow keeps one set of factor fields for both kinds: a
+// SANET run reads its robots as group_size and its help density as density, with '' for policy,
+// robot_kind and fidelity and [] for speed_factors (storage/rows.h). The WHERE clauses that use
+// it name runs' columns as r.*.
+#define DOLSIM_RUN_COLUMNS                                                                    \
+  "r.id, r.experiment_id, r.run_index, r.state, coalesce(f.policy, ''), "                    \
+  "coalesce(f.robot_kind, ''), coalesce(f.fidelity, ''), coalesce(f.group_size, s.robots), "  \
+  "coalesce(f.density, s.help_density), r.instance, coalesce(f.speed_factors, '[]'), "       \
+  "r.run_seed, r.instance_seed, r.started_at_ms, r.finished_at_ms, r.wall_seconds, r.error, " \
+  "r.simulated_s, r.lease_id, r.placement_kind, r.placement_host, r.placement_pid, "         \
+  "r.slurm_job_id, r.slurm_array_job_id, r.slurm_array_task_id, r.factor_levels "            \
+  "FROM runs AS r LEFT JOIN foraging_factors AS f ON f.run_id = r.id "                       \
+  "LEFT JOIN sanet_factors AS s ON s.run_id = r.id"
 
 constexpr char kInsertExperimentSql[] =
     "INSERT INTO experiments (name, kind, spec_json, seed, request_id, state, created_at_ms) "
     "VALUES (?1, ?2, ?3, ?4, ?5, 'QUEUED', ?6)";
-// Separate from the insert (only when set), so that files at older schema versions still take
-// experiments in the migration tests.
+// Separate from the insert (only when set): the columns' defaults are the values when unset.
 constexpr char kSetExperimentClientSql[] = "UPDATE experiments SET client = ?2 WHERE id = ?1";
 constexpr char kSetExperimentOwnerSql[] = "UPDATE experiments SET owner = ?2 WHERE id = ?1";
 // Likewise for runs with factor levels (version 8).
 constexpr char kSetRunFactorLevelsSql[] = "UPDATE runs SET factor_levels = ?2 WHERE id = ?1";
 constexpr char kInsertRunSql[] =
-    "INSERT INTO runs (experiment_id, run_index, state, policy, robot_kind, fidelity, group_size, "
-    "density, instance, speed_factors, run_seed, instance_seed) "
-    "VALUES (?1, ?2, 'QUEUED', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)";
+    "INSERT INTO runs (experiment_id, run_index, state, instance, run_seed, instance_seed) "
+    "VALUES (?1, ?2, 'QUEUED', ?3, ?4, ?5)";
+// A run's factors, in the table of its experiment's kind (version 9), in the same transaction.
+constexpr char kInsertForagingFactorsSql[] =
+    "INSERT INTO foraging_factors (run_id, experiment_id, policy, robot_kind, fidelity, "
+    "group_size, density, speed_factors) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)";
+constexpr char kInsertSanetFactorsSql[] =
+    "INSERT INTO sanet_factors (run_id, experiment_id, robots, help_density) "
+    "VALUES (?1, ?2, ?3, ?4)";
 constexpr char kRunExistsSql[] = "SELECT 1 FROM runs WHERE id = ?1";
 constexpr char kExperimentExistsSql[] = "SELECT 1 FROM experiments WHERE id = ?1";
 constexpr char kDeletePlSql[] = "DELETE FROM pl_changes WHERE run_id = ?1";
@@ -168,15 +182,16 @@ constexpr char kGetSnapshotsSql[] =
     "SELECT t_s, agent, kind, x_m, y_m, p1, p2, p3, p4 FROM sanet_task_snapshots "
     "WHERE run_id = ?1 AND t_s >= ?2 AND t_s <= ?3 AND (t_s, agent) > (?4, ?5) "
     "AND (?6 IS NULL OR agent = ?6) ORDER BY t_s, agent LIMIT ?7";
-// The histograms of a SANET cell: its runs (runs_by_cell, policy = robot_kind = ''), a range
-// scan of each run's snapshots, each snapshot once per task, counted per (task, time bin, value
-// bin). ?4 time bin width, ?5 time bins, ?6 value min, ?7 value bin width, ?8 value bins, ?9 kind,
-// ?10 factor levels (NULL: any).
+// The histograms of a SANET cell: its runs (sanet_factors_by_cell, then each run's row by rowid
+// for its levels), a range scan of each run's snapshots, each snapshot once per task, counted per
+// (task, time bin, value bin). ?4 time bin width, ?5 time bins, ?6 value min, ?7 value bin
+// width, ?8 value bins, ?9 kind, ?10 factor levels (NULL: any).
 // CAST truncates toward zero; values below the range give a bin <= 0, clamped to 0.
 constexpr char kTaskHistogramSql[] =
     "WITH cell(run_id) AS ("
-    "  SELECT id FROM runs WHERE experiment_id = ?1 AND policy = '' AND robot_kind = '' "
-    "    AND group_size = ?2 AND density = ?3 AND (?10 IS NULL OR factor_levels = ?10)), "
+    "  SELECT s.run_id FROM sanet_factors AS s CROSS JOIN runs AS r "
+    "  WHERE s.experiment_id = ?1 AND s.robots = ?2 AND s.help_density = ?3 AND r.id = s.run_id "
+    "    AND (?10 IS NULL OR r.factor_levels = ?10)), "
     "tasks(task) AS (VALUES (0), (1), (2), (3)) "
     "SELECT tasks.task, "
     "  min(?5 - 1, CAST(s.t_s / ?4 AS INTEGER)) AS tb, "
@@ -187,8 +202,8 @@ constexpr char kTaskHistogramSql[] =
     "WHERE s.run_id = cell.run_id AND (?9 IS NULL OR s.kind = ?9) "
     "GROUP BY tasks.task, tb, vb";
 constexpr char kTaskHistogramRunsSql[] =
-    "SELECT count(*) FROM runs AS r WHERE r.experiment_id = ?1 AND r.policy = '' "
-    "AND r.robot_kind = '' AND r.group_size = ?2 AND r.density = ?3 "
+    "SELECT count(*) FROM sanet_factors AS c CROSS JOIN runs AS r "
+    "WHERE c.experiment_id = ?1 AND c.robots = ?2 AND c.help_density = ?3 AND r.id = c.run_id "
     "AND (?5 IS NULL OR r.factor_levels = ?5) AND EXISTS ("
     "  SELECT 1 FROM sanet_task_snapshots AS s WHERE s.run_id = r.id "
     "  AND (?4 IS NULL OR s.kind = ?4))";
@@ -207,16 +222,19 @@ constexpr char kFindByRequestIdSql[] =
 constexpr char kListExperimentsSql[] =
     "SELECT " DOLSIM_EXPERIMENT_COLUMNS " FROM experiments WHERE id > ?1 ORDER BY id LIMIT ?2";
 constexpr char kListRunsSql[] =
-    "SELECT " DOLSIM_RUN_COLUMNS " FROM runs WHERE experiment_id = ?1 AND run_index > ?2 "
-    "ORDER BY run_index LIMIT ?3";
-constexpr char kGetRunSql[] = "SELECT " DOLSIM_RUN_COLUMNS " FROM runs WHERE id = ?1";
+    "SELECT " DOLSIM_RUN_COLUMNS " WHERE r.experiment_id = ?1 AND r.run_index > ?2 "
+    "ORDER BY r.run_index LIMIT ?3";
+constexpr char kGetRunSql[] = "SELECT " DOLSIM_RUN_COLUMNS " WHERE r.id = ?1";
 constexpr char kCountRunsSql[] =
     "SELECT state, count(*) FROM runs WHERE experiment_id = ?1 GROUP BY state";
+// A run's robots: its group size, or a SANET run's robots (version 9: its kind's table).
 constexpr char kSumRunRobotsSql[] =
-    "SELECT count(*), coalesce(sum(group_size), 0), "
-    "count(*) FILTER (WHERE state IN ('SUCCEEDED', 'FAILED', 'CANCELLED')), "
-    "coalesce(sum(group_size) FILTER (WHERE state IN ('SUCCEEDED', 'FAILED', 'CANCELLED')), 0) "
-    "FROM runs WHERE experiment_id = ?1";
+    "SELECT count(*), coalesce(sum(coalesce(f.group_size, s.robots)), 0), "
+    "count(*) FILTER (WHERE r.state IN ('SUCCEEDED', 'FAILED', 'CANCELLED')), "
+    "coalesce(sum(coalesce(f.group_size, s.robots)) "
+    "  FILTER (WHERE r.state IN ('SUCCEEDED', 'FAILED', 'CANCELLED')), 0) "
+    "FROM runs AS r LEFT JOIN foraging_factors AS f ON f.run_id = r.id "
+    "LEFT JOIN sanet_factors AS s ON s.run_id = r.id WHERE r.experiment_id = ?1";
 constexpr char kGetRunResultSql[] =
     "SELECT prey_appeared, prey_retrieved, group_duty_time_s, efficiency, simulated_s "
     "FROM run_results WHERE run_id = ?1";
@@ -243,15 +261,17 @@ constexpr char kResampleSql[] =
     "  SELECT p.t_s, p.seq FROM pl_changes AS p "
     "  WHERE p.run_id = ?1 AND p.robot = ?5 AND p.t_s <= g.t "
     "  ORDER BY p.t_s DESC, p.seq DESC LIMIT 1)";
-// A cell's runs (index runs_by_cell), the robots of each run (loose index scan of pl_changes),
-// and for each robot the last change point at or before ?8 (one seek).
+// A cell's runs (index foraging_factors_by_cell, then each run's row by rowid), the robots of
+// each run (loose index scan of pl_changes), and for each robot the last change point at or
+// before ?8 (one seek).
 constexpr char kPlAtTimeSql[] =
     "WITH RECURSIVE "
     "cell(run_id, run_index, instance) AS ("
-    "  SELECT id, run_index, instance FROM runs "
-    "  WHERE experiment_id = ?1 AND policy = ?2 AND robot_kind = ?3 AND group_size = ?4 "
-    "    AND density = ?5 AND (?6 IS NULL OR fidelity = ?6) "
-    "    AND (?7 IS NULL OR speed_factors = ?7) AND (?9 IS NULL OR factor_levels = ?9)), "
+    "  SELECT r.id, r.run_index, r.instance FROM foraging_factors AS f CROSS JOIN runs AS r "
+    "  WHERE f.experiment_id = ?1 AND f.policy = ?2 AND f.robot_kind = ?3 AND f.group_size = ?4 "
+    "    AND f.density = ?5 AND (?6 IS NULL OR f.fidelity = ?6) "
+    "    AND (?7 IS NULL OR f.speed_factors = ?7) AND r.id = f.run_id "
+    "    AND (?9 IS NULL OR r.factor_levels = ?9)), "
     "rr(run_id, run_index, instance, robot) AS ("
     "  SELECT run_id, run_index, instance, "
     "    (SELECT min(p.robot) FROM pl_changes AS p WHERE p.run_id = cell.run_id) FROM cell "
@@ -319,8 +339,8 @@ constexpr char kLastClaimSeqSql[] =
     "SELECT coalesce(max(last_claim_seq), 0) FROM experiments";
 // The head of one experiment's queue: one seek of the partial index runs_queued.
 constexpr char kQueueHeadSql[] =
-    "SELECT " DOLSIM_RUN_COLUMNS " FROM runs WHERE experiment_id = ?1 AND state = 'QUEUED' "
-    "ORDER BY run_index LIMIT 1";
+    "SELECT " DOLSIM_RUN_COLUMNS " WHERE r.experiment_id = ?1 AND r.state = 'QUEUED' "
+    "ORDER BY r.run_index LIMIT 1";
 // Queue positions (RunsAheadInQueue): the unfinished experiments with a queued run, each with
 // its owner and latest claim; an owner's latest claim over all its experiments (the order of
 // owners, as in kNextClaimSql); an experiment's queued runs, counted up to a limit.
@@ -360,7 +380,7 @@ constexpr char kHasUnfinishedSql[] =
     "SELECT EXISTS (SELECT 1 FROM runs WHERE experiment_id = ?1 AND state = 'QUEUED') OR "
     "EXISTS (SELECT 1 FROM runs WHERE experiment_id = ?1 AND state = 'RUNNING')";
 constexpr char kRunningRunsSql[] =
-    "SELECT " DOLSIM_RUN_COLUMNS " FROM runs WHERE state = 'RUNNING' ORDER BY id";
+    "SELECT " DOLSIM_RUN_COLUMNS " WHERE r.state = 'RUNNING' ORDER BY r.id";
 constexpr char kRequeueRunSql[] =
     "UPDATE runs SET state = 'QUEUED', finished_at_ms = NULL, simulated_s = NULL, "
     "crashes = crashes + ?2 WHERE id = ?1";
@@ -448,6 +468,8 @@ struct Database::Impl {
 
   CachedStatement insert_experiment{kInsertExperimentSql, {}};
   CachedStatement insert_run{kInsertRunSql, {}};
+  CachedStatement insert_foraging_factors{kInsertForagingFactorsSql, {}};
+  CachedStatement insert_sanet_factors{kInsertSanetFactorsSql, {}};
   CachedStatement run_exists{kRunExistsSql, {}};
   CachedStatement experiment_exists{kExperimentExistsSql, {}};
   CachedStatement delete_pl{kDeletePlSql, {}};
@@ -759,6 +781,12 @@ absl::StatusOr<int> Database::SchemaVersion() {
 absl::StatusOr<int64_t> Database::CreateExperiment(const NewExperiment& experiment,
                                                    std::vector<RunRow>& runs) {
   RETURN_IF_ERROR(impl_->RequireWritable("CreateExperiment"));
+  // The table of the kind's factors (version 9).
+  const bool sanet = experiment.kind == "sanet";
+  if (!sanet && experiment.kind != "foraging") {
+    return absl::InvalidArgumentError(Cat("CreateExperiment: kind '", experiment.kind,
+                                          "' has no factor table; allowed foraging, sanet"));
+  }
   std::vector<std::string> speed_factors(runs.size());
   for (size_t i = 0; i < runs.size(); ++i) {
     absl::StatusOr<std::string> json = FormatSpeedFactors(runs[i].speed_factors);
@@ -767,6 +795,9 @@ absl::StatusOr<int64_t> Database::CreateExperiment(const NewExperiment& experime
   }
   ASSIGN_OR_RETURN(Statement * insert_experiment, impl_->Prepared(impl_->insert_experiment));
   ASSIGN_OR_RETURN(Statement * insert_run, impl_->Prepared(impl_->insert_run));
+  ASSIGN_OR_RETURN(Statement * insert_factors,
+                   impl_->Prepared(sanet ? impl_->insert_sanet_factors
+                                         : impl_->insert_foraging_factors));
 
   ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(impl_->db, Transaction::Mode::kWrite));
   {
@@ -800,20 +831,34 @@ absl::StatusOr<int64_t> Database::CreateExperiment(const NewExperiment& experime
     ScopedReset reset(*insert_run);
     insert_run->BindInt64(1, experiment_id);
     insert_run->BindInt64(2, r.run_index);
-    insert_run->BindText(3, r.policy);
-    insert_run->BindText(4, r.robot_kind);
-    insert_run->BindText(5, r.fidelity);
-    insert_run->BindInt64(6, r.group_size);
-    insert_run->BindDouble(7, r.density);
-    insert_run->BindInt64(8, r.instance);
-    insert_run->BindText(9, speed_factors[i]);
-    insert_run->BindUint64(10, r.run_seed);
-    insert_run->BindUint64(11, r.instance_seed);
+    insert_run->BindInt64(3, r.instance);
+    insert_run->BindUint64(4, r.run_seed);
+    insert_run->BindUint64(5, r.instance_seed);
     absl::Status st = insert_run->Run("insert run");
     if (!st.ok()) {
       return Annotate(st, Cat("CreateExperiment: run ", i, " (run_index ", r.run_index, ")"));
     }
     run_ids[i] = sqlite3_last_insert_rowid(impl_->db);
+    {
+      ScopedReset reset_factors(*insert_factors);
+      insert_factors->BindInt64(1, run_ids[i]);
+      insert_factors->BindInt64(2, experiment_id);
+      if (sanet) {  // a SANET run's robots and help density (RunRow: group_size, density)
+        insert_factors->BindInt64(3, r.group_size);
+        insert_factors->BindDouble(4, r.density);
+      } else {
+        insert_factors->BindText(3, r.policy);
+        insert_factors->BindText(4, r.robot_kind);
+        insert_factors->BindText(5, r.fidelity);
+        insert_factors->BindInt64(6, r.group_size);
+        insert_factors->BindDouble(7, r.density);
+        insert_factors->BindText(8, speed_factors[i]);
+      }
+      st = insert_factors->Run("insert run factors");
+      if (!st.ok()) {
+        return Annotate(st, Cat("CreateExperiment: run ", i, " (run_index ", r.run_index, ")"));
+      }
+    }
     if (!r.factor_levels.empty() && r.factor_levels != "[]") {
       ASSIGN_OR_RETURN(Statement * set_levels, impl_->Prepared(impl_->set_run_factor_levels));
       ScopedReset reset_levels(*set_levels);

@@ -335,6 +335,81 @@ ALTER TABLE runs ADD COLUMN factor_levels TEXT NOT NULL DEFAULT '[]'
   CHECK (CASE WHEN json_valid(factor_levels) THEN json_type(factor_levels) = 'array' ELSE 0 END);
 )sql";
 
+// ---------------------------------------------------------------------------------------------
+// Version 9: one factor table per kind of task, keyed by run id (issue 11 item 1).
+// ---------------------------------------------------------------------------------------------
+constexpr char kMigration9[] = R"sql(
+-- A run's built-in factors move out of runs into its kind's table (experiments.kind): until
+-- version 8, SANET runs kept their robots in runs.group_size and their help density in
+-- runs.density, with '' for policy, robot_kind and fidelity. Each run has exactly one row in the
+-- table of its experiment's kind, written with the run (CreateExperiment). runs keeps what every
+-- kind has (state, instance, seeds, factor_levels, execution). experiment_id is a copy of
+-- runs.experiment_id: the prefix of each table's cell index, so that "the runs of a cell" stays
+-- one range scan of an index.
+
+-- Prey retrieval (Ch. 4-5): the columns and CHECKs are those of runs until version 8.
+CREATE TABLE foraging_factors (
+  run_id         INTEGER PRIMARY KEY REFERENCES runs (id) ON DELETE CASCADE,
+  experiment_id  INTEGER NOT NULL,     -- = runs.experiment_id of run_id
+  policy         TEXT    NOT NULL,     -- rest policy, e.g. 'VARIABLE_DELTA'
+  robot_kind     TEXT    NOT NULL,     -- robot model, e.g. 'SBOT', 'MINDSBOT'
+  fidelity       TEXT    NOT NULL,     -- physics, e.g. 'PLANAR', 'WHEELED'
+  group_size     INTEGER NOT NULL      -- robots in the group
+                 CHECK (group_size >= 1),
+  density        REAL    NOT NULL      -- initial prey density D (prey per second)
+                 CHECK (density >= 0),
+  speed_factors  TEXT    NOT NULL DEFAULT '[]'  -- JSON array, one speed factor per robot;
+                 CHECK (CASE WHEN json_valid(speed_factors)  -- [] = all 1 (Sec. 4.10)
+                             THEN json_type(speed_factors) = 'array' ELSE 0 END)
+) STRICT;
+-- A cell (PlAtTime, GetPlDistribution): equality on the first five columns, fidelity narrows.
+CREATE INDEX foraging_factors_by_cell
+  ON foraging_factors (experiment_id, policy, robot_kind, group_size, density, fidelity);
+
+-- SANETs (Ch. 6).
+CREATE TABLE sanet_factors (
+  run_id         INTEGER PRIMARY KEY REFERENCES runs (id) ON DELETE CASCADE,
+  experiment_id  INTEGER NOT NULL,     -- = runs.experiment_id of run_id
+  robots         INTEGER NOT NULL      -- robots in the network
+                 CHECK (robots >= 1),
+  help_density   REAL    NOT NULL      -- help requests per mote per second (1/s)
+                 CHECK (help_density >= 0)
+) STRICT;
+-- A cell (GetTaskHistograms, GetTaskDistribution): equality on all three columns.
+CREATE INDEX sanet_factors_by_cell ON sanet_factors (experiment_id, robots, help_density);
+
+-- Move every run's factors.
+INSERT INTO foraging_factors (run_id, experiment_id, policy, robot_kind, fidelity, group_size,
+                              density, speed_factors)
+  SELECT r.id, r.experiment_id, r.policy, r.robot_kind, r.fidelity, r.group_size, r.density,
+         r.speed_factors
+  FROM runs AS r JOIN experiments AS e ON e.id = r.experiment_id
+  WHERE e.kind = 'foraging' ORDER BY r.id;
+INSERT INTO sanet_factors (run_id, experiment_id, robots, help_density)
+  SELECT r.id, r.experiment_id, r.group_size, r.density
+  FROM runs AS r JOIN experiments AS e ON e.id = r.experiment_id
+  WHERE e.kind = 'sanet' ORDER BY r.id;
+-- A run of any other kind would lose its factors below: then the migration fails on this CHECK
+-- and changes nothing (the file stays at version 8).
+CREATE TEMP TABLE migration_9_check (
+  runs_of_unknown_kind INTEGER NOT NULL CHECK (runs_of_unknown_kind = 0));
+INSERT INTO migration_9_check
+  SELECT count(*) FROM runs AS r
+  WHERE NOT EXISTS (SELECT 1 FROM foraging_factors AS f WHERE f.run_id = r.id)
+    AND NOT EXISTS (SELECT 1 FROM sanet_factors AS s WHERE s.run_id = r.id);
+DROP TABLE migration_9_check;
+
+-- The columns go (their CHECKs are column constraints, so DROP COLUMN may drop them once the
+-- index that names them is gone).
+DROP INDEX runs_by_cell;
+ALTER TABLE runs DROP COLUMN policy;
+ALTER TABLE runs DROP COLUMN robot_kind;
+ALTER TABLE runs DROP COLUMN fidelity;
+ALTER TABLE runs DROP COLUMN group_size;
+ALTER TABLE runs DROP COLUMN density;
+ALTER TABLE runs DROP COLUMN speed_factors;
+)sql";
+
 constexpr Migration kMigrations[] = {
     {1, kMigration1},
     {2, kMigration2},
@@ -344,6 +419,7 @@ constexpr Migration kMigrations[] = {
     {6, kMigration6},
     {7, kMigration7},
     {8, kMigration8},
+    {9, kMigration9},
 };
 
 absl::StatusOr<int> UserVersion(sqlite3* db) {

@@ -31,8 +31,9 @@ def quartiles(values):
 def main(db_path, out_path):
     db = sqlite3.connect(db_path)
     rows = db.execute(
-        """SELECT r.policy, r.group_size, r.density, x.efficiency
-             FROM runs r JOIN run_results x ON x.run_id = r.id
+        """SELECT f.policy, f.group_size, f.density, x.efficiency
+             FROM runs r JOIN foraging_factors f ON f.run_id = r.id
+             JOIN run_results x ON x.run_id = r.id
             WHERE r.state = 'SUCCEEDED'""").fetchall()
     if not rows:
         sys.exit(f"{db_path}: no succeeded runs")

@@ -921,8 +921,11 @@ const std::pair<const char*, const char*> kDumps[] = {
     {"experiments",
      "SELECT id, name, kind, spec_json, seed, request_id, state FROM experiments ORDER BY id"},
     {"runs",
-     "SELECT id, experiment_id, run_index, state, policy, robot_kind, fidelity, group_size, "
-     "density, instance, speed_factors, run_seed, instance_seed, error FROM runs ORDER BY id"},
+     "SELECT r.id, r.experiment_id, r.run_index, r.state, f.policy, f.robot_kind, f.fidelity, "
+     "f.group_size, f.density, s.robots, s.help_density, r.instance, f.speed_factors, "
+     "r.run_seed, r.instance_seed, r.error FROM runs r "
+     "LEFT JOIN foraging_factors f ON f.run_id = r.id "
+     "LEFT JOIN sanet_factors s ON s.run_id = r.id ORDER BY r.id"},
     {"run_results", "SELECT * FROM run_results ORDER BY run_id"},
     {"robot_results", "SELECT * FROM robot_results ORDER BY run_id, robot"},
     {"pl_changes", "SELECT * FROM pl_changes ORDER BY run_id, robot, t_s, seq"},
@@ -1015,8 +1018,8 @@ void CheckGroupAgainstDb(Db& db, const Json& g) {
                                    GetNumber(g, "density")};
   const std::vector<std::vector<double>> rows = db.Numbers(
       "SELECT rr.efficiency, rr.prey_retrieved, rr.prey_appeared FROM runs r "
-      "JOIN run_results rr ON rr.run_id = r.id "
-      "WHERE r.policy = ?1 AND r.robot_kind = ?2 AND r.group_size = ?3 AND r.density = ?4 "
+      "JOIN foraging_factors f ON f.run_id = r.id JOIN run_results rr ON rr.run_id = r.id "
+      "WHERE f.policy = ?1 AND f.robot_kind = ?2 AND f.group_size = ?3 AND f.density = ?4 "
       "AND r.state = 'SUCCEEDED'",
       cell);
   std::vector<double> efficiency, performance, relative;
@@ -1030,8 +1033,8 @@ void CheckGroupAgainstDb(Db& db, const Json& g) {
   EXPECT_DOUBLE_EQ(GetNumber(g, "median_performance"), Median(performance));
   EXPECT_DOUBLE_EQ(GetNumber(g, "median_relative_performance"), Median(relative));
   const std::string robots_of_cell =
-      "SELECT count(*) FROM robot_results x JOIN runs r ON r.id = x.run_id "
-      "WHERE r.policy = ?1 AND r.robot_kind = ?2 AND r.group_size = ?3 AND r.density = ?4";
+      "SELECT count(*) FROM robot_results x JOIN foraging_factors f ON f.run_id = x.run_id "
+      "WHERE f.policy = ?1 AND f.robot_kind = ?2 AND f.group_size = ?3 AND f.density = ?4";
   const double robots = static_cast<double>(db.Count(robots_of_cell, cell));
   ASSERT_GT(robots, 0);
   EXPECT_DOUBLE_EQ(GetNumber(g, "forager_fraction"),
@@ -1121,7 +1124,8 @@ TEST(CliJsonTest, HeterogeneousGroupsReportForagersBySpeedFactor) {
 
   Db db(db_path);
   ASSERT_TRUE(db.ok());
-  EXPECT_EQ(db.Rows("SELECT speed_factors FROM runs ORDER BY run_index"),
+  EXPECT_EQ(db.Rows("SELECT f.speed_factors FROM runs r JOIN foraging_factors f ON f.run_id = r.id "
+                    "ORDER BY r.run_index"),
             (std::vector<std::string>{"t:[0.5,1]", "t:[0.5,1.5]", "t:[1,1.5]"}));
   CheckGroupAgainstDb(db, g);
 
@@ -1180,9 +1184,10 @@ TEST(CliStorageTest, InstancesOverrideAndStoredSpecRunsResultsTraces) {
   EXPECT_EQ(db.Count("SELECT count(*) FROM runs"), 8);
   EXPECT_EQ(db.Count("SELECT count(*) FROM runs WHERE state = 'SUCCEEDED'"), 8);
   EXPECT_EQ(db.Count("SELECT count(DISTINCT run_index) FROM runs"), 8);
-  EXPECT_EQ(db.Rows("SELECT group_size, density, count(*), count(DISTINCT instance), "
-                    "min(instance), max(instance) FROM runs GROUP BY group_size, density "
-                    "ORDER BY group_size, density"),
+  EXPECT_EQ(db.Rows("SELECT f.group_size, f.density, count(*), count(DISTINCT r.instance), "
+                    "min(r.instance), max(r.instance) FROM runs r "
+                    "JOIN foraging_factors f ON f.run_id = r.id GROUP BY f.group_size, f.density "
+                    "ORDER BY f.group_size, f.density"),
             (std::vector<std::string>{"i:1 | r:0x1.47ae147ae147bp-7 | i:2 | i:2 | i:0 | i:1",
                                       "i:1 | r:0x1.eb851eb851eb8p-6 | i:2 | i:2 | i:0 | i:1",
                                       "i:3 | r:0x1.47ae147ae147bp-7 | i:2 | i:2 | i:0 | i:1",

@@ -352,7 +352,8 @@ class ReleaseDbTest : public DolsimdTest {
 TEST_F(ReleaseDbTest, OpensUpgradesAndServesTheSameAnswers) {
   ASSERT_NO_FATAL_FAILURE(CheckAgainstRecorded("first start (migrated the copy)"));
   if (Updating()) return;
-  // The upgraded file is at the latest version; a restart migrates nothing and answers the same.
+  // The upgraded file is at the latest version (its factors in their kinds' tables); a restart
+  // migrates nothing and answers the same.
   rpc_ = Clients();  // our channel first: the server's shutdown waits for connected clients
   server_.Terminate();
   {
@@ -363,6 +364,27 @@ TEST_F(ReleaseDbTest, OpensUpgradesAndServesTheSameAnswers) {
     ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
     EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)), "ok");
     sqlite3_finalize(st);
+    // Schema version 9 moved every run's factors into its kind's table (the file's 19 foraging
+    // and 4 SANET runs) and dropped them from runs.
+    const auto count = [db](const char* sql) {
+      sqlite3_stmt* q = nullptr;
+      EXPECT_EQ(sqlite3_prepare_v2(db, sql, -1, &q, nullptr), SQLITE_OK) << sqlite3_errmsg(db);
+      const int64_t n = sqlite3_step(q) == SQLITE_ROW ? sqlite3_column_int64(q, 0) : -1;
+      sqlite3_finalize(q);
+      return n;
+    };
+    EXPECT_EQ(count("SELECT count(*) FROM runs AS r JOIN experiments AS e ON e.id = "
+                    "r.experiment_id JOIN foraging_factors AS f ON f.run_id = r.id "
+                    "WHERE e.kind = 'foraging'"),
+              19);
+    EXPECT_EQ(count("SELECT count(*) FROM runs AS r JOIN experiments AS e ON e.id = "
+                    "r.experiment_id JOIN sanet_factors AS s ON s.run_id = r.id "
+                    "WHERE e.kind = 'sanet'"),
+              4);
+    EXPECT_EQ(count("SELECT count(*) FROM runs"), 23);
+    EXPECT_EQ(count("SELECT count(*) FROM pragma_table_info('runs') WHERE name IN ('policy', "
+                    "'robot_kind', 'fidelity', 'group_size', 'density', 'speed_factors')"),
+              0);
     sqlite3_close(db);
   }
   ASSERT_NO_FATAL_FAILURE(StartServer());

@@ -115,7 +115,8 @@ TEST_F(DatabaseTest, CreateExperimentStoresExperimentAndRuns) {
     EXPECT_FALSE(b.wall_seconds.has_value());
     EXPECT_TRUE(b.error.empty());
   }
-  EXPECT_EQ(QueryOne(*db_, "SELECT speed_factors FROM runs WHERE run_index = 5"),
+  EXPECT_EQ(QueryOne(*db_, "SELECT f.speed_factors FROM runs AS r JOIN foraging_factors AS f "
+                           "ON f.run_id = r.id WHERE r.run_index = 5"),
             "[1,0.1,0.3333333333333333,1e-300]");
   auto counts = db_->CountRuns(id);
   ASSERT_TRUE(counts.ok());
@@ -613,13 +614,34 @@ TEST_F(DatabaseTest, QueriesUseTheKeys) {
       std::string::npos)
       << range;
   EXPECT_EQ(range.find("TEMP B-TREE"), std::string::npos) << range;
+  // A cell's runs (PlAtTime's cell): a range scan of the kind's factor index, then each run's
+  // row by its rowid.
   const std::string cell = plan(
-      "SELECT id FROM runs WHERE experiment_id = 1 AND policy = 'A' AND robot_kind = 'B' "
-      "AND group_size = 2 AND density = 0.01");
-  EXPECT_NE(cell.find("INDEX runs_by_cell (experiment_id=? AND policy=? AND robot_kind=? AND "
-                      "group_size=? AND density=?)"),
+      "SELECT r.id, r.run_index, r.instance FROM foraging_factors AS f CROSS JOIN runs AS r "
+      "WHERE f.experiment_id = 1 AND f.policy = 'A' AND f.robot_kind = 'B' AND f.group_size = 2 "
+      "AND f.density = 0.01 AND r.id = f.run_id");
+  EXPECT_NE(cell.find("INDEX foraging_factors_by_cell (experiment_id=? AND policy=? AND "
+                      "robot_kind=? AND group_size=? AND density=?)"),
             std::string::npos)
       << cell;
+  EXPECT_NE(cell.find("SEARCH r USING INTEGER PRIMARY KEY (rowid=?)"), std::string::npos) << cell;
+  const std::string sanet_cell = plan(
+      "SELECT s.run_id FROM sanet_factors AS s CROSS JOIN runs AS r WHERE s.experiment_id = 1 "
+      "AND s.robots = 4 AND s.help_density = 0.001 AND r.id = s.run_id");
+  EXPECT_NE(sanet_cell.find("INDEX sanet_factors_by_cell (experiment_id=? AND robots=? AND "
+                            "help_density=?)"),
+            std::string::npos)
+      << sanet_cell;
+  // A run with its factors (GetRun, ListRuns): its row, then one rowid lookup in each table.
+  const std::string run = plan(
+      "SELECT r.id, f.policy, s.robots FROM runs AS r "
+      "LEFT JOIN foraging_factors AS f ON f.run_id = r.id "
+      "LEFT JOIN sanet_factors AS s ON s.run_id = r.id WHERE r.experiment_id = 1 "
+      "AND r.run_index > 3 ORDER BY r.run_index LIMIT 10");
+  EXPECT_NE(run.find("SEARCH f USING INTEGER PRIMARY KEY (rowid=?)"), std::string::npos) << run;
+  EXPECT_NE(run.find("SEARCH s USING INTEGER PRIMARY KEY (rowid=?)"), std::string::npos) << run;
+  EXPECT_EQ(run.find("TEMP B-TREE"), std::string::npos) << run;
+  EXPECT_EQ(run.find("SCAN"), std::string::npos) << run;
 }
 
 TEST_F(DatabaseTest, ListExperimentsPaginates) {
@@ -692,7 +714,8 @@ TEST_F(DatabaseTest, DeletingAnExperimentCascades) {
       DatabaseTestPeer::Exec(*db_, "DELETE FROM experiments WHERE id = " + std::to_string(id))
           .ok());
   for (const char* table :
-       {"runs", "run_results", "robot_results", "pl_changes", "state_transitions"}) {
+       {"runs", "foraging_factors", "run_results", "robot_results", "pl_changes",
+        "state_transitions"}) {
     EXPECT_EQ(CountRows(*db_, table), 0) << table;
   }
 }

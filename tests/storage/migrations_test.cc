@@ -56,9 +56,10 @@ TEST(MigrationsTest, ExpectedTablesAndPragmas) {
        Query(*db, "SELECT name FROM sqlite_schema WHERE type = 'table' ORDER BY name")) {
     tables.push_back(row[0]);
   }
-  EXPECT_EQ(tables, (std::vector<std::string>{"experiments", "pl_changes", "robot_results",
-                                              "run_results", "runs", "sanet_entropy",
-                                              "sanet_help", "sanet_packets", "sanet_run_results",
+  EXPECT_EQ(tables, (std::vector<std::string>{"experiments", "foraging_factors", "pl_changes",
+                                              "robot_results", "run_results", "runs",
+                                              "sanet_entropy", "sanet_factors", "sanet_help",
+                                              "sanet_packets", "sanet_run_results",
                                               "sanet_task_snapshots", "state_transitions",
                                               "storage_probe"}));
   EXPECT_EQ(Query(*db, "PRAGMA journal_mode")[0][0], "wal");

@@ -1,5 +1,5 @@
-// The prey-retrieval task: its factors as storage columns (runs.policy, robot_kind, fidelity,
-// group_size, density, speed_factors), the adapter (spec::ToForagingRunConfig), RunForaging with
+// The prey-retrieval task: its factors as storage fields (RunRow's policy, robot_kind, fidelity,
+// group_size, density, speed_factors: the table foraging_factors), the adapter (spec::ToForagingRunConfig), RunForaging with
 // a sink that collects P_l changes and state transitions as storage rows, and
 // Database::StoreRunOutput.
 #include "foraging/foraging_task.h"

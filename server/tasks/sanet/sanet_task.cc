@@ -1,5 +1,5 @@
-// The SANET task: its factors as storage columns (robots in runs.group_size, the help density in
-// runs.density; storage/migrations.cc, version 3), the adapter (spec::ToSanetRunConfig), RunSanet
+// The SANET task: its factors as storage fields (robots in RunRow::group_size, the help density
+// in RunRow::density, which storage keeps in sanet_factors since schema version 9), the adapter (spec::ToSanetRunConfig), RunSanet
 // with a sink that collects the entropy trace and the task snapshots as storage rows, and
 // Database::StoreSanetRunOutput.
 #include "sanet/sanet_task.h"
@@ -120,7 +120,7 @@ class Sanet final : public Task {
     return db.StoreSanetRunOutput(run_id, run.sanet());
   }
 
-  // Robots and help density are stored as group_size and density.
+  // Robots and help density are RunRow's group_size and density (sanet_factors).
   void SetRunFactors(const storage::RunRow& r, dolsim::v1::Run& run) const override {
     run.set_robots(r.group_size);
     run.set_help_density(r.density);
