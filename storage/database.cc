@@ -2096,4 +2096,17 @@ absl::Status DatabaseTestPeer::Exec(Database& db, std::string_view sql) {
   return storage::Exec(db.impl_->db, sql);
 }
 
+std::string_view DatabaseTestPeer::Sql(HotStatement statement) {
+  switch (statement) {
+    case HotStatement::kGetRun: return kGetRunSql;
+    case HotStatement::kListRuns: return kListRunsSql;
+    case HotStatement::kQueueHead: return kQueueHeadSql;
+    case HotStatement::kSumRunRobots: return kSumRunRobotsSql;
+    case HotStatement::kPlAtTime: return kPlAtTimeSql;
+    case HotStatement::kTaskHistogram: return kTaskHistogramSql;
+    case HotStatement::kTaskHistogramRuns: return kTaskHistogramRunsSql;
+  }
+  return {};
+}
+
 }  // namespace dolsim::storage

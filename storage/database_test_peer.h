@@ -23,6 +23,11 @@ class DatabaseTestPeer {
                                                                     std::string_view sql);
   // Runs statements without results.
   static absl::Status Exec(Database& db, std::string_view sql);
+
+  // The SQL of the statements whose query plans the tests check (the text Database prepares).
+  enum class HotStatement { kGetRun, kListRuns, kQueueHead, kSumRunRobots, kPlAtTime,
+                         kTaskHistogram, kTaskHistogramRuns };
+  static std::string_view Sql(HotStatement statement);
 };
 
 }  // namespace dolsim::storage

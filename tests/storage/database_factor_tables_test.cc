@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -200,6 +201,65 @@ TEST(DatabaseFactorTablesTest, Version8FileMovesTheFactorsOfBothKinds) {
   db = OpenMigrated(path.path());
   ASSERT_NE(db, nullptr);
   EXPECT_EQ(Query(*db, "SELECT type, name, sql FROM sqlite_schema ORDER BY name"), schema);
+}
+
+// The plans of the statements that read the factors (their SQL as Database prepares it): the
+// cells by a range scan of the kind's index, every run's factors by rowid, no table scan.
+TEST(DatabaseFactorTablesTest, TheStatementsReadTheFactorsByTheirKeys) {
+  TempDbPath path;
+  WriteVersion8(path.path());
+  std::unique_ptr<Database> db = OpenMigrated(path.path());
+  ASSERT_NE(db, nullptr);
+  using S = DatabaseTestPeer::HotStatement;
+  const auto plan = [&](S s) {
+    const std::string text = testing::QueryPlan(*db, DatabaseTestPeer::Sql(s));
+    EXPECT_FALSE(text.empty());
+    // A full scan of a table reads "SCAN t" (with no index named): none of runs or the factors.
+    std::istringstream lines(text);
+    for (std::string line; std::getline(lines, line);) {
+      for (const std::string table : {"r", "f", "s", "c", "runs", "foraging_factors",
+                                      "sanet_factors"}) {
+        EXPECT_FALSE(line == "SCAN " + table ||
+                     (line.rfind("SCAN " + table + " ", 0) == 0 &&
+                      line.find("USING") == std::string::npos))
+            << line << "\n" << text;
+      }
+    }
+    return text;
+  };
+  const auto has = [](const std::string& text, std::string_view part) {
+    return text.find(part) != std::string::npos;
+  };
+  const std::string by_rowid_f = "SEARCH f USING INTEGER PRIMARY KEY (rowid=?) LEFT-JOIN";
+  const std::string by_rowid_s = "SEARCH s USING INTEGER PRIMARY KEY (rowid=?) LEFT-JOIN";
+
+  const std::string cell = plan(S::kPlAtTime);
+  EXPECT_TRUE(has(cell, "SEARCH f USING INDEX foraging_factors_by_cell (experiment_id=? AND "
+                        "policy=? AND robot_kind=? AND group_size=? AND density=?)"))
+      << cell;
+  EXPECT_TRUE(has(cell, "SEARCH r USING INTEGER PRIMARY KEY (rowid=?)")) << cell;
+  for (S s : {S::kTaskHistogram, S::kTaskHistogramRuns}) {
+    const std::string sanet = plan(s);
+    EXPECT_TRUE(has(sanet, "USING COVERING INDEX sanet_factors_by_cell (experiment_id=? AND "
+                           "robots=? AND help_density=?)"))
+        << sanet;
+    EXPECT_TRUE(has(sanet, "SEARCH r USING INTEGER PRIMARY KEY (rowid=?)")) << sanet;
+  }
+  const std::string run = plan(S::kGetRun);
+  EXPECT_TRUE(has(run, "SEARCH r USING INTEGER PRIMARY KEY (rowid=?)")) << run;
+  const std::string list = plan(S::kListRuns);
+  EXPECT_TRUE(has(list, "SEARCH r USING INDEX sqlite_autoindex_runs_1 (experiment_id=? AND "
+                        "run_index>?)"))
+      << list;
+  const std::string head = plan(S::kQueueHead);
+  EXPECT_TRUE(has(head, "SEARCH r USING INDEX runs_queued (experiment_id=?)")) << head;
+  const std::string sums = plan(S::kSumRunRobots);
+  EXPECT_TRUE(has(sums, "runs_by_state (experiment_id=?)")) << sums;
+  for (const std::string* p : {&run, &list, &head, &sums}) {
+    EXPECT_TRUE(has(*p, by_rowid_f)) << *p;
+    EXPECT_TRUE(has(*p, by_rowid_s)) << *p;
+    EXPECT_FALSE(has(*p, "TEMP B-TREE")) << *p;
+  }
 }
 
 // A run whose experiment is of no known kind has no table to go to: the migration fails on its

@@ -176,8 +176,9 @@ inline RunOutput MakeOutput(uint64_t seed, int group_size, int changes, int tran
 
 namespace dolsim::storage::testing {
 
-// An experiment with `runs` QUEUED runs written by raw SQL, as every schema version since 1 can
-// hold it (for migration tests: CreateExperiment writes the latest schema's columns). Returns the
+// An experiment with `runs` QUEUED runs written by raw SQL, as every schema version from 1 to 8
+// can hold it (for migration tests: CreateExperiment writes the latest schema's tables; version 9
+// moved the factor columns out of runs). Returns the
 // run ids in run_index order, or an empty vector after a failure (reported).
 template <typename Peer>
 std::vector<int64_t> InsertLegacyExperiment(Database& db, int runs) {
