@@ -3,9 +3,13 @@
 // (foraging: policy, robot_kind, fidelity, group_size, density, speed_factors; SANET: the robots
 // and help density it kept in group_size and density) and drops those columns; the reads then
 // give the same rows. It runs in one transaction: a failure, early (a run of no known kind) or
-// after the columns are gone, leaves the version 8 file as it was, and it migrates once fixed.
+// after the columns are gone, or the process killed before the commit, leaves the version 8 file
+// as it was, and it migrates once fixed.
 // New runs go into their experiment kind's table.
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <sstream>
@@ -319,6 +323,51 @@ TEST(DatabaseFactorTablesTest, FailureAfterTheColumnsAreDroppedRollsBackEverythi
   ASSERT_NE(db, nullptr);
   EXPECT_EQ(*db->SchemaVersion(), 9);
   EXPECT_EQ(db->GetRun(22)->group_size, 4);
+}
+
+// A process killed inside migration 9 (every statement of it and its user_version run, the
+// commit not reached; a small page cache so that changes spill into the WAL first) leaves the
+// version 8 file: the next open recovers it whole, and migrates it.
+TEST(DatabaseFactorTablesTest, AProcessKilledInsideTheMigrationLeavesTheVersion8File) {
+  TempDbPath path;
+  WriteVersion8(path.path());
+  int fds[2];
+  ASSERT_EQ(::pipe(fds), 0);
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    ::close(fds[0]);
+    auto db = Database::Open(path.path());
+    const absl::Status st =
+        db.ok() ? DatabaseTestPeer::Exec(**db, "PRAGMA cache_size = 2; BEGIN IMMEDIATE;\n" +
+                                                   std::string(SchemaMigrations()[8].sql) +
+                                                   "\nPRAGMA user_version = 9;")
+                : db.status();
+    const char done = st.ok() ? 'y' : 'n';
+    if (::write(fds[1], &done, 1) != 1) ::_exit(1);
+    ::pause();  // killed here, inside the transaction
+    ::_exit(0);
+  }
+  ::close(fds[1]);
+  char done = 0;
+  ASSERT_EQ(::read(fds[0], &done, 1), 1);
+  ::close(fds[0]);
+  ASSERT_EQ(::kill(child, SIGKILL), 0);
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  EXPECT_TRUE(WIFSIGNALED(status));
+  EXPECT_EQ(done, 'y');  // the child ran all of migration 9 before it died
+  {
+    auto db = Database::Open(path.path());
+    ASSERT_TRUE(db.ok()) << db.status();
+    ExpectVersion8(**db, 7);
+    EXPECT_EQ(Query(**db, "PRAGMA integrity_check"), (Rows{{"ok"}}));
+  }
+  std::unique_ptr<Database> db = OpenMigrated(path.path());
+  ASSERT_NE(db, nullptr);
+  EXPECT_EQ(*db->SchemaVersion(), 9);
+  EXPECT_EQ(db->GetRun(22)->group_size, 4);
+  EXPECT_EQ(db->GetRun(12)->speed_factors, (std::vector<double>{0.5, 1.5, 1}));
 }
 
 // New runs go into the table of their experiment's kind, and only there.
