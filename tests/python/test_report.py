@@ -48,6 +48,21 @@ class ReportTest(unittest.TestCase):
         self.assertIn("0.65 [0.63, 0.66]", page)
         self.assertIn("Crossover (Eq. 4.6)", page)
 
+    def test_a_sweep_gets_each_figure_per_level_and_its_fit_rows_name_the_levels(self):
+        from fakes import DELTA, SWEEP_ID
+        out, failed = self.run_report(fake_client(), SWEEP_ID)
+        self.assertEqual(failed, 0)
+        pngs = sorted(f for f in os.listdir(out) if f.endswith(".png"))
+        self.assertIn("fig4-7-efficiency-delta0.001.png", pngs)
+        self.assertIn("fig4-7-efficiency-delta0.02.png", pngs)
+        with open(os.path.join(out, "index.html"), encoding="utf-8") as f:
+            page = f.read()
+        fit = page[page.index("Efficiency model (Eq. 4.5)"):]
+        fit = fit[:fit.index("</table>")]
+        self.assertIn(f"<th>{DELTA}</th>", fit)  # 2 policies x 2 levels, told apart
+        self.assertEqual(fit.count("<td>0.001</td>"), 2)
+        self.assertEqual(fit.count("<td>0.02</td>"), 2)
+
     def test_static_experiment_gives_the_third_bar_of_fig_4_16(self):
         out, failed = self.run_report_static(fake_client(), FORAGING_ID, STATIC_ID)
         self.assertEqual(failed, 0)

@@ -4,9 +4,11 @@ frames; the factor_sweep figure. Against fake stubs and hand-made messages."""
 
 import unittest
 
+import numpy as np
+
 from dolsim.client import (comparisons_frame, division_of_labour_result, efficiency_fit,
                            level_texts, parse_comparison, parse_spec, runs_frame,
-                           summary_frame)
+                           speed_factor_frame, summary_frame)
 from dolsim.v1 import analysis_service_pb2 as apb
 from dolsim.v1 import service_pb2, summary_pb2
 from fakes import fake_client
@@ -51,6 +53,13 @@ class SweepsTest(unittest.TestCase):
         self.assertEqual(list(sf[DELTA]), [0.001, 0.02])
         self.assertEqual(sf.groupby(DELTA).median_efficiency.first().to_dict(),
                          {0.001: 0.1, 0.02: 0.3})
+        # Sec. 4.10's table: a row per cell and speed factor, the cells told apart by level
+        for g, d in zip(s.groups, (0.001, 0.02)):
+            for f in (1.0, 0.5):
+                g.by_speed_factor.add(speed_factor=f, forager_fraction=d * 10 + f, robots=2)
+        sp = speed_factor_frame(s)
+        self.assertEqual(list(sp[DELTA]), [0.001, 0.001, 0.02, 0.02])
+        self.assertEqual(list(sp.forager_fraction), [1.01, 0.51, 1.2, 0.7])
 
     def test_factor_sweep_draws_every_level(self):
         import io
@@ -172,6 +181,186 @@ class SweepsTest(unittest.TestCase):
         figs = F.by_level(figure, d)
         self.assertEqual(list(figs), [((DELTA, 0.001),), ((DELTA, 0.02),)])
         self.assertEqual(figs[((DELTA, 0.02),)]._suptitle.get_text(), f"2 runs at {DELTA}=0.02")
+
+
+def _ys(ax) -> np.ndarray:
+    """Every y value drawn in a panel by lines (boxes' medians, whiskers, caps, fliers, markers,
+    curves) and horizontal segments."""
+    ys = [np.asarray(line.get_ydata(), float) for line in ax.lines]
+    for coll in ax.collections:
+        for seg in getattr(coll, "get_segments", lambda: [])():
+            ys.append(np.asarray(seg, float)[:, 1])
+    return np.concatenate(ys) if ys else np.array([])
+
+
+def _bar_heights(ax, colour) -> list:
+    """Heights of the bars of one face colour (a grey level as matplotlib takes it)."""
+    from matplotlib.colors import to_rgba
+    want = to_rgba(colour)
+    return [p.get_height() for p in ax.patches
+            if hasattr(p, "get_height") and p.get_facecolor() == want]
+
+
+class SweepFiguresTest(unittest.TestCase):
+    """Every figure of a sweep keeps the factor levels apart: a row of panels (or its rows) per
+    level, each drawn from that level's runs or asked for at that level. The fake sweeps' levels
+    give answers far apart (fakes.py), so a pooled panel would hold both."""
+
+    def setUp(self):
+        from dolsim import figures as F
+        from fakes import SANET_SWEEP_ID, SWEEP_ID
+        self.F = F
+        self.client = fake_client()
+        self.d = F.ExperimentData(self.client, SWEEP_ID)
+        self.s = F.ExperimentData(self.client, SANET_SWEEP_ID)
+
+    def rows(self, fig, per_row):
+        """The figure's panels (colour bars left out) in rows of per_row."""
+        axes = [a for a in fig.axes if a.get_label() != "<colorbar>"]
+        self.assertEqual(len(axes) % per_row, 0)
+        return [axes[i:i + per_row] for i in range(0, len(axes), per_row)]
+
+    def assert_rows_named(self, rows, labels, where=lambda ax: ax.get_title()):
+        for row, label in zip(rows, labels, strict=True):
+            for ax in row:
+                self.assertIn(label, where(ax))
+
+    def test_the_blocks_are_the_free_factor_cells(self):
+        blocks = self.d.level_blocks()
+        self.assertEqual([label for label, _ in blocks], ["delta = 0.001", "delta = 0.02"])
+        self.assertEqual([len(b.runs) for _, b in blocks], [16, 16])
+        self.assertIs(blocks[1][1], self.d.at({DELTA: 0.02}))  # made once
+        high = self.d.at({DELTA: 0.02})
+        self.assertEqual(high.level_blocks(), [("", high)])
+        # the cells filter the experiment's results, fetched once
+        self.assertEqual(set(high.run_results[DELTA]), {0.02})
+        for _, b in blocks:
+            b.run_results
+        n = sum(1 for name, _, _ in self.client.fake.calls if name == "GetRunResult")
+        self.assertEqual(n, 32)
+
+    def test_efficiency_figures_have_a_row_per_level(self):
+        F = self.F
+        for fig, per_row in ((F.efficiency_boxplots(self.d), 1),  # VD only: always-out is control
+                             (F.efficiency_comparison(self.d), 2)):  # G = 2, 4
+            rows = self.rows(fig, per_row)
+            self.assert_rows_named(rows, ["delta = 0.001", "delta = 0.02"])
+            low, high = (np.concatenate([_ys(ax) for ax in row]) for row in rows)
+            # efficiency = prey / (500 G): 1-2 prey at 0.001, 8-9 at 0.02
+            self.assertTrue(len(low) and len(high))
+            self.assertLess(low.max(), 0.0025)
+            self.assertGreater(high.min(), 0.0035)
+            self.assertIn("per level of delta", fig._suptitle.get_text())
+        one = F.efficiency_boxplots(self.d.at({DELTA: 0.02}))
+        self.assertEqual(len(one.axes), 1)
+        self.assertGreater(_ys(one.axes[0]).min(), 0.0035)
+
+    def test_division_of_labour_figures_have_a_row_per_level(self):
+        F = self.F
+        loafers = F.CLASS_COLOURS["loafer"]
+        rows = self.rows(F.division_of_labour_bars(self.d), 1)
+        self.assert_rows_named(rows, ["delta = 0.001", "delta = 0.02"])
+        # summary: loafers 0.7 at 0.001, 0.1 at 0.02, in each of the 2 x 2 cells
+        self.assertEqual(_bar_heights(rows[0][0], loafers), [0.7] * 4)
+        self.assertEqual(_bar_heights(rows[1][0], loafers), [0.1] * 4)
+
+        fig = F.division_of_labour_change(self.d)
+        rows = self.rows(fig, 2)
+        self.assert_rows_named(rows, ["delta = 0.001", "delta = 0.02"])
+        forager = F.CLASS_COLOURS["forager"]
+        for ax in rows[0]:  # at the end: every robot a loafer at 0.001, a forager at 0.02
+            self.assertEqual(_bar_heights(ax, loafers)[-1], 1.0)
+        for ax in rows[1]:
+            self.assertEqual(_bar_heights(ax, forager)[-1], 1.0)
+        asked = [list(r.factor_levels) for n, r, _ in self.client.fake.calls
+                 if n == "GetDivisionOfLabour"]
+        self.assertEqual(asked, [[DELTA + "=0.001"], [DELTA + "=0.02"]])
+
+        rows = self.rows(F.most_active_percentage(self.d), 2)
+        self.assert_rows_named(rows, ["delta = 0.001", "delta = 0.02"])
+        for r, row in enumerate(rows):
+            for ax in row:  # no robot most active at 0.001, every one at 0.02
+                curve = [line for line in ax.lines if line.get_label().startswith("VARIABLE")]
+                self.assertEqual(len(curve), 1)
+                self.assertEqual(set(curve[0].get_ydata()), {0.0} if r == 0 else {100.0})
+
+    def test_tl_distributions_have_rows_per_level(self):
+        rows = self.rows(self.F.tl_distributions(self.d), 2)  # D = 0.01, 0.02
+        self.assertEqual(len(rows), 4)  # G = 2, 4 at each level
+        self.assert_rows_named(rows, ["G = 2\ndelta = 0.001", "G = 4\ndelta = 0.001",
+                                      "G = 2\ndelta = 0.02", "G = 4\ndelta = 0.02"],
+                               where=lambda ax: rows_label(rows, ax))
+        vd = self.F.RULE_GREYS[0]
+        for r, row in enumerate(rows):
+            for ax in row:  # T_l = 1/P_l: 667 s (the last interval) at 0.001, 20 s at 0.02
+                h = _bar_heights(ax, vd)
+                self.assertEqual(h, [0.0] * 6 + [1.0] if r < 2 else [1.0] + [0.0] * 6)
+
+    def test_heat_maps_ask_for_each_level(self):
+        F = self.F
+        for fig, rows_per_level in ((F.pl_heatmaps(self.d), 2), (F.tl_dynamics(self.d), 2)):
+            axes = [a for a in fig.axes if a.get_label() != "<colorbar>"]
+            per_row = len(axes) // (2 * rows_per_level)  # densities, or the rules (VD)
+            rows = self.rows(fig, per_row)
+            self.assertEqual(len(rows), 2 * rows_per_level)
+            for r, row in enumerate(rows):
+                low = r < rows_per_level
+                self.assertIn("delta = 0.001" if low else "delta = 0.02", row[0].get_ylabel())
+                for ax in row:
+                    mesh = ax.collections[0].get_array().reshape(-1, ax.collections[0]
+                                                                 .get_coordinates().shape[1] - 1)
+                    filled = sorted(set(np.nonzero(mesh.sum(axis=1))[0]))
+                    self.assertEqual(filled, [0] if low else [mesh.shape[0] - 1])
+        asked = {tuple(r.factor_levels) for n, r, _ in self.client.fake.calls
+                 if n == "GetPlDistribution"}
+        self.assertEqual(asked, {(DELTA + "=0.001",), (DELTA + "=0.02",)})
+
+    def test_qq_has_a_row_per_level_of_that_levels_fit(self):
+        fig = self.F.efficiency_qq(self.d)
+        rows = self.rows(fig, 2)
+        self.assert_rows_named(rows, ["delta = 0.001", "delta = 0.02"])
+        for row in rows:
+            for ax in row:  # the level's 8 runs, not the 16 of both
+                self.assertIn("n = 8", ax.get_title())
+                self.assertEqual(len(ax.lines[0].get_xdata()), 8)
+        fits = [r for n, r, _ in self.client.fake.calls if n == "FitEfficiencyModel"]
+        self.assertEqual(len(fits), 1)  # one fit, a row per policy and factor cell
+
+    def test_sanet_figures_have_a_row_per_level(self):
+        F = self.F
+        rows = self.rows(F.entropy_boxplots(self.s), 1)  # the run lasts 600 s: t = 120 s only
+        self.assert_rows_named(rows, ["rangeM = 10", "rangeM = 20"])
+        low, high = _ys(rows[0][0]), _ys(rows[1][0])
+        self.assertLess(low.max(), 3.0)  # entropy and bounds about 1 at 10 m, 11 at 20 m
+        self.assertGreater(high.min(), 10.0)
+
+        rows = self.rows(F.task_final_distributions(self.s), 4)
+        self.assertEqual(len(rows), 4)  # two help densities at each level
+        for r, row in enumerate(rows):
+            self.assertIn("rangeM = 10" if r < 2 else "rangeM = 20", row[0].get_ylabel())
+            t1 = [p.get_height() for p in row[0].patches]  # P(T1): 0.05 at 10 m, 0.95 at 20 m
+            self.assertEqual(int(np.argmax(t1)), 0 if r < 2 else 9)
+            self.assertEqual(max(t1), 1.0)
+
+        rows = self.rows(F.task_dynamics(self.s), 4)
+        self.assertEqual(len(rows), 4)
+        for r, row in enumerate(rows):
+            self.assertIn("rangeM = 10" if r < 2 else "rangeM = 20", row[0].get_ylabel())
+            mesh = row[0].collections[0].get_array()
+            nv = row[0].collections[0].get_coordinates().shape[0] - 1
+            filled = sorted(set(np.nonzero(mesh.reshape(nv, -1).sum(axis=1))[0]))
+            self.assertEqual(filled, [0] if r < 2 else [nv - 1])
+
+    def test_a_static_sweep_is_refused_for_fig_4_16(self):
+        from fakes import FORAGING_ID
+        d = self.F.ExperimentData(self.client, FORAGING_ID)
+        self.assertIsNone(self.F.check_static_pairing(d, self.F.ExperimentData(self.client, 3)))
+        self.assertIn("is a sweep", self.F.check_static_pairing(d, self.d) or "")
+
+
+def rows_label(rows, ax) -> str:
+    """The y label of the first panel of ax's row."""
+    return next(row for row in rows if ax in row)[0].get_ylabel()
 
 
 if __name__ == "__main__":

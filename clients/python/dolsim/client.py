@@ -863,11 +863,13 @@ def summary_frame(s) -> pd.DataFrame:
 
 
 def speed_factor_frame(s) -> pd.DataFrame:
-    """Heterogeneous groups (Sec. 4.10): one row per (cell, speed factor)."""
+    """Heterogeneous groups (Sec. 4.10): one row per (cell, speed factor); a sweep's cells differ
+    by their factor levels too (a column per factor, as in summary_frame)."""
     rows = [[g.policy, g.robot, g.group_size, g.density, b.speed_factor, b.forager_fraction,
              b.robots] for g in s.groups for b in g.by_speed_factor]
-    return pd.DataFrame(rows, columns=["policy", "robot", "group_size", "density", "speed_factor",
-                                       "forager_fraction", "robots"])
+    df = pd.DataFrame(rows, columns=["policy", "robot", "group_size", "density", "speed_factor",
+                                     "forager_fraction", "robots"])
+    return _with_factors(df, s.groups, repeat=[len(g.by_speed_factor) for g in s.groups])
 
 
 # --- analysis: requests and results ----------------------------------------------------------

@@ -23,9 +23,11 @@ them with `fig.savefig("x.png")`; the size in pixels is figsize x dpi.
 
 A spec's factors over override fields (ExperimentSpec.factors) are columns of the frames, named
 by their paths (ExperimentData.run_results, .summary, ...); factor_sweep draws a measure against
-every level of one of them. Every other figure draws one factor cell: pass
-`ExperimentData(client, id, at={path: level})` (or `data.at(...)`), or use by_level(figure, ...)
-for one figure per combination of levels. Without `at`, the figures pool the levels of a cell.
+every level of one of them. Every other figure keeps the levels apart: it draws its panels once
+per combination of the levels (ExperimentData.level_blocks: a row of panels, or its rows, per
+level, named in the titles or row labels, with shared axes so that levels compare at a glance).
+`ExperimentData(client, id, at={path: level})` (or `data.at(...)`) draws one factor cell, and
+by_level(figure, ...) gives one figure per combination of levels.
 """
 
 from __future__ import annotations
@@ -119,28 +121,52 @@ class ExperimentData:
         self.id = int(experiment_id)
         self.levels = {_strip_kind(str(p)): v for p, v in dict(at or {}).items()}
         self._parent = None
+        self._children = {}
         self._pl = {}
         self._pl_at = {}
         self._tasks = {}
         self._dol = {}
 
     def at(self, levels) -> "ExperimentData":
-        """The same experiment at a factor cell (these levels added to this one's); the
-        experiment and its runs are fetched once for both."""
-        child = ExperimentData(self.client, self.id, {**self.levels, **dict(levels)})
-        child._parent = self if self._parent is None else self._parent
+        """The same experiment at a factor cell (these levels added to this one's), made once
+        per cell: the experiment, its runs, results and summary are fetched once for all cells
+        and filtered."""
+        root = self if self._parent is None else self._parent
+        merged = {**self.levels, **{_strip_kind(str(p)): v for p, v in dict(levels).items()}}
+        key = tuple(sorted((p, repr(v)) for p, v in merged.items()))
+        child = root._children.get(key)
+        if child is None:
+            child = ExperimentData(self.client, self.id, merged)
+            child._parent = root
+            root._children[key] = child
         return child
 
-    def factor_combinations(self) -> list[dict]:
+    def factor_combinations(self, free_only: bool = False) -> list[dict]:
         """Every combination of the spec's factor levels ({path: level}, the last factor
-        fastest, as runs are expanded); [{}] without factors."""
+        fastest, as runs are expanded); [{}] without factors. free_only: only the factors that
+        this data's levels (at) do not fix."""
         combos = [{}]
         for f in self.spec.factors:
+            path = _strip_kind(f.path)
+            if free_only and path in self.levels:
+                continue
             values = [v.string_value if v.HasField("string_value") else
                       v.bool_value if v.HasField("bool_value") else v.number_value
                       for v in f.values]
-            combos = [{**c, _strip_kind(f.path): v} for c in combos for v in values]
+            combos = [{**c, path: v} for c in combos for v in values]
         return combos
+
+    def level_blocks(self) -> list[tuple[str, "ExperimentData"]]:
+        """What a figure draws: one (label, data at those levels) per combination of the levels
+        of the factors this data does not fix, the label naming them ("delta = 0.005"); each
+        becomes a row (or rows) of panels of its own, so that no panel pools the levels of a
+        factor. [("", self)] for one factor cell (no factors, or every one fixed by at)."""
+        combos = self.factor_combinations(free_only=True)
+        if combos == [{}]:
+            return [("", self)]
+        names = _short_names([_strip_kind(f.path) for f in self.spec.factors])
+        return [(", ".join(f"{names[p]} = {_level_text(v)}" for p, v in c.items()), self.at(c))
+                for c in combos]
 
     def _level_number(self, path: str, value) -> float:
         """A level as the frames hold it (FactorLevel.number): the value, 1 / 0, the enum's
@@ -161,12 +187,16 @@ class ExperimentData:
         return float(value)
 
     def _at_levels(self, df: pd.DataFrame) -> pd.DataFrame:
-        """The rows of a frame with factor columns at self.levels."""
+        """The rows of a frame with factor columns at self.levels (an empty frame as it is)."""
+        if df.empty:
+            return df
+        attrs = dict(df.attrs)
         for path, value in self.levels.items():
             if path not in df.columns:
                 raise ValueError(f"{path!r} is not a factor of experiment {self.id}; factors: "
                                  f"{df.attrs.get('factors', [])}")
             df = df[df[path] == self._level_number(path, value)]
+        df.attrs.update(attrs)
         return df
 
     @property
@@ -256,15 +286,19 @@ class ExperimentData:
         """Every robot's P_l (and T_l, NaN for probability rules) at t_s in every SUCCEEDED
         foraging run (one resampled GetPlTrace per run): run_id, policy, group_size, density,
         robot, pl, tl_s."""
+        if t_s not in self._pl_at and self._parent is not None and self.levels:
+            self._pl_at[t_s] = self._at_levels(self._parent.pl_at(t_s))
         if t_s not in self._pl_at:
             done = self.runs[self.runs.state == "SUCCEEDED"]
+            factors = _factor_columns_of(done)
             frames = []
             for _, run in done.iterrows():
                 tr = self.client.pl_trace(int(run.id), step=1.0, from_s=t_s, to_s=t_s)
                 tr = tr[tr.t_s <= t_s + 1e-9].sort_values("t_s").groupby("robot").tail(1)
                 frames.append(tr.assign(run_id=int(run.id), policy=run.policy,
-                                        group_size=run.group_size, density=run.density))
-            cols = ["run_id", "policy", "group_size", "density", "robot", "pl", "tl_s"]
+                                        group_size=run.group_size, density=run.density,
+                                        **{f: run[f] for f in factors}))
+            cols = ["run_id", "policy", "group_size", "density", "robot", "pl", "tl_s"] + factors
             self._pl_at[t_s] = (pd.concat(frames, ignore_index=True)[cols] if frames
                                 else pd.DataFrame(columns=cols))
         return self._pl_at[t_s]
@@ -318,6 +352,8 @@ class ExperimentData:
 
     @functools.cached_property
     def _results(self):
+        if self._parent is not None and self.levels:  # the whole experiment's, fetched once
+            return tuple(self._at_levels(df) for df in self._parent._results)
         return self.client.results(self.id, self.runs)
 
     @property
@@ -330,7 +366,8 @@ class ExperimentData:
 
     @functools.cached_property
     def summary_proto(self):
-        s = self.client.summary_proto(self.id)
+        s = (self._parent.summary_proto if self._parent is not None
+             else self.client.summary_proto(self.id))
         if not self.levels:
             return s
         def at(row):
@@ -373,17 +410,24 @@ class ExperimentData:
 
     @functools.cached_property
     def entropy_traces(self) -> pd.DataFrame:
-        """Every SUCCEEDED run's entropy trace, with run_id, robots, help_density, instance."""
+        """Every SUCCEEDED run's entropy trace, with run_id, robots, help_density, instance and
+        the factor columns."""
+        if self._parent is not None and self.levels:  # the whole experiment's, fetched once
+            return self._at_levels(self._parent.entropy_traces)
         done = self.runs[self.runs.state == "SUCCEEDED"]
         traces = self.client.entropies(done.id)
-        return traces.merge(done[["id", "robots", "help_density", "instance"]]
+        return traces.merge(done[["id", "robots", "help_density", "instance",
+                                  *_factor_columns_of(done)]]
                             .rename(columns={"id": "run_id"}), on="run_id")
 
     @functools.cached_property
     def final_task_snapshots(self) -> pd.DataFrame:
         """The last task snapshot of every agent of every SUCCEEDED run, with run_id, robots,
-        help_density."""
+        help_density and the factor columns."""
+        if self._parent is not None and self.levels:  # the whole experiment's, fetched once
+            return self._at_levels(self._parent.final_task_snapshots)
         done = self.runs[self.runs.state == "SUCCEEDED"]
+        factors = _factor_columns_of(done)
         frames = []
         from_s = max(0.0, self.duration_s - self.snapshot_period_s)
         for _, run in done.iterrows():
@@ -391,11 +435,42 @@ class ExperimentData:
             if len(snaps):
                 snaps = snaps[snaps.t_s == snaps.t_s.max()]
                 frames.append(snaps.assign(run_id=int(run.id), robots=run.robots,
-                                           help_density=run.help_density))
+                                           help_density=run.help_density,
+                                           **{f: run[f] for f in factors}))
         if not frames:
             return pd.DataFrame(columns=["t_s", "agent", "kind", "x_m", "y_m", "p1", "p2", "p3",
-                                         "p4", "run_id", "robots", "help_density"])
+                                         "p4", "run_id", "robots", "help_density", *factors])
         return pd.concat(frames, ignore_index=True)
+
+
+def _factor_columns_of(runs: pd.DataFrame) -> list[str]:
+    """The factor columns of a runs frame: named by their paths, which hold a '.'."""
+    return [c for c in runs.columns if "." in c]
+
+
+def _short_names(paths: Sequence[str]) -> dict:
+    """{path: its last component ("delta")}, or the whole path where two share that name."""
+    last = [p.split(".")[-1] for p in paths]
+    return {p: (n if last.count(n) == 1 else p) for p, n in zip(paths, last)}
+
+
+def _level_text(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return _fmt(value) if isinstance(value, (int, float)) else str(value)
+
+
+def _rows_note(d: "ExperimentData", what: str = "a row of panels") -> str:
+    """"\na row of panels per level of delta" when d.level_blocks() has several blocks."""
+    free = [_strip_kind(f.path) for f in d.spec.factors if _strip_kind(f.path) not in d.levels]
+    if not free:
+        return ""
+    names = _short_names([_strip_kind(f.path) for f in d.spec.factors])
+    return f"\n{what} per level of " + ", ".join(names[p] for p in free)
+
+
+def _with_level(text: str, label: str, sep: str = "\n") -> str:
+    return f"{text}{sep}{label}" if label else text
 
 
 def by_level(figure, source, experiment_id=None, **kwargs) -> dict:
@@ -521,71 +596,78 @@ def efficiency_boxplots(source, experiment_id=None, *, measure: str = "efficienc
     black line: median of one adapting robot (group size 1, when in the design).
     measure: "efficiency" (Fig. 4.7), "prey_retrieved" (4.8) or "relative_performance" (4.9).
     log: log y axis (default: all but relative_performance); runs at 0 are then left out and
-    counted in the title."""
+    counted in the title. A sweep: a row of panels per level (ExperimentData.level_blocks)."""
     d = _data(source, experiment_id)
-    rr = d.run_results
     log = (measure != "relative_performance") if log is None else log
     policies = d.adaptive_policies or d.policies
-    fig = _figure(len(policies), 1, panel_in=(max(3.5, 1.2 * len(d.densities) + 1.5), 4.0),
-                  extra_h_in=1.2)
-    if rr.empty:
+    blocks = d.level_blocks()
+    fig = _figure(len(policies), len(blocks),
+                  panel_in=(max(3.5, 1.2 * len(d.densities) + 1.5), 4.0), extra_h_in=1.2)
+    if d.run_results.empty:
         return _no_data(fig, f"experiment {d.id}: no finished runs")
     sizes = [g for g in d.group_sizes if g != 1 or len(d.group_sizes) == 1]
     width = 0.8 / max(1, len(sizes))
-    axes = fig.subplots(1, len(policies), sharey=True, squeeze=False)[0]
+    grid = fig.subplots(len(blocks), len(policies), sharey=True, squeeze=False)
     dropped = 0
-    for ax, policy in zip(axes, policies):
-        for i, density in enumerate(d.densities):
-            cell = rr[(rr.policy == policy) & np.isclose(rr.density, density)]
-            for j, g in enumerate(sizes):
-                x = i - 0.4 + width * (j + 0.5)
-                vals = cell[cell.group_size == g][measure].dropna().to_numpy(float)
-                if log:
-                    dropped += int((vals <= 0).sum())
-                    vals = vals[vals > 0]
-                if len(vals):
-                    bp = ax.boxplot([vals], positions=[x], widths=width * 0.85,
-                                    patch_artist=True, manage_ticks=False,
-                                    flierprops=dict(marker="o", markersize=3, markerfacecolor="none"),
-                                    medianprops=dict(color="black"))
-                    for box in bp["boxes"]:
-                        box.set_facecolor(GREYS[j % len(GREYS)])
-                        box.set_hatch(HATCHES[j % len(HATCHES)])
-                if policy != "ALWAYS_OUT":
-                    ctrl = rr[(rr.policy == "ALWAYS_OUT") & np.isclose(rr.density, density)
-                              & (rr.group_size == g)][measure].dropna()
+    for b, (label, bd) in enumerate(blocks):
+        rr = bd.run_results
+        for ax, policy in zip(grid[b], policies):
+            for i, density in enumerate(d.densities):
+                cell = rr[(rr.policy == policy) & np.isclose(rr.density, density)]
+                for j, g in enumerate(sizes):
+                    x = i - 0.4 + width * (j + 0.5)
+                    vals = cell[cell.group_size == g][measure].dropna().to_numpy(float)
                     if log:
-                        ctrl = ctrl[ctrl > 0]
-                    if len(ctrl):
-                        ax.plot([x], [ctrl.median()], marker="D", color="black", markersize=5,
-                                markerfacecolor="white", linestyle="none")
-            if 1 in d.group_sizes and sizes != [1]:
-                one = cell[cell.group_size == 1][measure].dropna()
-                if log:
-                    one = one[one > 0]
-                if len(one):
-                    ax.hlines(one.median(), i - 0.45, i + 0.45, colors="black", linewidth=1.5)
-        ax.set_xticks(range(len(d.densities)), [_density_label(d, x) for x in d.densities])
-        ax.set_xlim(-0.6, len(d.densities) - 0.4)
-        ax.set_xlabel("prey density D (1/s)")
-        ax.set_title(policy)
-        ax.grid(axis="y", alpha=0.3)
+                        dropped += int((vals <= 0).sum())
+                        vals = vals[vals > 0]
+                    if len(vals):
+                        bp = ax.boxplot([vals], positions=[x], widths=width * 0.85,
+                                        patch_artist=True, manage_ticks=False,
+                                        flierprops=dict(marker="o", markersize=3,
+                                                        markerfacecolor="none"),
+                                        medianprops=dict(color="black"))
+                        for box in bp["boxes"]:
+                            box.set_facecolor(GREYS[j % len(GREYS)])
+                            box.set_hatch(HATCHES[j % len(HATCHES)])
+                    if policy != "ALWAYS_OUT":
+                        ctrl = rr[(rr.policy == "ALWAYS_OUT") & np.isclose(rr.density, density)
+                                  & (rr.group_size == g)][measure].dropna()
+                        if log:
+                            ctrl = ctrl[ctrl > 0]
+                        if len(ctrl):
+                            ax.plot([x], [ctrl.median()], marker="D", color="black",
+                                    markersize=5, markerfacecolor="white", linestyle="none")
+                if 1 in d.group_sizes and sizes != [1]:
+                    one = cell[cell.group_size == 1][measure].dropna()
+                    if log:
+                        one = one[one > 0]
+                    if len(one):
+                        ax.hlines(one.median(), i - 0.45, i + 0.45, colors="black",
+                                  linewidth=1.5)
+            ax.set_xticks(range(len(d.densities)), [_density_label(d, x) for x in d.densities])
+            ax.set_xlim(-0.6, len(d.densities) - 0.4)
+            if b == len(blocks) - 1:
+                ax.set_xlabel("prey density D (1/s)")
+            ax.set_title(_with_level(policy, label))
+            ax.grid(axis="y", alpha=0.3)
+        grid[b][0].set_ylabel({"efficiency": "efficiency ν (1/s)",
+                               "prey_retrieved": "retrieved prey",
+                               "relative_performance": "retrieved / appeared"}.get(measure,
+                                                                                   measure))
     if log:
-        _log_axis(axes[0])  # shared y
-    axes[0].set_ylabel({"efficiency": "efficiency ν (1/s)",
-                        "prey_retrieved": "retrieved prey",
-                        "relative_performance": "retrieved / appeared"}.get(measure, measure))
+        _log_axis(grid[0][0])  # shared y
     handles = [Patch(facecolor=GREYS[j % len(GREYS)], hatch=HATCHES[j % len(HATCHES)],
                      edgecolor="black", label=f"G = {g}") for j, g in enumerate(sizes)]
     if "ALWAYS_OUT" in d.policies and policies != ["ALWAYS_OUT"]:
-        handles.append(axes[0].plot([], [], marker="D", color="black", markerfacecolor="white",
-                                    linestyle="none", label="always-out (median)")[0])
+        handles.append(grid[0][0].plot([], [], marker="D", color="black",
+                                       markerfacecolor="white", linestyle="none",
+                                       label="always-out (median)")[0])
     if 1 in d.group_sizes and sizes != [1]:
-        handles.append(axes[0].plot([], [], color="black", label="one robot (median)")[0])
+        handles.append(grid[0][0].plot([], [], color="black", label="one robot (median)")[0])
     title = f"Experiment {d.id}: {measure.replace('_', ' ')} by density and group size"
     if dropped:
         title += f" ({dropped} run{'s' if dropped != 1 else ''} at 0 not shown)"
-    fig.suptitle(title, fontsize="medium")
+    fig.suptitle(title + _rows_note(d), fontsize="medium")
     return _legend_below(fig, handles)
 
 
@@ -672,52 +754,58 @@ def efficiency_comparison(source, experiment_id=None, *, measure: str = "efficie
     """Fig. 5.3 (5.4 with measure="prey_retrieved"): per-run efficiency ν of the rules compared,
     one panel per group size; at each prey density (x) one box per rule, side by side.
     log: log y axis (default: all but relative_performance); runs at 0 are then left out and
-    counted in the title."""
+    counted in the title. A sweep: a row of panels per level (ExperimentData.level_blocks)."""
     d = _data(source, experiment_id)
-    rr = d.run_results
     log = (measure != "relative_performance") if log is None else log
     pols = d.policies
     sizes = d.group_sizes
-    fig = _figure(len(sizes), 1, panel_in=(max(3.2, 0.35 * len(pols) * len(d.densities) + 1.2),
-                                           4.0), extra_h_in=1.2)
-    if rr.empty:
+    blocks = d.level_blocks()
+    fig = _figure(len(sizes), len(blocks),
+                  panel_in=(max(3.2, 0.35 * len(pols) * len(d.densities) + 1.2), 4.0),
+                  extra_h_in=1.2)
+    if d.run_results.empty:
         return _no_data(fig, f"experiment {d.id}: no finished runs")
     width = 0.8 / max(1, len(pols))
-    axes = fig.subplots(1, len(sizes), sharey=True, squeeze=False)[0]
+    grid = fig.subplots(len(blocks), len(sizes), sharey=True, squeeze=False)
     dropped = 0
-    for ax, g in zip(axes, sizes):
-        for i, density in enumerate(d.densities):
-            cell = rr[(rr.group_size == g) & np.isclose(rr.density, density)]
-            for k, policy in enumerate(pols):
-                vals = cell[cell.policy == policy][measure].dropna().to_numpy(float)
-                if log:
-                    dropped += int((vals <= 0).sum())
-                    vals = vals[vals > 0]
-                if not len(vals):
-                    continue
-                bp = ax.boxplot([vals], positions=[i - 0.4 + width * (k + 0.5)],
-                                widths=width * 0.85, patch_artist=True, manage_ticks=False,
-                                flierprops=dict(marker="o", markersize=3, markerfacecolor="none"),
-                                medianprops=dict(color="black"))
-                for box in bp["boxes"]:
-                    box.set_facecolor(RULE_GREYS[k % len(RULE_GREYS)])
-                    box.set_hatch(HATCHES[k % len(HATCHES)])
-        ax.set_xticks(range(len(d.densities)), [_density_label(d, x) for x in d.densities])
-        ax.set_xlim(-0.6, len(d.densities) - 0.4)
-        ax.set_xlabel("prey density D (1/s)")
-        ax.set_title(f"G = {g}")
-        ax.grid(axis="y", alpha=0.3)
+    for b, (label, bd) in enumerate(blocks):
+        rr = bd.run_results
+        for ax, g in zip(grid[b], sizes):
+            for i, density in enumerate(d.densities):
+                cell = rr[(rr.group_size == g) & np.isclose(rr.density, density)]
+                for k, policy in enumerate(pols):
+                    vals = cell[cell.policy == policy][measure].dropna().to_numpy(float)
+                    if log:
+                        dropped += int((vals <= 0).sum())
+                        vals = vals[vals > 0]
+                    if not len(vals):
+                        continue
+                    bp = ax.boxplot([vals], positions=[i - 0.4 + width * (k + 0.5)],
+                                    widths=width * 0.85, patch_artist=True, manage_ticks=False,
+                                    flierprops=dict(marker="o", markersize=3,
+                                                    markerfacecolor="none"),
+                                    medianprops=dict(color="black"))
+                    for box in bp["boxes"]:
+                        box.set_facecolor(RULE_GREYS[k % len(RULE_GREYS)])
+                        box.set_hatch(HATCHES[k % len(HATCHES)])
+            ax.set_xticks(range(len(d.densities)), [_density_label(d, x) for x in d.densities])
+            ax.set_xlim(-0.6, len(d.densities) - 0.4)
+            if b == len(blocks) - 1:
+                ax.set_xlabel("prey density D (1/s)")
+            ax.set_title(_with_level(f"G = {g}", label))
+            ax.grid(axis="y", alpha=0.3)
+        grid[b][0].set_ylabel({"efficiency": "efficiency ν (1/s)",
+                               "prey_retrieved": "retrieved prey",
+                               "relative_performance": "retrieved / appeared"}.get(measure,
+                                                                                   measure))
     if log:
-        _log_axis(axes[0])
-    axes[0].set_ylabel({"efficiency": "efficiency ν (1/s)",
-                        "prey_retrieved": "retrieved prey",
-                        "relative_performance": "retrieved / appeared"}.get(measure, measure))
+        _log_axis(grid[0][0])
     handles = [Patch(facecolor=RULE_GREYS[k % len(RULE_GREYS)], hatch=HATCHES[k % len(HATCHES)],
                      edgecolor="black", label=p) for k, p in enumerate(pols)]
     title = f"Experiment {d.id}: {measure.replace('_', ' ')} of the rules by density, per group size"
     if dropped:
         title += f" ({dropped} run{'s' if dropped != 1 else ''} at 0 not shown)"
-    fig.suptitle(title, fontsize="medium")
+    fig.suptitle(title + _rows_note(d), fontsize="medium")
     return _legend_below(fig, handles)
 
 
@@ -726,32 +814,45 @@ def efficiency_comparison(source, experiment_id=None, *, measure: str = "efficie
 def efficiency_qq(source, experiment_id=None, *, policies: Sequence[str] | None = None) -> Figure:
     """Fig. 4.10: normal Q-Q plot of the residuals of the fitted efficiency model (Eq. 4.5), one
     panel per fitted policy: sorted internally studentised residuals against N(0, 1) quantiles
-    (R's ppoints), with the line y = x. Raises DolsimError when the model cannot be fitted."""
+    (R's ppoints), with the line y = x. A sweep: the model is fitted per factor cell, a row of
+    panels per level. Raises DolsimError when the model cannot be fitted."""
     d = _data(source, experiment_id)
     fit = d.efficiency_fit
     table = fit.table
     if policies is not None:
         table = table[table.policy.isin([p.upper() for p in policies])]
-    pols = list(table.policy)
-    fig = _figure(len(pols) or 1, 1, panel_in=(3.4, 3.4))
+    pols = list(dict.fromkeys(table.policy))
+    blocks = d.level_blocks()
+    fig = _figure(len(pols) or 1, len(blocks), panel_in=(3.4, 3.4))
     if not pols:
         return _no_data(fig, f"experiment {d.id}: no fitted policy")
-    axes = fig.subplots(1, len(pols), sharey=True, squeeze=False)[0]
-    for ax, (_, row) in zip(axes, table.iterrows()):
-        q = fit.qq[fit.qq.policy == row.policy]
-        ax.plot(q.theoretical, q["sample"], marker="o", markersize=3, linestyle="none",
-                color="black", markerfacecolor="none")
-        lim = max([3.0, *np.abs(q.theoretical), *np.abs(q["sample"])]) if len(q) else 3.0
-        ax.plot([-lim, lim], [-lim, lim], color="tab:red", linewidth=1)
-        ax.set_xlim(-lim * 1.05, lim * 1.05)
-        ax.set_title(f"{row.policy}\nn = {row.n_used}, R² = {row.r_squared:.3f}"
-                     + (f", {row.n_outliers} outliers dropped" if row.n_outliers else ""),
-                     fontsize="small")
-        ax.set_xlabel("theoretical quantiles N(0, 1)")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("studentised residuals of ln ν")
-    fig.suptitle(f"Experiment {d.id}: normal Q-Q plot of the efficiency model's residuals",
-                 fontsize="medium")
+    grid = fig.subplots(len(blocks), len(pols), sharey=True, squeeze=False)
+    for b, (label, bd) in enumerate(blocks):
+        # The fit of the whole experiment has a row per policy and factor cell: this block's.
+        rows, qq = (table, fit.qq) if bd is d else (bd._at_levels(table), bd._at_levels(fit.qq))
+        for ax, policy in zip(grid[b], pols):
+            row = rows[rows.policy == policy]
+            if row.empty:
+                ax.text(0.5, 0.5, "not fitted", ha="center", va="center", transform=ax.transAxes)
+                ax.set_title(_with_level(policy, label), fontsize="small")
+                continue
+            row = row.iloc[0]
+            q = qq[qq.policy == policy]
+            ax.plot(q.theoretical, q["sample"], marker="o", markersize=3, linestyle="none",
+                    color="black", markerfacecolor="none")
+            lim = max([3.0, *np.abs(q.theoretical), *np.abs(q["sample"])]) if len(q) else 3.0
+            ax.plot([-lim, lim], [-lim, lim], color="tab:red", linewidth=1)
+            ax.set_xlim(-lim * 1.05, lim * 1.05)
+            ax.set_title(_with_level(policy, label)
+                         + f"\nn = {row.n_used}, R² = {row.r_squared:.3f}"
+                         + (f", {row.n_outliers} outliers dropped" if row.n_outliers else ""),
+                         fontsize="small")
+            if b == len(blocks) - 1:
+                ax.set_xlabel("theoretical quantiles N(0, 1)")
+            ax.grid(alpha=0.3)
+        grid[b][0].set_ylabel("studentised residuals of ln ν")
+    fig.suptitle(f"Experiment {d.id}: normal Q-Q plot of the efficiency model's residuals"
+                 + _rows_note(d), fontsize="medium")
     fig.tight_layout()  # room for the suptitle included
     return fig
 
@@ -760,8 +861,9 @@ def efficiency_qq(source, experiment_id=None, *, policies: Sequence[str] | None 
 
 def _heatmap_grid(d: ExperimentData, cells, row_labels, col_labels, value, time_bin_s,
                   value_bins, title, value_max=None) -> Figure:
-    """cells[r][c] = (policy, group_size, density) or None. Each panel: the fraction of the
-    cell's robot observations per time bin (columns sum to 1), darker = more."""
+    """cells[r][c] = (data, policy, group_size, density) or None, data the ExperimentData of the
+    row's factor cell (a level block). Each panel: the fraction of the cell's robot observations
+    per time bin (columns sum to 1), darker = more."""
     nr, nc = len(row_labels), len(col_labels)
     fig = _figure(nc, nr, panel_in=(3.0, 2.2), extra_w_in=1.2, layout="constrained")
     axes = fig.subplots(nr, nc, sharex=True, sharey=True, squeeze=False)
@@ -772,8 +874,8 @@ def _heatmap_grid(d: ExperimentData, cells, row_labels, col_labels, value, time_
             if cells[r][c] is None:
                 ax.set_axis_off()
                 continue
-            policy, g, density = cells[r][c]
-            dist = d.pl_distribution(policy, g, density, value, time_bin_s, value_bins,
+            cd, policy, g, density = cells[r][c]
+            dist = cd.pl_distribution(policy, g, density, value, time_bin_s, value_bins,
                                      0.0 if value == "MEAN_REST_S" else None, value_max)
             if dist.counts.size == 0:
                 ax.text(0.5, 0.5, "no data", ha="center", va="center", transform=ax.transAxes)
@@ -807,38 +909,54 @@ def _value_for(policy: str) -> str:
     return "MEAN_REST_S" if policy in TIME_BASED_POLICIES else "PL"
 
 
+def _block_rows(d: ExperimentData, row_levels, row_label, make_row):
+    """The heat-map rows of every level block: (cells, labels), one row per (block, level of
+    row_levels), labelled row_label(level) and the block's levels."""
+    cells, labels = [], []
+    for label, bd in d.level_blocks():
+        for x in row_levels:
+            cells.append(make_row(bd, x))
+            labels.append(_with_level(row_label(x), label))
+    return cells, labels
+
+
 def pl_heatmaps(source, experiment_id=None, *, policy: str | None = None,
                 value: str | None = None, time_bin_s: float = 100.0,
                 value_bins: int = 20) -> Figure:
     """Figs. 4.13 (MindS-bots) and 4.14 (s-bots): the distribution of P_l over time, rows = group
     sizes, columns = prey densities, for one rule (default: the first learning rule of the
     spec). value: PL (default for VD and fixed delta) or MEAN_REST_S (default for ALLIANCE and
-    Li: T_l). Density changes are marked and labelled."""
+    Li: T_l). Density changes are marked and labelled. A sweep: the rows once per level."""
     d = _data(source, experiment_id)
     pols = d.adaptive_policies or d.policies
     policy = policy or pols[0]
     value = value or _value_for(policy)
-    cells = [[(policy, g, dens) for dens in d.densities] for g in d.group_sizes]
+    cells, labels = _block_rows(d, d.group_sizes, lambda g: f"G = {g}",
+                                lambda bd, g: [(bd, policy, g, dens) for dens in d.densities])
     name = "P_l" if value == "PL" else _rest_name(policy)
-    return _heatmap_grid(d, cells, [f"G = {g}" for g in d.group_sizes],
-                         [f"D = {_density_label(d, x)}" for x in d.densities], value, time_bin_s, value_bins,
-                         f"Experiment {d.id}: distribution of {name} over time, {policy}")
+    return _heatmap_grid(d, cells, labels,
+                         [f"D = {_density_label(d, x)}" for x in d.densities], value, time_bin_s,
+                         value_bins, f"Experiment {d.id}: distribution of {name} over time, "
+                         f"{policy}" + _rows_note(d, "the rows once"))
 
 
 def tl_dynamics(source, experiment_id=None, *, density: float | None = None,
                 time_bin_s: float = 100.0, value_bins: int = 14) -> Figure:
     """Fig. 5.10: the distribution of T_l (1/P_l for VD) over time in a dynamic environment, rows
     = group sizes, columns = learning rules, at one initial density (default: the first). A
-    dashed line marks each density change, labelled "D: 0.005 → 0.02 at 3600 s"."""
+    dashed line marks each density change, labelled "D: 0.005 → 0.02 at 3600 s". A sweep: the
+    rows once per level."""
     d = _data(source, experiment_id)
     density = d.densities[0] if density is None else density
     pols = d.adaptive_policies or d.policies
-    cells = [[(p, g, density) for p in pols] for g in d.group_sizes]
+    cells, labels = _block_rows(d, d.group_sizes, lambda g: f"G = {g}",
+                                lambda bd, g: [(bd, p, g, density) for p in pols])
     changes = "; ".join(_change_text(*c) for c in _changes(d, density))
-    return _heatmap_grid(d, cells, [f"G = {g}" for g in d.group_sizes], pols, "MEAN_REST_S",
+    return _heatmap_grid(d, cells, labels, pols, "MEAN_REST_S",
                          time_bin_s, value_bins,
                          f"Experiment {d.id}: T_l (1/P_l for P_l rules) over time, D = "
-                         f"{_fmt(density)}" + (f"\n{changes}" if changes else ""),
+                         f"{_fmt(density)}" + (f"\n{changes}" if changes else "")
+                         + _rows_note(d, "the rows once"),
                          value_max=700.0)
 
 
@@ -866,35 +984,40 @@ def division_of_labour_bars(source, experiment_id=None) -> Figure:
     """Fig. 4.15: proportions of foragers (top), undecided and loafers (bottom) at the end of the
     runs, per prey density (groups of bars) and group size (bars), one panel per learning rule
     (GetExperimentSummary; classes by final P_l, by final T_l for ALLIANCE and Li, with the
-    spec's thresholds, named in each panel's title)."""
+    spec's thresholds, named in each panel's title). A sweep: a row of panels per level."""
     d = _data(source, experiment_id)
-    s = d.summary
     pols = d.adaptive_policies or d.policies
-    fig = _figure(len(pols), 1, panel_in=(max(3.5, 0.9 * len(d.densities) * len(d.group_sizes)
-                                              / 2 + 2), 3.6))
-    if s.empty:
+    blocks = d.level_blocks()
+    fig = _figure(len(pols), len(blocks),
+                  panel_in=(max(3.5, 0.9 * len(d.densities) * len(d.group_sizes) / 2 + 2), 3.6))
+    if d.summary.empty:
         return _no_data(fig, f"experiment {d.id}: no summary rows")
-    axes = fig.subplots(1, len(pols), sharey=True, squeeze=False)[0]
+    grid = fig.subplots(len(blocks), len(pols), sharey=True, squeeze=False)
     n = len(d.group_sizes)
     width = 0.8 / max(1, n)
     t = d.class_thresholds
-    for ax, policy in zip(axes, pols):
-        for i, density in enumerate(d.densities):
-            for j, g in enumerate(d.group_sizes):
-                row = s[(s.policy == policy) & (s.group_size == g) & np.isclose(s.density, density)]
-                if row.empty:
-                    continue
-                x = i - 0.4 + width * (j + 0.5)
-                _stacked_bar(ax, x, {k: float(row[f"{k}_fraction"].iloc[0])
-                                     for k in CLASS_COLOURS}, width * 0.9)
-                ax.text(x, 1.01, str(g), ha="center", va="bottom", fontsize="x-small")
-        ax.set_xticks(range(len(d.densities)), [_density_label(d, x) for x in d.densities])
-        ax.set_xlabel("prey density D (1/s)")
-        ax.set_ylim(0, 1.08)
-        ax.set_title(f"{policy}\n{t.describe(policy)}", fontsize="small")
-    axes[0].set_ylabel("proportion of robots")
+    for b, (label, bd) in enumerate(blocks):
+        s = bd.summary
+        for ax, policy in zip(grid[b], pols):
+            for i, density in enumerate(d.densities):
+                for j, g in enumerate(d.group_sizes):
+                    row = s[(s.policy == policy) & (s.group_size == g)
+                            & np.isclose(s.density, density)]
+                    if row.empty:
+                        continue
+                    x = i - 0.4 + width * (j + 0.5)
+                    _stacked_bar(ax, x, {k: float(row[f"{k}_fraction"].iloc[0])
+                                         for k in CLASS_COLOURS}, width * 0.9)
+                    ax.text(x, 1.01, str(g), ha="center", va="bottom", fontsize="x-small")
+            ax.set_xticks(range(len(d.densities)), [_density_label(d, x) for x in d.densities])
+            if b == len(blocks) - 1:
+                ax.set_xlabel("prey density D (1/s)")
+            ax.set_ylim(0, 1.08)
+            ax.set_title(_with_level(f"{policy}\n{t.describe(policy)}", label),
+                         fontsize="small")
+        grid[b][0].set_ylabel("proportion of robots")
     fig.suptitle(f"Experiment {d.id}: division of labour at {_fmt(d.duration_s)} s "
-                 "(numbers: group size)", fontsize="medium")
+                 "(numbers: group size)" + _rows_note(d), fontsize="medium")
     return _class_legend(fig)
 
 
@@ -973,6 +1096,9 @@ def check_static_pairing(dynamic: "ExperimentData", static: "ExperimentData") ->
     experiment's final density among its densities."""
     if static.kind != "foraging":
         return f"experiment {static.id} is not a prey-retrieval experiment"
+    if static.factor_combinations(free_only=True) != [{}]:
+        return (f"experiment {static.id} is a sweep: pick one factor cell of it "
+                f"(ExperimentData.at)")
     if static.density_changes:
         return f"experiment {static.id} changes the density (a static experiment must not)"
     if not dynamic.density_changes:
@@ -1015,27 +1141,33 @@ def division_of_labour_change(source, experiment_id=None, *, policy: str | None 
     t_static = static_time_s(d, static) if static is not None else None
     if static is not None:
         labels.append(f"static\n{_fmt(t_static)} s")
-    axes = fig.subplots(1, len(d.group_sizes), sharey=True, squeeze=False)[0]
-    for ax, g in zip(axes, d.group_sizes):
-        bars = _class_bars(d, policy, g, density, times)
-        if static is not None:
-            if g in static.group_sizes and policy in static.policies:
-                bars += _class_bars(static, policy, g, final, [t_static])
-            else:
-                bars.append({k: 0.0 for k in CLASS_COLOURS})
-                ax.text(len(bars) - 1, 0.5, "not in\nstatic", ha="center", fontsize="x-small")
-        for i, b in enumerate(bars):
-            _stacked_bar(ax, i, b, 0.7)
-        ax.set_xticks(range(len(bars)), labels, fontsize="x-small")
-        ax.set_ylim(0, 1.05)
-        ax.set_title(f"G = {g}", fontsize="medium")
-    axes[0].set_ylabel("proportion of robots")
+    blocks = d.level_blocks()
+    if len(blocks) > 1:
+        fig = _figure(len(d.group_sizes), len(blocks),
+                      panel_in=(2.8 if static is None else 3.4, 3.6))
+    grid = fig.subplots(len(blocks), len(d.group_sizes), sharey=True, squeeze=False)
+    for row, (label, bd) in enumerate(blocks):
+        for ax, g in zip(grid[row], d.group_sizes):
+            bars = _class_bars(bd, policy, g, density, times)
+            if static is not None:
+                if g in static.group_sizes and policy in static.policies:
+                    bars += _class_bars(static, policy, g, final, [t_static])
+                else:
+                    bars.append({k: 0.0 for k in CLASS_COLOURS})
+                    ax.text(len(bars) - 1, 0.5, "not in\nstatic", ha="center",
+                            fontsize="x-small")
+            for i, b in enumerate(bars):
+                _stacked_bar(ax, i, b, 0.7)
+            ax.set_xticks(range(len(bars)), labels, fontsize="x-small")
+            ax.set_ylim(0, 1.05)
+            ax.set_title(_with_level(f"G = {g}", label), fontsize="medium")
+        grid[row][0].set_ylabel("proportion of robots")
     changes = "; ".join(_change_text(prev, x, t) for prev, x, t in _changes(d, density))
     title = (f"Experiment {d.id}: division of labour before the change and at the end, {policy}"
              f"\n{changes}; {d.class_thresholds.describe(policy)}")
     if static is not None:
         title += f"\nstatic: experiment {static.id}, D = {_fmt(final)} from the start"
-    fig.suptitle(title, fontsize="small")
+    fig.suptitle(title + _rows_note(d), fontsize="small")
     return _class_legend(fig)
 
 
@@ -1062,20 +1194,23 @@ def tl_bin_labels(bin_s: float = 100.0, bins: int = 7) -> list[str]:
 def tl_distributions(source, experiment_id=None, *, bin_s: float = 100.0,
                      bins: int = 7) -> Figure:
     """Fig. 5.8: distribution of the final T_l (1/P_l for P_l rules) of every robot, rows = group
-    sizes, columns = prey densities, one bar per learning rule in each 100 s interval."""
+    sizes, columns = prey densities, one bar per learning rule in each 100 s interval. A sweep:
+    the rows once per level."""
     d = _data(source, experiment_id)
-    rob = d.robot_results
     pols = d.adaptive_policies
-    nr, nc = len(d.group_sizes), len(d.densities)
+    cells, labels = _block_rows(d, d.group_sizes, lambda g: f"G = {g}",
+                                lambda bd, g: [(bd, g, density) for density in d.densities])
+    nr, nc = len(cells), len(d.densities)
     fig = _figure(nc, nr, panel_in=(3.4, 2.3))
-    if rob.empty or not pols:
+    if d.robot_results.empty or not pols:
         return _no_data(fig, f"experiment {d.id}: no finished runs of a learning rule")
     axes = fig.subplots(nr, nc, sharex=True, sharey=True, squeeze=False)
     width = 0.8 / len(pols)
     centres = np.arange(bins)
-    for r, g in enumerate(d.group_sizes):
-        for c, density in enumerate(d.densities):
+    for r, row in enumerate(cells):
+        for c, (bd, g, density) in enumerate(row):
             ax = axes[r][c]
+            rob = bd.robot_results
             for k, policy in enumerate(pols):
                 cell = rob[(rob.policy == policy) & (rob.group_size == g)
                            & np.isclose(rob.density, density)]
@@ -1088,10 +1223,11 @@ def tl_distributions(source, experiment_id=None, *, bin_s: float = 100.0,
             if r == nr - 1:
                 ax.set_xlabel(f"T_l interval (s), right-closed\nD = {_density_label(d, density)}")
             if c == 0:
-                ax.set_ylabel(f"G = {g}\nratio of robots")
+                ax.set_ylabel(f"{labels[r]}\nratio of robots")
     axes[0][0].legend(fontsize="x-small")
     fig.suptitle(f"Experiment {d.id}: final T_l (1/P_l for P_l rules)\nper {_fmt(bin_s)} s "
-                 f"interval; the last holds all above", fontsize="medium")
+                 f"interval; the last holds all above" + _rows_note(d, "the rows once"),
+                 fontsize="medium")
     fig.tight_layout()  # room for the suptitle included
     return fig
 
@@ -1123,44 +1259,50 @@ def most_active_percentage(source, experiment_id=None, *, density: float | None 
     """Fig. 5.11: percentage of the most active robots over time, one panel per group size, one
     line per learning rule: T_l in [0, 100] s for VD and Li, (200, 300] s for ALLIANCE. From
     GetDivisionOfLabour (the share at every time_bin_s); a server without it: the share of the
-    observations per time bin of GetPlDistribution."""
+    observations per time bin of GetPlDistribution. A sweep: a row of panels per level."""
     d = _data(source, experiment_id)
     density = d.densities[0] if density is None else density
     pols = d.adaptive_policies
-    fig = _figure(len(d.group_sizes), 1, panel_in=(3.4, 3.0))
+    blocks = d.level_blocks()
+    fig = _figure(len(d.group_sizes), len(blocks), panel_in=(3.4, 3.0))
     if not pols:
         return _no_data(fig, f"experiment {d.id}: no learning rule")
-    axes = fig.subplots(1, len(d.group_sizes), sharey=True, squeeze=False)[0]
+    grid = fig.subplots(len(blocks), len(d.group_sizes), sharey=True, squeeze=False)
     styles = ["-", "--", ":", "-."]
-    dol = d.division_of_labour(time_bin_s)
-    for ax, g in zip(axes, d.group_sizes):
-        for k, policy in enumerate(pols):
-            lo, hi = d.class_thresholds.most_active_interval(policy)
-            if dol is not None:  # every robot's mean rest time at each grid time
-                m = dol.most_active
-                m = m[(m.policy == policy) & (m.group_size == g) & np.isclose(m.density, density)]
-                if len(m):
-                    lo, hi = float(m.min_s.iloc[0]), float(m.max_s.iloc[0])
-                    ax.plot(m.t_s, 100 * m.fraction, color="black",
-                            linestyle=styles[k % len(styles)],
-                            label=f"{policy}: {_rest_name(policy)} in {_interval(policy, lo, hi)}")
-                continue
-            dist = d.pl_distribution(policy, g, density, "MEAN_REST_S", time_bin_s, 7, 0.0, 700.0)
-            if dist.counts.size == 0:
-                continue
-            ax.plot(dist.time_edges_s[:-1], 100 * most_active_fraction(dist, lo, hi),
-                    color="black", linestyle=styles[k % len(styles)],
-                    label=f"{policy}: {_rest_name(policy)} in {_interval(policy, lo, hi)}")
-        _mark_changes(ax, d, density)
-        ax.set_title(f"G = {g}", fontsize="medium")
-        ax.set_xlabel("t (s)")
-        ax.set_ylim(0, 105)
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("most active robots (%)")
+    for b, (label, bd) in enumerate(blocks):
+        dol = bd.division_of_labour(time_bin_s)
+        for ax, g in zip(grid[b], d.group_sizes):
+            for k, policy in enumerate(pols):
+                lo, hi = d.class_thresholds.most_active_interval(policy)
+                if dol is not None:  # every robot's mean rest time at each grid time
+                    m = dol.most_active
+                    m = m[(m.policy == policy) & (m.group_size == g)
+                          & np.isclose(m.density, density)]
+                    if len(m):
+                        lo, hi = float(m.min_s.iloc[0]), float(m.max_s.iloc[0])
+                        ax.plot(m.t_s, 100 * m.fraction, color="black",
+                                linestyle=styles[k % len(styles)],
+                                label=f"{policy}: {_rest_name(policy)} in "
+                                      f"{_interval(policy, lo, hi)}")
+                    continue
+                dist = bd.pl_distribution(policy, g, density, "MEAN_REST_S", time_bin_s, 7,
+                                          0.0, 700.0)
+                if dist.counts.size == 0:
+                    continue
+                ax.plot(dist.time_edges_s[:-1], 100 * most_active_fraction(dist, lo, hi),
+                        color="black", linestyle=styles[k % len(styles)],
+                        label=f"{policy}: {_rest_name(policy)} in {_interval(policy, lo, hi)}")
+            _mark_changes(ax, d, density)
+            ax.set_title(_with_level(f"G = {g}", label), fontsize="medium")
+            if b == len(blocks) - 1:
+                ax.set_xlabel("t (s)")
+            ax.set_ylim(0, 105)
+            ax.grid(alpha=0.3)
+        grid[b][0].set_ylabel("most active robots (%)")
     changes = "; ".join(_change_text(*c) for c in _changes(d, density))
     fig.suptitle(f"Experiment {d.id}: most active robots, D = {_fmt(density)}"
-                 + (f"\n{changes}" if changes else ""), fontsize="medium")
-    handles, _ = axes[0].get_legend_handles_labels()
+                 + (f"\n{changes}" if changes else "") + _rows_note(d), fontsize="medium")
+    handles, _ = grid[0][0].get_legend_handles_labels()
     return _legend_below(fig, handles) if handles else fig
 
 
@@ -1180,42 +1322,46 @@ def entropy_boxplots(source, experiment_id=None, *,
                      times: Sequence[float] = ENTROPY_TIMES_S) -> Figure:
     """Fig. 6.9: hierarchic social entropy S at each report time (panels), x = robots, one box per
     help density; the short lines above and below are the cell's (median) upper-bound estimate
-    and lower bound. Uses the spec's entropy method."""
+    and lower bound. Uses the spec's entropy method. A sweep: a row of panels per level."""
     d = _data(source, experiment_id)
     times = [t for t in times if t <= d.duration_s + 1e-9] or [d.duration_s]
-    traces = d.entropy_traces
-    fig = _figure(len(times), 1, panel_in=(3.2, 3.4))
-    if traces.empty:
+    blocks = d.level_blocks()
+    fig = _figure(len(times), len(blocks), panel_in=(3.2, 3.4))
+    if d.entropy_traces.empty:
         return _no_data(fig, f"experiment {d.id}: no entropy traces")
-    bounds = d.summary
-    axes = fig.subplots(1, len(times), sharey=True, squeeze=False)[0]
+    grid = fig.subplots(len(blocks), len(times), sharey=True, squeeze=False)
     hds = d.help_densities
     width = 0.8 / len(hds)
-    for ax, t in zip(axes, times):
-        at = entropy_at(traces, t, d.entropy_method)
-        for i, robots in enumerate(d.sanet_robots):
-            for j, hd in enumerate(hds):
-                x = i - 0.4 + width * (j + 0.5)
-                vals = at[(at.robots == robots) & np.isclose(at.help_density, hd)].entropy
-                if len(vals):
-                    bp = ax.boxplot([vals.to_numpy(float)], positions=[x], widths=width * 0.85,
-                                    patch_artist=True, manage_ticks=False,
-                                    medianprops=dict(color="black"),
-                                    flierprops=dict(marker="o", markersize=3))
-                    for box in bp["boxes"]:
-                        box.set_facecolor(GREYS[j % len(GREYS)])
-                cell = bounds[(bounds.robots == robots) & np.isclose(bounds.help_density, hd)] \
-                    if not bounds.empty else bounds
-                if len(cell):
-                    for col in ("lower_bound", "upper_bound_estimate"):
-                        ax.hlines(float(cell[col].iloc[0]), x - width / 2, x + width / 2,
-                                  colors="black", linewidth=2)
-        ax.set_xticks(range(len(d.sanet_robots)), [str(r) for r in d.sanet_robots])
-        ax.set_xlabel("robots")
-        ax.set_title(f"t = {_fmt(t)} s", fontsize="medium")
-        ax.grid(axis="y", alpha=0.3)
-    axes[0].set_ylabel(f"S ({d.entropy_method.replace('_', ' ')})")
-    fig.suptitle(f"Experiment {d.id}: hierarchic social entropy (lines: bounds)",
+    for b, (label, bd) in enumerate(blocks):
+        traces = bd.entropy_traces
+        bounds = bd.summary
+        for ax, t in zip(grid[b], times):
+            at = entropy_at(traces, t, d.entropy_method)
+            for i, robots in enumerate(d.sanet_robots):
+                for j, hd in enumerate(hds):
+                    x = i - 0.4 + width * (j + 0.5)
+                    vals = at[(at.robots == robots) & np.isclose(at.help_density, hd)].entropy
+                    if len(vals):
+                        bp = ax.boxplot([vals.to_numpy(float)], positions=[x],
+                                        widths=width * 0.85, patch_artist=True,
+                                        manage_ticks=False, medianprops=dict(color="black"),
+                                        flierprops=dict(marker="o", markersize=3))
+                        for box in bp["boxes"]:
+                            box.set_facecolor(GREYS[j % len(GREYS)])
+                    cell = bounds[(bounds.robots == robots)
+                                  & np.isclose(bounds.help_density, hd)] \
+                        if not bounds.empty else bounds
+                    if len(cell):
+                        for col in ("lower_bound", "upper_bound_estimate"):
+                            ax.hlines(float(cell[col].iloc[0]), x - width / 2, x + width / 2,
+                                      colors="black", linewidth=2)
+            ax.set_xticks(range(len(d.sanet_robots)), [str(r) for r in d.sanet_robots])
+            if b == len(blocks) - 1:
+                ax.set_xlabel("robots")
+            ax.set_title(_with_level(f"t = {_fmt(t)} s", label), fontsize="medium")
+            ax.grid(axis="y", alpha=0.3)
+        grid[b][0].set_ylabel(f"S ({d.entropy_method.replace('_', ' ')})")
+    fig.suptitle(f"Experiment {d.id}: hierarchic social entropy (lines: bounds)" + _rows_note(d),
                  fontsize="medium")
     return _legend_below(fig, [Patch(facecolor=GREYS[j % len(GREYS)], edgecolor="black",
                                      label=f"help {hd * 1e6:g}e-6 /s")
@@ -1228,20 +1374,25 @@ def task_final_distributions(source, experiment_id=None, *, robots: int | None =
                              agents: str = "ALL", value_bins: int = 10) -> Figure:
     """Figs. 6.10-6.12: the distribution of task probabilities at the end of the runs (the last
     snapshot of each agent), rows = help densities, columns = tasks, for one robot count
-    (default: the first level). agents: ALL, MOTES or ROBOTS."""
+    (default: the first level). agents: ALL, MOTES or ROBOTS. A sweep: the rows once per
+    level."""
     d = _data(source, experiment_id)
     robots = d.sanet_robots[0] if robots is None else robots
-    snaps = d.final_task_snapshots
-    snaps = snaps[snaps.robots == robots]
-    if agents != "ALL":
-        snaps = snaps[snaps.kind == agents.rstrip("S")]
+
+    def cell_snapshots(bd):
+        snaps = bd.final_task_snapshots
+        snaps = snaps[snaps.robots == robots]
+        return snaps if agents == "ALL" else snaps[snaps.kind == agents.rstrip("S")]
+
     hds = d.help_densities
-    fig = _figure(4, len(hds), panel_in=(2.8, 2.0))
-    if snaps.empty:
+    cells, labels = _block_rows(d, hds, lambda hd: f"help {hd * 1e6:g}e-6 /s",
+                                lambda bd, hd: (cell_snapshots(bd), hd))
+    fig = _figure(4, len(cells), panel_in=(2.8, 2.0))
+    if cell_snapshots(d).empty:
         return _no_data(fig, f"experiment {d.id}: no task snapshots for {robots} robots")
-    axes = fig.subplots(len(hds), 4, sharex=True, squeeze=False)
+    axes = fig.subplots(len(cells), 4, sharex=True, squeeze=False)
     edges = np.linspace(0, 1, value_bins + 1)
-    for r, hd in enumerate(hds):
+    for r, (snaps, hd) in enumerate(cells):
         cell = snaps[np.isclose(snaps.help_density.astype(float), hd)]
         for c, task in enumerate(TASKS):
             ax = axes[r][c]
@@ -1253,11 +1404,12 @@ def task_final_distributions(source, experiment_id=None, *, robots: int | None =
             if r == 0:
                 ax.set_title(TASK_LABELS[task], fontsize="small")
             if c == 0:
-                ax.set_ylabel(f"help {hd * 1e6:g}e-6 /s\nratio of agents", fontsize="small")
-            if r == len(hds) - 1:
+                ax.set_ylabel(f"{labels[r]}\nratio of agents", fontsize="small")
+            if r == len(cells) - 1:
                 ax.set_xlabel("P(task)")
     fig.suptitle(f"Experiment {d.id}: final task probabilities, {robots} robots "
-                 f"({agents.lower()} agents, t = {_fmt(d.duration_s)} s)", fontsize="medium")
+                 f"({agents.lower()} agents, t = {_fmt(d.duration_s)} s)"
+                 + _rows_note(d, "the rows once"), fontsize="medium")
     fig.tight_layout()  # room for the suptitle included
     return fig
 
@@ -1266,18 +1418,20 @@ def task_dynamics(source, experiment_id=None, *, robots: int | None = None, agen
                   time_bin_s: float | None = None, value_bins: int = 20) -> Figure:
     """Figs. 6.13-6.15: the distribution of task probabilities over time (as Fig. 4.13), rows =
     help densities, columns = tasks, for one robot count (default: the first level).
-    time_bin_s default: about 30 bins, a multiple of the snapshot period."""
+    time_bin_s default: about 30 bins, a multiple of the snapshot period. A sweep: the rows once
+    per level."""
     d = _data(source, experiment_id)
     robots = d.sanet_robots[0] if robots is None else robots
     if time_bin_s is None:
         p = d.snapshot_period_s
         time_bin_s = max(1, round(d.duration_s / 30 / p)) * p
-    hds = d.help_densities
-    fig = _figure(4, len(hds), panel_in=(2.8, 2.0), extra_w_in=1.0, layout="constrained")
-    axes = fig.subplots(len(hds), 4, sharex=True, sharey=True, squeeze=False)
+    cells, labels = _block_rows(d, d.help_densities, lambda hd: f"help {hd * 1e6:g}e-6 /s",
+                                lambda bd, hd: (bd, hd))
+    fig = _figure(4, len(cells), panel_in=(2.8, 2.0), extra_w_in=1.0, layout="constrained")
+    axes = fig.subplots(len(cells), 4, sharex=True, sharey=True, squeeze=False)
     meshes = []
-    for r, hd in enumerate(hds):
-        dist = d.task_distribution(robots, hd, agents, time_bin_s, value_bins)
+    for r, (bd, hd) in enumerate(cells):
+        dist = bd.task_distribution(robots, hd, agents, time_bin_s, value_bins)
         for c, task in enumerate(TASKS):
             ax = axes[r][c]
             t = dist.tasks.get(task)
@@ -1287,10 +1441,11 @@ def task_dynamics(source, experiment_id=None, *, robots: int | None = None, agen
             if r == 0:
                 ax.set_title(TASK_LABELS[task], fontsize="small")
             if c == 0:
-                ax.set_ylabel(f"help {hd * 1e6:g}e-6 /s\nP(task)", fontsize="small")
-            if r == len(hds) - 1:
+                ax.set_ylabel(f"{labels[r]}\nP(task)", fontsize="small")
+            if r == len(cells) - 1:
                 ax.set_xlabel("t (s)")
     _shared_colorbar(fig, axes, meshes, "fraction of agents in the time bin")
     fig.suptitle(f"Experiment {d.id}: task probabilities over time, {robots} robots "
-                 f"({agents.lower()} agents)", fontsize="medium")
+                 f"({agents.lower()} agents)" + _rows_note(d, "the rows once"),
+                 fontsize="medium")
     return fig

@@ -182,10 +182,12 @@ def fit_section(d: F.ExperimentData) -> tuple[str, bool]:
     table_no = "5.5" if d.spec.foraging.robot == 2 or "ALLIANCE" in d.policies else "4.4"
     what, thesis = THESIS_FITS[table_no]
     rows = []
+    factors = fit.table.attrs.get("factors", [])  # a sweep: a row per policy and factor cell
     for _, r in fit.table.iterrows():
         t = thesis.get(r.policy)
         rows.append({
             "policy": r.policy,
+            **{path: r[path] for path in factors},
             "α": _iv(r.alpha, r.alpha_lower, r.alpha_upper),
             "β": _iv(r.beta, r.beta_lower, r.beta_upper),
             "γ": _iv(r.gamma, r.gamma_lower, r.gamma_upper),
