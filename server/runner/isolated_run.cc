@@ -256,15 +256,43 @@ int64_t AddressSpaceBytes() {
   return ok ? pages * sysconf(_SC_PAGESIZE) : 0;
 }
 
-// The child's limits: RLIMIT_AS at the inherited size (measured by the parent before the fork)
-// plus the run's allowance, RLIMIT_CPU with one second between SIGXCPU and SIGKILL, no core files.
-void ApplyLimits(const RunLimits& limits, int64_t inherited_bytes) {
+// The private writable memory this process has mapped (/proc/self/status's VmData: what
+// RLIMIT_DATA counts), or 0.
+int64_t DataBytes() {
+  std::FILE* f = std::fopen("/proc/self/status", "r");
+  if (f == nullptr) return 0;
+  char line[256];
+  long long kib = 0;
+  bool found = false;
+  while (!found && std::fgets(line, sizeof line, f) != nullptr) {
+    found = std::sscanf(line, "VmData: %lld kB", &kib) == 1;
+  }
+  std::fclose(f);
+  return found ? kib * 1024 : 0;
+}
+
+// What the child inherits, measured by the parent before the fork.
+struct InheritedMemory {
+  int64_t address_space = 0;  // AddressSpaceBytes()
+  int64_t data = 0;           // DataBytes()
+};
+
+// The child's limits: RLIMIT_AS and RLIMIT_DATA at the inherited sizes plus the run's allowance,
+// RLIMIT_CPU with one second between SIGXCPU and SIGKILL, no core files. RLIMIT_AS alone let a
+// run fill the address space the server had reserved but not used: a malloc arena keeps up to
+// 64 MiB reserved (PROT_NONE, counted as inherited) and grows into it with mprotect, and glibc
+// moves a thread whose allocation failed to an arena of an exited thread. RLIMIT_DATA counts
+// that memory once it becomes writable.
+void ApplyLimits(const RunLimits& limits, const InheritedMemory& inherited) {
   const rlimit no_core{0, 0};
   setrlimit(RLIMIT_CORE, &no_core);
   if (limits.max_memory_bytes > 0) {
-    const auto as = static_cast<rlim_t>(inherited_bytes + limits.max_memory_bytes);
+    const auto as = static_cast<rlim_t>(inherited.address_space + limits.max_memory_bytes);
     const rlimit r{as, as};
     setrlimit(RLIMIT_AS, &r);
+    const auto data = static_cast<rlim_t>(inherited.data + limits.max_memory_bytes);
+    const rlimit d{data, data};
+    setrlimit(RLIMIT_DATA, &d);
   }
   if (limits.max_cpu_seconds > 0) {
     const auto cpu = static_cast<rlim_t>(limits.max_cpu_seconds);
@@ -275,7 +303,7 @@ void ApplyLimits(const RunLimits& limits, int64_t inherited_bytes) {
 
 [[noreturn]] void ChildMain(const PreparedRun& prepared, const spec::RunPlan& plan,
                             SharedControl* shared, pid_t parent, int out_fd, int err_fd,
-                            const RunLimits& limits, int64_t inherited_bytes) {
+                            const RunLimits& limits, const InheritedMemory& inherited) {
   // A session of its own, so a scheduling group of its own: with the kernel's autogroup
   // (/proc/sys/kernel/sched_autogroup_enabled, on by default) CFS shares the CPU between sessions
   // first, so the runs of every worker thread in dolsimd's or `dolsim sim`'s session shared one
@@ -289,7 +317,7 @@ void ApplyLimits(const RunLimits& limits, int64_t inherited_bytes) {
   if (getppid() != parent) _exit(kExitOrphan);
   dup2(err_fd, STDERR_FILENO);
   CloseInheritedDescriptors(out_fd);
-  ApplyLimits(limits, inherited_bytes);
+  ApplyLimits(limits, inherited);
   MaybeInjectFault(plan);
   try {
     const RunControl control{&shared->cancel, &shared->progress_s};
@@ -338,13 +366,14 @@ absl::StatusOr<ExecutedRun> ExecuteInProcess(const PreparedRun& prepared,
         absl::StrCat("run isolation: memfd_create failed: ", std::strerror(errno)));
   }
   const pid_t parent = getpid();
-  const int64_t inherited_bytes = limits.max_memory_bytes > 0 ? AddressSpaceBytes() : 0;
+  InheritedMemory inherited;
+  if (limits.max_memory_bytes > 0) inherited = {AddressSpaceBytes(), DataBytes()};
   const pid_t pid = fork();
   if (pid < 0) {
     return absl::InternalError(absl::StrCat("run isolation: fork failed: ", std::strerror(errno)));
   }
   if (pid == 0) {
-    ChildMain(prepared, plan, shared, parent, out.fd, err.fd, limits, inherited_bytes);
+    ChildMain(prepared, plan, shared, parent, out.fd, err.fd, limits, inherited);
   }
 
   Fd pidfd{static_cast<int>(syscall(SYS_pidfd_open, pid, 0))};

@@ -6,7 +6,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <cstdlib>
 #include <string>
+#include <thread>
 
 #include "dolsim/foraging/foraging_run.h"
 #include "dolsim/spec/run_plan.h"
@@ -47,20 +50,41 @@ TEST_F(IsolatedRunLimitsTest, RunOverItsCpuLimitFailsNamingTheLimit) {
       << run.status();
 }
 
-// One MiB beyond the parent's address space: a SANET run of 12 robots (its network, event queue
-// and traces: tens of MB) cannot get its memory.
+// A malloc arena left by an exited thread, as a server's (or this binary's earlier tests')
+// threads leave them: its heap keeps 64 MiB reserved, and glibc hands it to a thread whose
+// allocation failed in its own arena.
+void LeaveAThreadArena() {
+  std::thread([] {
+    void* volatile p = std::malloc(64 << 10);
+    std::free(p);
+  }).join();
+}
+
+// One MiB beyond the parent's memory: a SANET run of 12 robots (its network, event queue and
+// traces: tens of MB) cannot get its memory, not even from the reserved part of an arena the
+// parent had (RLIMIT_DATA; with RLIMIT_AS alone the run succeeded after LeaveAThreadArena).
+// What a process has freed but still maps, a run may reuse uncounted (isolated_run.h): after
+// the other tests of this binary, tens of MB. So the check runs in a fresh process (a
+// death test re-executes the binary for this test alone), as under ctest.
 TEST_F(IsolatedRunLimitsTest, RunOverItsMemoryLimitFailsNamingTheLimit) {
-  const dolsim::v1::ExperimentSpec spec = Spec(R"({"instances": 1, "sanet": {"robots": [12],
-      "helpDensities": [5e-5], "durationS": 3600}})");
-  RunLimits limits;
-  limits.max_memory_bytes = 1 << 20;
-  absl::StatusOr<ExecutedRun> run = ExecuteRunIsolated(spec, spec::ExpandRuns(spec).at(0), {},
-                                                       RunIsolation::kProcess, limits);
-  ASSERT_FALSE(run.ok());
-  EXPECT_NE(run.status().message().find("limited to 1 MiB beyond the server's: "
-                                        "--run-memory-limit-mb"),
-            std::string::npos)
-      << run.status();
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  EXPECT_EXIT(
+      {
+        LeaveAThreadArena();
+        const dolsim::v1::ExperimentSpec spec = Spec(R"({"instances": 1, "sanet": {
+            "robots": [12], "helpDensities": [5e-5], "durationS": 3600}})");
+        RunLimits limits;
+        limits.max_memory_bytes = 1 << 20;
+        absl::StatusOr<ExecutedRun> run = ExecuteRunIsolated(
+            spec, spec::ExpandRuns(spec).at(0), {}, RunIsolation::kProcess, limits);
+        const bool named = !run.ok() && run.status().message().find(
+                                            "limited to 1 MiB beyond the server's: "
+                                            "--run-memory-limit-mb") != std::string::npos;
+        std::fprintf(stderr, "%s\n", run.ok() ? "the run succeeded"
+                                               : std::string(run.status().message()).c_str());
+        std::exit(named ? 0 : 1);
+      },
+      ::testing::ExitedWithCode(0), "limited to 1 MiB beyond the server's");
 }
 
 // The defaults change nothing: the same result in the child as in the thread.

@@ -30,9 +30,10 @@ bool ParseRunIsolation(const std::string& text, RunIsolation* out);
 // runaway run fails alone instead of exhausting the machine. dolsimd and `dolsim sim` take them
 // as --run-memory-limit-mb and --run-cpu-limit-s. 0: no limit.
 struct RunLimits {
-  // Address space the run may add to what it inherits from the server (RLIMIT_AS = the server's
-  // size at the fork + this): beyond it allocations fail and the run is FAILED. Default 4 GiB,
-  // about 100 times the largest run measured (a SANET run, 37 MB).
+  // Memory the run may add to what it inherits from the server (RLIMIT_AS and RLIMIT_DATA = the
+  // server's address space and private writable memory at the fork + this): beyond it
+  // allocations fail and the run is FAILED. Memory the server freed but still maps may be
+  // reused on top. Default 4 GiB, about 100 times the largest run measured (a SANET run, 37 MB).
   int64_t max_memory_bytes = int64_t{4} << 30;
   // CPU seconds of the run (RLIMIT_CPU: SIGXCPU at the limit, SIGKILL a second later). Default
   // 6 h, above the longest run the cost ceilings allow (5e7 physics steps of 20 WHEELED robots,
