@@ -44,9 +44,25 @@ const ForagingData* Experiment(const FidelityInputs& in, const char* name) {
   return it == in.foraging.end() ? nullptr : &it->second;
 }
 
+// The thesis's design has no factors (ExperimentSpec.factors), so the sheet reads only the fits,
+// cells and tables without factor levels: a sweep's cells at override levels are other
+// experiments, never the thesis's cell, and taking the first of them would confuse its levels.
+template <typename T>
+bool InThesisDesign(const T& cell) {
+  return cell.factor_levels_size() == 0;
+}
+
 const PolicyEfficiencyFit* FindFit(const EfficiencyModel& m, std::string_view policy) {
   for (const auto& f : m.fits()) {
-    if (f.policy() == policy) return &f;
+    if (f.policy() == policy && InThesisDesign(f)) return &f;
+  }
+  return nullptr;
+}
+
+// The first forager table of the design (Table 4.6), or nullptr.
+const dolsim::v1::ForagerTable* DesignForagerTable(const DivisionOfLabour& d) {
+  for (const auto& t : d.forager_tables()) {
+    if (InThesisDesign(t)) return &t;
   }
   return nullptr;
 }
@@ -73,7 +89,10 @@ bool SameDensity(double a, double b) { return std::abs(a - b) <= 1e-9 * std::max
 const CellDivisionOfLabour* FindCell(const DivisionOfLabour& d, std::string_view policy, int g,
                                      double density) {
   for (const auto& c : d.cells()) {
-    if (c.policy() == policy && c.group_size() == g && SameDensity(c.density(), density)) return &c;
+    if (c.policy() == policy && c.group_size() == g && SameDensity(c.density(), density) &&
+        InThesisDesign(c)) {
+      return &c;
+    }
   }
   return nullptr;
 }
@@ -297,7 +316,7 @@ RowOutcome AlliancePeak(const FidelityInputs& in) {
   if (!e->division_of_labour) return NotEvaluated("no division of labour");
   int k = 0, n = 0, cells = 0, mode_cells = 0;
   for (const auto& c : e->division_of_labour->cells()) {
-    if (c.policy() != "ALLIANCE" || c.tl_bin_s() <= 0) continue;
+    if (c.policy() != "ALLIANCE" || c.tl_bin_s() <= 0 || !InThesisDesign(c)) continue;
     ++cells;
     int best = -1, best_count = -1, cell_n = 0;
     for (int i = 0; i < c.tl_counts_size(); ++i) {
@@ -353,7 +372,7 @@ RowOutcome Adaptation(const FidelityInputs& in, bool alliance) {
   int tests = 0;
   for (const auto& c : e->division_of_labour->cells()) {
     const bool is_alliance = c.policy() == "ALLIANCE";
-    if (is_alliance != alliance) continue;
+    if (is_alliance != alliance || !InThesisDesign(c)) continue;
     if (!alliance && c.policy() != "VARIABLE_DELTA" && c.policy() != "LI") continue;
     const auto before = MostActive(c, change), after = MostActive(c, end);
     if (!before || !after) return NotEvaluated("no most-active share for " + c.policy());
@@ -554,10 +573,10 @@ std::vector<FidelityRow> BuildRows() {
   auto forager_share = [](const FidelityInputs& in, int column, double thesis) {
     const ForagingData* e = Experiment(in, "ch4-heterogeneous");
     if (e == nullptr) return NotEvaluated("ch4-heterogeneous not run");
-    if (!e->division_of_labour || e->division_of_labour->forager_tables_size() == 0) {
-      return NotEvaluated("no forager table");
-    }
-    const auto& t = e->division_of_labour->forager_tables(0);
+    const dolsim::v1::ForagerTable* table =
+        e->division_of_labour ? DesignForagerTable(*e->division_of_labour) : nullptr;
+    if (table == nullptr) return NotEvaluated("no forager table");
+    const auto& t = *table;
     if (column < 0) column += t.robots_size();
     int k = 0, n = 0;
     for (const auto& r : t.rows()) {
@@ -592,10 +611,10 @@ std::vector<FidelityRow> BuildRows() {
        [](const FidelityInputs& in) {
          const ForagingData* e = Experiment(in, "ch4-heterogeneous");
          if (e == nullptr) return NotEvaluated("ch4-heterogeneous not run");
-         if (!e->division_of_labour || e->division_of_labour->forager_tables_size() == 0) {
-           return NotEvaluated("no forager table");
-         }
-         const auto& t = e->division_of_labour->forager_tables(0);
+         const dolsim::v1::ForagerTable* table =
+             e->division_of_labour ? DesignForagerTable(*e->division_of_labour) : nullptr;
+         if (table == nullptr) return NotEvaluated("no forager table");
+         const auto& t = *table;
          std::vector<std::vector<std::pair<int, double>>> blocks;
          for (const auto& r : t.rows()) {
            std::vector<std::pair<int, double>> b;

@@ -305,7 +305,9 @@ grpc::Status CollectSanet(dolsim::v1::ExperimentService::Stub& experiments,
     grpc::Status s = experiments.ListRuns(ctx.get(), req, &page);
     if (!s.ok()) return s;
     for (const auto& run : page.runs()) {
-      if (run.state() != dolsim::v1::SUCCEEDED) continue;
+      // The sheet reads the thesis's design (fidelity.cc): a sweep's runs at override levels
+      // are not its cells.
+      if (run.state() != dolsim::v1::SUCCEEDED || run.factor_levels_size() > 0) continue;
       dolsim::v1::GetEntropyTraceRequest treq;
       treq.set_run_id(run.id());
       dolsim::v1::EntropyTrace trace;
@@ -326,6 +328,7 @@ grpc::Status CollectSanet(dolsim::v1::ExperimentService::Stub& experiments,
     }
     token = page.next_page_token();
   } while (!token.empty());
+  if (spec.factors_size() > 0) return grpc::Status::OK;  // a sweep: every level pooled, so none
   for (int robots : spec.sanet().robots()) {
     for (double help : spec.sanet().help_densities()) {
       dolsim::v1::GetTaskDistributionRequest req;

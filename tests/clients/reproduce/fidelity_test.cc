@@ -252,6 +252,38 @@ TEST(FidelityRows, Fig411ShareAbove0025) {
   }
 }
 
+// A sweep's cells (factor levels) are not the thesis's: FindCell and FindFit take only the
+// design's cell, whatever comes first, and a cell only at some level is no cell of the design.
+TEST(FidelityRows, ASweepsCellsAreNotTheThesisDesign) {
+  auto at_level = [](auto* cell, double delta) {
+    auto* l = cell->add_factor_levels();
+    l->set_path("policyOverrides.variableDelta.delta");
+    l->set_value(std::to_string(delta));
+    l->set_number(delta);
+  };
+  FidelityInputs in;
+  auto& e = in.foraging["ch4-mindsbots"];
+  e.division_of_labour.emplace();
+  auto* swept = AddCell(*e.division_of_labour, "VARIABLE_DELTA", 4, 0.006);
+  at_level(swept, 0.001);
+  AddProportions(swept, 2400, 20, 0, 80);  // would fail the row (20 % < 40 %)
+  EXPECT_FALSE(Evaluate("fig4.11/above-0.025", in).evaluated);  // no design cell yet
+  AddProportions(AddCell(*e.division_of_labour, "VARIABLE_DELTA", 4, 0.006), 2400, 40, 0, 60);
+  const RowOutcome o = Evaluate("fig4.11/above-0.025", in);
+  ASSERT_TRUE(o.evaluated);
+  EXPECT_TRUE(o.holds);
+  EXPECT_DOUBLE_EQ(o.value, 0.4);
+
+  dolsim::v1::EfficiencyModel m;
+  AddFit(m, "VARIABLE_DELTA", 0.20, 0.20, 0.33);  // far from the thesis's 0.65 / 0.78
+  at_level(m.mutable_fits(0), 0.001);
+  EXPECT_FALSE(Evaluate("Table 4.4/VARIABLE_DELTA/alpha", WithModel("ch4-efficiency", m)).evaluated);
+  AddFit(m, "VARIABLE_DELTA", 0.66, 0.80, 0.33);
+  const RowOutcome alpha = Evaluate("Table 4.4/VARIABLE_DELTA/alpha", WithModel("ch4-efficiency", m));
+  ASSERT_TRUE(alpha.evaluated);
+  EXPECT_DOUBLE_EQ(alpha.value, 0.66);
+}
+
 TEST(FidelityRows, Footnote11ForagersPerGroupAndSixVsEight) {
   FidelityInputs in;
   auto& e = in.foraging["ch4-efficiency"];
