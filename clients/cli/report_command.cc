@@ -68,6 +68,10 @@ void PrintFitBesideThesis(const dolsim::v1::EfficiencyModel& m, const Experiment
                   : p.theirs->value >= p.ours.lower() && p.theirs->value <= p.ours.upper() ? "yes"
                                                                                            : "no");
     }
+    // A sweep has a fit per policy and factor cell: name the cell, as PrintEfficiencyModel does.
+    if (f.factor_levels_size() > 0) {
+      std::printf("    at %s\n", FactorLevelsText(f.factor_levels()).c_str());
+    }
   }
   if (!ch5) {
     // Table 4.4 gives c = (0.33 / 0.85)^(1 / (0.97 - 0.65)) = 0.052; the thesis prints 0.52.

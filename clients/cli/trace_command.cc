@@ -9,6 +9,7 @@
 #include <optional>
 #include <string>
 
+#include "absl/strings/str_cat.h"
 #include "commands.h"
 #include "dolsim/v1/service.grpc.pb.h"
 #include "google/protobuf/util/json_util.h"
@@ -208,7 +209,9 @@ int RunTaskSnapshots(const TraceOptions& o) {
     for (const dolsim::v1::TaskSnapshot& t : page.snapshots()) {
       std::string line;
       AppendDouble(t.t_s(), &line);
-      line += "," + std::to_string(t.agent()) + "," + t.kind() + ",";
+      // StrAppend, not `"," + std::to_string(...)`: GCC 12 warns (-Wrestrict, a false positive of
+      // operator+(const char*, string&&)) and it makes three temporaries.
+      absl::StrAppend(&line, ",", t.agent(), ",", t.kind(), ",");
       AppendDouble(t.x_m(), &line);
       line += ',';
       AppendDouble(t.y_m(), &line);

@@ -160,6 +160,19 @@ TEST_F(SweepsTest, FitAndCompareShowTheLevelsThroughTheCliAndRest) {
       << p.out;
   EXPECT_NE(p.out.find("    at policyOverrides.variableDelta.delta=0.02"), std::string::npos)
       << p.out;
+  // `dolsim report`: the fits beside Table 4.4 name their cell too (the two VD rows per
+  // parameter would otherwise read as one policy twice).
+  p = RunCli({"report", id, "--server", address()});
+  ASSERT_EQ(p.exit_code, kExitOk) << p.Describe();
+  const size_t at = p.out.find("beside the thesis's Table 4.4");
+  const size_t end = p.out.find("thesis Eq. 4.6", at);  // the table's last line
+  ASSERT_NE(at, std::string::npos) << p.out;
+  ASSERT_NE(end, std::string::npos) << p.out;
+  const std::string beside = p.out.substr(at, end - at);
+  EXPECT_NE(beside.find("    at policyOverrides.variableDelta.delta=0.001"), std::string::npos)
+      << beside;
+  EXPECT_NE(beside.find("    at policyOverrides.variableDelta.delta=0.02"), std::string::npos)
+      << beside;
   p = RunCli({"fit", id, "--level", "policyOverrides.variableDelta.delta=0.3", "--server",
               address()});
   EXPECT_EQ(p.exit_code, kExitBadInput) << p.Describe();
