@@ -44,6 +44,31 @@ class SuiteDbPath {
   std::string path_;
 };
 
+// A JobManager with `workers` workers on a database of its own (SuiteDbPath), shared by a whole
+// test suite: made in SetUpTestSuite, deleted in TearDownTestSuite. The manager stops (its
+// workers joined) before the database files are removed.
+class SuiteJobManager {
+ public:
+  static absl::StatusOr<std::unique_ptr<SuiteJobManager>> Start(const std::string& name,
+                                                                int workers = 2) {
+    auto suite = std::unique_ptr<SuiteJobManager>(new SuiteJobManager(name));
+    JobManagerOptions o;
+    o.db_path = suite->path_.path();
+    o.workers = workers;
+    absl::StatusOr<std::unique_ptr<JobManager>> jobs = JobManager::Start(o);
+    if (!jobs.ok()) return jobs.status();
+    suite->jobs_ = std::move(*jobs);
+    return suite;
+  }
+  JobManager& jobs() { return *jobs_; }
+  const std::string& db_path() const { return path_.path(); }
+
+ private:
+  explicit SuiteJobManager(const std::string& name) : path_(name) {}
+  SuiteDbPath path_;                 // declared first: removed after the manager has stopped
+  std::unique_ptr<JobManager> jobs_;
+};
+
 // Job-state log lines would drown the test output (one per including file: not inline, so that
 // it is initialized before main whether used or not).
 [[maybe_unused]] static const bool kQuietLogs = [] {

@@ -40,13 +40,10 @@ dolsim::v1::ExperimentSpec ForagingSpec(uint64_t seed, const std::string& factor
 class SweepsAnalysisTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    path_ = new testing::SuiteDbPath("sweeps_analysis");
-    JobManagerOptions o;
-    o.db_path = path_->path();
-    o.workers = 2;
-    auto jobs = JobManager::Start(o);
-    ASSERT_TRUE(jobs.ok()) << jobs.status();
-    jobs_ = jobs->release();
+    auto suite = testing::SuiteJobManager::Start("sweeps_analysis");
+    ASSERT_TRUE(suite.ok()) << suite.status();
+    suite_ = suite->release();
+    jobs_ = &suite_->jobs();
     auto submit = [](const dolsim::v1::ExperimentSpec& spec) -> int64_t {
       auto submitted = jobs_->Submit(spec, "");
       EXPECT_TRUE(submitted.ok()) << submitted.status();
@@ -67,10 +64,7 @@ class SweepsAnalysisTest : public ::testing::Test {
       ASSERT_EQ(testing::WaitForEnd(*jobs_, id, std::chrono::seconds(600)), RunState::kSucceeded);
     }
   }
-  static void TearDownTestSuite() {
-    delete jobs_;
-    delete path_;
-  }
+  static void TearDownTestSuite() { delete suite_; }
 
   static absl::StatusOr<dolsim::v1::EfficiencyModel> Fit(int64_t id,
                                                          std::vector<std::string> levels = {}) {
@@ -104,12 +98,12 @@ class SweepsAnalysisTest : public ::testing::Test {
     return s;
   }
 
-  static testing::SuiteDbPath* path_;
+  static testing::SuiteJobManager* suite_;
   static JobManager* jobs_;
   static int64_t sweep_, plain_, other_seed_, sanet_;
 };
 
-testing::SuiteDbPath* SweepsAnalysisTest::path_ = nullptr;
+testing::SuiteJobManager* SweepsAnalysisTest::suite_ = nullptr;
 JobManager* SweepsAnalysisTest::jobs_ = nullptr;
 int64_t SweepsAnalysisTest::sweep_ = 0;
 int64_t SweepsAnalysisTest::plain_ = 0;

@@ -23,13 +23,10 @@ using testing::WaitForEnd;
 class TracesTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    path_ = new testing::SuiteDbPath("traces");
-    JobManagerOptions o;
-    o.db_path = path_->path();
-    o.workers = 2;
-    auto jobs = JobManager::Start(o);
-    ASSERT_TRUE(jobs.ok()) << jobs.status();
-    jobs_ = jobs->release();
+    auto suite = testing::SuiteJobManager::Start("traces");
+    ASSERT_TRUE(suite.ok()) << suite.status();
+    suite_ = suite->release();
+    jobs_ = &suite_->jobs();
     // 3 instances of groups of 1 and 2 under VD and always-out, 1200 s.
     auto submitted = jobs_->Submit(SmallSpec(3, 1200), "");
     ASSERT_TRUE(submitted.ok()) << submitted.status();
@@ -39,9 +36,8 @@ class TracesTest : public ::testing::Test {
     runs_ = new std::vector<storage::RunRow>(*(*reader)->ListRuns(experiment_id_));
   }
   static void TearDownTestSuite() {
-    delete jobs_;
+    delete suite_;
     delete runs_;
-    delete path_;
   }
 
   // A run of 2 robots under VD.
@@ -79,13 +75,13 @@ class TracesTest : public ::testing::Test {
     }
   }
 
-  static testing::SuiteDbPath* path_;
+  static testing::SuiteJobManager* suite_;
   static JobManager* jobs_;
   static int64_t experiment_id_;
   static std::vector<storage::RunRow>* runs_;
 };
 
-testing::SuiteDbPath* TracesTest::path_ = nullptr;
+testing::SuiteJobManager* TracesTest::suite_ = nullptr;
 JobManager* TracesTest::jobs_ = nullptr;
 int64_t TracesTest::experiment_id_ = 0;
 std::vector<storage::RunRow>* TracesTest::runs_ = nullptr;
