@@ -107,12 +107,13 @@ if(DOLSIM_BUILD_TESTS)
   else()
     list(APPEND test_env "DOLSIM_DOLSIMD=${CMAKE_BINARY_DIR}/server/dolsimd/dolsimd")
   endif()
-  # Unit tests: a fake stub, no server (paging, data shaping, every figure, the report).
+  # Unit tests: a fake stub, no server (paging, data shaping, every figure, the report). About
+  # 30 s of CPU; 240 s, since at load 9 with the e2e test beside it the wall time reached 119 s.
   add_test(NAME python_client_unit
            COMMAND ${DOLSIM_PYTHON} -m unittest -v test_client test_figures test_report
                    test_sweeps
            WORKING_DIRECTORY ${test_dir})
-  set_tests_properties(python_client_unit PROPERTIES LABELS python TIMEOUT 120
+  set_tests_properties(python_client_unit PROPERTIES LABELS python TIMEOUT 240
                                                      ENVIRONMENT "${test_env}")
   # End to end: starts the real dolsimd on loopback ports with a temporary database.
   add_test(NAME python_client_e2e COMMAND ${DOLSIM_PYTHON} -m unittest -v test_e2e

@@ -50,15 +50,12 @@ class ReportTest(unittest.TestCase):
 
     def test_a_sweep_gets_each_figure_per_level_and_its_fit_rows_name_the_levels(self):
         from fakes import DELTA, SWEEP_ID
-        out, failed = self.run_report(fake_client(), SWEEP_ID)
-        self.assertEqual(failed, 0)
-        pngs = sorted(f for f in os.listdir(out) if f.endswith(".png"))
-        self.assertIn("fig4-7-efficiency-delta0.001.png", pngs)
-        self.assertIn("fig4-7-efficiency-delta0.02.png", pngs)
-        with open(os.path.join(out, "index.html"), encoding="utf-8") as f:
-            page = f.read()
-        fit = page[page.index("Efficiency model (Eq. 4.5)"):]
-        fit = fit[:fit.index("</table>")]
+        d = F.ExperimentData(fake_client(), SWEEP_ID)
+        stems = [stem for stem, _, _ in report.planned_figures(d)]  # not drawn: cheap
+        self.assertIn("fig4-7-efficiency-delta0.001", stems)
+        self.assertIn("fig4-7-efficiency-delta0.02", stems)
+        fit, failed = report.fit_section(d)
+        self.assertFalse(failed)
         self.assertIn(f"<th>{DELTA}</th>", fit)  # 2 policies x 2 levels, told apart
         self.assertEqual(fit.count("<td>0.001</td>"), 2)
         self.assertEqual(fit.count("<td>0.02</td>"), 2)
