@@ -38,7 +38,9 @@ FORAGING = {"name": "browser-foraging", "seed": 11, "instances": 2,
                          # list's 1.5 s polls see the 16 runs in progress on an idle machine too.
                          "timing": {"physicsStepS": 0.004}}}
 CELLS = 8  # 2 policies x 2 group sizes x 2 densities
+# A sweep over the mote grid (issue 11 item 7): the boxes and their bounds are per level.
 SANET = {"name": "browser-sanet", "seed": 12, "instances": 2,
+         "factors": [{"path": "scenario.moteGridN", "values": [3, 5]}],
          "sanet": {"robots": [4], "helpDensities": [50e-6], "durationS": 600,
                    "measurement": {"entropyPeriodS": 60, "snapshotPeriodS": 60,
                                    "upperBoundStarts": 4}}}
@@ -300,13 +302,18 @@ class DashboardTest(unittest.TestCase):
         # The SANET experiment's page: entropy boxes at the sample times with the bounds, task maps.
         self.wait(lambda: self.rest(f"/v1/experiments/{sid}")["state"] == "SUCCEEDED", 60, "the SANET experiment")
         self.d.get(f"{self.base}/#/experiments/{sid}")
-        # Sample times within 600 s: 0, 120 and the duration; two runs in each box.
-        ent = self.wait(lambda: (lambda c: c if c and sum(s["n"] for s in c["stats"] if s) == 2 * 3 else None)(
+        # Sample times within 600 s: 0, 120 and the duration, at each mote grid; two runs in each box.
+        ent = self.wait(lambda: (lambda c: c if c and sum(s["n"] for s in c["stats"] if s) == 2 * 3 * 2 else None)(
             self.chart("chart-entropy")), 30, "the entropy box plots")
-        self.assertEqual(ent["labels"], ["4 robots, 0 s", "4 robots, 120 s", "4 robots, 600 s"])
-        self.assertEqual([s["n"] for s in ent["stats"]], [2, 2, 2])
-        bounds = [d["label"] for d in ent["datasets"] if d["label"].startswith(("lower", "upper"))]
+        self.assertEqual(ent["labels"], [f"4 robots moteGridN={n}, {t} s" for n in (3, 5) for t in (0, 120, 600)])
+        self.assertEqual([s["n"] for s in ent["stats"]], [2] * 6)
+        bounds = [d for d in ent["datasets"] if d["label"].startswith(("lower", "upper"))]
         self.assertEqual(len(bounds), 2, ent["datasets"])
+        # Each box's bounds are its level's: 9 motes against 25 give other bounds, not one line.
+        for d in bounds:
+            self.assertEqual(len(set(d["data"][:3])), 1, d)
+            self.assertEqual(len(set(d["data"][3:])), 1, d)
+        self.assertTrue(any(d["data"][0] != d["data"][3] for d in bounds), bounds)
         for i in range(4):
             task = self.wait(lambda: self.chart(f"chart-task-{i}"), 20, f"task map {i}")
             self.assertEqual(len(task["datasets"]), 10)  # stripes of 0.1 (Figs. 6.10-6.15)

@@ -445,7 +445,7 @@ function buildSections(ctx, root) {
     root.append(
       h('h2', {}, 'Hierarchic social entropy at the sample times (Fig. 6.9)'),
       h('p', { class: 'caption', id: 'results-status' }),
-      h('div', { class: 'card' }, canvasBox('chart-entropy', 'tall'), h('p', { class: 'caption' }, 'One box per robots level and sample time over the runs; dashed: the median lower bound (uniform task probabilities) and the median upper-bound estimate (Sec. 6.9).')),
+      h('div', { class: 'card' }, canvasBox('chart-entropy', 'tall'), h('p', { class: 'caption' }, 'One box per robots level (and factor level) and sample time over the runs, help densities pooled; lines: the box\'s cell\'s lower bound (uniform task probabilities) and upper-bound estimate (Sec. 6.9), the median over its help densities, dashed across when every cell has the same.')),
       h('h2', {}, 'Task distributions (Figs. 6.10–6.15)'),
       h('div', { class: 'card', id: 'task-card' }));
     buildTaskCard(ctx, $('#task-card', root));
@@ -829,11 +829,24 @@ function drawEntropy(ctx) {
   })));
   const s = ctx.summary && ctx.summary.sanetGroups ? ctx.summary.sanetGroups : [];
   const med = (xs) => { const a = xs.filter(Number.isFinite).sort((x, y) => x - y); return a.length ? DolCharts.quantile(a, 0.5) : null; };
+  // Each box's bounds are its cell's (robots and levels; the median over the help densities,
+  // which the boxes pool): the bounds differ with the robots and with a swept mote grid.
+  const cellBound = (n, levels, key) => med(s.filter((g) => g.robots === n
+      && (combos.length < 2 || runLevelsKey(g) === levelsKey(levels))).map((g) => g[key]));
+  const perBox = (key) => robots.flatMap((n) => combos.flatMap((levels) => {
+    const v = cellBound(n, levels, key);
+    return times.map(() => v);
+  }));
   const extra = [];
-  const lower = med(s.map((g) => g.lowerBound));
-  const upper = med(s.map((g) => g.upperBoundEstimate));
-  if (lower != null) extra.push({ type: 'line', label: `lower bound ${fmt(lower)}`, data: labels.map(() => lower), borderColor: '#667085', borderDash: [6, 4], pointRadius: 0, borderWidth: 1.5 });
-  if (upper != null) extra.push({ type: 'line', label: `upper-bound estimate ${fmt(upper)}`, data: labels.map(() => upper), borderColor: '#c0392b', borderDash: [6, 4], pointRadius: 0, borderWidth: 1.5 });
+  for (const [key, name, color] of [['lowerBound', 'lower bound', '#667085'], ['upperBoundEstimate', 'upper-bound estimate', '#c0392b']]) {
+    const data = perBox(key);
+    const values = [...new Set(data.filter((v) => v != null))];
+    if (values.length === 1) {  // one value for every box: a dashed line across
+      extra.push({ type: 'line', label: `${name} ${fmt(values[0])}`, data, borderColor: color, borderDash: [6, 4], pointRadius: 0, borderWidth: 1.5 });
+    } else if (values.length > 1) {  // a dash on each box at its cell's value
+      extra.push({ type: 'line', label: `${name} (each box's cell)`, data, showLine: false, pointStyle: 'line', pointRadius: 14, pointBorderWidth: 2, borderColor: color, backgroundColor: color });
+    }
+  }
   DolCharts.boxPlot($('#chart-entropy'), { labels, groups, colorIndex, yTitle: 'hierarchic social entropy S (bits)', extraDatasets: extra });
 }
 
