@@ -18,6 +18,7 @@
 #include "absl/strings/str_format.h"
 #include "analysis_format.h"
 #include "commands.h"
+#include "dolsim/spec/factors.h"
 #include "dolsim/summary/experiment_summary.h"
 #include "dolsim/v1/analysis_service.grpc.pb.h"
 #include "dolsim/v1/service.grpc.pb.h"
@@ -223,18 +224,43 @@ int RunReport(const ReportOptions& o) {
   dolsim::v1::GroupComparisons comparisons;
   std::vector<std::string> comparison_notes;
   const std::vector<dolsim::v1::Comparison> wanted = ThesisComparisons(kind, policies);
-  if (!wanted.empty()) {
+  // A sweep (ExperimentSpec.factors): the comparisons once per factor cell, every group at the
+  // cell's levels and each cell a family of its own for the correction, as if each cell were the
+  // thesis's experiment; one request over every level would pool the levels in each test.
+  std::vector<std::vector<std::string>> cells = {{}};
+  if (e.spec().factors_size() > 0) {
+    cells.clear();
+    for (const std::vector<int>& combo : spec::FactorCombinations(e.spec())) {
+      std::vector<std::string> texts;
+      for (const dolsim::v1::FactorLevel& l : spec::FactorLevelsAt(e.spec(), combo)) {
+        texts.push_back(l.path() + "=" + l.value());
+      }
+      cells.push_back(std::move(texts));
+    }
+  }
+  for (size_t i = 0; i < cells.size() && !wanted.empty(); ++i) {
     dolsim::v1::CompareGroupsRequest req;
     req.set_experiment_id(o.id);
-    for (const auto& c : wanted) *req.add_comparisons() = c;
+    for (dolsim::v1::Comparison c : wanted) {
+      for (dolsim::v1::GroupSelector& g : *c.mutable_groups()) {
+        for (const std::string& level : cells[i]) g.add_factor_levels(level);
+      }
+      *req.add_comparisons() = std::move(c);
+    }
+    dolsim::v1::GroupComparisons part;
     const auto ctx = NewContext(kReportCallTimeout);
-    grpc::Status s = analysis->CompareGroups(ctx.get(), req, &comparisons);
+    grpc::Status s = analysis->CompareGroups(ctx.get(), req, &part);
     if (s.error_code() == grpc::StatusCode::FAILED_PRECONDITION) {
       comparison_notes.push_back(s.error_message());
       comparisons.Clear();
+      break;
     } else if (!s.ok()) {
       return ReportRpcError("report", o.server, s, *channel);
     }
+    comparisons.set_experiment_id(part.experiment_id());
+    for (dolsim::v1::TestOutcome& t : *part.mutable_results()) *comparisons.add_results() = std::move(t);
+    comparisons.set_correction(cells.size() > 1 ? part.correction() + " within each factor cell"
+                                                : part.correction());
   }
 
   dolsim::v1::DivisionOfLabour dol;

@@ -173,6 +173,17 @@ TEST_F(SweepsTest, FitAndCompareShowTheLevelsThroughTheCliAndRest) {
       << beside;
   EXPECT_NE(beside.find("    at policyOverrides.variableDelta.delta=0.02"), std::string::npos)
       << beside;
+  // Its thesis comparisons are made per factor cell: every group names its level.
+  const size_t tests = p.out.find("comparisons the thesis reports");
+  const size_t tests_end = p.out.find("class proportions", tests);
+  ASSERT_NE(tests, std::string::npos) << p.out;
+  ASSERT_NE(tests_end, std::string::npos) << p.out;
+  const std::string compared = p.out.substr(tests, tests_end - tests);
+  EXPECT_NE(compared.find("policyOverrides.variableDelta.delta=0.001"), std::string::npos)
+      << compared;
+  EXPECT_NE(compared.find("policyOverrides.variableDelta.delta=0.02"), std::string::npos)
+      << compared;
+  EXPECT_NE(compared.find("within each factor cell"), std::string::npos) << compared;
   p = RunCli({"fit", id, "--level", "policyOverrides.variableDelta.delta=0.3", "--server",
               address()});
   EXPECT_EQ(p.exit_code, kExitBadInput) << p.Describe();
