@@ -585,6 +585,20 @@ GREYS = ["0.95", "0.75", "0.55", "0.35", "0.2", "0.05"]
 HATCHES = ["", "//", "..", "xx", "\\\\", "oo"]
 #: One light-enough grey per rule, so that the hatches stay visible (Figs. 5.3, 5.4).
 RULE_GREYS = ["0.9", "0.65", "0.45", "0.8", "0.55"]
+#: The y label of a run measure.
+MEASURE_LABELS = {"efficiency": "efficiency ν (1/s)", "prey_retrieved": "retrieved prey",
+                  "relative_performance": "retrieved / appeared"}
+
+
+def _box(ax, vals, x: float, width: float, face: str, hatch: str):
+    """One box of a run measure at x: open-circle fliers, a black median, face and hatch."""
+    bp = ax.boxplot([vals], positions=[x], widths=width * 0.85, patch_artist=True,
+                    manage_ticks=False,
+                    flierprops=dict(marker="o", markersize=3, markerfacecolor="none"),
+                    medianprops=dict(color="black"))
+    for box in bp["boxes"]:
+        box.set_facecolor(face)
+        box.set_hatch(hatch)
 
 
 # --- Fig. 4.7 ----------------------------------------------------------------------------------
@@ -621,14 +635,8 @@ def efficiency_boxplots(source, experiment_id=None, *, measure: str = "efficienc
                         dropped += int((vals <= 0).sum())
                         vals = vals[vals > 0]
                     if len(vals):
-                        bp = ax.boxplot([vals], positions=[x], widths=width * 0.85,
-                                        patch_artist=True, manage_ticks=False,
-                                        flierprops=dict(marker="o", markersize=3,
-                                                        markerfacecolor="none"),
-                                        medianprops=dict(color="black"))
-                        for box in bp["boxes"]:
-                            box.set_facecolor(GREYS[j % len(GREYS)])
-                            box.set_hatch(HATCHES[j % len(HATCHES)])
+                        _box(ax, vals, x, width, GREYS[j % len(GREYS)],
+                             HATCHES[j % len(HATCHES)])
                     if policy != "ALWAYS_OUT":
                         ctrl = rr[(rr.policy == "ALWAYS_OUT") & np.isclose(rr.density, density)
                                   & (rr.group_size == g)][measure].dropna()
@@ -650,10 +658,7 @@ def efficiency_boxplots(source, experiment_id=None, *, measure: str = "efficienc
                 ax.set_xlabel("prey density D (1/s)")
             ax.set_title(_with_level(policy, label))
             ax.grid(axis="y", alpha=0.3)
-        grid[b][0].set_ylabel({"efficiency": "efficiency ν (1/s)",
-                               "prey_retrieved": "retrieved prey",
-                               "relative_performance": "retrieved / appeared"}.get(measure,
-                                                                                   measure))
+        grid[b][0].set_ylabel(MEASURE_LABELS.get(measure, measure))
     if log:
         _log_axis(grid[0][0])  # shared y
     handles = [Patch(facecolor=GREYS[j % len(GREYS)], hatch=HATCHES[j % len(HATCHES)],
@@ -719,13 +724,8 @@ def factor_sweep(source, experiment_id=None, *, factor: str | None = None,
                     vals = vals[vals > 0]
                 if not len(vals):
                     continue
-                bp = ax.boxplot([vals], positions=[i - 0.4 + width * (j + 0.5)],
-                                widths=width * 0.85, patch_artist=True, manage_ticks=False,
-                                flierprops=dict(marker="o", markersize=3, markerfacecolor="none"),
-                                medianprops=dict(color="black"))
-                for box in bp["boxes"]:
-                    box.set_facecolor(GREYS[j % len(GREYS)])
-                    box.set_hatch(HATCHES[j % len(HATCHES)])
+                _box(ax, vals, i - 0.4 + width * (j + 0.5), width, GREYS[j % len(GREYS)],
+                     HATCHES[j % len(HATCHES)])
         ax.set_xticks(range(len(levels)), [_fmt(x) for x in levels])
         ax.set_xlim(-0.6, len(levels) - 0.4)
         ax.set_xlabel(factor)
@@ -780,24 +780,15 @@ def efficiency_comparison(source, experiment_id=None, *, measure: str = "efficie
                         vals = vals[vals > 0]
                     if not len(vals):
                         continue
-                    bp = ax.boxplot([vals], positions=[i - 0.4 + width * (k + 0.5)],
-                                    widths=width * 0.85, patch_artist=True, manage_ticks=False,
-                                    flierprops=dict(marker="o", markersize=3,
-                                                    markerfacecolor="none"),
-                                    medianprops=dict(color="black"))
-                    for box in bp["boxes"]:
-                        box.set_facecolor(RULE_GREYS[k % len(RULE_GREYS)])
-                        box.set_hatch(HATCHES[k % len(HATCHES)])
+                    _box(ax, vals, i - 0.4 + width * (k + 0.5), width,
+                         RULE_GREYS[k % len(RULE_GREYS)], HATCHES[k % len(HATCHES)])
             ax.set_xticks(range(len(d.densities)), [_density_label(d, x) for x in d.densities])
             ax.set_xlim(-0.6, len(d.densities) - 0.4)
             if b == len(blocks) - 1:
                 ax.set_xlabel("prey density D (1/s)")
             ax.set_title(_with_level(f"G = {g}", label))
             ax.grid(axis="y", alpha=0.3)
-        grid[b][0].set_ylabel({"efficiency": "efficiency ν (1/s)",
-                               "prey_retrieved": "retrieved prey",
-                               "relative_performance": "retrieved / appeared"}.get(measure,
-                                                                                   measure))
+        grid[b][0].set_ylabel(MEASURE_LABELS.get(measure, measure))
     if log:
         _log_axis(grid[0][0])
     handles = [Patch(facecolor=RULE_GREYS[k % len(RULE_GREYS)], hatch=HATCHES[k % len(HATCHES)],
