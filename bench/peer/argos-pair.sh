@@ -9,7 +9,7 @@
 # argos3-examples' footbot_foraging controller and foraging_loop_functions), then:
 #   ARGOS_PREFIX=/path/to/argos/install ARGOS_EXAMPLES_SRC=/path/to/argos3-examples \
 #   ARGOS_EXAMPLES_BUILD=/path/to/argos3-examples/build bench/peer/argos-pair.sh [BUILD_DIR]
-#   REPS=5 SIZES='4 8 20' FIDELITIES='planar wheeled'
+#   REPS=5 SIZES='4 8 20' FIDELITIES='planar wheeled'  SPEC_DIR=DIR (default: here)
 # The example's experiments/foraging.argos is rewritten so that every robot always explores
 # (rest -> explore probability 1, explore -> rest 0, every rule's delta 0, minimum resting time
 # 0: robots rest one tick after each drop, 0.23 % of the time), 2400 s, no visualisation,
@@ -25,6 +25,7 @@ dolsim=$build/clients/cli/dolsim
 reps=${REPS:-5}
 sizes=${SIZES:-4 8 20}
 fidelities=${FIDELITIES:-planar wheeled}
+specdir=${SPEC_DIR:-$here}  # FIDELITY-N.json specs (e.g. copies with timing overrides)
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 export LD_LIBRARY_PATH=$ARGOS_PREFIX/lib/argos3${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}
@@ -59,7 +60,7 @@ for n in $sizes; do
   full=$(argos_config "$n" 2400); setup=$(argos_config "$n" 1)
   as=$(for i in 1 2 3; do cpu "$ARGOS_PREFIX/bin/argos3" -c "$setup"; done | median)
   for f in $fidelities; do
-    spec=$here/$f-$n.json
+    spec=$specdir/$f-$n.json
     sed 's/"durationS": 2400/"durationS": 1/' "$spec" > "$tmp/setup.json"
     ds=$(for i in 1 2 3; do rm -f "$tmp"/r.db*; cpu "$dolsim" sim "$tmp/setup.json" --db "$tmp/r.db" --threads 1 --run-isolation thread; done | median)
     : > "$tmp/pairs"
