@@ -1,6 +1,6 @@
 # auth/     bearer tokens (the --auth-tokens file, hashes, roles) and TLS files (OpenSSL)
-# spec/     spec loading, validation, expansion into runs, adapter to engine config structs
-# summary/  per-cell experiment summaries computed from storage (shared by CLI and service)
+# spec/     spec loading, validation, expansion into runs (each kind's part in tasks/<kind>/), adapters
+# summary/  the text (JSON) of an experiment's summary; the summary itself is its kind's (tasks/)
 # runner/   executes runs (execute_run.h, shared by `dolsim sim` and dolsimd); the local runner
 # service/  dolsimd's job manager (durable queue, writer, workers) and gRPC services
 # export/   an experiment's export files (run metrics, traces), as a directory or a zip/tar

@@ -137,7 +137,8 @@ endif()
 include(${CMAKE_CURRENT_SOURCE_DIR}/layering/link_closure.cmake)
 dolsim_write_link_closures(${CMAKE_CURRENT_BINARY_DIR}/link_closures.txt
   dolsim_core dolsim_ode dolsim_stats dolsim_foraging_model dolsim_foraging dolsim_sanet_model
-  dolsim_sanet dolsim_common dolsim_storage dolsim_spec dolsim_analysis)
+  dolsim_sanet dolsim_common dolsim_storage dolsim_spec_core dolsim_spec dolsim_task_models
+  dolsim_task_foraging_model dolsim_task_sanet_model dolsim_summary dolsim_analysis)
 dolsim_add_gtest(layering_tests SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/layering/layering_test.cc
                  LABELS unit)
 target_compile_definitions(layering_tests PRIVATE DOLSIM_SOURCE_DIR_PATH="${PROJECT_SOURCE_DIR}"

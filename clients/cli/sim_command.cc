@@ -12,6 +12,7 @@
 #include "dolsim/storage/database.h"
 #include "dolsim/storage/file_lock.h"
 #include "dolsim/summary/experiment_summary.h"
+#include "dolsim/tasks/task.h"
 #include "progress.h"
 #include "read_file.h"
 #include "summary_table.h"
@@ -82,7 +83,7 @@ int RunSim(const SimOptions& o) {
     return kExitFailure;
   }
   absl::StatusOr<dolsim::v1::ExperimentSummary> summary =
-      summary::SummarizeExperiment(**db, report->experiment_id);
+      tasks::SummarizeExperiment(**db, report->experiment_id);
   if (!summary.ok()) {
     std::fprintf(stderr, "dolsim sim: %s\n", summary.status().ToString().c_str());
     return kExitFailure;

@@ -8,7 +8,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "dolsim/common/status_macros.h"
+#include "dolsim/common/strings.h"
 #include "dolsim/service/traces.h"
+#include "dolsim/tasks/task.h"
 #include "server/service/service_util.h"
 
 namespace dolsim::service {
@@ -40,11 +42,14 @@ absl::StatusOr<dolsim::v1::ListEntropySamplesResponse> ListEntropySamples(
   ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
   ASSIGN_OR_RETURN(storage::ExperimentRow experiment,
                    internal::FindExperiment(*reader, request.experiment_id()));
-  if (experiment.kind != "sanet") {
+  // Entropy samples are samples of GetEntropyTrace: experiments of the kind whose runs it reads.
+  ASSIGN_OR_RETURN(const tasks::Task* kind, tasks::TaskNamed(experiment.kind));
+  const tasks::Task* serving = tasks::TaskServing("GetEntropyTrace");
+  if (kind != serving) {
     return absl::FailedPreconditionError(absl::StrCat(
-        "experiment ", experiment.id,
-        " is a prey-retrieval experiment: entropy samples exist for SANET experiments (use "
-        "ListRunResults)"));
+        "experiment ", experiment.id, " is a ", ToAbsl(kind->RunsAdjective()),
+        " experiment: entropy samples exist for ",
+        serving != nullptr ? ToAbsl(serving->Title()) : "no", " experiments (use ListRunResults)"));
   }
   ASSIGN_OR_RETURN(std::vector<storage::RunRow> rows,
                    reader->ListRuns(request.experiment_id(), after_index, page_size + 1));

@@ -13,7 +13,6 @@
 #include "dolsim/spec/factors.h"
 #include "dolsim/spec/foraging_adapter.h"
 #include "dolsim/spec/run_plan.h"
-#include "dolsim/summary/experiment_summary.h"
 #include "dolsim/tasks/task.h"
 #include "dolsim/service/experiments.h"
 #include "server/service/page_token.h"
@@ -430,7 +429,7 @@ absl::StatusOr<dolsim::v1::ExperimentSummary> GetExperimentSummary(
   ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
   ASSIGN_OR_RETURN(storage::ExperimentRow e,
       internal::FindExperiment(*reader, request.experiment_id()));
-  return summary::SummarizeExperiment(*reader, e.id);
+  return tasks::SummarizeExperiment(*reader, e.id);
 }
 
 namespace {
@@ -535,8 +534,9 @@ absl::StatusOr<dolsim::v1::PlDistribution> GetPlDistribution(
   if (!mean_rest) {
     std::vector<spec::RunPlan> plans = spec::ExpandRuns(spec, 1);
     const auto plan = std::find_if(plans.begin(), plans.end(), [&](const spec::RunPlan& p) {
-      const spec::ForagingFactors& f = p.foraging();
-      return f.policy == policy && f.group_size == request.group_size() && f.density == *density &&
+      const spec::ForagingFactors& factors = p.foraging();
+      return factors.policy == policy && factors.group_size == request.group_size() &&
+             factors.density == *density &&
              (levels.indices.empty() || p.factor_level_indices == levels.indices);
     });
     foraging::ForagingRunConfig config = spec::ToForagingRunConfig(spec, *plan);
@@ -601,16 +601,15 @@ absl::StatusOr<dolsim::v1::PlDistribution> GetPlDistribution(
 
 namespace {
 
-absl::Status CheckWindow(const std::optional<double>& from_s, const std::optional<double>& to_s) {
-  if (from_s.has_value() && std::isnan(*from_s)) {
-    return absl::InvalidArgumentError("from_s: NaN is not a time");
-  }
-  if (to_s.has_value() && std::isnan(*to_s)) {
-    return absl::InvalidArgumentError("to_s: NaN is not a time");
-  }
-  if (from_s.has_value() && to_s.has_value() && *from_s > *to_s) {
-    return absl::InvalidArgumentError(absl::StrCat("from_s: ", FormatDouble(*from_s),
-                                                   " is after to_s ", FormatDouble(*to_s)));
+// The window of a SANET trace call; an absent bound is -inf / +inf (so `from_s > to_s` only
+// refuses two given bounds). Doubles, not optionals: GCC's -Wmaybe-uninitialized took an
+// optional's payload for uninitialised here.
+absl::Status CheckWindow(double from_s, double to_s) {
+  if (std::isnan(from_s)) return absl::InvalidArgumentError("from_s: NaN is not a time");
+  if (std::isnan(to_s)) return absl::InvalidArgumentError("to_s: NaN is not a time");
+  if (from_s > to_s) {
+    return absl::InvalidArgumentError(absl::StrCat("from_s: ", FormatDouble(from_s),
+                                                   " is after to_s ", FormatDouble(to_s)));
   }
   return absl::OkStatus();
 }
@@ -620,17 +619,15 @@ absl::Status CheckWindow(const std::optional<double>& from_s, const std::optiona
 absl::StatusOr<dolsim::v1::EntropyTrace> GetEntropyTrace(
     JobManager& jobs, const dolsim::v1::GetEntropyTraceRequest& request) {
   RETURN_IF_ERROR(RequireId(request.run_id(), "run_id"));
-  const std::optional<double> from_s =
-      request.has_from_s() ? std::optional<double>(request.from_s()) : std::nullopt;
-  const std::optional<double> to_s =
-      request.has_to_s() ? std::optional<double>(request.to_s()) : std::nullopt;
+  const double inf = std::numeric_limits<double>::infinity();
+  const double from_s = request.has_from_s() ? request.from_s() : -inf;
+  const double to_s = request.has_to_s() ? request.to_s() : inf;
   RETURN_IF_ERROR(CheckWindow(from_s, to_s));
   ASSIGN_OR_RETURN(storage::ReaderPool::Lease reader, jobs.readers().Acquire());
   ASSIGN_OR_RETURN(RunAndSpec found, FindRun(*reader, request.run_id()));
   RETURN_IF_ERROR(RequireKind(found, "GetEntropyTrace"));
-  const double inf = std::numeric_limits<double>::infinity();
   ASSIGN_OR_RETURN(std::vector<storage::EntropyRow> rows,
-      reader->GetEntropyTrace(found.run.id, from_s.value_or(-inf), to_s.value_or(inf)));
+      reader->GetEntropyTrace(found.run.id, from_s, to_s));
   dolsim::v1::EntropyTrace out;
   out.set_run_id(found.run.id);
   for (const storage::EntropyRow& e : rows) {
@@ -645,10 +642,9 @@ absl::StatusOr<dolsim::v1::EntropyTrace> GetEntropyTrace(
 absl::StatusOr<dolsim::v1::TaskSnapshots> GetTaskSnapshots(
     JobManager& jobs, const dolsim::v1::GetTaskSnapshotsRequest& request) {
   RETURN_IF_ERROR(RequireId(request.run_id(), "run_id"));
-  const std::optional<double> from_s =
-      request.has_from_s() ? std::optional<double>(request.from_s()) : std::nullopt;
-  const std::optional<double> to_s =
-      request.has_to_s() ? std::optional<double>(request.to_s()) : std::nullopt;
+  const double inf = std::numeric_limits<double>::infinity();
+  const double from_s = request.has_from_s() ? request.from_s() : -inf;
+  const double to_s = request.has_to_s() ? request.to_s() : inf;
   RETURN_IF_ERROR(CheckWindow(from_s, to_s));
   ASSIGN_OR_RETURN(int page_size, internal::PageSize(request.page_size(),
                                                     kMaxTaskSnapshotsPageSize,
@@ -670,12 +666,11 @@ absl::StatusOr<dolsim::v1::TaskSnapshots> GetTaskSnapshots(
                                                      "] for run ", run.id));
     }
   }
-  const double inf = std::numeric_limits<double>::infinity();
   storage::SnapshotQuery q;
   q.run_id = run.id;
   if (request.has_agent()) q.agent = request.agent();
-  q.from_s = from_s.value_or(-inf);
-  q.to_s = to_s.value_or(inf);
+  q.from_s = from_s;
+  q.to_s = to_s;
   q.limit = page_size + 1;  // one more: whether a next page exists
   const std::string request_key =
       absl::StrCat(run.id, ",", request.has_agent() ? absl::StrCat(request.agent()) : "", ",",

@@ -2,15 +2,13 @@
 
 #include <algorithm>
 
+#include "dolsim/tasks/model.h"
+
 namespace dolsim::service {
 
 RunWeights RunWeightsOf(const dolsim::v1::ExperimentSpec& spec) {
-  if (!spec.has_sanet()) return RunWeights{0, 1};
-  // sanet.scenario.moteGridN: default 5 (spec.proto).
-  const double n = spec.sanet().scenario().has_mote_grid_n()
-                       ? spec.sanet().scenario().mote_grid_n()
-                       : 5;
-  return RunWeights{n * n, 1};
+  const tasks::TaskModel::WorkWeights w = tasks::ModelFor(spec).WorkPerSimulatedSecond(spec);
+  return RunWeights{w.per_run, w.per_robot};
 }
 
 double WorkEta::EtaSeconds(double now_s, double done_work) const {

@@ -16,9 +16,10 @@
 
 namespace dolsim::service {
 
-// The weight of one run per simulated second: prey retrieval, its robots (the group size);
-// SANET, its agents, motes and robots (group_size holds the robots of a SANET run), since the
-// motes' network is most of a SANET run's events. per_run + per_robot x robots. The runs of one
+// The weight of one run per simulated second, by the spec's kind
+// (tasks::TaskModel::WorkPerSimulatedSecond): prey retrieval, its robots (the group size); SANET,
+// its agents, motes and robots (group_size holds the robots of a SANET run), since the motes'
+// network is most of a SANET run's events. per_run + per_robot x robots. The runs of one
 // experiment share a duration, so only the ratios matter.
 struct RunWeights {
   double per_run = 0;

@@ -82,8 +82,8 @@ std::string ParameterReference() {
       "(`ParamsTest.EngineDefaultsEqualDeclared` checks that they agree). A value outside the "
       "allowed range is refused naming the field, the value and the range; `[a, b]` is closed, "
       "`(a, b)` open. Rules between fields (\"requires pMin <= pInit <= pMax\") are in the "
-      "comments of spec.proto and in `server/spec/validate.cc`. A path is relative to its kind "
-      "(`foraging.` or `sanet.` in a spec), as a factor's path is.\n";
+      "comments of spec.proto and in each kind's `server/tasks/<kind>/<kind>_model.cc`. A path is "
+      "relative to its kind (`foraging.` or `sanet.` in a spec), as a factor's path is.\n";
   const dolsim::v1::ExperimentSpec& root = dolsim::v1::ExperimentSpec::default_instance();
   for (const char* kind : {"foraging", "sanet"}) {
     const FieldDescriptor& kind_field = *root.GetDescriptor()->FindFieldByName(kind);

@@ -180,7 +180,7 @@ dolsim::sanet::SanetRunConfig ToSanetRunConfig(const dolsim::v1::ExperimentSpec&
   ApplyAll(b, s, config);
   config.scenario.robots = plan.sanet().robots;
   config.scenario.help_density_per_s = plan.sanet().help_density;
-  config.duration_s = RunDurationS(spec);
+  config.duration_s = SanetDurationS(spec.sanet());
   config.instance_seed = plan.instance_seed;
   config.run_seed = plan.run_seed;
   return config;

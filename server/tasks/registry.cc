@@ -1,10 +1,12 @@
-// The one table of task kinds. A new kind adds its folder (server/tasks/<kind>/), a spec::RunKind,
-// its oneof case in ExperimentSpec, and one line here.
+// The one table of task kinds' run parts. A new kind adds its folder (server/tasks/<kind>/), a
+// spec::RunKind, its oneof case in ExperimentSpec, one line here and one in models.cc.
 #include <array>
 #include <cassert>
 
 #include "absl/strings/str_cat.h"
+#include "dolsim/common/status_macros.h"
 #include "dolsim/common/strings.h"
+#include "dolsim/tasks/model.h"
 #include "dolsim/tasks/task.h"
 #include "foraging/foraging_task.h"
 #include "sanet/sanet_task.h"
@@ -12,20 +14,14 @@
 namespace dolsim::tasks {
 namespace {
 
-// In spec::RunKind order, next to the ExperimentSpec.kind case of each.
-struct Entry {
-  const Task& (*task)();
-  dolsim::v1::ExperimentSpec::KindCase spec_case;
-};
-constexpr Entry kTasks[] = {
-    {&ForagingTask, dolsim::v1::ExperimentSpec::kForaging},
-    {&SanetTask, dolsim::v1::ExperimentSpec::kSanet},
-};
+// In spec::RunKind order (the models' table, models.cc, has the same order and the
+// ExperimentSpec.kind case of each).
+constexpr const Task& (*kTasks[])() = {&ForagingTask, &SanetTask};
 
 const Task* const* Table() {
   static const auto table = [] {
     std::array<const Task*, std::size(kTasks)> t{};
-    for (size_t i = 0; i < t.size(); ++i) t[i] = &kTasks[i].task();
+    for (size_t i = 0; i < t.size(); ++i) t[i] = &kTasks[i]();
     return t;
   }();
   return table.data();
@@ -44,10 +40,8 @@ const Task& TaskFor(spec::RunKind kind) {
 }
 
 const Task& TaskFor(const dolsim::v1::ExperimentSpec& spec) {
-  for (size_t i = 0; i < std::size(kTasks); ++i) {
-    if (kTasks[i].spec_case == spec.kind_case()) return *AllTasks()[i];
-  }
-  return *AllTasks()[0];  // as before the seam: a spec without a kind counts as foraging
+  // The spec's kind by its model (a spec without a kind counts as foraging, as before the seam).
+  return TaskFor(ModelFor(spec).kind());
 }
 
 const Task& TaskFor(const PreparedRun& prepared) {
@@ -86,6 +80,19 @@ const Task* ServingTask(std::string_view call, bool distribution) {
 }
 
 }  // namespace
+
+absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeExperiment(storage::Database& reader,
+                                                                  int64_t experiment_id) {
+  ASSIGN_OR_RETURN(storage::ExperimentRow experiment, reader.GetExperiment(experiment_id));
+  ASSIGN_OR_RETURN(std::vector<storage::RunRow> runs, reader.ListRuns(experiment_id));
+  ASSIGN_OR_RETURN(const Task* kind, TaskNamed(experiment.kind));
+  return kind->Summarize(reader, experiment, runs);
+}
+
+const Task* TaskServing(std::string_view call) {
+  const Task* t = ServingTask(call, false);
+  return t != nullptr ? t : ServingTask(call, true);
+}
 
 absl::Status RequireTraceCall(const Task& run_kind, int64_t run_id, std::string_view call) {
   const Task* serving = ServingTask(call, false);

@@ -1,5 +1,7 @@
 #include "task_util.h"
 
+#include <algorithm>
+#include <cmath>
 #include <utility>
 #include <vector>
 
@@ -7,6 +9,13 @@
 #include "dolsim/spec/factors.h"
 
 namespace dolsim::tasks::internal {
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
 
 storage::RunRow CommonRunRow(const spec::RunPlan& plan) {
   storage::RunRow r;

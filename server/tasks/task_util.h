@@ -1,5 +1,8 @@
-// What both kinds' row <-> plan code shares (private to server/tasks).
+// What the kinds' code shares: the row <-> plan parts and the summaries' median (private to
+// server/tasks).
 #pragma once
+
+#include <vector>
 
 #include "absl/status/status.h"
 #include "dolsim/spec/run_plan.h"
@@ -7,6 +10,9 @@
 #include "dolsim/v1/spec.pb.h"
 
 namespace dolsim::tasks::internal {
+
+// The median of `v` (the mean of the two middle values for an even count); NaN when empty.
+double Median(std::vector<double> v);
 
 // The columns every kind stores the same way: run_index, instance, seeds and the factor levels
 // (spec.factors, runs.factor_levels).

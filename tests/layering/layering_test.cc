@@ -4,9 +4,12 @@
 //   include nothing of ODE or of the simulations;
 // - storage/ includes nothing of server/, engine/ or proto/, gRPC or protobuf;
 // - common/ includes nothing above it (engine, storage, server, proto, gRPC, protobuf, SQLite);
-// - dolsim_stats, dolsim_core, the *_model libraries, dolsim_spec and dolsim_analysis link no ODE
-//   (nothing above engine/ links ODE unless it runs a simulation), and dolsim_storage and
-//   dolsim_common link no engine library, protobuf or gRPC.
+// - dolsim_stats, dolsim_core, the *_model libraries, dolsim_spec(_core), the kinds' models
+//   (dolsim_task_*_model, dolsim_task_models) and dolsim_analysis link no ODE (nothing above
+//   engine/ links ODE unless it runs a simulation); a kind's model links neither the other kind's
+//   nor storage nor gRPC; dolsim_storage and dolsim_common link no engine library, protobuf or
+//   gRPC;
+// - the Task seam: the kinds meet only through it (TaskKindsMeetOnlyThroughTheSeam).
 // Includes are read from every .h/.cc file (#include lines only); links from the transitive
 // closure CMake computed at configure time (link_closure.cmake -> DOLSIM_LINK_CLOSURES_PATH).
 #include <gtest/gtest.h>
@@ -17,6 +20,7 @@
 #include <regex>
 #include <set>
 #include <sstream>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -32,23 +36,31 @@ struct Include {
   std::string target;  // what is between the quotes or angle brackets
 };
 
+// The includes of every source under `dir`, or of the file `dir`.
 std::vector<Include> IncludesUnder(const std::string& dir) {
   static const std::regex kInclude(R"(^\s*#\s*include\s*[<"]([^">]+)[">])");
   std::vector<Include> out;
   const fs::path base = kRoot / dir;
   if (!fs::exists(base)) return out;
-  for (const auto& entry : fs::recursive_directory_iterator(base)) {
-    if (!entry.is_regular_file()) continue;
-    const std::string ext = entry.path().extension().string();
+  std::vector<fs::path> files;
+  if (fs::is_regular_file(base)) {
+    files.push_back(base);
+  } else {
+    for (const auto& entry : fs::recursive_directory_iterator(base)) {
+      if (entry.is_regular_file()) files.push_back(entry.path());
+    }
+  }
+  for (const fs::path& file : files) {
+    const std::string ext = file.extension().string();
     if (ext != ".h" && ext != ".cc" && ext != ".hpp" && ext != ".cpp") continue;
-    std::ifstream in(entry.path());
+    std::ifstream in(file);
     std::string text;
     int n = 0;
     while (std::getline(in, text)) {
       ++n;
       std::smatch m;
       if (std::regex_search(text, m, kInclude)) {
-        out.push_back({fs::relative(entry.path(), kRoot).string(), n, m[1].str()});
+        out.push_back({fs::relative(file, kRoot).string(), n, m[1].str()});
       }
     }
   }
@@ -142,8 +154,11 @@ TEST(Layering, CommonIncludesNothingAboveIt) {
 
 // The Task seam (server/tasks/): each kind's folder includes nothing of another kind's folder,
 // nothing outside server/tasks/ includes a kind's private header (the layers above reach a kind
-// only through dolsim/tasks/task.h and its registry), and server/spec/, which the seam uses,
-// does not include the seam.
+// only through dolsim/tasks/task.h, dolsim/tasks/model.h and their registries), a kind's model
+// (<kind>_model.*: validation and expansion) includes nothing of the run part (task.h, storage,
+// the service protos, gRPC, ODE), and server/spec reaches the seam only through the models:
+// ValidateSpec and ExpandRuns (validate.cc, run_plan.cc: dolsim_spec) include dolsim/tasks/model.h,
+// the rest of server/spec (dolsim_spec_core, which the models use) nothing of the seam.
 TEST(Layering, TaskKindsMeetOnlyThroughTheSeam) {
   const std::vector<std::string> kinds = {"foraging", "sanet"};
   for (const std::string& kind : kinds) {
@@ -158,16 +173,35 @@ TEST(Layering, TaskKindsMeetOnlyThroughTheSeam) {
     }
     const auto v = Violations("server/tasks/" + kind, others);
     EXPECT_TRUE(v.empty()) << "server/tasks/" << kind << " includes another kind:\n" << Join(v);
+    for (const char* ext : {".h", ".cc"}) {
+      const std::string model = "server/tasks/" + kind + "/" + kind + "_model" + ext;
+      ASSERT_TRUE(fs::exists(kRoot / model)) << model;
+      const auto m = Violations(model, {"grpc/", "grpcpp/", "grpc++/", "sqlite3.h",
+                                        "dolsim/tasks/task.h", "dolsim/storage/",
+                                        "dolsim/v1/service", "dolsim/runner/", "ode/",
+                                        "dolsim/ode/", kind + "/" + kind + "_task.h"});
+      EXPECT_TRUE(m.empty()) << model << " is the model only (no run, no storage):\n" << Join(m);
+    }
   }
   for (const char* dir : {"server/spec", "server/runner", "server/service", "server/workers",
                           "server/summary", "server/analysis", "server/export", "server/rest",
                           "server/dolsimd", "clients", "storage", "engine", "common"}) {
     const auto v = Violations(dir, {"foraging/foraging_task.h", "sanet/sanet_task.h",
+                                    "foraging/foraging_model.h", "sanet/sanet_model.h",
                                     "server/tasks/"});
     EXPECT_TRUE(v.empty()) << dir << " reaches a kind past the seam:\n" << Join(v);
   }
-  const auto spec = Violations("server/spec", {"dolsim/tasks/", "dolsim/runner/"});
-  EXPECT_TRUE(spec.empty()) << "server/spec is below the seam:\n" << Join(spec);
+  const auto spec = Violations("server/spec", {"dolsim/tasks/task.h", "dolsim/runner/"});
+  EXPECT_TRUE(spec.empty()) << "server/spec is below the run part of the seam:\n" << Join(spec);
+  for (const Include& inc : IncludesUnder("server/spec")) {
+    if (inc.target.rfind("dolsim/tasks/", 0) != 0) continue;
+    const bool whole_spec_call =
+        inc.file == "server/spec/validate.cc" || inc.file == "server/spec/run_plan.cc";
+    EXPECT_TRUE(whole_spec_call && inc.target == "dolsim/tasks/model.h")
+        << inc.file << ":" << inc.line << ": #include " << inc.target
+        << " (only ValidateSpec and ExpandRuns dispatch to the kinds' models; the models use the "
+           "rest of server/spec)";
+  }
 }
 
 // target -> its transitive link closure.
@@ -202,10 +236,42 @@ TEST(Layering, LinkGraph) {
   const auto closures = LinkClosures();
   ASSERT_FALSE(closures.empty()) << "no link closures in " << DOLSIM_LINK_CLOSURES_PATH;
   for (const char* t : {"dolsim_stats", "dolsim_foraging_model", "dolsim_sanet_model",
-                        "dolsim_spec", "dolsim_analysis", "dolsim_common", "dolsim_storage"}) {
+                        "dolsim_spec_core", "dolsim_spec", "dolsim_task_models",
+                        "dolsim_task_foraging_model", "dolsim_task_sanet_model",
+                        "dolsim_summary", "dolsim_analysis", "dolsim_common", "dolsim_storage"}) {
     auto it = closures.find(t);
     if (it == closures.end()) continue;  // targets not built in this configuration
     EXPECT_FALSE(LinksOde(it->second)) << t << " links ODE (it runs no simulation)";
+  }
+  // The kinds' models (validation, expansion): no storage, no gRPC, not the other kind's model,
+  // and not the run part of the seam. (Both reach the engine's two *_model libraries through
+  // server/spec's core, whose adapters and cost estimate cover both kinds.)
+  for (const auto& [model, other] :
+       std::vector<std::pair<std::string, std::string>>{
+           {"dolsim_task_foraging_model", "sanet"}, {"dolsim_task_sanet_model", "foraging"}}) {
+    auto it = closures.find(model);
+    ASSERT_NE(it, closures.end()) << model << " is missing from " << DOLSIM_LINK_CLOSURES_PATH;
+    for (const std::string& d :
+         {"dolsim_task_" + other + "_model", "dolsim_" + other, std::string("dolsim_tasks"),
+          std::string("dolsim_storage"), std::string("dolsim_grpc_proto"),
+          std::string("SQLite::SQLite3")}) {
+      EXPECT_EQ(it->second.count(d), 0u) << model << " links " << d;
+    }
+  }
+  for (const char* t : {"dolsim_spec_core", "dolsim_spec", "dolsim_task_models"}) {
+    auto it = closures.find(t);
+    if (it == closures.end()) continue;
+    for (const char* d :
+         {"dolsim_tasks", "dolsim_storage", "dolsim_grpc_proto", "SQLite::SQLite3"}) {
+      EXPECT_EQ(it->second.count(d), 0u) << t << " links " << d;
+    }
+  }
+  // server/spec's core is below the kinds' models: it links none of them.
+  if (auto it = closures.find("dolsim_spec_core"); it != closures.end()) {
+    for (const char* d : {"dolsim_task_models", "dolsim_task_foraging_model",
+                          "dolsim_task_sanet_model", "dolsim_spec"}) {
+      EXPECT_EQ(it->second.count(d), 0u) << "dolsim_spec_core links " << d;
+    }
   }
   for (const char* t : {"dolsim_stats", "dolsim_core", "dolsim_ode", "dolsim_foraging",
                         "dolsim_sanet", "dolsim_foraging_model", "dolsim_sanet_model",

@@ -13,6 +13,7 @@
 #include "dolsim/spec/sanet_adapter.h"
 #include "dolsim/spec/spec_json.h"
 #include "dolsim/spec/validate.h"
+#include "dolsim/tasks/model.h"
 #include "google/protobuf/descriptor.h"
 #include "google/protobuf/message.h"
 
@@ -156,7 +157,7 @@ TEST(SanetExpandTest, DefaultsOrderAndPairedSeeds) {
   EXPECT_EQ(got[17], std::make_tuple(12, 50e-6, 1));
   EXPECT_NE(runs[0].instance_seed, runs[1].instance_seed);
   EXPECT_EQ(RunDurationS(spec), 3600);
-  EXPECT_STREQ(KindName(spec), "sanet");
+  EXPECT_EQ(tasks::ModelFor(spec).name(), "sanet");  // the kind by the registry of models
 }
 
 TEST(SanetExpandTest, SeedsDependOnFactorValuesNotPositions) {

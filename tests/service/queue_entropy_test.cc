@@ -145,7 +145,13 @@ TEST(ListEntropySamplesTest, EachRunsSampleInEffectAtEachTimeInPages) {
   dolsim::v1::ListEntropySamplesRequest wrong;
   wrong.set_experiment_id(foraging);
   wrong.add_times_s(0);
-  EXPECT_EQ(ListEntropySamples(jm, wrong).status().code(), absl::StatusCode::kFailedPrecondition);
+  const auto refused = ListEntropySamples(jm, wrong);
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kFailedPrecondition);
+  // The kinds named through the registry, in the wording of before the seam.
+  EXPECT_EQ(refused.status().message(),
+            "experiment " + std::to_string(foraging) +
+                " is a prey-retrieval experiment: entropy samples exist for SANET experiments (use "
+                "ListRunResults)");
   wrong.set_page_token(first_token);  // issued for the SANET experiment's pages
   auto other = ListEntropySamples(jm, wrong);
   EXPECT_EQ(other.status().code(), absl::StatusCode::kInvalidArgument);

@@ -17,6 +17,7 @@
 #include "dolsim/spec/spec_json.h"
 #include "dolsim/storage/database.h"
 #include "dolsim/summary/experiment_summary.h"
+#include "dolsim/tasks/task.h"
 #include "tests/storage/storage_test_util.h"
 
 namespace dolsim::service::testing {
@@ -203,8 +204,8 @@ inline void ExpectSameStoredExperiment(storage::Database& a, int64_t id_a, stora
 // The summaries of two experiments, equal but for experiment_id and wall_seconds.
 inline void ExpectSameSummary(storage::Database& a, int64_t id_a, storage::Database& b,
                               int64_t id_b) {
-  auto sa = summary::SummarizeExperiment(a, id_a);
-  auto sb = summary::SummarizeExperiment(b, id_b);
+  auto sa = tasks::SummarizeExperiment(a, id_a);
+  auto sb = tasks::SummarizeExperiment(b, id_b);
   ASSERT_TRUE(sa.ok()) << sa.status();
   ASSERT_TRUE(sb.ok()) << sb.status();
   sa->clear_experiment_id();

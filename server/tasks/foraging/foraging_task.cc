@@ -12,6 +12,7 @@
 #include "absl/strings/str_cat.h"
 #include "dolsim/foraging/foraging_run.h"
 #include "dolsim/spec/foraging_adapter.h"
+#include "foraging/foraging_summary.h"
 #include "task_util.h"
 
 namespace dolsim::tasks {
@@ -182,6 +183,11 @@ class Foraging final : public Task {
     return out;
   }
 
+  absl::StatusOr<dolsim::v1::ExperimentSummary> Summarize(
+      storage::Database& reader, const storage::ExperimentRow& experiment,
+      const std::vector<storage::RunRow>& runs) const override {
+    return SummarizeForaging(reader, experiment, runs);
+  }
   std::span<const std::string_view> TraceCalls() const override { return kTraceCalls; }
   std::string_view DistributionCall() const override { return "GetPlDistribution"; }
   std::string_view Title() const override { return "prey retrieval"; }

@@ -11,6 +11,7 @@
 
 #include "dolsim/sanet/sanet_run.h"
 #include "dolsim/spec/sanet_adapter.h"
+#include "sanet/sanet_summary.h"
 #include "task_util.h"
 
 namespace dolsim::tasks {
@@ -170,6 +171,11 @@ class Sanet final : public Task {
     return out;
   }
 
+  absl::StatusOr<dolsim::v1::ExperimentSummary> Summarize(
+      storage::Database& reader, const storage::ExperimentRow& experiment,
+      const std::vector<storage::RunRow>& runs) const override {
+    return SummarizeSanet(reader, experiment, runs);
+  }
   std::span<const std::string_view> TraceCalls() const override { return kTraceCalls; }
   std::string_view DistributionCall() const override { return "GetTaskDistribution"; }
   std::string_view Title() const override { return "SANET"; }

@@ -98,8 +98,8 @@ inline constexpr int kMaxEntropySampleTimes = 64;
 absl::StatusOr<dolsim::v1::ListEntropySamplesResponse> ListEntropySamples(
     JobManager& jobs, const dolsim::v1::ListEntropySamplesRequest& request);
 
-// SummarizeExperiment (server/summary): the rows of `dolsim sim --json`; wall_seconds is the sum
-// of the runs' wall times.
+// tasks::SummarizeExperiment (the kind's Task::Summarize): the rows of `dolsim sim --json`;
+// wall_seconds is the sum of the runs' wall times.
 absl::StatusOr<dolsim::v1::ExperimentSummary> GetExperimentSummary(
     JobManager& jobs, const dolsim::v1::GetExperimentSummaryRequest& request);
 

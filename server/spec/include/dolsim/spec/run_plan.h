@@ -1,6 +1,8 @@
-// Expansion of a spec's factorial design into runs.
+// Expansion of a spec's factorial design into runs. ExpandRuns and RunDurationS are the
+// whole-spec calls; the loops over a kind's built-in factors are the kind's
+// (tasks::TaskModel::Expand in server/tasks/<kind>/*_model.cc), chosen by the registry.
 //
-// Order (deterministic, run_index 0..n-1): nested loops, outermost first,
+// Prey retrieval: order (deterministic, run_index 0..n-1): nested loops, outermost first,
 //   group size (as listed) > speed-factor group (lexicographic in pool positions; only with a
 //   pool) > density (as listed) > policy (as listed) > instance k (0..instances-1),
 // so the runs of one factor cell are contiguous. The robot model and the physics are one value
@@ -31,85 +33,19 @@
 // is the one above, run for run.
 #pragma once
 
-#include <cstdint>
 #include <optional>
-#include <string>
-#include <variant>
 #include <vector>
 
+#include "dolsim/spec/plan.h"
 #include "dolsim/v1/spec.pb.h"
 
 namespace dolsim::spec {
 
-inline constexpr uint64_t kInstanceSeedTag = 0x696E7374616E6365ull;  // "instance"
-inline constexpr uint64_t kRunSeedTag = 0x72756E2D73656564ull;       // "run-seed"
-inline constexpr uint64_t kSanetRunSeedTag = 0x73616E65742D7273ull;  // "sanet-rs"
-
-// The SANET factor defaults used when the spec's lists are empty (Sec. 6.7).
-inline constexpr int kDefaultSanetRobots[] = {4, 8, 12};
-inline constexpr double kDefaultHelpDensities[] = {12.5e-6, 25e-6, 50e-6};
-inline constexpr double kDefaultSanetDurationS = 3600;
-
-enum class RunKind { kForaging, kSanet };
-
-// The built-in factors of a prey-retrieval run (Ch. 4-5).
-struct ForagingFactors {
-  dolsim::v1::RobotModel robot = dolsim::v1::SBOT;
-  dolsim::v1::Physics physics = dolsim::v1::PLANAR;  // never PHYSICS_UNSPECIFIED
-  dolsim::v1::RestPolicy policy = dolsim::v1::VARIABLE_DELTA;
-  // The factor values by their spec (JSON) names: "SBOT", "PLANAR", "VARIABLE_DELTA".
-  std::string robot_name;
-  std::string fidelity_name;
-  std::string policy_name;
-  int group_size = 0;
-  double density = 0;  // initial prey density (1/s); density changes come from the spec
-  // Heterogeneous groups (Sec. 4.10); without a pool: speed_group = -1 and both vectors empty.
-  int speed_group = -1;                 // index of the combination in lexicographic order
-  std::vector<int> speed_pool_indices;  // robot i is pool robot speed_pool_indices[i]
-  std::vector<double> speed_factors;    // robot i's speed factor, one per robot
-};
-
-// The built-in factors of a SANET run (Ch. 6).
-struct SanetFactors {
-  int robots = 0;
-  double help_density = 0;  // help requests per mote per second (1/s)
-};
-
-// One run of an expansion: what every kind has (run_index, instance, the levels of the spec's
-// factors over override fields, the seeds) and the built-in factors of its kind, a variant whose
-// alternative is the run's kind (default: foraging).
-struct RunPlan {
-  int run_index = 0;
-  int instance = 0;  // k, in [0, instances)
-  std::variant<ForagingFactors, SanetFactors> factors;
-  // Factor levels (spec.factors, both kinds): the index of each factor's level in its values, and
-  // the levels as path, text and number, in the spec's order; both empty without factors.
-  std::vector<int> factor_level_indices;
-  std::vector<dolsim::v1::FactorLevel> factor_levels;
-  uint64_t instance_seed = 0;
-  uint64_t run_seed = 0;
-
-  RunKind kind() const {
-    return std::holds_alternative<SanetFactors>(factors) ? RunKind::kSanet : RunKind::kForaging;
-  }
-  // The kind's factors. REQUIRES: kind() is that kind.
-  ForagingFactors& foraging() { return std::get<ForagingFactors>(factors); }
-  const ForagingFactors& foraging() const { return std::get<ForagingFactors>(factors); }
-  SanetFactors& sanet() { return std::get<SanetFactors>(factors); }
-  const SanetFactors& sanet() const { return std::get<SanetFactors>(factors); }
-};
-
-// The factor levels of a SANET spec, the defaults applied. REQUIRES: spec.has_sanet().
-std::vector<int> SanetRobotLevels(const dolsim::v1::SanetSpec& sanet);
-std::vector<double> SanetHelpDensityLevels(const dolsim::v1::SanetSpec& sanet);
-
-// The simulated duration of each run of the spec (s): foraging.durationS, or sanet.durationS
-// (default 3600).
+// The simulated duration of each run of the spec (s), by its kind (tasks::TaskModel::RunDurationS):
+// foraging.durationS, or sanet.durationS (default 3600).
 double RunDurationS(const dolsim::v1::ExperimentSpec& spec);
 
-// The task's name as stored with the experiment: "foraging" or "sanet".
-const char* KindName(const dolsim::v1::ExperimentSpec& spec);
-
+// The runs of the spec, by its kind (tasks::TaskModel::Expand), in the order above.
 // REQUIRES: ValidateSpec(spec).ok(); instances_override, if given, in [1, kMaxInstances]
 // (it replaces spec.instances()).
 std::vector<RunPlan> ExpandRuns(const dolsim::v1::ExperimentSpec& spec,

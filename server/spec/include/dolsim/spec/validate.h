@@ -1,24 +1,13 @@
 // Validation of an experiment spec, once, at the edge: everything the engine asserts is checked
-// here first, so a bad spec is refused before anything runs or is written.
+// here first, so a bad spec is refused before anything runs or is written. The kind's part of
+// the checks is the kind's (tasks::TaskModel::Validate, server/tasks/<kind>/<kind>_model.cc).
 #pragma once
 
-#include <cstdint>
-
 #include "absl/status/status.h"
-#include "dolsim/foraging/arena_geometry.h"
+#include "dolsim/spec/checks.h"  // the limits (kMaxInstances, kMaxRuns, ...)
 #include "dolsim/v1/spec.pb.h"
 
 namespace dolsim::spec {
-
-// Limits that are not physics: they keep an experiment to a size one machine can store.
-inline constexpr int kMaxInstances = 100000;
-// Robots per run, whatever the arena; whether they fit in the nest is checked from its geometry
-// (dolsim::foraging::NestCapacity: 20 s-bots in the thesis's nest).
-inline constexpr int kMaxGroupSize = dolsim::foraging::kMaxRobotsPerRun;  // 200
-inline constexpr double kMaxDurationS = 1e6;
-inline constexpr int kMaxSpeedFactorPool = 20;
-inline constexpr int64_t kMaxRuns = 1000000;      // runs one spec may expand into
-inline constexpr int kMaxNameBytes = 256;
 
 // OK, or InvalidArgument listing every problem found, joined by "; ". Each names the field path in
 // JSON spelling, the value and what is allowed, e.g.

@@ -6,9 +6,10 @@
 // A kind provides, for one run: its storage row from its plan and back (the factors it stores),
 // its engine config from the spec and the plan (the adapter), the execution with a sink that
 // collects the engine's traces as storage rows, the output of a run cancelled midway, and the
-// call that stores a finished run. Validation, expansion and the summary / trace query bodies
-// are still reached through server/spec and server/service (docs/architecture.md, "The Task
-// seam", says what moves next).
+// call that stores a finished run; and what the services answer about its stored runs (their
+// factors, results and summaries). Validation and expansion are the kind's model (model.h, no
+// engine link), which Task::model() names; the trace query bodies are still in server/service
+// (docs/architecture.md, "The Task seam", says what moves next).
 //
 // The outputs of the kinds are one variant (ExecutedRun::output), and so are their engine
 // configs (PreparedRun::config): code that needs the kind's rows visits the variant, code that
@@ -19,6 +20,7 @@
 #include <span>
 #include <string_view>
 #include <variant>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -28,8 +30,10 @@
 #include "dolsim/spec/run_plan.h"
 #include "dolsim/storage/database.h"
 #include "dolsim/storage/rows.h"
+#include "dolsim/tasks/model.h"
 #include "dolsim/v1/service.pb.h"
 #include "dolsim/v1/spec.pb.h"
+#include "dolsim/v1/summary.pb.h"
 
 namespace dolsim::tasks {
 
@@ -74,6 +78,8 @@ class Task {
   virtual spec::RunKind kind() const = 0;
   // The name stored with the experiment (experiments.kind): "foraging" or "sanet".
   virtual std::string_view name() const = 0;
+  // The kind's model: its validation and expansion (model.h).
+  const TaskModel& model() const { return ModelFor(kind()); }
 
   // The storage row of a planned run: its factors (the kind's columns), run_index, instance,
   // seeds and factor levels.
@@ -109,6 +115,12 @@ class Task {
   // none of this kind.
   virtual absl::StatusOr<dolsim::v1::RunResult> StoredResult(storage::Database& reader,
                                                              const storage::RunRow& run) const = 0;
+  // The experiment's summary, one row per cell of this kind's factors and the factor levels,
+  // over its SUCCEEDED runs (summary.proto; `dolsim sim --json`, GetExperimentSummary).
+  // REQUIRES: `runs` are the experiment's, in run_index order.
+  virtual absl::StatusOr<dolsim::v1::ExperimentSummary> Summarize(
+      storage::Database& reader, const storage::ExperimentRow& experiment,
+      const std::vector<storage::RunRow>& runs) const = 0;
   // The TraceService calls that read one run of this kind, and the one that reads a cell of its
   // experiments; the names the refusals of the other kinds' calls point to.
   virtual std::span<const std::string_view> TraceCalls() const = 0;
@@ -132,6 +144,16 @@ const Task* FindTask(std::string_view name);
 // By stored name; Unimplemented naming the kind for a name no kind has (a row this server's
 // kinds did not write).
 absl::StatusOr<const Task*> TaskNamed(std::string_view name);
+
+// The summary of a stored experiment by its kind (Task::Summarize): in order of first appearance
+// in run_index order; wall_seconds is the sum of the runs' wall times (callers may overwrite it).
+// NotFound for an unknown experiment, Unimplemented for a kind this server does not have.
+absl::StatusOr<dolsim::v1::ExperimentSummary> SummarizeExperiment(storage::Database& reader,
+                                                                  int64_t experiment_id);
+
+// The kind whose runs `call` reads (one of its TraceCalls or its DistributionCall); nullptr if
+// none.
+const Task* TaskServing(std::string_view call);
 
 // OK if `call` (a run-level TraceService call) reads runs of `run_kind`; else InvalidArgument
 // naming run_id, the run's kind, the kind the call serves and the run's kind's calls.

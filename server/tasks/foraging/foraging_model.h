@@ -1,0 +1,10 @@
+// The prey-retrieval task's model (validation, expansion) behind tasks::TaskModel.
+#pragma once
+
+#include "dolsim/tasks/model.h"
+
+namespace dolsim::tasks {
+
+const TaskModel& ForagingModel();
+
+}  // namespace dolsim::tasks
