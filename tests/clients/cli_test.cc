@@ -1284,6 +1284,34 @@ TEST(CliCalibrateTest, JsonHasTheMedian) {
   EXPECT_EQ(GetNumber(*json, "target_s"), 71.2);
 }
 
+// --solver-iterations reaches the world: the count is echoed, and a lone s-bot's find times at 1
+// iteration differ from the default's (contacts with the arena wall need the iterations).
+TEST(CliCalibrateTest, SolverIterationsReachTheWorld) {
+  const ProcessResult at10 = RunCli({"calibrate", "--robot", "SBOT", "--trials", "20", "--json"});
+  const ProcessResult at1 = RunCli(
+      {"calibrate", "--robot", "SBOT", "--trials", "20", "--json", "--solver-iterations", "1"});
+  ASSERT_EQ(at10.exit_code, 0) << at10.Describe();
+  ASSERT_EQ(at1.exit_code, 0) << at1.Describe();
+  const std::optional<Json> j10 = ParseSummary(at10), j1 = ParseSummary(at1);
+  ASSERT_TRUE(j10.has_value());
+  ASSERT_TRUE(j1.has_value());
+  EXPECT_EQ(GetNumber(*j10, "solver_iterations"), 10);  // the engine's default
+  EXPECT_EQ(GetNumber(*j1, "solver_iterations"), 1);
+  EXPECT_NE(GetNumber(*j10, "median_find_s"), GetNumber(*j1, "median_find_s"))
+      << "the iteration count did not reach the world\n" << at10.Describe() << at1.Describe();
+
+  // The range is the spec's (timing.solverIterations: [1, 1000]).
+  const ProcessResult zero =
+      RunCli({"calibrate", "--trials", "20", "--solver-iterations", "0"});
+  EXPECT_EQ(zero.exit_code, kExitBadInput) << zero.Describe();
+  EXPECT_NE(zero.err.find("--solver-iterations"), std::string::npos) << zero.Describe();
+  EXPECT_NE(zero.err.find("1000"), std::string::npos) << zero.Describe();
+  const ProcessResult over =
+      RunCli({"calibrate", "--trials", "20", "--solver-iterations", "1001"});
+  EXPECT_EQ(over.exit_code, kExitBadInput) << over.Describe();
+  EXPECT_EQ(over.out.find("median"), std::string::npos) << over.Describe();
+}
+
 TEST(CliCalibrateTest, BadFlagsAreBadInput) {
   const ProcessResult robot = RunCli({"calibrate", "--robot", "FOO", "--trials", "20"});
   EXPECT_EQ(robot.exit_code, kExitBadInput) << robot.Describe();

@@ -9,6 +9,7 @@
 #include <map>
 #include <memory>
 #include <set>
+#include <string>
 #include <tuple>
 #include <vector>
 
@@ -180,18 +181,22 @@ TEST(Controller, AlwaysOutRobotsLeaveAfterOneSecondOfRest) {
 // arena.resting_robots_in_world: resting robots stay bodies in the nest. They start without
 // overlapping (several rings when one does not hold the group), stay enabled and braked, and
 // bodies never interpenetrate by more than the contact softness allows.
-class RestingInWorldTest : public ::testing::TestWithParam<std::tuple<RobotKind, Fidelity>> {
- protected:
-  void SetUp() override {
-    dolsim::ode::GlobalInit();
-    dolsim::ode::ThreadInit();
-  }
+//
+// The crowd (20 robots, half of them leaving through the other half) is also the world test that
+// most needs the QuickStep iterations (timing.solverIterations): PLANAR runs here at 3, 5 and 7 as
+// well as the default 10 (docs/performance.md, "PLANAR solver iterations: the evidence").
+struct CrowdResult {
+  double worst_gap_over_touching;  // closest approach of two robots over their touching distance
+  bool start_overlaps;
+  bool all_enabled_at_start;
+  int resting_at_end;
+  bool resting_enabled;
 };
 
-TEST_P(RestingInWorldTest, RestingRobotsAreBodiesThatDoNotOverlap) {
-  const auto [robot, fidelity] = GetParam();
+CrowdResult RunRestingCrowd(RobotKind robot, Fidelity fidelity, int solver_iterations) {
   ForagingRunConfig c = Config(PolicyKind::kVariableDelta, robot);
   c.fidelity = fidelity;
+  c.solver_iterations = solver_iterations;
   c.group_size = 20;
   c.arena.resting_robots_in_world = true;
   c = ResolveDefaults(c);
@@ -207,10 +212,10 @@ TEST_P(RestingInWorldTest, RestingRobotsAreBodiesThatDoNotOverlap) {
     }
     return d;
   };
-  EXPECT_GE(min_distance(), min_gap) << "start poses overlap";
-  for (int i = 0; i < c.group_size; ++i) {
-    EXPECT_TRUE(sim.world().RobotEnabled(i)) << "robot " << i << " left the world";
-  }
+  CrowdResult r{};
+  r.start_overlaps = min_distance() < min_gap;
+  r.all_enabled_at_start = true;
+  for (int i = 0; i < c.group_size; ++i) r.all_enabled_at_start &= sim.world().RobotEnabled(i);
   // Half the group goes out at once and comes back through the others.
   for (int i = 0; i < c.group_size; i += 2) sim.StartSearch(i);
   double worst = 1e9;
@@ -221,20 +226,68 @@ TEST_P(RestingInWorldTest, RestingRobotsAreBodiesThatDoNotOverlap) {
   // Discs touch at 2 R; the MindS-bot's box (R x 0.8 R, WHEELED) side by side at 1.6 R.
   const double touching =
       robot == RobotKind::kMindSBot && fidelity == Fidelity::kWheeled ? 0.8 * min_gap : min_gap;
-  EXPECT_GT(worst, 0.95 * touching) << "bodies interpenetrate";
-  int resting = 0;
+  r.worst_gap_over_touching = worst / touching;
+  r.resting_enabled = true;
   for (int i = 0; i < c.group_size; ++i) {
     if (sim.state(i) != RobotState::kRest) continue;
-    ++resting;
-    EXPECT_TRUE(sim.world().RobotEnabled(i));
+    ++r.resting_at_end;
+    r.resting_enabled &= sim.world().RobotEnabled(i);
   }
-  EXPECT_GT(resting, 0);
+  return r;
+}
+
+// The most the bodies may interpenetrate: 5 % of the touching distance.
+constexpr double kMinGapOverTouching = 0.95;
+
+class RestingInWorldTest
+    : public ::testing::TestWithParam<std::tuple<RobotKind, Fidelity, int>> {
+ protected:
+  void SetUp() override {
+    dolsim::ode::GlobalInit();
+    dolsim::ode::ThreadInit();
+  }
+};
+
+TEST_P(RestingInWorldTest, RestingRobotsAreBodiesThatDoNotOverlap) {
+  const auto [robot, fidelity, iterations] = GetParam();
+  const CrowdResult r = RunRestingCrowd(robot, fidelity, iterations);
+  RecordProperty("worst_gap_over_touching", std::to_string(r.worst_gap_over_touching));
+  EXPECT_FALSE(r.start_overlaps) << "start poses overlap";
+  EXPECT_TRUE(r.all_enabled_at_start) << "a robot left the world";
+  EXPECT_GT(r.worst_gap_over_touching, kMinGapOverTouching) << "bodies interpenetrate";
+  EXPECT_GT(r.resting_at_end, 0);
+  EXPECT_TRUE(r.resting_enabled);
 }
 
 INSTANTIATE_TEST_SUITE_P(
     Kinds, RestingInWorldTest,
     ::testing::Combine(::testing::Values(RobotKind::kSBot, RobotKind::kMindSBot),
-                       ::testing::Values(Fidelity::kPlanar, Fidelity::kWheeled)));
+                       ::testing::Values(Fidelity::kPlanar, Fidelity::kWheeled),
+                       ::testing::Values(ForagingRunConfig{}.solver_iterations)));
+// PLANAR at fewer QuickStep iterations than the default: the MindS-bot's crowd holds at 3, 5 and
+// 7; the s-bot's from 7 (below, the counts where it does not).
+INSTANTIATE_TEST_SUITE_P(
+    PlanarSolverIterations, RestingInWorldTest,
+    ::testing::Values(std::make_tuple(RobotKind::kMindSBot, Fidelity::kPlanar, 3),
+                      std::make_tuple(RobotKind::kMindSBot, Fidelity::kPlanar, 5),
+                      std::make_tuple(RobotKind::kMindSBot, Fidelity::kPlanar, 7),
+                      std::make_tuple(RobotKind::kSBot, Fidelity::kPlanar, 7)));
+
+// The measured limit of the lever: a PLANAR s-bot crowd at 3 and 5 QuickStep iterations
+// interpenetrates by more than the 5 % allowed (7 % at 5, 9 % at 3; 2 % at 10), so neither count
+// can be PLANAR's default while resting robots may be bodies in the world. Should this start to
+// fail, the contacts changed: redo docs/performance.md's evidence before choosing a count.
+TEST(RestingInWorldIterations, ASBotCrowdInterpenetratesAtThreeAndFiveIterations) {
+  dolsim::ode::GlobalInit();
+  dolsim::ode::ThreadInit();
+  for (const int iterations : {3, 5}) {
+    const CrowdResult r = RunRestingCrowd(RobotKind::kSBot, Fidelity::kPlanar, iterations);
+    const char* key =
+        iterations == 3 ? "worst_gap_over_touching_at_3" : "worst_gap_over_touching_at_5";
+    ::testing::Test::RecordProperty(key, std::to_string(r.worst_gap_over_touching));
+    EXPECT_LT(r.worst_gap_over_touching, kMinGapOverTouching) << iterations << " iterations";
+  }
+}
 
 TEST(Controller, RestingRobotsLeaveTheWorldByDefault) {
   dolsim::ode::GlobalInit();
