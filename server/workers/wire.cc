@@ -93,16 +93,16 @@ bool WriteCompleteChunks(const std::string& lease_id, const runner::ExecutedRun&
       CompleteChunk c;
       dolsim::v1::TaskSnapshotRows& t = *c.mutable_task_snapshots();
       for (size_t j = i; j < o.snapshots.size() && j < i + rows_per_chunk; ++j) {
-        const storage::TaskSnapshotRow& r = o.snapshots[j];
-        t.add_t_s(r.t_s);
-        t.add_agent(r.agent);
-        t.add_kind(r.kind);
-        t.add_x_m(r.x_m);
-        t.add_y_m(r.y_m);
-        t.add_p1(r.p[0]);
-        t.add_p2(r.p[1]);
-        t.add_p3(r.p[2]);
-        t.add_p4(r.p[3]);
+        const storage::TaskSnapshotRow& row = o.snapshots[j];
+        t.add_t_s(row.t_s);
+        t.add_agent(row.agent);
+        t.add_kind(row.kind);
+        t.add_x_m(row.x_m);
+        t.add_y_m(row.y_m);
+        t.add_p1(row.p[0]);
+        t.add_p2(row.p[1]);
+        t.add_p3(row.p[2]);
+        t.add_p4(row.p[3]);
       }
       if (!write(c)) return false;
     }

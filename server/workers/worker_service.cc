@@ -147,7 +147,7 @@ grpc::ServerUnaryReactor* WorkerServiceImpl::Lease(grpc::CallbackServerContext* 
       worker, request->max_runs(),
       [this, context, response, reactor,
        start](absl::StatusOr<std::vector<service::LeaseGrant>> grants) {
-        absl::Status status = grants.status();
+        absl::Status granted = grants.status();
         if (grants.ok()) {
           response->set_lease_seconds(jobs_.options().lease_seconds);
           response->set_retry_after_s(grants->empty() ? kRetryAfterS : 0);
@@ -159,12 +159,12 @@ grpc::ServerUnaryReactor* WorkerServiceImpl::Lease(grpc::CallbackServerContext* 
             run.set_expires_at_ms(g.expires_at_ms);
           }
         }
-        if (!status.ok() || response->runs_size() > 0) {
-          service::LogRequest("Lease", context->peer(), status, start,
+        if (!granted.ok() || response->runs_size() > 0) {
+          service::LogRequest("Lease", context->peer(), granted, start,
                               absl::StrCat(" runs=", response->runs_size()));
         }
         Leave();
-        reactor->Finish(service::ToGrpcStatus(status));
+        reactor->Finish(service::ToGrpcStatus(granted));
       });
   return reactor;
 }
@@ -291,10 +291,10 @@ grpc::ServerUnaryReactor* WorkerServiceImpl::Fail(grpc::CallbackServerContext* c
     return reactor;
   }
   jobs_.FailAsync(request->lease_id(), request->reason(), request->requeue(),
-                  [this, context, reactor, start, extra](absl::Status status) {
-                    service::LogRequest("Fail", context->peer(), status, start, extra);
+                  [this, context, reactor, start, extra](absl::Status failed) {
+                    service::LogRequest("Fail", context->peer(), failed, start, extra);
                     Leave();
-                    reactor->Finish(service::ToGrpcStatus(status));
+                    reactor->Finish(service::ToGrpcStatus(failed));
                   });
   return reactor;
 }
