@@ -85,9 +85,10 @@ class Database {
   // --- Writes (each one transaction) ---
 
   // Stores the experiment (state QUEUED, created_at_ms now) and its whole run expansion, all or
-  // nothing. Reads the factors and run_index of each run; on success fills id, experiment_id and
-  // state (QUEUED) of every element of runs and returns the experiment id. On error runs is
-  // unchanged and nothing is stored.
+  // nothing. Reads the factors and run_index of each run and stores the factors in the table of
+  // experiment.kind (foraging_factors or sanet_factors; InvalidArgument for another kind); on
+  // success fills id, experiment_id and state (QUEUED) of every element of runs and returns the
+  // experiment id. On error runs is unchanged and nothing is stored.
   absl::StatusOr<int64_t> CreateExperiment(const NewExperiment& experiment,
                                            std::vector<RunRow>& runs);
 
@@ -186,7 +187,7 @@ class Database {
   absl::StatusOr<std::vector<TaskSnapshotRow>> GetTaskSnapshots(const SnapshotQuery& q);
 
   // For each task, the histogram over (time bin, value bin) of the task probabilities in every
-  // snapshot of every run of a SANET cell (runs with group_size = robots and density =
+  // snapshot of every run of a SANET cell (its runs in sanet_factors with these robots and
   // help_density), counted in SQL (GROUP BY), so nothing but the counts leaves SQLite.
   // InvalidArgument for bad bins or ranges; NotFound for an unknown experiment.
   absl::StatusOr<TaskHistograms> GetTaskHistograms(const TaskHistogramQuery& q);

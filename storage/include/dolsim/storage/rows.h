@@ -71,8 +71,11 @@ struct Placement {
 
 // One run of an experiment: one point of the factorial design times one instance.
 // CreateExperiment reads the factor fields and run_index and fills id, experiment_id and state.
-// SANET runs (experiments.kind 'sanet') store their robots in group_size and their help density
-// (1/s per mote) in density; policy, robot_kind and fidelity are '' and speed_factors empty.
+// The factors are stored in the table of the experiment's kind (schema version 9:
+// foraging_factors, sanet_factors). This row has one set of factor fields for both kinds: a
+// SANET run (experiments.kind 'sanet') gives its robots in group_size and its help density
+// (1/s per mote) in density, stored as sanet_factors.robots and help_density; it reads back with
+// policy, robot_kind and fidelity '' and speed_factors empty.
 struct RunRow {
   int64_t id = 0;
   int64_t experiment_id = 0;
