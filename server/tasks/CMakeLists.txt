@@ -15,6 +15,11 @@ foreach(t dolsim_task_foraging_model dolsim_task_sanet_model dolsim_task_models)
   target_link_libraries(${t} PRIVATE absl::strings dolsim_warnings)
 endforeach()
 
+# The fuzz build (DOLSIM_FUZZ) has no storage or service: only the models above.
+if(DOLSIM_FUZZ)
+  return()
+endif()
+
 # The Task seam (issue 11 item 1; docs/architecture.md): the interface and its one table
 # (registry.cc), and each kind in its folder. It runs the simulations, so it links them; it builds
 # the service's Run and RunResult messages (service.proto), so it links dolsim_grpc_proto.
